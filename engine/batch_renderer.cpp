@@ -1,0 +1,228 @@
+#include "engine/batch_renderer.h"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "engine/shader_library.h"
+#include "shaders/gpu_layouts.h"
+
+namespace posefree {
+namespace {
+
+using S = vk::PipelineStageFlagBits2;
+using A = vk::AccessFlagBits2;
+using DT = vk::DescriptorType;
+
+vk::raii::Pipeline make_raster_pipeline(const vulkan::Context& ctx, vk::PipelineLayout layout) {
+  const auto vert = vulkan::make_shader_module(ctx, shaders::raster_pipeline_vert());
+  const auto frag = vulkan::make_shader_module(ctx, shaders::raster_pipeline_frag());
+  const std::array<vk::PipelineShaderStageCreateInfo, 2> stages{
+      vk::PipelineShaderStageCreateInfo{.stage = vk::ShaderStageFlagBits::eVertex, .module = *vert, .pName = "main"},
+      vk::PipelineShaderStageCreateInfo{.stage = vk::ShaderStageFlagBits::eFragment, .module = *frag, .pName = "main"}};
+  const vk::VertexInputBindingDescription binding{0, sizeof(glm::vec3)};
+  const vk::VertexInputAttributeDescription attribute{0, 0, vk::Format::eR32G32B32Sfloat, 0};
+  const vk::PipelineVertexInputStateCreateInfo vertex_input{.vertexBindingDescriptionCount = 1,
+                                                            .pVertexBindingDescriptions = &binding,
+                                                            .vertexAttributeDescriptionCount = 1,
+                                                            .pVertexAttributeDescriptions = &attribute};
+  const vk::PipelineInputAssemblyStateCreateInfo assembly{.topology = vk::PrimitiveTopology::eTriangleList};
+  const vk::PipelineViewportStateCreateInfo viewport{.viewportCount = 1, .scissorCount = 1};
+  // No culling: masks must not depend on the mesh's winding or on it being closed.
+  const vk::PipelineRasterizationStateCreateInfo raster{.polygonMode = vk::PolygonMode::eFill,
+                                                        .cullMode = vk::CullModeFlagBits::eNone,
+                                                        .frontFace = vk::FrontFace::eCounterClockwise,
+                                                        .lineWidth = 1.0f};
+  const vk::PipelineMultisampleStateCreateInfo multisample{.rasterizationSamples = vk::SampleCountFlagBits::e1};
+  const vk::PipelineDepthStencilStateCreateInfo depth{};
+  const vk::PipelineColorBlendStateCreateInfo blend{};
+  const std::array dynamic_states{vk::DynamicState::eViewport, vk::DynamicState::eScissor};
+  const auto dynamic = vk::PipelineDynamicStateCreateInfo{}.setDynamicStates(dynamic_states);
+  const vk::PipelineRenderingCreateInfo rendering{};  // no attachments: the output is the buffer
+  return vk::raii::Pipeline(ctx.device(), nullptr,
+                            vk::GraphicsPipelineCreateInfo{.pNext = &rendering,
+                                                           .stageCount = uint32_t(stages.size()),
+                                                           .pStages = stages.data(),
+                                                           .pVertexInputState = &vertex_input,
+                                                           .pInputAssemblyState = &assembly,
+                                                           .pViewportState = &viewport,
+                                                           .pRasterizationState = &raster,
+                                                           .pMultisampleState = &multisample,
+                                                           .pDepthStencilState = &depth,
+                                                           .pColorBlendState = &blend,
+                                                           .pDynamicState = &dynamic,
+                                                           .layout = layout});
+}
+
+gpu::HypothesisGpu to_gpu(const Hypothesis& h, glm::ivec2 tile) {
+  const glm::dmat3& R = h.pose.R;  // GLM: R[column][row]
+  gpu::HypothesisGpu g{};
+  g.pose_row0 = glm::vec4(R[0][0], R[1][0], R[2][0], h.pose.t.x);
+  g.pose_row1 = glm::vec4(R[0][1], R[1][1], R[2][1], h.pose.t.y);
+  g.pose_row2 = glm::vec4(R[0][2], R[1][2], R[2][2], h.pose.t.z);
+  g.intrinsics = glm::vec4(h.K.fx, h.K.fy, h.K.cx, h.K.cy);
+  g.tile = glm::ivec4(tile.x, tile.y, 0, h.target);
+  return g;
+}
+
+std::string batch_text(const RendererOptions& o) {
+  return std::to_string(o.max_batch) + " hypotheses at " + std::to_string(o.width) + "x" +
+         std::to_string(o.height);
+}
+
+}  // namespace
+
+Rasterizer parse_rasterizer(const std::string& name) {
+  if (name == "compute") return Rasterizer::kCompute;
+  if (name == "pipeline") return Rasterizer::kPipeline;
+  throw std::invalid_argument("rasteriser '" + name + "' is not compute or pipeline");
+}
+
+std::string to_string(Rasterizer r) { return r == Rasterizer::kCompute ? "compute" : "pipeline"; }
+
+BatchRenderer::BatchRenderer(vulkan::Context& ctx, const RendererOptions& options)
+    : options_(options) {
+  if (options.width <= 0 || options.height <= 0 || options.max_batch <= 0)
+    throw std::invalid_argument("renderer: width, height and max_batch must be positive");
+  if (!(options.near_mm > 0.0f))
+    throw std::invalid_argument("renderer: near plane must be positive (mm)");
+  // The reductions sum pixel coordinates in 32 bits: W * H * max(W, H) must fit.
+  if (double(options.width) * options.height * std::max(options.width, options.height) >= 4294967296.0)
+    throw std::invalid_argument("renderer: " + std::to_string(options.width) + "x" +
+                                std::to_string(options.height) +
+                                " is too large for the 32-bit mask reductions (max about 1600x1600)");
+  const vk::DeviceSize words = vk::DeviceSize(options.width) * options.height * options.max_batch;
+  const vk::DeviceSize limit = ctx.limits().maxStorageBufferRange;
+  if (words * sizeof(uint64_t) > limit)
+    throw vulkan::VulkanError(
+        "renderer: " + batch_text(options) + " need a " +
+        vulkan::format_bytes(double(words * sizeof(uint64_t))) +
+        " visibility buffer but the device allows storage buffers of " +
+        vulkan::format_bytes(double(limit)) + ": use at most " +
+        std::to_string(limit / (sizeof(uint64_t) * options.width * options.height)) +
+        " hypotheses per submission at this resolution");
+  hypotheses_ = vulkan::Buffer(ctx, sizeof(gpu::HypothesisGpu) * options.max_batch,
+                               vk::BufferUsageFlagBits::eStorageBuffer,
+                               vulkan::Buffer::Memory::kHostWrite, "hypothesis buffer");
+  visibility_ = vulkan::Buffer(ctx, words * sizeof(uint64_t),
+                               vk::BufferUsageFlagBits::eStorageBuffer |
+                                   vk::BufferUsageFlagBits::eTransferDst |
+                                   vk::BufferUsageFlagBits::eTransferSrc,
+                               vulkan::Buffer::Memory::kDevice,
+                               "visibility buffer (" + batch_text(options) + ")");
+  if (options.rasterizer == Rasterizer::kCompute) {
+    raster_ = vulkan::ComputeKernel(ctx, shaders::raster_triangles_comp(),
+                                    {DT::eStorageBuffer, DT::eStorageBuffer, DT::eStorageBuffer,
+                                     DT::eStorageBuffer},
+                                    sizeof(gpu::RasterPush));
+    raster_.descriptors().write_buffer(0, hypotheses_);
+    raster_.descriptors().write_buffer(3, visibility_);
+    return;
+  }
+  if (!ctx.has_fragment_atomics())
+    throw vulkan::VulkanError("the pipeline rasteriser needs fragmentStoresAndAtomics and "
+                              "geometryShader (gl_PrimitiveID), which '" + ctx.info().name +
+                              "' lacks: use the compute rasteriser");
+  atlas_ = plan_atlas(options.width, options.height, options.max_batch,
+                      int(std::min(ctx.limits().maxFramebufferWidth, ctx.limits().maxFramebufferHeight)));
+  descriptors_ = vulkan::DescriptorSet(ctx, {DT::eStorageBuffer, DT::eStorageBuffer},
+                                       vk::ShaderStageFlagBits::eVertex | vk::ShaderStageFlagBits::eFragment);
+  descriptors_.write_buffer(0, hypotheses_);
+  descriptors_.write_buffer(1, visibility_);
+  const vk::PushConstantRange push{
+      .stageFlags = vk::ShaderStageFlagBits::eVertex | vk::ShaderStageFlagBits::eFragment,
+      .offset = 0,
+      .size = sizeof(gpu::RasterPush)};
+  const vk::DescriptorSetLayout set_layout = descriptors_.layout();
+  layout_ = vk::raii::PipelineLayout(
+      ctx.device(), vk::PipelineLayoutCreateInfo{.setLayoutCount = 1, .pSetLayouts = &set_layout,
+                                                 .pushConstantRangeCount = 1,
+                                                 .pPushConstantRanges = &push});
+  pipeline_ = make_raster_pipeline(ctx, *layout_);
+}
+
+void BatchRenderer::write_hypotheses(std::span<const Hypothesis> hypotheses) {
+  if (hypotheses.empty()) throw std::invalid_argument("render: the batch is empty");
+  if (int(hypotheses.size()) > options_.max_batch)
+    throw std::invalid_argument("render: batch of " + std::to_string(hypotheses.size()) +
+                                " exceeds the renderer's max_batch of " +
+                                std::to_string(options_.max_batch));
+  auto out = hypotheses_.mapped<gpu::HypothesisGpu>();
+  int max_target = -1;
+  for (size_t i = 0; i < hypotheses.size(); ++i) {
+    const Hypothesis& h = hypotheses[i];
+    const std::string which = "render: hypothesis " + std::to_string(i);
+    if (!is_valid_pose(h.pose))
+      throw std::invalid_argument(which + " has an invalid pose (non-finite values or R not a rotation)");
+    if (!(h.K.fx > 0 && h.K.fy > 0 && std::isfinite(h.K.fx) && std::isfinite(h.K.fy) &&
+          std::isfinite(h.K.cx) && std::isfinite(h.K.cy)))
+      throw std::invalid_argument(which + " has invalid intrinsics (fx, fy must be positive and finite)");
+    if (h.target < -1)
+      throw std::invalid_argument(which + " has target index " + std::to_string(h.target) + " (use -1 for none)");
+    max_target = std::max(max_target, h.target);
+    const glm::ivec2 tile = options_.rasterizer == Rasterizer::kPipeline ? atlas_.tile_origin(int(i))
+                                                                         : glm::ivec2(0);
+    out[i] = to_gpu(h, tile);
+  }
+  hypotheses_.flush();
+  batch_size_ = int(hypotheses.size());
+  max_target_ = max_target;
+}
+
+void BatchRenderer::record(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh,
+                           std::span<const Hypothesis> hypotheses) {
+  write_hypotheses(hypotheses);
+  last_mesh_ = &mesh;
+  // Earlier passes may still read the buffer; then it is cleared to "empty".
+  vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageRead, S::eClear, A::eTransferWrite);
+  cmd.fillBuffer(visibility_.handle(), 0,
+                 vk::DeviceSize(batch_size_) * options_.width * options_.height * sizeof(uint64_t), 0);
+  if (options_.rasterizer == Rasterizer::kCompute)
+    record_compute(cmd, mesh);
+  else
+    record_pipeline(cmd, mesh);
+}
+
+void BatchRenderer::record_compute(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh) {
+  // Safe to rebind: every submission is waited for before the next is recorded.
+  if (bound_mesh_ != &mesh) {
+    raster_.descriptors().write_buffer(1, mesh.positions());
+    raster_.descriptors().write_buffer(2, mesh.indices());
+    bound_mesh_ = &mesh;
+  }
+  vulkan::memory_barrier(cmd, S::eClear, A::eTransferWrite, S::eComputeShader,
+                         A::eShaderStorageRead | A::eShaderStorageWrite);
+  const uint32_t triangles = uint32_t(mesh.triangle_count());
+  const gpu::RasterPush push{glm::ivec4(options_.width, options_.height, 0, 0),
+                             glm::ivec4(int(triangles), batch_size_, 0, 0),
+                             glm::vec4(options_.near_mm, 0, 0, 0)};
+  raster_.dispatch(cmd, &push, (triangles + 63) / 64, uint32_t(batch_size_));
+  vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader,
+                         A::eShaderStorageRead);
+}
+
+void BatchRenderer::record_pipeline(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh) {
+  vulkan::memory_barrier(cmd, S::eClear, A::eTransferWrite, S::eFragmentShader,
+                         A::eShaderStorageRead | A::eShaderStorageWrite);
+  const glm::ivec2 extent = atlas_.used_extent(batch_size_);
+  const vk::Rect2D area{{0, 0}, {uint32_t(extent.x), uint32_t(extent.y)}};
+  cmd.beginRendering(vk::RenderingInfo{.renderArea = area, .layerCount = 1});
+  // The viewport is the whole atlas (the vertex shader maps into tiles); the scissor the part used.
+  cmd.setViewport(0, vk::Viewport{0.0f, 0.0f, float(atlas_.width()), float(atlas_.height()), 0.0f, 1.0f});
+  cmd.setScissor(0, area);
+  cmd.bindPipeline(vk::PipelineBindPoint::eGraphics, *pipeline_);
+  cmd.bindDescriptorSets(vk::PipelineBindPoint::eGraphics, *layout_, 0, descriptors_.set(), {});
+  const gpu::RasterPush push{glm::ivec4(options_.width, options_.height, atlas_.width(), atlas_.height()),
+                             glm::ivec4(int(mesh.triangle_count()), batch_size_, 0, 0),
+                             glm::vec4(options_.near_mm, 0, 0, 0)};
+  cmd.pushConstants<gpu::RasterPush>(
+      *layout_, vk::ShaderStageFlagBits::eVertex | vk::ShaderStageFlagBits::eFragment, 0, push);
+  cmd.bindVertexBuffers(0, mesh.positions().handle(), vk::DeviceSize(0));
+  cmd.bindIndexBuffer(mesh.indices().handle(), 0, vk::IndexType::eUint32);
+  cmd.drawIndexed(mesh.index_count(), uint32_t(batch_size_), 0, 0, 0);
+  cmd.endRendering();
+  vulkan::memory_barrier(cmd, S::eFragmentShader, A::eShaderStorageWrite, S::eComputeShader | S::eCopy,
+                         A::eShaderStorageRead | A::eTransferRead);
+}
+
+}  // namespace posefree

@@ -1,0 +1,77 @@
+// Renders up to `max_batch` pose hypotheses of one mesh in one submission into a visibility
+// buffer: [N][H][W] 64-bit words holding the nearest surface's reversed depth (near / Z) and
+// triangle (shaders/gpu_layouts.h). Masks, depth maps, colour images and the reductions are all
+// derived from it by later passes in the same submission; nothing is read back here.
+//
+// Two rasterisers fill it, with the same conventions as the CPU reference (engine/cpu_raster.h):
+//  - kCompute: a compute shader, one invocation per (triangle, hypothesis). On llvmpipe it is
+//    several times faster than the fixed-function path, whose triangle setup is single-threaded.
+//  - kPipeline: the fixed-function pipeline, instanced into the tiles of an attachment-less
+//    atlas (engine/atlas.h), the fragment shader writing the buffer. The conventional baseline,
+//    and the natural choice on real GPUs for large triangles.
+#pragma once
+
+#include <span>
+#include <string>
+#include <vector>
+
+#include "engine/atlas.h"
+#include "engine/geometry.h"
+#include "engine/gpu_mesh.h"
+#include "engine/vk/pipelines.h"
+
+namespace posefree {
+
+enum class Rasterizer { kCompute, kPipeline };
+Rasterizer parse_rasterizer(const std::string& name);  // "compute" | "pipeline"
+std::string to_string(Rasterizer r);
+
+struct RendererOptions {
+  int width = 128;                         // raster width of each hypothesis (pixels)
+  int height = 128;                        // raster height of each hypothesis (pixels)
+  int max_batch = 256;                     // hypotheses per submission the buffers are sized for
+  Rasterizer rasterizer = Rasterizer::kCompute;
+  float near_mm = kDefaultNearMm;          // near clipping plane (mm)
+};
+
+class BatchRenderer {
+ public:
+  // Throws std::invalid_argument (bad sizes) or vulkan::VulkanError (too large for the device),
+  // with the sizes in the message.
+  BatchRenderer(vulkan::Context& ctx, const RendererOptions& options);
+
+  // Records the rasterisation of `hypotheses` (1..max_batch, valid poses and intrinsics) into
+  // `cmd`; afterwards the visibility buffer is ready for compute passes.
+  void record(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh,
+              std::span<const Hypothesis> hypotheses);
+
+  const RendererOptions& options() const { return options_; }
+  int batch_size() const { return batch_size_; }  // hypotheses of the last record()
+  int max_target() const { return max_target_; }  // largest target index of the last batch
+  const GpuMesh* last_mesh() const { return last_mesh_; }
+  const vulkan::Buffer& hypotheses() const { return hypotheses_; }
+  const vulkan::Buffer& visibility() const { return visibility_; }
+  vk::DeviceSize memory_bytes() const { return visibility_.size() + hypotheses_.size(); }
+
+ private:
+  void write_hypotheses(std::span<const Hypothesis> hypotheses);
+  void record_compute(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh);
+  void record_pipeline(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh);
+
+  RendererOptions options_;
+  int batch_size_ = 0;
+  int max_target_ = -1;
+  const GpuMesh* last_mesh_ = nullptr;
+  vulkan::Buffer hypotheses_;
+  vulkan::Buffer visibility_;
+  // kCompute
+  vulkan::ComputeKernel raster_;
+  const GpuMesh* bound_mesh_ = nullptr;
+  // kPipeline
+  AtlasGeometry atlas_;
+  vulkan::DescriptorSet descriptors_;
+  vk::raii::PipelineLayout layout_{nullptr};
+  vk::raii::Pipeline pipeline_{nullptr};
+};
+
+}  // namespace posefree

@@ -1,0 +1,124 @@
+#include "engine/image_export.h"
+
+#include <stdexcept>
+#include <string>
+
+#include "engine/shader_library.h"
+#include "shaders/gpu_layouts.h"
+
+namespace posefree {
+namespace {
+
+using S = vk::PipelineStageFlagBits2;
+using A = vk::AccessFlagBits2;
+using DT = vk::DescriptorType;
+
+vulkan::Buffer output_buffer(vulkan::Context& ctx, vk::DeviceSize bytes, const std::string& what) {
+  return vulkan::Buffer(ctx, bytes, vk::BufferUsageFlagBits::eStorageBuffer,
+                        vulkan::Buffer::Memory::kHostRead, what);
+}
+
+// Bindings of shaders/export_images.comp.
+enum Binding : uint32_t {
+  kVisibility, kHypotheses, kMaskOut, kDepthOut, kColorOut,
+  kPositions, kNormals, kColors, kTexcoords, kIndices, kTexture, kBindingCount
+};
+
+vulkan::ComputeKernel make_kernel(vulkan::Context& ctx) {
+  std::vector<DT> types(kBindingCount, DT::eStorageBuffer);
+  types[kTexture] = DT::eCombinedImageSampler;
+  return vulkan::ComputeKernel(ctx, shaders::export_images_comp(), types, sizeof(gpu::ExportPush));
+}
+
+}  // namespace
+
+ImageExporter::ImageExporter(vulkan::Context& ctx, const BatchRenderer& renderer,
+                             const ExportSelection& what)
+    : renderer_(renderer), what_(what), kernel_(make_kernel(ctx)) {
+  const auto& opt = renderer.options();
+  const vk::DeviceSize pixels = vk::DeviceSize(opt.width) * opt.height * opt.max_batch;
+  const std::string batch = " (" + std::to_string(opt.max_batch) + " at " +
+                            std::to_string(opt.width) + "x" + std::to_string(opt.height) + ")";
+  bind_common(ctx);
+  if (what.mask) mask_ = output_buffer(ctx, pixels, "exported masks" + batch);
+  if (what.depth) depth_ = output_buffer(ctx, pixels * sizeof(float), "exported depth" + batch);
+  if (what.color) color_ = output_buffer(ctx, pixels * 3, "exported colour" + batch);
+  auto& d = kernel_.descriptors();
+  d.write_buffer(kMaskOut, what.mask ? mask_ : unused_);
+  d.write_buffer(kDepthOut, what.depth ? depth_ : unused_);
+  d.write_buffer(kColorOut, what.color ? color_ : unused_);
+}
+
+ImageExporter::ImageExporter(vulkan::Context& ctx, const BatchRenderer& renderer,
+                             const vulkan::Buffer& destination)
+    : renderer_(renderer), what_{.mask = true}, kernel_(make_kernel(ctx)) {
+  bind_common(ctx);
+  auto& d = kernel_.descriptors();
+  d.write_buffer(kMaskOut, destination);
+  d.write_buffer(kDepthOut, unused_);
+  d.write_buffer(kColorOut, unused_);
+}
+
+void ImageExporter::bind_common(vulkan::Context& ctx) {
+  unused_ = vulkan::Buffer(ctx, 16, vk::BufferUsageFlagBits::eStorageBuffer,
+                           vulkan::Buffer::Memory::kDevice, "unused export output");
+  sampler_ = vk::raii::Sampler(ctx.device(), vk::SamplerCreateInfo{
+                                                 .magFilter = vk::Filter::eLinear,
+                                                 .minFilter = vk::Filter::eLinear,
+                                                 .addressModeU = vk::SamplerAddressMode::eRepeat,
+                                                 .addressModeV = vk::SamplerAddressMode::eRepeat,
+                                                 .maxLod = 0.0f});
+  auto& d = kernel_.descriptors();
+  d.write_buffer(kVisibility, renderer_.visibility());
+  d.write_buffer(kHypotheses, renderer_.hypotheses());
+}
+
+void ImageExporter::record(const vk::raii::CommandBuffer& cmd, int first_slot) {
+  const GpuMesh* mesh = renderer_.last_mesh();
+  if (!mesh) throw std::logic_error("image export: nothing has been rendered yet");
+  // Safe to rebind: every submission is waited for before the next is recorded.
+  if (bound_mesh_ != mesh) {
+    auto& d = kernel_.descriptors();
+    d.write_buffer(kPositions, mesh->positions());
+    d.write_buffer(kNormals, mesh->normals());
+    d.write_buffer(kColors, mesh->colors());
+    d.write_buffer(kTexcoords, mesh->texcoords());
+    d.write_buffer(kIndices, mesh->indices());
+    d.write_image(kTexture, mesh->texture().view(), *sampler_, vk::ImageLayout::eShaderReadOnlyOptimal);
+    bound_mesh_ = mesh;
+  }
+  const auto& opt = renderer_.options();
+  count_ = renderer_.batch_size();
+  const gpu::ExportPush push{glm::ivec4(opt.width, opt.height, count_, first_slot),
+                             glm::ivec4(what_.mask, what_.depth, what_.color, mesh->textured()),
+                             glm::vec4(opt.near_mm, 0, 0, 0)};
+  kernel_.dispatch(cmd, &push, (opt.width + 7) / 8, (opt.height + 7) / 8, count_);
+  vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader | S::eHost,
+                         A::eShaderStorageRead | A::eHostRead);
+}
+
+ImageBatchView ImageExporter::images() const {
+  const auto& opt = renderer_.options();
+  ImageBatchView v{count_, opt.width, opt.height, {}, {}, {}};
+  const size_t pixels = v.pixels() * count_;
+  if (mask_.is_mapped()) {
+    mask_.invalidate();
+    v.mask = mask_.mapped<const uint8_t>().first(pixels);
+  }
+  if (depth_.is_mapped()) {
+    depth_.invalidate();
+    v.depth = depth_.mapped<const float>().first(pixels);
+  }
+  if (color_.is_mapped()) {
+    color_.invalidate();
+    v.color = color_.mapped<const uint8_t>().first(3 * pixels);
+  }
+  return v;
+}
+
+vk::DeviceSize ImageExporter::memory_bytes() const {
+  return (mask_.is_mapped() ? mask_.size() : 0) + (depth_.is_mapped() ? depth_.size() : 0) +
+         (color_.is_mapped() ? color_.size() : 0);
+}
+
+}  // namespace posefree

@@ -1,0 +1,59 @@
+// Resolves the visibility buffer of a batch into contiguous, hypothesis-major host-visible
+// buffers in one dispatch, for callers that need the images themselves (state crops, files,
+// tests). On lavapipe that memory is host memory, so the views below are the device's own bytes.
+#pragma once
+
+#include <span>
+
+#include "engine/batch_renderer.h"
+
+namespace posefree {
+
+struct ExportSelection {
+  bool mask = true;    // [N][H][W] bytes, 255 inside, 0 outside
+  bool depth = false;  // [N][H][W] float camera Z in mm, 0 outside the mask
+  bool color = false;  // [N][H][W][3] RGB bytes: vertex colour x texture, headlight shading
+};
+
+// Views of the last exported batch; valid until the next export.
+struct ImageBatchView {
+  int count = 0, width = 0, height = 0;
+  std::span<const uint8_t> mask;
+  std::span<const float> depth;
+  std::span<const uint8_t> color;
+
+  size_t pixels() const { return size_t(width) * height; }
+  std::span<const uint8_t> mask_of(int i) const { return mask.subspan(i * pixels(), pixels()); }
+  std::span<const float> depth_of(int i) const { return depth.subspan(i * pixels(), pixels()); }
+  std::span<const uint8_t> color_of(int i) const {
+    return color.subspan(3 * i * pixels(), 3 * pixels());
+  }
+};
+
+class ImageExporter {
+ public:
+  ImageExporter(vulkan::Context& ctx, const BatchRenderer& renderer, const ExportSelection& what);
+  // Masks only, written into `destination` (e.g. the target-mask set) at slot first_slot + i.
+  ImageExporter(vulkan::Context& ctx, const BatchRenderer& renderer,
+                const vulkan::Buffer& destination);
+
+  // Records the export of the renderer's last batch (after its record(), same submission),
+  // into slots first_slot + i of the output.
+  void record(const vk::raii::CommandBuffer& cmd, int first_slot = 0);
+  // The exported images; call after the submission has completed.
+  ImageBatchView images() const;
+  vk::DeviceSize memory_bytes() const;
+
+ private:
+  void bind_common(vulkan::Context& ctx);
+
+  const BatchRenderer& renderer_;
+  ExportSelection what_;
+  int count_ = 0;
+  vulkan::Buffer mask_, depth_, color_, unused_;
+  vulkan::ComputeKernel kernel_;
+  vk::raii::Sampler sampler_{nullptr};
+  const GpuMesh* bound_mesh_ = nullptr;
+};
+
+}  // namespace posefree

@@ -1,0 +1,117 @@
+#include "engine/lod_fidelity.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include <glm/gtc/matrix_transform.hpp>
+#include <spdlog/spdlog.h>
+
+#include "engine/batch_renderer.h"
+#include "engine/mask_reducer.h"
+#include "engine/mesh_lod.h"
+#include "engine/target_masks.h"
+
+namespace posefree {
+namespace {
+
+// Rotation whose camera looks at the object from direction `dir` (object frame), rolled by `roll`.
+glm::dmat3 look_from(const glm::dvec3& dir, double roll) {
+  const glm::dvec3 z = -glm::normalize(dir);  // camera forward, in object coordinates
+  const glm::dvec3 helper = std::abs(z.y) < 0.9 ? glm::dvec3(0, 1, 0) : glm::dvec3(1, 0, 0);
+  const glm::dvec3 x = glm::normalize(glm::cross(helper, z));
+  const glm::dvec3 y = glm::cross(z, x);
+  // Rows of R (object -> camera) are the camera axes in object coordinates.
+  glm::dmat3 R_rows = glm::transpose(glm::dmat3(x, y, z));
+  const double c = std::cos(roll), s = std::sin(roll);
+  const glm::dmat3 roll_z = glm::transpose(glm::dmat3(c, -s, 0, s, c, 0, 0, 0, 1));
+  return roll_z * R_rows;
+}
+
+}  // namespace
+
+std::vector<Hypothesis> standard_views(const Mesh& mesh, int resolution, int views, double fill) {
+  const Bounds b = mesh_bounds(mesh);
+  const glm::dvec3 centre = (glm::dvec3(b.min) + glm::dvec3(b.max)) * 0.5;
+  const double diameter = mesh_diameter(mesh);
+  Intrinsics K{1.5 * resolution, 1.5 * resolution, (resolution - 1) * 0.5, (resolution - 1) * 0.5};
+  const double distance = K.fx * diameter / (fill * resolution);
+  std::vector<Hypothesis> out;
+  const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
+  for (int i = 0; i < views; ++i) {
+    const double y = 1.0 - 2.0 * (i + 0.5) / views;
+    const double r = std::sqrt(1.0 - y * y);
+    const glm::dvec3 dir(r * std::cos(golden * i), y, r * std::sin(golden * i));
+    Hypothesis h;
+    h.pose.R = look_from(dir, 0.7 * i);
+    h.pose.t = glm::dvec3(0, 0, distance) - h.pose.R * centre;
+    h.K = K;
+    out.push_back(h);
+  }
+  return out;
+}
+
+LodFidelity measure_lod_fidelity(vulkan::Context& ctx, const Mesh& full, const Mesh& lod,
+                                 std::span<const Hypothesis> hypotheses, int width, int height) {
+  const int n = int(hypotheses.size());
+  GpuMesh gpu_full(ctx, full), gpu_lod(ctx, lod);
+  BatchRenderer renderer(ctx, {.width = width, .height = height, .max_batch = n});
+  TargetMasks targets(ctx, width, height, n);
+  MaskReducer reducer(ctx, renderer, &targets);
+  std::vector<Hypothesis> batch(hypotheses.begin(), hypotheses.end());
+  for (auto& h : batch) h.target = -1;
+  ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    renderer.record(cmd, gpu_full, batch);
+    targets.record_store(cmd, renderer, 0);
+  });
+  for (int i = 0; i < n; ++i) batch[i].target = i;
+  ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    renderer.record(cmd, gpu_lod, batch);
+    reducer.record(cmd);
+  });
+  LodFidelity f{0.0, 1.0, n};
+  int counted = 0;
+  for (const MaskStats& s : reducer.results()) {
+    if (s.union_area == 0) continue;  // neither mesh visible: says nothing about the LOD
+    f.mean_iou += s.iou();
+    f.min_iou = std::min(f.min_iou, s.iou());
+    ++counted;
+  }
+  f.mean_iou = counted ? f.mean_iou / counted : 1.0;
+  return f;
+}
+
+LodChoice choose_lod(vulkan::Context& ctx, const Mesh& full, int resolution, double min_fidelity) {
+  const auto views = standard_views(full, resolution);
+  for (size_t budget = lod_triangle_budget(resolution);; budget *= 2) {
+    if (budget >= full.triangle_count()) return {full, {1.0, 1.0, int(views.size())}};
+    Mesh lod = simplify_mesh(full, budget);
+    const LodFidelity f = measure_lod_fidelity(ctx, full, lod, views, resolution, resolution);
+    spdlog::debug("LOD of '{}' at {} px: {} triangles, fidelity {:.4f} (min {:.4f})", full.name,
+                  resolution, lod.triangle_count(), f.mean_iou, f.min_iou);
+    if (f.mean_iou >= min_fidelity) return {std::move(lod), f};
+  }
+}
+
+}  // namespace posefree
+
+namespace posefree {
+
+LodChoice make_lod(vulkan::Context& ctx, const Mesh& full, const std::string& spec, int resolution) {
+  if (spec == "none") return {full, {1.0, 1.0, 0}};
+  if (spec == "auto") return choose_lod(ctx, full, resolution);
+  size_t triangles = 0;
+  try {
+    size_t used = 0;
+    triangles = std::stoul(spec, &used);
+    if (used != spec.size() || triangles == 0) throw std::invalid_argument(spec);
+  } catch (const std::exception&) {
+    throw std::invalid_argument("LOD '" + spec + "' is not none, auto or a positive triangle count");
+  }
+  Mesh lod = simplify_mesh(full, triangles);
+  const auto views = standard_views(full, resolution);
+  const LodFidelity f = measure_lod_fidelity(ctx, full, lod, views, resolution, resolution);
+  return {std::move(lod), f};
+}
+
+}  // namespace posefree

@@ -1,0 +1,28 @@
+// The conventional way to score a pose: copy the whole rendered image to the host and compute
+// mask statistics there. Kept as the baseline the profiler compares the GPU reductions against
+// (and as a second path tests can check them with).
+#pragma once
+
+#include <vector>
+
+#include "engine/batch_renderer.h"
+#include "engine/mask_stats.h"
+
+namespace posefree {
+
+class MaskReadback {
+ public:
+  MaskReadback(vulkan::Context& ctx, const BatchRenderer& renderer);
+
+  // Records a copy of the last batch's visibility buffer into host memory.
+  void record(const vk::raii::CommandBuffer& cmd);
+  // Mask of hypothesis i of the last copied batch (width * height bytes, 255/0), computed on
+  // the CPU from the copy.
+  std::vector<uint8_t> mask(int i) const;
+
+ private:
+  const BatchRenderer& renderer_;
+  vulkan::Buffer host_;
+};
+
+}  // namespace posefree

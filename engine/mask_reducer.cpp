@@ -1,0 +1,78 @@
+#include "engine/mask_reducer.h"
+
+#include <stdexcept>
+#include <string>
+
+#include "engine/shader_library.h"
+#include "shaders/gpu_layouts.h"
+
+namespace posefree {
+namespace {
+
+using S = vk::PipelineStageFlagBits2;
+using A = vk::AccessFlagBits2;
+using DT = vk::DescriptorType;
+
+MaskStats from_gpu(const gpu::MaskStatsGpu& g) {
+  MaskStats s;
+  s.area = g.area;
+  s.target_area = g.target_area;
+  s.intersection = g.intersection;
+  s.union_area = g.union_area;
+  if (g.area > 0) {
+    s.centroid = glm::dvec2(double(g.sum_x) / g.area, double(g.sum_y) / g.area);
+    s.bbox = BoundingBox{int(g.min_x), int(g.min_y), int(g.max_x - g.min_x + 1),
+                         int(g.max_y - g.min_y + 1)};
+  }
+  return s;
+}
+
+}  // namespace
+
+MaskReducer::MaskReducer(vulkan::Context& ctx, const BatchRenderer& renderer,
+                         const TargetMasks* targets)
+    : renderer_(renderer), targets_(targets) {
+  const auto& opt = renderer.options();
+  if (targets && (targets->width() != opt.width || targets->height() != opt.height))
+    throw std::invalid_argument("mask reducer: targets are " + std::to_string(targets->width()) +
+                                "x" + std::to_string(targets->height()) + " but the renderer is " +
+                                std::to_string(opt.width) + "x" + std::to_string(opt.height));
+  stats_ = vulkan::Buffer(ctx, sizeof(gpu::MaskStatsGpu) * opt.max_batch,
+                          vk::BufferUsageFlagBits::eStorageBuffer, vulkan::Buffer::Memory::kHostRead,
+                          "mask statistics");
+  if (!targets)
+    no_targets_ = vulkan::Buffer(ctx, 16, vk::BufferUsageFlagBits::eStorageBuffer,
+                                 vulkan::Buffer::Memory::kDevice, "empty target set");
+  kernel_ = vulkan::ComputeKernel(ctx, shaders::reduce_masks_comp(),
+                                  {DT::eStorageBuffer, DT::eStorageBuffer, DT::eStorageBuffer,
+                                   DT::eStorageBuffer},
+                                  sizeof(gpu::ReducePush));
+  auto& d = kernel_.descriptors();
+  d.write_buffer(0, renderer.visibility());
+  d.write_buffer(1, renderer.hypotheses());
+  d.write_buffer(2, targets ? targets->buffer() : no_targets_);
+  d.write_buffer(3, stats_);
+}
+
+void MaskReducer::record(const vk::raii::CommandBuffer& cmd) {
+  const int target_count = targets_ ? targets_->capacity() : 0;
+  if (renderer_.max_target() >= target_count)
+    throw std::invalid_argument("mask reducer: a hypothesis names target " +
+                                std::to_string(renderer_.max_target()) + " but there are only " +
+                                std::to_string(target_count) + " target masks");
+  const auto& opt = renderer_.options();
+  count_ = renderer_.batch_size();
+  const gpu::ReducePush push{glm::ivec4(opt.width, opt.height, count_, target_count)};
+  kernel_.dispatch(cmd, &push, uint32_t(count_));
+  vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eHost, A::eHostRead);
+}
+
+std::vector<MaskStats> MaskReducer::results() const {
+  stats_.invalidate();
+  const auto gpu_stats = stats_.mapped<const gpu::MaskStatsGpu>();
+  std::vector<MaskStats> out(count_);
+  for (int i = 0; i < count_; ++i) out[i] = from_gpu(gpu_stats[i]);
+  return out;
+}
+
+}  // namespace posefree

@@ -1,0 +1,43 @@
+#include "engine/mask_stats.h"
+
+#include <algorithm>
+#include <stdexcept>
+
+namespace posefree {
+
+MaskStats compute_mask_stats(std::span<const uint8_t> mask, std::span<const uint8_t> target,
+                             int width, int height) {
+  const size_t n = size_t(width) * size_t(height);
+  if (mask.size() != n || (!target.empty() && target.size() != n))
+    throw std::invalid_argument("compute_mask_stats: mask/target size does not match width*height");
+  MaskStats s;
+  uint64_t sum_x = 0, sum_y = 0;
+  int min_x = width, min_y = height, max_x = -1, max_y = -1;
+  for (int y = 0; y < height; ++y) {
+    const uint8_t* m = mask.data() + size_t(y) * width;
+    const uint8_t* t = target.empty() ? nullptr : target.data() + size_t(y) * width;
+    for (int x = 0; x < width; ++x) {
+      const bool in_m = m[x] != 0;
+      const bool in_t = t && t[x] != 0;
+      s.target_area += in_t;
+      s.intersection += in_m && in_t;
+      s.union_area += in_m || in_t;
+      if (in_m) {
+        ++s.area;
+        sum_x += x;
+        sum_y += y;
+        min_x = std::min(min_x, x);
+        max_x = std::max(max_x, x);
+        min_y = std::min(min_y, y);
+        max_y = std::max(max_y, y);
+      }
+    }
+  }
+  if (s.area > 0) {
+    s.centroid = glm::dvec2(double(sum_x) / s.area, double(sum_y) / s.area);
+    s.bbox = BoundingBox{min_x, min_y, max_x - min_x + 1, max_y - min_y + 1};
+  }
+  return s;
+}
+
+}  // namespace posefree

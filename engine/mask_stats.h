@@ -1,0 +1,38 @@
+// What a reward needs from one rendered mask and its target: areas, overlap, centroid, box.
+// The GPU reductions produce exactly these numbers; this header also holds the CPU computation
+// that tests and the conventional (read-back) pipeline use.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <span>
+
+#include <glm/glm.hpp>
+
+namespace posefree {
+
+struct BoundingBox {
+  int x = 0, y = 0, width = 0, height = 0;  // BOP convention: top-left pixel and pixel counts
+  bool operator==(const BoundingBox&) const = default;
+};
+
+struct MaskStats {
+  uint32_t area = 0;          // rendered-mask pixels
+  uint32_t target_area = 0;   // target-mask pixels
+  uint32_t intersection = 0;  // pixels in both
+  uint32_t union_area = 0;    // pixels in either
+  // Mean pixel coordinate of the rendered mask in OpenCV pixel coordinates (pixel (i, j) is at
+  // (i, j)); empty when the mask is empty.
+  std::optional<glm::dvec2> centroid;
+  std::optional<BoundingBox> bbox;  // tight box of the rendered mask; empty when the mask is
+
+  // Intersection over union; 0 when both masks are empty (never NaN).
+  double iou() const { return union_area == 0 ? 0.0 : double(intersection) / double(union_area); }
+};
+
+// Stats of `mask` (W*H bytes, row-major, nonzero = inside) against `target` (same layout, may be
+// empty for "no target": target_area, intersection = 0 and union = area).
+MaskStats compute_mask_stats(std::span<const uint8_t> mask, std::span<const uint8_t> target,
+                             int width, int height);
+
+}  // namespace posefree

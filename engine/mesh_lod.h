@@ -1,0 +1,19 @@
+// Levels of detail for mask rendering: a silhouette needs far fewer triangles than a scanned mesh,
+// and on a CPU rasteriser the cost follows the triangle count.
+#pragma once
+
+#include <cstddef>
+
+#include "engine/mesh.h"
+
+namespace posefree {
+
+// Simplifies `mesh` (meshoptimizer) towards `target_triangles` triangles. Attributes are kept
+// on the surviving vertices. Returns the mesh unchanged if it already has no more triangles.
+Mesh simplify_mesh(const Mesh& mesh, size_t target_triangles);
+
+// Triangle budget matched to a square raster of `resolution` pixels: about as many triangles as
+// there are pixels along the silhouette of an object that fills the raster, times a safety factor.
+size_t lod_triangle_budget(int resolution);
+
+}  // namespace posefree

@@ -1,0 +1,15 @@
+// SPIR-V of every shader, compiled from shaders/ at build time and embedded in the binary.
+#pragma once
+
+#include <cstdint>
+#include <span>
+
+namespace posefree::shaders {
+
+std::span<const uint32_t> raster_triangles_comp();
+std::span<const uint32_t> raster_pipeline_vert();
+std::span<const uint32_t> raster_pipeline_frag();
+std::span<const uint32_t> reduce_masks_comp();
+std::span<const uint32_t> export_images_comp();
+
+}  // namespace posefree::shaders

@@ -1,0 +1,42 @@
+// The set of target masks kept on the device that hypotheses are compared against (each
+// hypothesis names one by index). Targets come from host masks (files, segmentations) or are
+// rendered from poses straight into their slots, so they never cross to the host.
+#pragma once
+
+#include <memory>
+#include <span>
+#include <utility>
+#include <vector>
+
+#include "engine/image_export.h"
+
+namespace posefree {
+
+class TargetMasks {
+ public:
+  // `capacity` targets of width x height bytes each (nonzero = inside).
+  TargetMasks(vulkan::Context& ctx, int width, int height, int capacity);
+
+  // Uploads masks.size() / (width * height) masks into slots first_slot, first_slot + 1, ...
+  void upload(int first_slot, std::span<const uint8_t> masks);
+  // Records a copy of the masks of the renderer's last batch into slots first_slot + i (so:
+  // render the target poses, then call this in the same submission).
+  void record_store(const vk::raii::CommandBuffer& cmd, const BatchRenderer& renderer,
+                    int first_slot);
+
+  int width() const { return width_; }
+  int height() const { return height_; }
+  int capacity() const { return capacity_; }
+  const vulkan::Buffer& buffer() const { return pixels_; }
+
+ private:
+  void check_slots(int first_slot, int count) const;
+
+  vulkan::Context& ctx_;
+  int width_, height_, capacity_;
+  vulkan::Buffer pixels_;
+  // The store is the image export's mask resolve writing into this set; one per renderer seen.
+  std::vector<std::pair<const BatchRenderer*, std::unique_ptr<ImageExporter>>> stores_;
+};
+
+}  // namespace posefree

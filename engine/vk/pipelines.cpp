@@ -1,0 +1,93 @@
+#include "engine/vk/pipelines.h"
+
+namespace posefree::vulkan {
+
+vk::raii::ShaderModule make_shader_module(const Context& ctx, std::span<const uint32_t> spirv) {
+  return vk::raii::ShaderModule(
+      ctx.device(), vk::ShaderModuleCreateInfo{.codeSize = spirv.size_bytes(), .pCode = spirv.data()});
+}
+
+DescriptorSet::DescriptorSet(const Context& ctx, const std::vector<vk::DescriptorType>& types,
+                             vk::ShaderStageFlags stages)
+    : device_(&ctx.device()), types_(types) {
+  std::vector<vk::DescriptorSetLayoutBinding> bindings;
+  std::vector<vk::DescriptorPoolSize> sizes;
+  for (uint32_t i = 0; i < types.size(); ++i) {
+    bindings.push_back({.binding = i, .descriptorType = types[i], .descriptorCount = 1,
+                        .stageFlags = stages});
+    sizes.push_back({.type = types[i], .descriptorCount = 1});
+  }
+  layout_ = vk::raii::DescriptorSetLayout(
+      ctx.device(), vk::DescriptorSetLayoutCreateInfo{}.setBindings(bindings));
+  pool_ = vk::raii::DescriptorPool(
+      ctx.device(),
+      vk::DescriptorPoolCreateInfo{.flags = vk::DescriptorPoolCreateFlagBits::eFreeDescriptorSet,
+                                   .maxSets = 1}
+          .setPoolSizes(sizes));
+  const vk::DescriptorSetLayout layout = *layout_;
+  set_ = std::move(vk::raii::DescriptorSets(
+      ctx.device(), vk::DescriptorSetAllocateInfo{.descriptorPool = *pool_,
+                                                  .descriptorSetCount = 1,
+                                                  .pSetLayouts = &layout})[0]);
+}
+
+void DescriptorSet::write_buffer(uint32_t binding, const Buffer& buffer) {
+  const vk::DescriptorBufferInfo info{.buffer = buffer.handle(), .offset = 0, .range = VK_WHOLE_SIZE};
+  device_->updateDescriptorSets(
+      vk::WriteDescriptorSet{.dstSet = *set_, .dstBinding = binding, .descriptorCount = 1,
+                             .descriptorType = types_.at(binding), .pBufferInfo = &info},
+      {});
+}
+
+void DescriptorSet::write_image(uint32_t binding, vk::ImageView view, vk::Sampler sampler,
+                                vk::ImageLayout layout) {
+  const vk::DescriptorImageInfo info{.sampler = sampler, .imageView = view, .imageLayout = layout};
+  device_->updateDescriptorSets(
+      vk::WriteDescriptorSet{.dstSet = *set_, .dstBinding = binding, .descriptorCount = 1,
+                             .descriptorType = types_.at(binding), .pImageInfo = &info},
+      {});
+}
+
+ComputeKernel::ComputeKernel(const Context& ctx, std::span<const uint32_t> spirv,
+                             const std::vector<vk::DescriptorType>& bindings,
+                             uint32_t push_constant_bytes)
+    : descriptors_(ctx, bindings, vk::ShaderStageFlagBits::eCompute),
+      push_constant_bytes_(push_constant_bytes) {
+  const vk::PushConstantRange push{.stageFlags = vk::ShaderStageFlagBits::eCompute, .offset = 0,
+                                   .size = push_constant_bytes};
+  const vk::DescriptorSetLayout set_layout = descriptors_.layout();
+  layout_ = vk::raii::PipelineLayout(
+      ctx.device(), vk::PipelineLayoutCreateInfo{.setLayoutCount = 1,
+                                                 .pSetLayouts = &set_layout,
+                                                 .pushConstantRangeCount = push_constant_bytes ? 1u : 0u,
+                                                 .pPushConstantRanges = &push});
+  const auto module = make_shader_module(ctx, spirv);
+  pipeline_ = vk::raii::Pipeline(
+      ctx.device(), nullptr,
+      vk::ComputePipelineCreateInfo{
+          .stage = {.stage = vk::ShaderStageFlagBits::eCompute, .module = *module, .pName = "main"},
+          .layout = *layout_});
+}
+
+void ComputeKernel::dispatch(const vk::raii::CommandBuffer& cmd, const void* push_constants,
+                             uint32_t groups_x, uint32_t groups_y, uint32_t groups_z) const {
+  cmd.bindPipeline(vk::PipelineBindPoint::eCompute, *pipeline_);
+  cmd.bindDescriptorSets(vk::PipelineBindPoint::eCompute, *layout_, 0, descriptors_.set(), {});
+  if (push_constant_bytes_)
+    cmd.pushConstants<uint8_t>(*layout_, vk::ShaderStageFlagBits::eCompute, 0,
+                               {push_constant_bytes_, static_cast<const uint8_t*>(push_constants)});
+  cmd.dispatch(groups_x, groups_y, groups_z);
+}
+
+vk::raii::Sampler make_nearest_sampler(const Context& ctx) {
+  return vk::raii::Sampler(ctx.device(),
+                           vk::SamplerCreateInfo{.magFilter = vk::Filter::eNearest,
+                                                 .minFilter = vk::Filter::eNearest,
+                                                 .mipmapMode = vk::SamplerMipmapMode::eNearest,
+                                                 .addressModeU = vk::SamplerAddressMode::eClampToEdge,
+                                                 .addressModeV = vk::SamplerAddressMode::eClampToEdge,
+                                                 .addressModeW = vk::SamplerAddressMode::eClampToEdge,
+                                                 .maxLod = 0.0f});
+}
+
+}  // namespace posefree::vulkan

@@ -1,0 +1,59 @@
+// Pipelines with their descriptor set: compute kernels (one per compute shader, bound once to the
+// resources they work on) and the shader-module helper the render pipelines use.
+#pragma once
+
+#include <span>
+#include <string>
+#include <vector>
+
+#include "engine/vk/resources.h"
+
+namespace posefree::vulkan {
+
+vk::raii::ShaderModule make_shader_module(const Context& ctx, std::span<const uint32_t> spirv);
+
+// A descriptor set layout plus one descriptor set allocated from its own pool.
+class DescriptorSet {
+ public:
+  DescriptorSet() = default;
+  // `types[i]` is the descriptor type of binding i; `stages` those that read them.
+  DescriptorSet(const Context& ctx, const std::vector<vk::DescriptorType>& types,
+                vk::ShaderStageFlags stages);
+
+  void write_buffer(uint32_t binding, const Buffer& buffer);
+  void write_image(uint32_t binding, vk::ImageView view, vk::Sampler sampler,
+                   vk::ImageLayout layout);
+
+  vk::DescriptorSetLayout layout() const { return *layout_; }
+  vk::DescriptorSet set() const { return *set_; }
+
+ private:
+  const vk::raii::Device* device_ = nullptr;
+  std::vector<vk::DescriptorType> types_;
+  vk::raii::DescriptorSetLayout layout_{nullptr};
+  vk::raii::DescriptorPool pool_{nullptr};
+  vk::raii::DescriptorSet set_{nullptr};
+};
+
+// One compute shader with its bindings and push constants.
+class ComputeKernel {
+ public:
+  ComputeKernel() = default;
+  ComputeKernel(const Context& ctx, std::span<const uint32_t> spirv,
+                const std::vector<vk::DescriptorType>& bindings, uint32_t push_constant_bytes);
+
+  DescriptorSet& descriptors() { return descriptors_; }
+  void dispatch(const vk::raii::CommandBuffer& cmd, const void* push_constants, uint32_t groups_x,
+                uint32_t groups_y = 1, uint32_t groups_z = 1) const;
+
+ private:
+  DescriptorSet descriptors_;
+  uint32_t push_constant_bytes_ = 0;
+  vk::raii::PipelineLayout layout_{nullptr};
+  vk::raii::Pipeline pipeline_{nullptr};
+};
+
+// Nearest-neighbour sampler for texelFetch-style reads of attachments.
+vk::raii::Sampler make_nearest_sampler(const Context& ctx);
+
+}  // namespace posefree::vulkan

@@ -1,0 +1,189 @@
+#include "engine/vk/resources.h"
+
+#include <fmt/format.h>
+
+namespace posefree::vulkan {
+namespace {
+
+// Allocates memory for `requirements`, checking the heap first so that an oversized batch gets a
+// message naming the sizes instead of a bare VK_ERROR_OUT_OF_DEVICE_MEMORY.
+vk::raii::DeviceMemory allocate(const Context& ctx, const vk::MemoryRequirements& requirements,
+                                uint32_t memory_type, const std::string& what) {
+  const vk::DeviceSize heap = ctx.heap_size_of(memory_type);
+  if (requirements.size > heap)
+    throw VulkanError(fmt::format("{} needs {} but the device's memory heap holds {}: use a "
+                                  "smaller batch or resolution",
+                                  what, format_bytes(double(requirements.size)),
+                                  format_bytes(double(heap))));
+  try {
+    return vk::raii::DeviceMemory(ctx.device(),
+                                  vk::MemoryAllocateInfo{.allocationSize = requirements.size,
+                                                         .memoryTypeIndex = memory_type});
+  } catch (const vk::SystemError& e) {
+    throw VulkanError(fmt::format("allocating {} for {} failed ({}): use a smaller batch or "
+                                  "resolution",
+                                  format_bytes(double(requirements.size)), what, e.what()));
+  }
+}
+
+}  // namespace
+
+std::string format_bytes(double bytes) {
+  const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
+  int unit = 0;
+  while (bytes >= 1024.0 && unit < 4) {
+    bytes /= 1024.0;
+    ++unit;
+  }
+  return fmt::format("{:.1f} {}", bytes, units[unit]);
+}
+
+Buffer::Buffer(const Context& ctx, vk::DeviceSize size, vk::BufferUsageFlags usage, Memory memory,
+               const std::string& what)
+    : size_(size), device_(&ctx.device()) {
+  if (size == 0) throw VulkanError(what + ": cannot create an empty buffer");
+  if ((usage & vk::BufferUsageFlagBits::eStorageBuffer) && size > ctx.limits().maxStorageBufferRange)
+    throw VulkanError(fmt::format(
+        "{} needs {} but the device allows storage buffers of at most {}: use a smaller batch "
+        "or resolution",
+        what, format_bytes(double(size)), format_bytes(double(ctx.limits().maxStorageBufferRange))));
+  buffer_ = vk::raii::Buffer(ctx.device(), vk::BufferCreateInfo{.size = size, .usage = usage});
+  const auto requirements = buffer_.getMemoryRequirements();
+  using P = vk::MemoryPropertyFlagBits;
+  uint32_t type = 0;
+  switch (memory) {
+    case Memory::kDevice:
+      type = ctx.find_memory_type(requirements.memoryTypeBits, P::eDeviceLocal);
+      break;
+    case Memory::kHostRead:
+      type = ctx.find_memory_type(requirements.memoryTypeBits, P::eHostVisible, P::eHostCached);
+      break;
+    case Memory::kHostWrite:
+      type = ctx.find_memory_type(requirements.memoryTypeBits, P::eHostVisible | P::eHostCoherent);
+      break;
+  }
+  memory_ = allocate(ctx, requirements, type, what);
+  buffer_.bindMemory(*memory_, 0);
+  if (memory != Memory::kDevice) {
+    mapped_ = memory_.mapMemory(0, VK_WHOLE_SIZE);
+    // Without HOST_COHERENT, flush/invalidate make writes visible across host and device.
+    coherent_ = ctx.find_memory_type(1u << type, P::eHostCoherent) == type;
+  }
+}
+
+void Buffer::invalidate() const {
+  if (!mapped_ || coherent_) return;
+  device_->invalidateMappedMemoryRanges(
+      vk::MappedMemoryRange{.memory = *memory_, .offset = 0, .size = VK_WHOLE_SIZE});
+}
+
+void Buffer::flush() const {
+  if (!mapped_ || coherent_) return;
+  device_->flushMappedMemoryRanges(
+      vk::MappedMemoryRange{.memory = *memory_, .offset = 0, .size = VK_WHOLE_SIZE});
+}
+
+Image::Image(const Context& ctx, vk::Format format, uint32_t width, uint32_t height,
+             uint32_t layers, vk::ImageUsageFlags usage, vk::ImageAspectFlags aspect,
+             const std::string& what)
+    : format_(format), width_(width), height_(height), layers_(layers), aspect_(aspect) {
+  const auto& limits = ctx.limits();
+  if (width == 0 || height == 0 || layers == 0)
+    throw VulkanError(what + ": image size must be positive");
+  if (width > limits.maxImageDimension2D || height > limits.maxImageDimension2D ||
+      layers > limits.maxImageArrayLayers)
+    throw VulkanError(fmt::format(
+        "{} needs a {}x{}x{} image but the device allows {}x{} with {} layers: use a smaller "
+        "batch or resolution",
+        what, width, height, layers, limits.maxImageDimension2D, limits.maxImageDimension2D,
+        limits.maxImageArrayLayers));
+  image_ = vk::raii::Image(ctx.device(),
+                           vk::ImageCreateInfo{.imageType = vk::ImageType::e2D,
+                                               .format = format,
+                                               .extent = {width, height, 1},
+                                               .mipLevels = 1,
+                                               .arrayLayers = layers,
+                                               .samples = vk::SampleCountFlagBits::e1,
+                                               .tiling = vk::ImageTiling::eOptimal,
+                                               .usage = usage,
+                                               .initialLayout = vk::ImageLayout::eUndefined});
+  const auto requirements = image_.getMemoryRequirements();
+  memory_size_ = requirements.size;
+  memory_ = allocate(ctx, requirements,
+                     ctx.find_memory_type(requirements.memoryTypeBits,
+                                          vk::MemoryPropertyFlagBits::eDeviceLocal),
+                     what);
+  image_.bindMemory(*memory_, 0);
+  const vk::ImageSubresourceRange all{.aspectMask = aspect, .baseMipLevel = 0, .levelCount = 1,
+                                      .baseArrayLayer = 0, .layerCount = layers};
+  array_view_ = vk::raii::ImageView(
+      ctx.device(), vk::ImageViewCreateInfo{.image = *image_,
+                                            .viewType = vk::ImageViewType::e2DArray,
+                                            .format = format,
+                                            .subresourceRange = all});
+  auto first = all;
+  first.layerCount = 1;
+  view_ = vk::raii::ImageView(ctx.device(),
+                              vk::ImageViewCreateInfo{.image = *image_,
+                                                      .viewType = vk::ImageViewType::e2D,
+                                                      .format = format,
+                                                      .subresourceRange = first});
+}
+
+void image_barrier(const vk::raii::CommandBuffer& cmd, const Image& image, vk::ImageLayout from,
+                   vk::ImageLayout to, vk::PipelineStageFlags2 src_stage,
+                   vk::AccessFlags2 src_access, vk::PipelineStageFlags2 dst_stage,
+                   vk::AccessFlags2 dst_access) {
+  const vk::ImageMemoryBarrier2 barrier{
+      .srcStageMask = src_stage,
+      .srcAccessMask = src_access,
+      .dstStageMask = dst_stage,
+      .dstAccessMask = dst_access,
+      .oldLayout = from,
+      .newLayout = to,
+      .srcQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED,
+      .dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED,
+      .image = image.handle(),
+      .subresourceRange = {.aspectMask = image.aspect(), .baseMipLevel = 0, .levelCount = 1,
+                           .baseArrayLayer = 0, .layerCount = image.layers()}};
+  cmd.pipelineBarrier2(vk::DependencyInfo{.imageMemoryBarrierCount = 1,
+                                          .pImageMemoryBarriers = &barrier});
+}
+
+void memory_barrier(const vk::raii::CommandBuffer& cmd, vk::PipelineStageFlags2 src_stage,
+                    vk::AccessFlags2 src_access, vk::PipelineStageFlags2 dst_stage,
+                    vk::AccessFlags2 dst_access) {
+  const vk::MemoryBarrier2 barrier{.srcStageMask = src_stage, .srcAccessMask = src_access,
+                                   .dstStageMask = dst_stage, .dstAccessMask = dst_access};
+  cmd.pipelineBarrier2(vk::DependencyInfo{.memoryBarrierCount = 1, .pMemoryBarriers = &barrier});
+}
+
+}  // namespace posefree::vulkan
+
+namespace posefree::vulkan {
+
+void upload_into(Context& ctx, const Buffer& destination, vk::DeviceSize offset,
+                 std::span<const std::byte> bytes) {
+  if (bytes.empty()) return;
+  if (offset + bytes.size() > destination.size())
+    throw VulkanError("upload of " + format_bytes(double(bytes.size())) +
+                      " does not fit its destination buffer");
+  Buffer staging(ctx, bytes.size(), vk::BufferUsageFlagBits::eTransferSrc, Buffer::Memory::kHostWrite,
+                 "staging buffer");
+  std::memcpy(staging.mapped<std::byte>().data(), bytes.data(), bytes.size());
+  staging.flush();
+  ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    cmd.copyBuffer(staging.handle(), destination.handle(),
+                   vk::BufferCopy{.srcOffset = 0, .dstOffset = offset, .size = bytes.size()});
+  });
+}
+
+Buffer upload_buffer(Context& ctx, std::span<const std::byte> bytes, vk::BufferUsageFlags usage,
+                     const std::string& what) {
+  Buffer buffer(ctx, bytes.size(), usage | vk::BufferUsageFlagBits::eTransferDst,
+                Buffer::Memory::kDevice, what);
+  upload_into(ctx, buffer, 0, bytes);
+  return buffer;
+}
+
+}  // namespace posefree::vulkan

@@ -1,0 +1,101 @@
+// Buffers and images that own their device memory (one allocation each: the engine makes a few
+// large ones, so a sub-allocator would buy nothing here).
+#pragma once
+
+#include <cstring>
+#include <span>
+#include <string>
+
+#include "engine/vk/context.h"
+
+namespace posefree::vulkan {
+
+class Buffer {
+ public:
+  enum class Memory {
+    kDevice,    // device-local; written and read by the GPU only
+    kHostRead,  // host-visible, cached where possible: results the CPU reads
+    kHostWrite  // host-visible, coherent: inputs the CPU writes every frame
+  };
+
+  Buffer() = default;
+  // `what` names the buffer in error messages (e.g. "target masks").
+  Buffer(const Context& ctx, vk::DeviceSize size, vk::BufferUsageFlags usage, Memory memory,
+         const std::string& what);
+
+  vk::Buffer handle() const { return *buffer_; }
+  vk::DeviceSize size() const { return size_; }
+  bool is_mapped() const { return mapped_ != nullptr; }
+  // Host pointer of a host-visible buffer (on lavapipe every buffer is host memory).
+  template <typename T>
+  std::span<T> mapped() const {
+    return {static_cast<T*>(mapped_), size_t(size_ / sizeof(T))};
+  }
+  // Makes device writes visible to the host on non-coherent memory; no-op on coherent memory.
+  void invalidate() const;
+  void flush() const;
+
+ private:
+  vk::raii::Buffer buffer_{nullptr};
+  vk::raii::DeviceMemory memory_{nullptr};
+  vk::DeviceSize size_ = 0;
+  void* mapped_ = nullptr;
+  bool coherent_ = true;
+  const vk::raii::Device* device_ = nullptr;
+};
+
+// A 2D image (optionally layered) with one view covering all layers as a 2D array.
+class Image {
+ public:
+  Image() = default;
+  Image(const Context& ctx, vk::Format format, uint32_t width, uint32_t height, uint32_t layers,
+        vk::ImageUsageFlags usage, vk::ImageAspectFlags aspect, const std::string& what);
+
+  vk::Image handle() const { return *image_; }
+  vk::ImageView array_view() const { return *array_view_; }  // 2D array view, all layers
+  vk::ImageView view() const { return *view_; }              // 2D view of layer 0
+  vk::Format format() const { return format_; }
+  uint32_t width() const { return width_; }
+  uint32_t height() const { return height_; }
+  uint32_t layers() const { return layers_; }
+  vk::ImageAspectFlags aspect() const { return aspect_; }
+  vk::DeviceSize memory_size() const { return memory_size_; }
+
+ private:
+  vk::raii::Image image_{nullptr};
+  vk::raii::DeviceMemory memory_{nullptr};
+  vk::raii::ImageView array_view_{nullptr};
+  vk::raii::ImageView view_{nullptr};
+  vk::Format format_ = vk::Format::eUndefined;
+  uint32_t width_ = 0, height_ = 0, layers_ = 0;
+  vk::ImageAspectFlags aspect_;
+  vk::DeviceSize memory_size_ = 0;
+};
+
+// Layout transition + memory dependency for a whole image (synchronization2).
+void image_barrier(const vk::raii::CommandBuffer& cmd, const Image& image, vk::ImageLayout from,
+                   vk::ImageLayout to, vk::PipelineStageFlags2 src_stage,
+                   vk::AccessFlags2 src_access, vk::PipelineStageFlags2 dst_stage,
+                   vk::AccessFlags2 dst_access);
+
+// Global memory dependency (buffers).
+void memory_barrier(const vk::raii::CommandBuffer& cmd, vk::PipelineStageFlags2 src_stage,
+                    vk::AccessFlags2 src_access, vk::PipelineStageFlags2 dst_stage,
+                    vk::AccessFlags2 dst_access);
+
+// Human-readable byte count ("12.5 MiB") for messages and reports.
+std::string format_bytes(double bytes);
+
+}  // namespace posefree::vulkan
+
+namespace posefree::vulkan {
+
+// A device-local buffer holding `bytes`, filled through a staging buffer (one blocking submit).
+Buffer upload_buffer(Context& ctx, std::span<const std::byte> bytes, vk::BufferUsageFlags usage,
+                     const std::string& what);
+
+// Copies `bytes` into an existing device buffer at `offset` through a staging buffer.
+void upload_into(Context& ctx, const Buffer& destination, vk::DeviceSize offset,
+                 std::span<const std::byte> bytes);
+
+}  // namespace posefree::vulkan

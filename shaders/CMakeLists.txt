@@ -1,0 +1,28 @@
+# GLSL -> SPIR-V at build time, embedded as uint32_t arrays (generated headers), so no shader
+# file is looked up at run time. One shader file per pass; the stage is the file extension.
+set(POSEFREE_SHADERS
+  raster_triangles.comp
+  raster_pipeline.vert
+  raster_pipeline.frag
+  reduce_masks.comp
+  export_images.comp
+)
+set(generated_dir ${CMAKE_CURRENT_BINARY_DIR}/generated)
+file(MAKE_DIRECTORY ${generated_dir}/shaders)
+set(headers)
+foreach(src ${POSEFREE_SHADERS})
+  string(REPLACE "." "_" var ${src})
+  set(out ${generated_dir}/shaders/${src}.spv.h)
+  add_custom_command(
+    OUTPUT ${out}
+    COMMAND ${GLSLANG_VALIDATOR} --quiet -V --target-env vulkan1.2 -I${CMAKE_CURRENT_SOURCE_DIR}
+            --vn spv_${var} -o ${out} ${CMAKE_CURRENT_SOURCE_DIR}/${src}
+    DEPENDS ${src} gpu_layouts.h raster_common.glsl
+    WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
+    COMMENT "glslang: ${src}")
+  list(APPEND headers ${out})
+endforeach()
+add_custom_target(posefree_shader_headers DEPENDS ${headers})
+add_library(posefree_shaders INTERFACE)
+add_dependencies(posefree_shaders posefree_shader_headers)
+target_include_directories(posefree_shaders INTERFACE ${generated_dir} ${CMAKE_SOURCE_DIR})

@@ -1,0 +1,67 @@
+// Helpers for the GPU tests: render a batch and copy its images out, compare with the CPU
+// reference, and make pose sets.
+#pragma once
+
+#include <random>
+#include <vector>
+
+#include "engine/batch_renderer.h"
+#include "engine/cpu_raster.h"
+#include "engine/image_export.h"
+#include "engine/lod_fidelity.h"
+
+namespace posefree::testing {
+
+struct GpuImages {
+  int width = 0, height = 0, count = 0;
+  std::vector<uint8_t> mask;
+  std::vector<float> depth;
+  std::vector<uint8_t> color;
+};
+
+inline GpuImages render_on_gpu(vulkan::Context& ctx, const Mesh& mesh,
+                               const std::vector<Hypothesis>& hyps, int width, int height,
+                               Rasterizer rasterizer = Rasterizer::kCompute, bool color = false) {
+  GpuMesh gpu_mesh(ctx, mesh);
+  BatchRenderer renderer(ctx, {.width = width, .height = height, .max_batch = int(hyps.size()),
+                               .rasterizer = rasterizer});
+  ImageExporter exporter(ctx, renderer, {.mask = true, .depth = true, .color = color});
+  ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    renderer.record(cmd, gpu_mesh, hyps);
+    exporter.record(cmd);
+  });
+  const ImageBatchView v = exporter.images();
+  return {width, height, v.count, {v.mask.begin(), v.mask.end()}, {v.depth.begin(), v.depth.end()},
+          {v.color.begin(), v.color.end()}};
+}
+
+struct MaskAgreement {
+  size_t differing = 0;     // pixels set in exactly one of the two masks
+  size_t union_pixels = 0;  // pixels set in either
+  double fraction() const { return union_pixels ? double(differing) / union_pixels : 0.0; }
+};
+
+inline MaskAgreement compare_masks(std::span<const uint8_t> a, std::span<const uint8_t> b) {
+  MaskAgreement m;
+  for (size_t i = 0; i < a.size(); ++i) {
+    const bool x = a[i] != 0, y = b[i] != 0;
+    m.differing += x != y;
+    m.union_pixels += x || y;
+  }
+  return m;
+}
+
+// Random rotations, the object centred (with jitter) and spanning about `fill` of the raster.
+inline std::vector<Hypothesis> random_views(const Mesh& mesh, int count, int width, int height,
+                                            double fill, uint32_t seed) {
+  auto views = standard_views(mesh, std::max(width, height), count, fill);
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> jitter(0.0, 0.05 * std::max(width, height));
+  for (auto& h : views) {
+    h.K.cx = (width - 1) * 0.5 + jitter(rng);
+    h.K.cy = (height - 1) * 0.5 + jitter(rng);
+  }
+  return views;
+}
+
+}  // namespace posefree::testing

@@ -1,0 +1,275 @@
+// GPU masks and depth against the CPU reference rasteriser, on the LINEMOD meshes.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "tests/gpu_test_util.h"
+#include "tests/vk_test_env.h"
+
+namespace posefree {
+namespace {
+
+using testing::compare_masks;
+using testing::GpuImages;
+using testing::random_views;
+using testing::render_on_gpu;
+
+// Every test runs with both rasterisers: each must agree with the CPU reference.
+class BatchRendererTest : public testing::VulkanTest,
+                          public ::testing::WithParamInterface<Rasterizer> {
+ protected:
+  static const Mesh& ape() {
+    static const Mesh mesh = load_mesh(testing::lmo_model(1));
+    return mesh;
+  }
+  GpuImages render(const Mesh& mesh, const std::vector<Hypothesis>& hyps, int w, int h,
+                   bool color = false) {
+    return render_on_gpu(ctx(), mesh, hyps, w, h, GetParam(), color);
+  }
+};
+
+// Masks agree but for a sliver of edge pixels, and depth agrees where both are set.
+void expect_matches_cpu(const Mesh& mesh, const std::vector<Hypothesis>& hyps, const GpuImages& gpu,
+                        double max_mask_fraction = 0.002, double depth_tol_mm = 0.05) {
+  const auto cpu = cpu_rasterize(mesh, hyps, gpu.width, gpu.height);
+  const size_t pixels = size_t(gpu.width) * gpu.height;
+  size_t differing = 0, union_pixels = 0, depth_checked = 0, depth_bad = 0;
+  double worst_depth = 0;
+  for (int i = 0; i < gpu.count; ++i) {
+    const auto m = compare_masks(std::span(gpu.mask).subspan(i * pixels, pixels), cpu.mask_of(i));
+    differing += m.differing;
+    union_pixels += m.union_pixels;
+    // Per image, no more than a thin edge differs.
+    EXPECT_LE(m.differing, 8 + m.union_pixels / 100) << "hypothesis " << i;
+    const auto cd = cpu.depth_of(i);
+    for (size_t p = 0; p < pixels; ++p) {
+      const float g = gpu.depth[i * pixels + p];
+      if (g > 0 && cd[p] > 0) {
+        ++depth_checked;
+        const double err = std::abs(double(g) - cd[p]);
+        worst_depth = std::max(worst_depth, err);
+        // Where two surfaces meet, the nearest one can differ between implementations.
+        depth_bad += err > depth_tol_mm;
+      }
+    }
+  }
+  const double fraction = union_pixels ? double(differing) / union_pixels : 0;
+  ::testing::Test::RecordProperty("mask_differing_pixels", int(differing));
+  ::testing::Test::RecordProperty("mask_union_pixels", int(union_pixels));
+  std::printf("  masks: %zu of %zu union pixels differ (%.4f%%); depth: %zu of %zu pixels beyond "
+              "%.2f mm (worst %.3f mm)\n",
+              differing, union_pixels, 100 * fraction, depth_bad, depth_checked, depth_tol_mm,
+              worst_depth);
+  EXPECT_GT(union_pixels, 0u);
+  EXPECT_LE(fraction, max_mask_fraction);
+  EXPECT_LE(double(depth_bad), 0.001 * depth_checked + 2);
+}
+
+TEST_P(BatchRendererTest, SingleHypothesisMatchesCpu) {
+  const auto hyps = random_views(ape(), 1, 128, 128, 0.8, 1);
+  expect_matches_cpu(ape(), hyps, render(ape(), hyps, 128, 128));
+}
+
+TEST_P(BatchRendererTest, SevenHypothesesNonSquareMatchCpu) {
+  const auto hyps = random_views(ape(), 7, 96, 64, 0.7, 2);
+  expect_matches_cpu(ape(), hyps, render(ape(), hyps, 96, 64));
+}
+
+TEST_P(BatchRendererTest, Batch256MatchesCpu) {
+  const auto hyps = random_views(ape(), 256, 128, 128, 0.8, 3);
+  expect_matches_cpu(ape(), hyps, render(ape(), hyps, 128, 128));
+}
+
+TEST_P(BatchRendererTest, Batch1024MatchesCpu) {
+  const auto hyps = random_views(ape(), 1024, 64, 48, 0.8, 4);
+  expect_matches_cpu(ape(), hyps, render(ape(), hyps, 64, 48));
+}
+
+// Real LM-O ground-truth poses in the real 640x480 camera, for every mesh of the sample.
+TEST_P(BatchRendererTest, RealPosesOfEveryObjectMatchCpu) {
+  std::ifstream f(std::string(POSEFREE_LMO_DIR) + "/test/000002/scene_gt.json");
+  ASSERT_TRUE(f) << "LM-O sample missing";
+  const auto gt = nlohmann::json::parse(f);
+  const Intrinsics K{572.4114, 573.57043, 325.2611, 242.04899};
+  for (int obj : {1, 5, 6, 8, 9, 11}) {
+    const Mesh mesh = load_mesh(testing::lmo_model(obj));
+    std::vector<Hypothesis> hyps;
+    for (const auto& [im, annotations] : gt.items()) {
+      for (const auto& a : annotations)
+        if (a["obj_id"] == obj && hyps.size() < 3)
+          hyps.push_back({pose_from_bop(a["cam_R_m2c"].get<std::array<double, 9>>(),
+                                        a["cam_t_m2c"].get<std::array<double, 3>>()),
+                          K, -1});
+    }
+    ASSERT_EQ(hyps.size(), 3u) << "object " << obj;
+    SCOPED_TRACE("object " + std::to_string(obj));
+    expect_matches_cpu(mesh, hyps, render(mesh, hyps, 640, 480));
+  }
+}
+
+// A crop rendered at the crop's intrinsics is the same picture as the window cut out of a full
+// render (at the same pixel scale) and, zoomed, still matches the CPU reference.
+TEST_P(BatchRendererTest, CropsRenderTheWindowDirectly) {
+  const Intrinsics K{572.4114, 573.57043, 325.2611, 242.04899};
+  Hypothesis full = random_views(ape(), 1, 640, 480, 0.2, 5)[0];
+  full.K = K;
+  full.pose.t = full.pose.t * (1.0 / full.pose.t.z) * 600.0;  // ape ~100 px across
+  full.pose.t.x += 40;
+  const Window window{300, 200, 160, 120};
+  Hypothesis crop = full;
+  crop.K = crop_intrinsics(K, window, 160, 120);
+  const auto big = render(ape(), {full}, 640, 480);
+  const auto small = render(ape(), {crop}, 160, 120);
+  size_t differing = 0, inside = 0;
+  for (int y = 0; y < 120; ++y)
+    for (int x = 0; x < 160; ++x) {
+      const bool a = big.mask[size_t(y + 200) * 640 + (x + 300)] != 0;
+      const bool b = small.mask[size_t(y) * 160 + x] != 0;
+      differing += a != b;
+      inside += a;
+    }
+  EXPECT_GT(inside, 500u);
+  EXPECT_LE(differing, inside / 200 + 2);
+  // Zoomed 2x into a smaller window: matches the CPU reference at the same intrinsics.
+  Hypothesis zoom = full;
+  zoom.K = crop_intrinsics(K, Window{310, 210, 120, 90}, 240, 180);
+  expect_matches_cpu(ape(), {zoom}, render(ape(), {zoom}, 240, 180));
+}
+
+TEST_P(BatchRendererTest, DepthIsCameraZInMillimetres) {
+  // A camera-facing square at Z = 500 mm: depth exactly 500 wherever it is drawn.
+  Mesh quad;
+  quad.name = "quad";
+  quad.positions = {{-50, -50, 0}, {50, -50, 0}, {50, 50, 0}, {-50, 50, 0}};
+  quad.normals.assign(4, {0, 0, -1});
+  quad.colors.assign(4, {1, 1, 1});
+  quad.indices = {0, 1, 2, 0, 2, 3};
+  Hypothesis h;
+  h.pose.t = {0, 0, 500};
+  h.K = {200, 200, 63.5, 63.5};
+  const auto gpu = render(quad, {h}, 128, 128);
+  // 100 mm at 500 mm with f = 200 px: 40 px wide, centred.
+  size_t area = 0;
+  for (size_t p = 0; p < gpu.mask.size(); ++p)
+    if (gpu.mask[p]) {
+      ++area;
+      EXPECT_NEAR(gpu.depth[p], 500.0f, 1e-3f);
+    } else {
+      EXPECT_EQ(gpu.depth[p], 0.0f);
+    }
+  EXPECT_EQ(area, 40u * 40u);
+}
+
+TEST_P(BatchRendererTest, BehindCameraAndOffScreenDrawNothing) {
+  auto hyps = random_views(ape(), 3, 128, 128, 0.8, 6);
+  hyps[0].pose.t.z = -hyps[0].pose.t.z;  // behind the camera
+  hyps[1].pose.t.x += 5000;              // far right, outside the raster
+  hyps[2].pose.t.y -= 5000;              // far above
+  const auto gpu = render(ape(), hyps, 128, 128);
+  for (uint8_t m : gpu.mask) EXPECT_EQ(m, 0);
+  for (float d : gpu.depth) EXPECT_EQ(d, 0.0f);
+}
+
+TEST_P(BatchRendererTest, PartlyOffScreenKeepsOnlyVisiblePixels) {
+  auto hyps = random_views(ape(), 4, 128, 128, 0.8, 7);
+  hyps[0].K.cx = 0;    // centred on the left edge
+  hyps[1].K.cx = 127;  // right edge
+  hyps[2].K.cy = 0;    // top edge
+  hyps[3].K.cy = 127;  // bottom edge
+  const auto gpu = render(ape(), hyps, 128, 128);
+  // Neighbouring tiles of the atlas stay untouched: each image matches its own CPU render.
+  expect_matches_cpu(ape(), hyps, gpu);
+}
+
+TEST_P(BatchRendererTest, NearPlaneCrossingMatchesCpu) {
+  auto hyps = random_views(ape(), 4, 128, 128, 0.8, 8);
+  for (auto& h : hyps) {
+    const glm::dvec3 centre_cam = h.pose.t;
+    h.pose.t += glm::dvec3(0, 0, 25.0 - centre_cam.z);  // centre 25 mm away: crosses near = 10
+  }
+  const auto gpu = render(ape(), hyps, 128, 128);
+  size_t drawn = 0;
+  for (uint8_t m : gpu.mask) drawn += m != 0;
+  EXPECT_GT(drawn, 0u);
+  for (float d : gpu.depth)
+    if (d > 0) EXPECT_GE(d, kDefaultNearMm * 0.999f);
+  expect_matches_cpu(ape(), hyps, gpu, 0.005);
+}
+
+TEST_P(BatchRendererTest, DegenerateTrianglesChangeNothing) {
+  Mesh mesh = ape();
+  const uint32_t v = uint32_t(mesh.vertex_count());
+  mesh.positions.push_back(mesh.positions[0]);
+  mesh.positions.push_back(mesh.positions[0] + glm::vec3(1, 1, 1));
+  mesh.positions.push_back(mesh.positions[0] + glm::vec3(2, 2, 2));  // collinear
+  for (int i = 0; i < 3; ++i) {
+    mesh.normals.push_back({0, 0, 1});
+    mesh.colors.push_back({1, 1, 1});
+  }
+  mesh.indices.insert(mesh.indices.end(), {0, 0, 0, v, v, v + 1, v, v + 1, v + 2});
+  const auto hyps = random_views(ape(), 8, 96, 96, 0.8, 9);
+  const auto with = render(mesh, hyps, 96, 96);
+  const auto without = render(ape(), hyps, 96, 96);
+  EXPECT_EQ(with.mask, without.mask);
+}
+
+TEST_P(BatchRendererTest, ColourFollowsVertexColours) {
+  const auto hyps = random_views(ape(), 2, 96, 96, 0.8, 10);
+  const auto gpu = render(ape(), hyps, 96, 96, true);
+  double r = 0, g = 0, b = 0;
+  size_t n = 0;
+  for (size_t p = 0; p < gpu.mask.size(); ++p) {
+    const uint8_t* c = &gpu.color[3 * p];
+    if (gpu.mask[p]) {
+      r += c[0], g += c[1], b += c[2], ++n;
+    } else {
+      EXPECT_EQ(c[0] + c[1] + c[2], 0) << "background must be black";
+    }
+  }
+  ASSERT_GT(n, 0u);
+  // The LINEMOD ape is brown-red: red dominates.
+  EXPECT_GT(r / n, 1.3 * (b / n));
+  EXPECT_GT(r / n, 40.0);
+}
+
+TEST_P(BatchRendererTest, BadInputIsRejectedWithAMessage) {
+  GpuMesh mesh(ctx(), ape());
+  BatchRenderer renderer(ctx(), {.width = 64, .height = 64, .max_batch = 4, .rasterizer = GetParam()});
+  auto hyps = random_views(ape(), 5, 64, 64, 0.8, 11);
+  auto record = [&](std::span<const Hypothesis> batch) {
+    ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) { renderer.record(cmd, mesh, batch); });
+  };
+  EXPECT_THROW(record(hyps), std::invalid_argument);  // 5 > max_batch 4
+  EXPECT_THROW(record({}), std::invalid_argument);
+  hyps[0].pose.t.x = std::nan("");
+  try {
+    record(std::span(hyps).first(1));
+    FAIL() << "NaN pose accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("invalid pose"), std::string::npos) << e.what();
+  }
+  hyps[1].K.fx = 0;
+  EXPECT_THROW(record(std::span(hyps).subspan(1, 1)), std::invalid_argument);
+  // Too large for the device's image limit: a message naming the sizes, not a crash.
+  try {
+    BatchRenderer huge(ctx(), {.width = 1024, .height = 1024, .max_batch = 1024, .rasterizer = GetParam()});
+    FAIL() << "oversized atlas accepted";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("1024"), std::string::npos) << e.what();
+  }
+  Mesh broken = ape();
+  broken.indices.push_back(uint32_t(broken.vertex_count()) + 5);
+  broken.indices.push_back(0);
+  broken.indices.push_back(1);
+  EXPECT_THROW(GpuMesh(ctx(), broken), MeshError);
+}
+
+INSTANTIATE_TEST_SUITE_P(Rasterizers, BatchRendererTest,
+                         ::testing::Values(Rasterizer::kCompute, Rasterizer::kPipeline),
+                         [](const auto& info) { return to_string(info.param); });
+
+}  // namespace
+}  // namespace posefree

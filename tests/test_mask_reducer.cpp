@@ -1,0 +1,184 @@
+// GPU reductions equal CPU counts over the GPU's own masks, exactly.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "engine/mask_reducer.h"
+#include "engine/target_masks.h"
+#include "tests/gpu_test_util.h"
+#include "tests/vk_test_env.h"
+
+namespace posefree {
+namespace {
+
+using testing::random_views;
+
+class MaskReducerTest : public testing::VulkanTest {
+ protected:
+  static const Mesh& ape() {
+    static const Mesh mesh = load_mesh(testing::lmo_model(1));
+    return mesh;
+  }
+
+  // Renders `hyps`, reduces against `targets`, exports the masks; checks every statistic against
+  // compute_mask_stats on the exported mask and the host copy of the target.
+  void check(const std::vector<Hypothesis>& hyps, int width, int height,
+             const std::vector<std::vector<uint8_t>>& host_targets, TargetMasks* targets) {
+    GpuMesh mesh(ctx(), ape());
+    BatchRenderer renderer(ctx(), {.width = width, .height = height, .max_batch = int(hyps.size())});
+    MaskReducer reducer(ctx(), renderer, targets);
+    ImageExporter exporter(ctx(), renderer, {.mask = true});
+    ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+      renderer.record(cmd, mesh, hyps);
+      reducer.record(cmd);
+      exporter.record(cmd);
+    });
+    const auto gpu = reducer.results();
+    const auto images = exporter.images();
+    ASSERT_EQ(gpu.size(), hyps.size());
+    for (size_t i = 0; i < hyps.size(); ++i) {
+      const int t = hyps[i].target;
+      const auto cpu = compute_mask_stats(
+          images.mask_of(int(i)), t >= 0 ? std::span<const uint8_t>(host_targets[t]) : std::span<const uint8_t>{},
+          width, height);
+      SCOPED_TRACE("hypothesis " + std::to_string(i));
+      EXPECT_EQ(gpu[i].area, cpu.area);
+      EXPECT_EQ(gpu[i].target_area, cpu.target_area);
+      EXPECT_EQ(gpu[i].intersection, cpu.intersection);
+      EXPECT_EQ(gpu[i].union_area, cpu.union_area);
+      EXPECT_EQ(gpu[i].bbox, cpu.bbox);
+      ASSERT_EQ(gpu[i].centroid.has_value(), cpu.centroid.has_value());
+      if (cpu.centroid) {
+        EXPECT_DOUBLE_EQ(gpu[i].centroid->x, cpu.centroid->x);
+        EXPECT_DOUBLE_EQ(gpu[i].centroid->y, cpu.centroid->y);
+      }
+      EXPECT_FALSE(std::isnan(gpu[i].iou()));
+    }
+  }
+
+  // n hypotheses against 5 uploaded targets (one of them empty) and none.
+  void check_uploaded(int n, int width, int height, uint32_t seed);
+};
+
+// Random blobs as uploaded targets (as masks from files or a segmenter would be).
+std::vector<std::vector<uint8_t>> random_targets(int count, int width, int height, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::vector<std::vector<uint8_t>> out;
+  for (int t = 0; t < count; ++t) {
+    std::vector<uint8_t> m(size_t(width) * height, 0);
+    std::uniform_real_distribution<double> u(0, 1);
+    const double cx = u(rng) * width, cy = u(rng) * height, r = (0.1 + 0.3 * u(rng)) * width;
+    for (int y = 0; y < height; ++y)
+      for (int x = 0; x < width; ++x)
+        if ((x - cx) * (x - cx) + (y - cy) * (y - cy) < r * r) m[size_t(y) * width + x] = 1 + t % 200;
+    out.push_back(std::move(m));
+  }
+  if (count > 1) std::fill(out[1].begin(), out[1].end(), 0);  // an empty target mask
+  return out;
+}
+
+void MaskReducerTest::check_uploaded(int n, int width, int height, uint32_t seed) {
+  const int target_count = 5;
+  const auto host = random_targets(target_count, width, height, seed);
+  TargetMasks targets(ctx(), width, height, target_count);
+  std::vector<uint8_t> all;
+  for (const auto& m : host) all.insert(all.end(), m.begin(), m.end());
+  targets.upload(0, all);
+  auto hyps = random_views(ape(), n, width, height, 0.8, seed);
+  for (int i = 0; i < n; ++i) hyps[i].target = (i % 6) - 1;  // -1 (none) and each target
+  check(hyps, width, height, host, &targets);
+}
+
+TEST_F(MaskReducerTest, UploadedTargetsN1) { check_uploaded(1, 64, 64, 1); }
+TEST_F(MaskReducerTest, UploadedTargetsN7NonSquare) { check_uploaded(7, 80, 48, 2); }
+TEST_F(MaskReducerTest, UploadedTargetsN256) { check_uploaded(256, 128, 128, 3); }
+TEST_F(MaskReducerTest, UploadedTargetsN1024) { check_uploaded(1024, 64, 64, 4); }
+
+// Targets rendered from poses straight into their slots: a hypothesis at its target's pose has
+// IoU exactly 1; the host copy of the target for the CPU check is the same render, exported.
+TEST_F(MaskReducerTest, TargetsRenderedFromPoses) {
+  const int w = 96, h = 72;
+  auto target_poses = random_views(ape(), 3, w, h, 0.8, 5);
+  GpuMesh mesh(ctx(), ape());
+  BatchRenderer renderer(ctx(), {.width = w, .height = h, .max_batch = 3});
+  ImageExporter exporter(ctx(), renderer, {.mask = true});
+  TargetMasks targets(ctx(), w, h, 4);
+  ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    renderer.record(cmd, mesh, target_poses);
+    targets.record_store(cmd, renderer, 1);  // slots 1..3; slot 0 stays as uploaded below
+    exporter.record(cmd);
+  });
+  std::vector<std::vector<uint8_t>> host(4, std::vector<uint8_t>(size_t(w) * h, 0));
+  for (int i = 0; i < 3; ++i) {
+    const auto m = exporter.images().mask_of(i);
+    host[i + 1].assign(m.begin(), m.end());
+  }
+  targets.upload(0, host[0]);
+  auto hyps = random_views(ape(), 8, w, h, 0.8, 6);
+  for (int i = 0; i < 3; ++i) hyps[i] = target_poses[i];
+  for (int i = 0; i < 8; ++i) hyps[i].target = i < 3 ? i + 1 : i % 4;
+  check(hyps, w, h, host, &targets);
+
+  BatchRenderer r2(ctx(), {.width = w, .height = h, .max_batch = 3});
+  MaskReducer reducer(ctx(), r2, &targets);
+  for (int i = 0; i < 3; ++i) target_poses[i].target = i + 1;
+  ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    r2.record(cmd, mesh, target_poses);
+    reducer.record(cmd);
+  });
+  for (const MaskStats& s : reducer.results()) {
+    EXPECT_GT(s.area, 100u);
+    EXPECT_DOUBLE_EQ(s.iou(), 1.0);
+  }
+}
+
+TEST_F(MaskReducerTest, EmptyMaskHasNoCentroidAndZeroIou) {
+  auto hyps = random_views(ape(), 2, 64, 64, 0.8, 7);
+  hyps[0].pose.t.z = -500;  // behind the camera
+  hyps[1].pose.t.x = 1e5;   // off-screen
+  for (auto& h : hyps) h.target = 0;
+  const auto host = random_targets(1, 64, 64, 8);
+  TargetMasks targets(ctx(), 64, 64, 1);
+  targets.upload(0, host[0]);
+  GpuMesh mesh(ctx(), ape());
+  BatchRenderer renderer(ctx(), {.width = 64, .height = 64, .max_batch = 2});
+  MaskReducer reducer(ctx(), renderer, &targets);
+  ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    renderer.record(cmd, mesh, hyps);
+    reducer.record(cmd);
+  });
+  for (const MaskStats& s : reducer.results()) {
+    EXPECT_EQ(s.area, 0u);
+    EXPECT_EQ(s.intersection, 0u);
+    EXPECT_EQ(s.union_area, s.target_area);
+    EXPECT_EQ(s.iou(), 0.0);
+    EXPECT_FALSE(s.centroid.has_value());
+    EXPECT_FALSE(s.bbox.has_value());
+  }
+}
+
+TEST_F(MaskReducerTest, UnknownTargetIsRejected) {
+  GpuMesh mesh(ctx(), ape());
+  BatchRenderer renderer(ctx(), {.width = 32, .height = 32, .max_batch = 2});
+  TargetMasks targets(ctx(), 32, 32, 2);
+  MaskReducer reducer(ctx(), renderer, &targets);
+  auto hyps = random_views(ape(), 1, 32, 32, 0.8, 9);
+  hyps[0].target = 2;
+  EXPECT_THROW(ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    renderer.record(cmd, mesh, hyps);
+    reducer.record(cmd);
+  }),
+               std::invalid_argument);
+  EXPECT_THROW(targets.upload(1, std::vector<uint8_t>(2 * 32 * 32)), std::invalid_argument);
+  EXPECT_THROW(targets.upload(0, std::vector<uint8_t>(100)), std::invalid_argument);
+  MaskReducer without_targets(ctx(), renderer, nullptr);
+  hyps[0].target = 0;
+  EXPECT_THROW(ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    renderer.record(cmd, mesh, hyps);
+    without_targets.record(cmd);
+  }),
+               std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace posefree

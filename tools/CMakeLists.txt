@@ -1,0 +1,9 @@
+add_executable(posefree
+  main.cpp
+  plot.cpp
+  poses_file.cpp
+  cmd_render.cpp
+  cmd_bench_render.cpp
+)
+target_compile_definitions(posefree PRIVATE POSEFREE_ASSETS_DIR="${CMAKE_SOURCE_DIR}/assets")
+target_link_libraries(posefree PRIVATE posefree_engine nlohmann_json::nlohmann_json CLI11::CLI11 PNG::PNG)

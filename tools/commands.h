@@ -1,0 +1,14 @@
+// Subcommands of the `posefree` executable; each registers its options and its run function.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace posefree::cli {
+
+void add_render_command(CLI::App& app);
+void add_bench_render_command(CLI::App& bench);
+
+// Default mesh of commands that have a built-in example (shipped in assets/).
+std::string default_mesh_path();
+
+}  // namespace posefree::cli

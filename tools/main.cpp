@@ -1,0 +1,46 @@
+// posefree: 6D pose refinement with reinforcement learning from 2D masks.
+#include <spdlog/spdlog.h>
+
+#include <cstdlib>
+#include <exception>
+#include <filesystem>
+
+#include "tools/commands.h"
+
+#ifndef POSEFREE_ASSETS_DIR
+#define POSEFREE_ASSETS_DIR "assets"
+#endif
+
+namespace posefree::cli {
+
+std::string default_mesh_path() {
+  if (const char* env = std::getenv("POSEFREE_ASSETS")) return std::string(env) + "/toy_figure.ply";
+  return std::string(POSEFREE_ASSETS_DIR) + "/toy_figure.ply";
+}
+
+}  // namespace posefree::cli
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "posefree: batched Vulkan rendering and reinforcement-learning pose refinement from masks.\n"
+      "Poses are object-to-camera (R, t in mm), OpenCV camera, BOP file conventions."};
+  app.require_subcommand(1);
+  bool verbose = false;
+  app.add_flag("-v,--verbose", verbose, "Debug logging");
+  posefree::cli::add_render_command(app);
+  auto* bench = app.add_subcommand("bench", "Benchmarks that print figures (tables, JSON, charts)");
+  bench->require_subcommand(1);
+  posefree::cli::add_bench_render_command(*bench);
+  app.parse_complete_callback([&] {
+    spdlog::set_level(verbose ? spdlog::level::debug : spdlog::level::info);
+  });
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return 1;
+  }
+  return 0;
+}

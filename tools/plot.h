@@ -1,0 +1,26 @@
+// Small charts written as PNG (and SVG) without external plotting tools: line charts with
+// labelled axes, log-scale option and a legend, enough for benchmark and training-curve figures.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace posefree::plot {
+
+struct Series {
+  std::string label;
+  std::vector<double> x, y;
+};
+
+struct LineChart {
+  std::string title, x_label, y_label;
+  bool log_x = false, log_y = false;
+  std::vector<Series> series;
+  int width = 900, height = 560;
+};
+
+// Writes `chart` to `path` (.png or .svg by extension). Throws std::runtime_error on failure.
+void write_chart(const LineChart& chart, const std::filesystem::path& path);
+
+}  // namespace posefree::plot
