@@ -1,5 +1,6 @@
 #include "engine/batch_renderer.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -80,8 +81,12 @@ Rasterizer parse_rasterizer(const std::string& name) {
 
 std::string to_string(Rasterizer r) { return r == Rasterizer::kCompute ? "compute" : "pipeline"; }
 
+// Scratch space per buffer (projected vertices, clip list); batches that need more run in
+// several passes within the same submission.
+constexpr vk::DeviceSize kScratchBudget = 64ull << 20;
+
 BatchRenderer::BatchRenderer(vulkan::Context& ctx, const RendererOptions& options)
-    : options_(options) {
+    : options_(options), ctx_(&ctx) {
   if (options.width <= 0 || options.height <= 0 || options.max_batch <= 0)
     throw std::invalid_argument("renderer: width, height and max_batch must be positive");
   if (!(options.near_mm > 0.0f))
@@ -111,12 +116,17 @@ BatchRenderer::BatchRenderer(vulkan::Context& ctx, const RendererOptions& option
                                vulkan::Buffer::Memory::kDevice,
                                "visibility buffer (" + batch_text(options) + ")");
   if (options.rasterizer == Rasterizer::kCompute) {
-    raster_ = vulkan::ComputeKernel(ctx, shaders::raster_triangles_comp(),
-                                    {DT::eStorageBuffer, DT::eStorageBuffer, DT::eStorageBuffer,
-                                     DT::eStorageBuffer},
+    const auto storage = [](int n) { return std::vector<DT>(n, DT::eStorageBuffer); };
+    transform_ = vulkan::ComputeKernel(ctx, shaders::transform_vertices_comp(), storage(3),
+                                       sizeof(gpu::RasterPush));
+    raster_ = vulkan::ComputeKernel(ctx, shaders::raster_triangles_comp(), storage(4),
                                     sizeof(gpu::RasterPush));
-    raster_.descriptors().write_buffer(0, hypotheses_);
-    raster_.descriptors().write_buffer(3, visibility_);
+    clip_ = vulkan::ComputeKernel(ctx, shaders::clip_triangles_comp(), storage(5),
+                                  sizeof(gpu::RasterPush));
+    transform_.descriptors().write_buffer(0, hypotheses_);
+    raster_.descriptors().write_buffer(1, visibility_);
+    clip_.descriptors().write_buffer(0, hypotheses_);
+    clip_.descriptors().write_buffer(3, visibility_);
     return;
   }
   if (!ctx.has_fragment_atomics())
@@ -183,20 +193,68 @@ void BatchRenderer::record(const vk::raii::CommandBuffer& cmd, const GpuMesh& me
     record_pipeline(cmd, mesh);
 }
 
-void BatchRenderer::record_compute(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh) {
-  // Safe to rebind: every submission is waited for before the next is recorded.
+int BatchRenderer::hypotheses_per_pass(const GpuMesh& mesh) {
+  // Per hypothesis: its projected vertices, and room for every triangle in the clip list (the
+  // worst case, an object across the near plane at close range, must not drop triangles).
+  const vk::DeviceSize vertex_bytes = mesh.vertex_count() * sizeof(gpu::ScreenVertexGpu);
+  const vk::DeviceSize clip_bytes = mesh.triangle_count() * 2 * sizeof(uint32_t);
+  const vk::DeviceSize budget =
+      std::min<vk::DeviceSize>(kScratchBudget, ctx_->limits().maxStorageBufferRange - 16);
+  const int per_pass = int(std::clamp<vk::DeviceSize>(budget / std::max(vertex_bytes, clip_bytes), 1,
+                                                      options_.max_batch));
+  // Safe to reallocate and rebind: every submission is waited for before the next is recorded.
+  if (screen_vertices_.size() < per_pass * vertex_bytes) {
+    screen_vertices_ = vulkan::Buffer(*ctx_, per_pass * vertex_bytes,
+                                      vk::BufferUsageFlagBits::eStorageBuffer,
+                                      vulkan::Buffer::Memory::kDevice, "projected vertices");
+    transform_.descriptors().write_buffer(2, screen_vertices_);
+    raster_.descriptors().write_buffer(2, screen_vertices_);
+  }
+  if (clip_list_.size() < 16 + per_pass * clip_bytes) {
+    using U = vk::BufferUsageFlagBits;
+    clip_list_ = vulkan::Buffer(*ctx_, 16 + per_pass * clip_bytes,
+                                U::eStorageBuffer | U::eIndirectBuffer | U::eTransferDst,
+                                vulkan::Buffer::Memory::kDevice, "clip list");
+    raster_.descriptors().write_buffer(3, clip_list_);
+    clip_.descriptors().write_buffer(4, clip_list_);
+  }
   if (bound_mesh_ != &mesh) {
-    raster_.descriptors().write_buffer(1, mesh.positions());
-    raster_.descriptors().write_buffer(2, mesh.indices());
+    transform_.descriptors().write_buffer(1, mesh.positions());
+    raster_.descriptors().write_buffer(0, mesh.indices());
+    clip_.descriptors().write_buffer(1, mesh.positions());
+    clip_.descriptors().write_buffer(2, mesh.indices());
     bound_mesh_ = &mesh;
   }
+  return per_pass;
+}
+
+void BatchRenderer::record_compute(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh) {
+  const int per_pass = hypotheses_per_pass(mesh);
+  const uint32_t vertices = uint32_t(mesh.vertex_count());
+  const uint32_t triangles = uint32_t(mesh.triangle_count());
   vulkan::memory_barrier(cmd, S::eClear, A::eTransferWrite, S::eComputeShader,
                          A::eShaderStorageRead | A::eShaderStorageWrite);
-  const uint32_t triangles = uint32_t(mesh.triangle_count());
-  const gpu::RasterPush push{glm::ivec4(options_.width, options_.height, 0, 0),
-                             glm::ivec4(int(triangles), batch_size_, 0, 0),
-                             glm::vec4(options_.near_mm, 0, 0, 0)};
-  raster_.dispatch(cmd, &push, (triangles + 63) / 64, uint32_t(batch_size_));
+  for (int first = 0; first < batch_size_; first += per_pass) {
+    const int count = std::min(per_pass, batch_size_ - first);
+    const gpu::RasterPush push{glm::ivec4(options_.width, options_.height, 0, 0),
+                               glm::ivec4(int(triangles), count, first, int(vertices)),
+                               glm::vec4(options_.near_mm, 0, 0, 0)};
+    // The previous pass still reads the projected vertices and the clip list.
+    vulkan::memory_barrier(cmd, S::eComputeShader | S::eDrawIndirect,
+                           A::eShaderStorageRead | A::eIndirectCommandRead,
+                           S::eComputeShader | S::eCopy, A::eShaderStorageWrite | A::eTransferWrite);
+    const std::array<uint32_t, 4> empty_list{0, 1, 1, 0};  // dispatch (0, 1, 1), count 0
+    cmd.updateBuffer<uint32_t>(clip_list_.handle(), 0, empty_list);
+    transform_.dispatch(cmd, &push, (vertices + 255) / 256, uint32_t(count));
+    vulkan::memory_barrier(cmd, S::eComputeShader | S::eCopy,
+                           A::eShaderStorageWrite | A::eTransferWrite, S::eComputeShader,
+                           A::eShaderStorageRead | A::eShaderStorageWrite);
+    raster_.dispatch(cmd, &push, (triangles + 255) / 256, uint32_t(count));
+    vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite,
+                           S::eComputeShader | S::eDrawIndirect,
+                           A::eShaderStorageRead | A::eShaderStorageWrite | A::eIndirectCommandRead);
+    clip_.dispatch_indirect(cmd, &push, clip_list_);
+  }
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader,
                          A::eShaderStorageRead);
 }

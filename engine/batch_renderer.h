@@ -4,8 +4,10 @@
 // derived from it by later passes in the same submission; nothing is read back here.
 //
 // Two rasterisers fill it, with the same conventions as the CPU reference (engine/cpu_raster.h):
-//  - kCompute: a compute shader, one invocation per (triangle, hypothesis). On llvmpipe it is
-//    several times faster than the fixed-function path, whose triangle setup is single-threaded.
+//  - kCompute: compute passes: one invocation per (vertex, hypothesis) to transform and
+//    project, one per (triangle, hypothesis) to rasterise, and an indirect pass for the few
+//    triangles that need clipping. On llvmpipe it is several times faster than the
+//    fixed-function path, whose triangle setup is single-threaded.
 //  - kPipeline: the fixed-function pipeline, instanced into the tiles of an attachment-less
 //    atlas (engine/atlas.h), the fragment shader writing the buffer. The conventional baseline,
 //    and the natural choice on real GPUs for large triangles.
@@ -56,6 +58,7 @@ class BatchRenderer {
  private:
   void write_hypotheses(std::span<const Hypothesis> hypotheses);
   void record_compute(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh);
+  int hypotheses_per_pass(const GpuMesh& mesh);
   void record_pipeline(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh);
 
   RendererOptions options_;
@@ -65,7 +68,10 @@ class BatchRenderer {
   vulkan::Buffer hypotheses_;
   vulkan::Buffer visibility_;
   // kCompute
-  vulkan::ComputeKernel raster_;
+  vulkan::Context* ctx_ = nullptr;
+  vulkan::ComputeKernel transform_, raster_, clip_;
+  vulkan::Buffer screen_vertices_;  // [hypotheses per pass][vertices] ScreenVertexGpu
+  vulkan::Buffer clip_list_;        // indirect dispatch args, count, (hypothesis, triangle) pairs
   const GpuMesh* bound_mesh_ = nullptr;
   // kPipeline
   AtlasGeometry atlas_;

@@ -45,6 +45,7 @@ GpuMesh::GpuMesh(vulkan::Context& ctx, const Mesh& mesh) : name_(mesh.name) {
   using U = vk::BufferUsageFlagBits;
   const std::string what = "mesh '" + mesh.name + "'";
   index_count_ = uint32_t(mesh.indices.size());
+  vertex_count_ = mesh.vertex_count();
   // Storage for the compute passes, vertex/index for the fixed-function rasteriser.
   const auto vertex = U::eVertexBuffer | U::eStorageBuffer;
   positions_ = vulkan::upload_buffer(ctx, bytes_of(mesh.positions), vertex, what + " positions");

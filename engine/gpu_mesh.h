@@ -13,6 +13,7 @@ class GpuMesh {
 
   const std::string& name() const { return name_; }
   uint32_t index_count() const { return index_count_; }
+  size_t vertex_count() const { return vertex_count_; }
   size_t triangle_count() const { return index_count_ / 3; }
   const vulkan::Buffer& positions() const { return positions_; }
   const vulkan::Buffer& normals() const { return normals_; }
@@ -26,6 +27,7 @@ class GpuMesh {
  private:
   std::string name_;
   uint32_t index_count_ = 0;
+  size_t vertex_count_ = 0;
   bool textured_ = false;
   vulkan::Buffer positions_, normals_, colors_, texcoords_, indices_;
   vulkan::Image texture_;

@@ -1,16 +1,20 @@
 #include "engine/shader_library.h"
 
+#include "shaders/clip_triangles.comp.spv.h"
 #include "shaders/export_images.comp.spv.h"
 #include "shaders/raster_pipeline.frag.spv.h"
 #include "shaders/raster_pipeline.vert.spv.h"
 #include "shaders/raster_triangles.comp.spv.h"
 #include "shaders/reduce_masks.comp.spv.h"
+#include "shaders/transform_vertices.comp.spv.h"
 
 namespace posefree::shaders {
 
+std::span<const uint32_t> transform_vertices_comp() { return spv_transform_vertices_comp; }
 std::span<const uint32_t> raster_triangles_comp() { return spv_raster_triangles_comp; }
 std::span<const uint32_t> raster_pipeline_vert() { return spv_raster_pipeline_vert; }
 std::span<const uint32_t> raster_pipeline_frag() { return spv_raster_pipeline_frag; }
+std::span<const uint32_t> clip_triangles_comp() { return spv_clip_triangles_comp; }
 std::span<const uint32_t> reduce_masks_comp() { return spv_reduce_masks_comp; }
 std::span<const uint32_t> export_images_comp() { return spv_export_images_comp; }
 

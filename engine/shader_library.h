@@ -6,7 +6,9 @@
 
 namespace posefree::shaders {
 
+std::span<const uint32_t> transform_vertices_comp();
 std::span<const uint32_t> raster_triangles_comp();
+std::span<const uint32_t> clip_triangles_comp();
 std::span<const uint32_t> raster_pipeline_vert();
 std::span<const uint32_t> raster_pipeline_frag();
 std::span<const uint32_t> reduce_masks_comp();

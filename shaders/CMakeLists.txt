@@ -1,7 +1,9 @@
 # GLSL -> SPIR-V at build time, embedded as uint32_t arrays (generated headers), so no shader
 # file is looked up at run time. One shader file per pass; the stage is the file extension.
 set(POSEFREE_SHADERS
+  transform_vertices.comp
   raster_triangles.comp
+  clip_triangles.comp
   raster_pipeline.vert
   raster_pipeline.frag
   reduce_masks.comp
@@ -17,7 +19,7 @@ foreach(src ${POSEFREE_SHADERS})
     OUTPUT ${out}
     COMMAND ${GLSLANG_VALIDATOR} --quiet -V --target-env vulkan1.2 -I${CMAKE_CURRENT_SOURCE_DIR}
             --vn spv_${var} -o ${out} ${CMAKE_CURRENT_SOURCE_DIR}/${src}
-    DEPENDS ${src} gpu_layouts.h raster_common.glsl
+    DEPENDS ${src} gpu_layouts.h raster_common.glsl clip_space.glsl raster_fill.glsl
     WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
     COMMENT "glslang: ${src}")
   list(APPEND headers ${out})

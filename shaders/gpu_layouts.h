@@ -45,11 +45,22 @@ POSEFREE_STRUCT MaskStatsGpu {
   uint pad1;
 };
 
-// Push constants of the rasterisers (raster_triangles.comp, raster_pipeline.vert/.frag).
+// Push constants of the rasterisers (transform_vertices.comp, raster_triangles.comp,
+// raster_pipeline.vert/.frag).
 POSEFREE_STRUCT RasterPush {
   ivec4 sizes;   // raster width, raster height, atlas width, atlas height (pipeline only)
-  ivec4 counts;  // triangles, hypotheses, unused x2
+  ivec4 counts;  // triangles, hypotheses in this pass, first hypothesis of the pass, vertices
   vec4 params;   // near plane (mm), unused x3
+};
+
+// A vertex of one hypothesis after transform_vertices.comp: snapped fixed-point edge
+// coordinates (8 sub-pixel bits), d = near / Z as float bits, and the clip outcode (0: inside
+// the near plane and the guard band; only then are x, y, d valid).
+POSEFREE_STRUCT ScreenVertexGpu {
+  int x;
+  int y;
+  uint d_bits;
+  uint outcode;
 };
 
 // Push constants of reduce_masks.comp.
@@ -67,6 +78,7 @@ POSEFREE_STRUCT ExportPush {
 #ifdef __cplusplus
 static_assert(sizeof(HypothesisGpu) == 80);
 static_assert(sizeof(MaskStatsGpu) == 48);
+static_assert(sizeof(ScreenVertexGpu) == 16);
 }  // namespace posefree::gpu
 #undef POSEFREE_STRUCT
 #endif

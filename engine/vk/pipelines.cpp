@@ -69,14 +69,24 @@ ComputeKernel::ComputeKernel(const Context& ctx, std::span<const uint32_t> spirv
           .layout = *layout_});
 }
 
-void ComputeKernel::dispatch(const vk::raii::CommandBuffer& cmd, const void* push_constants,
-                             uint32_t groups_x, uint32_t groups_y, uint32_t groups_z) const {
+void ComputeKernel::bind(const vk::raii::CommandBuffer& cmd, const void* push_constants) const {
   cmd.bindPipeline(vk::PipelineBindPoint::eCompute, *pipeline_);
   cmd.bindDescriptorSets(vk::PipelineBindPoint::eCompute, *layout_, 0, descriptors_.set(), {});
   if (push_constant_bytes_)
     cmd.pushConstants<uint8_t>(*layout_, vk::ShaderStageFlagBits::eCompute, 0,
                                {push_constant_bytes_, static_cast<const uint8_t*>(push_constants)});
+}
+
+void ComputeKernel::dispatch(const vk::raii::CommandBuffer& cmd, const void* push_constants,
+                             uint32_t groups_x, uint32_t groups_y, uint32_t groups_z) const {
+  bind(cmd, push_constants);
   cmd.dispatch(groups_x, groups_y, groups_z);
+}
+
+void ComputeKernel::dispatch_indirect(const vk::raii::CommandBuffer& cmd, const void* push_constants,
+                                      const Buffer& args, vk::DeviceSize offset) const {
+  bind(cmd, push_constants);
+  cmd.dispatchIndirect(args.handle(), offset);
 }
 
 vk::raii::Sampler make_nearest_sampler(const Context& ctx) {

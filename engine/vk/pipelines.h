@@ -45,8 +45,13 @@ class ComputeKernel {
   DescriptorSet& descriptors() { return descriptors_; }
   void dispatch(const vk::raii::CommandBuffer& cmd, const void* push_constants, uint32_t groups_x,
                 uint32_t groups_y = 1, uint32_t groups_z = 1) const;
+  // Group counts read by the device from `args` at `offset` (VkDispatchIndirectCommand).
+  void dispatch_indirect(const vk::raii::CommandBuffer& cmd, const void* push_constants,
+                         const Buffer& args, vk::DeviceSize offset = 0) const;
 
  private:
+  void bind(const vk::raii::CommandBuffer& cmd, const void* push_constants) const;
+
   DescriptorSet descriptors_;
   uint32_t push_constant_bytes_ = 0;
   vk::raii::PipelineLayout layout_{nullptr};

@@ -1,0 +1,57 @@
+// Coverage of one snapped triangle into the visibility buffer, shared by raster_triangles.comp
+// and clip_triangles.comp. The including shader declares `visibility` (uint64_t[]) and sets
+// raster_base (first word of the hypothesis' raster), W and H.
+//
+// Exactly the CPU reference's rule (engine/cpu_raster.cpp): pixel (i, j) samples the fixed-point
+// point (256 i + 128, 256 j + 128); exact int64 edge functions with the top-left rule; depth
+// d = near / Z interpolated as the plane through the three snapped vertices.
+
+const int64_t kOne = 256;   // 8 sub-pixel bits
+const int64_t kHalf = 128;  // a pixel's sample sits at its corner + half a pixel
+
+uint raster_base;
+int W, H;
+
+struct ScreenVertex {
+  int64_t x, y;
+  float d;
+};
+
+void fill_triangle(ScreenVertex a, ScreenVertex b, ScreenVertex c, uint triangle) {
+  const int64_t i0 = max(int64_t(0), (min(a.x, min(b.x, c.x)) - kHalf + kOne - 1) >> 8);
+  const int64_t i1 = min(int64_t(W - 1), (max(a.x, max(b.x, c.x)) - kHalf) >> 8);
+  const int64_t j0 = max(int64_t(0), (min(a.y, min(b.y, c.y)) - kHalf + kOne - 1) >> 8);
+  const int64_t j1 = min(int64_t(H - 1), (max(a.y, max(b.y, c.y)) - kHalf) >> 8);
+  if (i0 > i1 || j0 > j1) return;
+  int64_t area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+  if (area2 == 0) return;  // degenerate once snapped
+  if (area2 < 0) {         // no culling: both windings drawn
+    ScreenVertex t = b; b = c; c = t;
+    area2 = -area2;
+  }
+  const int64_t x0 = i0 * kOne + kHalf, y0 = j0 * kOne + kHalf;
+  // Edge functions E(p) = (b - a) x (p - a) at the first sample, -1 on edges that are neither
+  // top (dy == 0, dx > 0) nor left (dy < 0), so that E >= 0 applies the top-left rule.
+  const int64_t dx0 = c.x - b.x, dy0 = c.y - b.y;
+  const int64_t dx1 = a.x - c.x, dy1 = a.y - c.y;
+  const int64_t dx2 = b.x - a.x, dy2 = b.y - a.y;
+  int64_t row0 = dx0 * (y0 - b.y) - dy0 * (x0 - b.x) - ((dy0 < 0 || (dy0 == 0 && dx0 > 0)) ? 0 : 1);
+  int64_t row1 = dx1 * (y0 - c.y) - dy1 * (x0 - c.x) - ((dy1 < 0 || (dy1 == 0 && dx1 > 0)) ? 0 : 1);
+  int64_t row2 = dx2 * (y0 - a.y) - dy2 * (x0 - a.x) - ((dy2 < 0 || (dy2 == 0 && dx2 > 0)) ? 0 : 1);
+  const float bx = float(b.x - a.x), by = float(b.y - a.y);
+  const float cx = float(c.x - a.x), cy = float(c.y - a.y);
+  const float inv_area2 = 1.0 / float(area2);
+  const float gx = ((b.d - a.d) * cy - (c.d - a.d) * by) * inv_area2;
+  const float gy = ((c.d - a.d) * bx - (b.d - a.d) * cx) * inv_area2;
+  for (int64_t j = j0; j <= j1; ++j) {
+    int64_t w0 = row0, w1 = row1, w2 = row2;
+    for (int64_t i = i0; i <= i1; ++i) {
+      if ((w0 | w1 | w2) >= 0) {
+        const float d = a.d + gx * float(i * kOne + kHalf - a.x) + gy * float(j * kOne + kHalf - a.y);
+        atomicMax(visibility[raster_base + uint(j) * uint(W) + uint(i)], visibility_word(d, triangle));
+      }
+      w0 -= dy0 * kOne; w1 -= dy1 * kOne; w2 -= dy2 * kOne;
+    }
+    row0 += dx0 * kOne; row1 += dx1 * kOne; row2 += dx2 * kOne;
+  }
+}
