@@ -73,6 +73,11 @@ std::string batch_text(const RendererOptions& o) {
 
 }  // namespace
 
+int BatchRenderer::max_batch_for(const vulkan::Context& ctx, int width, int height) {
+  const vk::DeviceSize per_hypothesis = vk::DeviceSize(width) * height * sizeof(uint64_t);
+  return int(std::min<vk::DeviceSize>(ctx.limits().maxStorageBufferRange / per_hypothesis, 1 << 20));
+}
+
 Rasterizer parse_rasterizer(const std::string& name) {
   if (name == "compute") return Rasterizer::kCompute;
   if (name == "pipeline") return Rasterizer::kPipeline;

@@ -42,6 +42,10 @@ class BatchRenderer {
   // with the sizes in the message.
   BatchRenderer(vulkan::Context& ctx, const RendererOptions& options);
 
+  // Largest max_batch whose visibility buffer this device can hold at width x height (>= 1
+  // unless even one hypothesis does not fit).
+  static int max_batch_for(const vulkan::Context& ctx, int width, int height);
+
   // Records the rasterisation of `hypotheses` (1..max_batch, valid poses and intrinsics) into
   // `cmd`; afterwards the visibility buffer is ready for compute passes.
   void record(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh,

@@ -54,28 +54,32 @@ std::vector<Hypothesis> standard_views(const Mesh& mesh, int resolution, int vie
 LodFidelity measure_lod_fidelity(vulkan::Context& ctx, const Mesh& full, const Mesh& lod,
                                  std::span<const Hypothesis> hypotheses, int width, int height) {
   const int n = int(hypotheses.size());
+  const int chunk = std::max(1, std::min(n, BatchRenderer::max_batch_for(ctx, width, height)));
   GpuMesh gpu_full(ctx, full), gpu_lod(ctx, lod);
-  BatchRenderer renderer(ctx, {.width = width, .height = height, .max_batch = n});
-  TargetMasks targets(ctx, width, height, n);
+  BatchRenderer renderer(ctx, {.width = width, .height = height, .max_batch = chunk});
+  TargetMasks targets(ctx, width, height, chunk);
   MaskReducer reducer(ctx, renderer, &targets);
-  std::vector<Hypothesis> batch(hypotheses.begin(), hypotheses.end());
-  for (auto& h : batch) h.target = -1;
-  ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
-    renderer.record(cmd, gpu_full, batch);
-    targets.record_store(cmd, renderer, 0);
-  });
-  for (int i = 0; i < n; ++i) batch[i].target = i;
-  ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
-    renderer.record(cmd, gpu_lod, batch);
-    reducer.record(cmd);
-  });
   LodFidelity f{0.0, 1.0, n};
   int counted = 0;
-  for (const MaskStats& s : reducer.results()) {
-    if (s.union_area == 0) continue;  // neither mesh visible: says nothing about the LOD
-    f.mean_iou += s.iou();
-    f.min_iou = std::min(f.min_iou, s.iou());
-    ++counted;
+  for (int first = 0; first < n; first += chunk) {
+    std::vector<Hypothesis> batch(hypotheses.begin() + first,
+                                  hypotheses.begin() + std::min(n, first + chunk));
+    for (auto& h : batch) h.target = -1;
+    ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+      renderer.record(cmd, gpu_full, batch);
+      targets.record_store(cmd, renderer, 0);
+    });
+    for (size_t i = 0; i < batch.size(); ++i) batch[i].target = int(i);
+    ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+      renderer.record(cmd, gpu_lod, batch);
+      reducer.record(cmd);
+    });
+    for (const MaskStats& s : reducer.results()) {
+      if (s.union_area == 0) continue;  // neither mesh visible: says nothing about the LOD
+      f.mean_iou += s.iou();
+      f.min_iou = std::min(f.min_iou, s.iou());
+      ++counted;
+    }
   }
   f.mean_iou = counted ? f.mean_iou / counted : 1.0;
   return f;

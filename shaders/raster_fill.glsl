@@ -38,18 +38,46 @@ void fill_triangle(ScreenVertex a, ScreenVertex b, ScreenVertex c, uint triangle
   int64_t row0 = dx0 * (y0 - b.y) - dy0 * (x0 - b.x) - ((dy0 < 0 || (dy0 == 0 && dx0 > 0)) ? 0 : 1);
   int64_t row1 = dx1 * (y0 - c.y) - dy1 * (x0 - c.x) - ((dy1 < 0 || (dy1 == 0 && dx1 > 0)) ? 0 : 1);
   int64_t row2 = dx2 * (y0 - a.y) - dy2 * (x0 - a.x) - ((dy2 < 0 || (dy2 == 0 && dx2 > 0)) ? 0 : 1);
+  // d is affine in screen space: the plane through the three snapped vertices.
   const float bx = float(b.x - a.x), by = float(b.y - a.y);
   const float cx = float(c.x - a.x), cy = float(c.y - a.y);
   const float inv_area2 = 1.0 / float(area2);
   const float gx = ((b.d - a.d) * cy - (c.d - a.d) * by) * inv_area2;
   const float gy = ((c.d - a.d) * bx - (b.d - a.d) * cx) * inv_area2;
-  for (int64_t j = j0; j <= j1; ++j) {
-    int64_t w0 = row0, w1 = row1, w2 = row2;
-    for (int64_t i = i0; i <= i1; ++i) {
-      if ((w0 | w1 | w2) >= 0) {
-        const float d = a.d + gx * float(i * kOne + kHalf - a.x) + gy * float(j * kOne + kHalf - a.y);
-        atomicMax(visibility[raster_base + uint(j) * uint(W) + uint(i)], visibility_word(d, triangle));
+  // Depth at the first sample and its steps per pixel.
+  const float d0 = a.d + gx * float(x0 - a.x) + gy * float(y0 - a.y);
+  const float d_dx = gx * 256.0, d_dy = gy * 256.0;
+  // The common case, a triangle of at most 64 x 64 pixels with edges shorter than 256 pixels:
+  // every edge-function value over its box fits in 32 bits (|E| < 2^30 + 2 * 2^16 * 2^8 * 2^6),
+  // and 32-bit integer vectors are what llvmpipe's SIMD code does well.
+  const int64_t kLimit = int64_t(1) << 30;
+  const bool small = i1 - i0 < 64 && j1 - j0 < 64 && abs(row0) < kLimit && abs(row1) < kLimit &&
+                     abs(row2) < kLimit && max(max(abs(dx0), abs(dy0)), max(max(abs(dx1), abs(dy1)),
+                     max(abs(dx2), abs(dy2)))) < 65536;
+  const uint columns = uint(i1 - i0) + 1u, rows = uint(j1 - j0) + 1u;
+  const uint first = raster_base + uint(j0) * uint(W) + uint(i0);
+  if (small) {
+    const ivec3 step_x = -ivec3(int(dy0), int(dy1), int(dy2)) * 256;
+    const ivec3 step_y = ivec3(int(dx0), int(dx1), int(dx2)) * 256;
+    ivec3 row = ivec3(int(row0), int(row1), int(row2));
+    for (uint j = 0u; j < rows; ++j) {
+      ivec3 w = row;
+      for (uint i = 0u; i < columns; ++i) {
+        if ((w.x | w.y | w.z) >= 0)
+          atomicMax(visibility[first + j * uint(W) + i],
+                    visibility_word(d0 + d_dx * float(i) + d_dy * float(j), triangle));
+        w += step_x;
       }
+      row += step_y;
+    }
+    return;
+  }
+  for (uint j = 0u; j < rows; ++j) {
+    int64_t w0 = row0, w1 = row1, w2 = row2;
+    for (uint i = 0u; i < columns; ++i) {
+      if ((w0 | w1 | w2) >= 0)
+        atomicMax(visibility[first + j * uint(W) + i],
+                  visibility_word(d0 + d_dx * float(i) + d_dy * float(j), triangle));
       w0 -= dy0 * kOne; w1 -= dy1 * kOne; w2 -= dy2 * kOne;
     }
     row0 += dx0 * kOne; row1 += dx1 * kOne; row2 += dx2 * kOne;

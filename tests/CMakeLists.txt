@@ -23,3 +23,9 @@ foreach(name ${POSEFREE_TESTS})
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 900)
 endforeach()
+
+# The command-line tools, end to end.
+add_test(NAME test_cli_render
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_render.sh $<TARGET_FILE:posefree>
+                 ${CMAKE_SOURCE_DIR}/assets)
+set_tests_properties(test_cli_render PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 300)

@@ -72,7 +72,11 @@ void run_render(const RenderConfig& cfg) {
   GpuMesh gpu_lod(ctx, lod.mesh);
 
   const int n = int(poses.hypotheses.size());
-  const int batch = std::min(cfg.batch, n);
+  // As many per submission as asked, and as the device's buffer limits allow at this size.
+  const int batch = std::min({cfg.batch, n, BatchRenderer::max_batch_for(ctx, poses.width, poses.height)});
+  if (batch < 1)
+    throw std::invalid_argument(fmt::format("{}x{} is too large for one hypothesis on this device",
+                                            poses.width, poses.height));
   BatchRenderer renderer(ctx, {.width = poses.width, .height = poses.height, .max_batch = batch,
                                .rasterizer = parse_rasterizer(cfg.raster)});
   ImageExporter exporter(ctx, renderer, {.mask = true, .depth = true, .color = true});

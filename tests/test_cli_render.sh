@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# End to end: `posefree render` on the shipped toy figure and example poses writes the masks,
+# depth maps, colour images and stats.json a user relies on, and bad input fails with a message
+# that names the problem. Usage: test_cli_render.sh POSEFREE_BINARY ASSETS_DIR
+set -euo pipefail
+bin=$1
+assets=$2
+out=$(mktemp -d)
+trap 'rm -rf "$out"' EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+
+"$bin" render --mesh "$assets/toy_figure.ply" --poses "$assets/example_poses.json" --out "$out/r" \
+  --lod auto >"$out/log" 2>&1 || { cat "$out/log"; fail "render exited non-zero"; }
+for i in 000000 000007; do
+  for kind in mask depth rgb; do
+    [ -s "$out/r/${kind}_$i.png" ] || fail "missing ${kind}_$i.png"
+  done
+done
+[ -s "$out/r/target_mask.png" ] || fail "missing target_mask.png"
+python3 - "$out/r/stats.json" <<'PY' || fail "stats.json content"
+import json, sys
+stats = json.load(open(sys.argv[1]))
+assert len(stats) == 8, len(stats)
+for s in stats:
+    assert set(s) >= {"area", "intersection", "union", "iou", "centroid", "bbox"}, s
+    assert 0.0 <= s["iou"] <= 1.0 and s["intersection"] <= min(s["area"], s["union"])
+# Hypothesis 0 is the target pose itself, rendered with the LOD: near-perfect overlap.
+assert stats[0]["iou"] > 0.97, stats[0]
+assert all(s["iou"] < stats[0]["iou"] for s in stats[1:]), [s["iou"] for s in stats]
+x, y, w, h = stats[0]["bbox"]
+cx, cy = stats[0]["centroid"]
+assert x <= cx <= x + w and y <= cy <= y + h
+PY
+
+# Bad input: each must fail with a message naming the problem.
+expect_error() {  # expect_error "pattern" args...
+  local pattern=$1; shift
+  if "$bin" "$@" >"$out/err" 2>&1; then fail "accepted: $*"; fi
+  grep -q -- "$pattern" "$out/err" || { cat "$out/err"; fail "message lacks '$pattern'"; }
+}
+python3 - "$assets/example_poses.json" "$out/bad_rotation.json" <<'PY'
+import json, sys
+doc = json.load(open(sys.argv[1]))
+doc["hypotheses"][3]["cam_R_m2c"] = [1, 0, 0, 0, 1, 0, 0, 0, 2]
+json.dump(doc, open(sys.argv[2], "w"))
+PY
+echo '{"cam_K": [1, 0, 0], "width": 64, "height": 64, "hypotheses": []}' >"$out/bad_k.json"
+echo 'solid nothing' >"$out/broken.stl"
+expect_error "hypotheses\[3\].cam_R_m2c is not a rotation" render --mesh "$assets/toy_figure.ply" \
+  --poses "$out/bad_rotation.json" --out "$out/x"
+expect_error "cam_K must be an array of 9 numbers" render --mesh "$assets/toy_figure.ply" \
+  --poses "$out/bad_k.json" --out "$out/x"
+expect_error "broken.stl" render --mesh "$out/broken.stl" --poses "$assets/example_poses.json" \
+  --out "$out/x"
+expect_error "does not exist" render --mesh "$out/missing.ply" --poses "$assets/example_poses.json" \
+  --out "$out/x"
+expect_error "not none, auto or a positive triangle count" render --mesh "$assets/toy_figure.ply" \
+  --poses "$assets/example_poses.json" --out "$out/x" --lod many
+echo "test_cli_render: all checks passed"
