@@ -11,6 +11,8 @@ fail() { echo "FAIL: $*" >&2; exit 1; }
 
 "$bin" render --mesh "$assets/toy_figure.ply" --poses "$assets/example_poses.json" --out "$out/r" \
   --lod auto >"$out/log" 2>&1 || { cat "$out/log"; fail "render exited non-zero"; }
+# POSEFREE_VALIDATION=1 (set by ctest) logs every validation-layer message: none may appear.
+if grep -q "Vulkan validation" "$out/log"; then cat "$out/log"; fail "validation messages"; fi
 for i in 000000 000007; do
   for kind in mask depth rgb; do
     [ -s "$out/r/${kind}_$i.png" ] || fail "missing ${kind}_$i.png"

@@ -61,5 +61,38 @@ TEST_F(ImageExportTest, BatchIsContiguousAndMatchesReductions) {
   for (int i = 1; i < n; ++i) EXPECT_LT(stats[i].area, stats[i - 1].area);
 }
 
+// Colour comes from the texture where the mesh has one: a camera-facing quad whose 2x1 texture is
+// red on the left half and green on the right.
+TEST_F(ImageExportTest, TexturedMeshShowsItsTexture) {
+  Mesh quad;
+  quad.name = "textured quad";
+  quad.positions = {{-50, -50, 0}, {50, -50, 0}, {50, 50, 0}, {-50, 50, 0}};
+  quad.normals.assign(4, {0, 0, -1});
+  quad.colors.assign(4, {1, 1, 1});
+  quad.texcoords = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+  quad.texture = Texture{2, 1, {255, 0, 0, 255, 0, 255, 0, 255}};
+  quad.indices = {0, 1, 2, 0, 2, 3};
+  Hypothesis h;
+  h.pose.t = {0, 0, 500};
+  h.K = {200, 200, 63.5, 63.5};
+  GpuMesh mesh(ctx(), quad);
+  BatchRenderer renderer(ctx(), {.width = 128, .height = 128, .max_batch = 1});
+  ImageExporter exporter(ctx(), renderer, {.mask = true, .color = true});
+  ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    renderer.record(cmd, mesh, std::span(&h, 1));
+    exporter.record(cmd);
+  });
+  const auto color = exporter.images().color_of(0);
+  auto pixel = [&](int x, int y) { return &color[3 * (size_t(y) * 128 + x)]; };
+  // The quad spans columns 44..83; columns 54 and 73 sit on the two texel centres (u = 1/4, 3/4).
+  const uint8_t* left = pixel(54, 64);
+  const uint8_t* right = pixel(73, 64);
+  EXPECT_GT(left[0], 200);
+  EXPECT_LT(left[1], 60);
+  EXPECT_GT(right[1], 200);
+  EXPECT_LT(right[0], 60);
+  EXPECT_EQ(pixel(10, 10)[0] + pixel(10, 10)[1], 0);  // background
+}
+
 }  // namespace
 }  // namespace posefree
