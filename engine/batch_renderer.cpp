@@ -1,6 +1,7 @@
 #include "engine/batch_renderer.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -71,7 +72,16 @@ std::string batch_text(const RendererOptions& o) {
          std::to_string(o.height);
 }
 
+uint64_t next_renderer_id() {
+  static std::atomic<uint64_t> next{1};
+  return next++;
+}
+
 }  // namespace
+
+vk::DeviceSize BatchRenderer::memory_bytes() const {
+  return visibility_.size() + hypotheses_.size() + screen_vertices_.size() + clip_list_.size();
+}
 
 int BatchRenderer::max_batch_for(const vulkan::Context& ctx, int width, int height) {
   const vk::DeviceSize per_hypothesis = vk::DeviceSize(width) * height * sizeof(uint64_t);
@@ -91,11 +101,16 @@ std::string to_string(Rasterizer r) { return r == Rasterizer::kCompute ? "comput
 constexpr vk::DeviceSize kScratchBudget = 64ull << 20;
 
 BatchRenderer::BatchRenderer(vulkan::Context& ctx, const RendererOptions& options)
-    : options_(options), ctx_(&ctx) {
+    : options_(options), id_(next_renderer_id()), ctx_(&ctx) {
   if (options.width <= 0 || options.height <= 0 || options.max_batch <= 0)
     throw std::invalid_argument("renderer: width, height and max_batch must be positive");
-  if (!(options.near_mm > 0.0f))
-    throw std::invalid_argument("renderer: near plane must be positive (mm)");
+  if (!(options.near_mm > 0.0f) || !std::isfinite(options.near_mm))
+    throw std::invalid_argument("renderer: near plane must be positive and finite (mm)");
+  const auto& groups = ctx.limits().maxComputeWorkGroupCount;
+  if (uint32_t(options.max_batch) > std::min({groups[0], groups[1], groups[2]}))
+    throw std::invalid_argument("renderer: max_batch " + std::to_string(options.max_batch) +
+                                " exceeds the device's dispatch limit of " +
+                                std::to_string(std::min({groups[0], groups[1], groups[2]})));
   // The reductions sum pixel coordinates in 32 bits: W * H * max(W, H) must fit.
   if (double(options.width) * options.height * std::max(options.width, options.height) >= 4294967296.0)
     throw std::invalid_argument("renderer: " + std::to_string(options.width) + "x" +
@@ -175,6 +190,10 @@ void BatchRenderer::write_hypotheses(std::span<const Hypothesis> hypotheses) {
     if (h.target < -1)
       throw std::invalid_argument(which + " has target index " + std::to_string(h.target) + " (use -1 for none)");
     max_target = std::max(max_target, h.target);
+    if (!std::isfinite(float(h.pose.t.x)) || !std::isfinite(float(h.pose.t.y)) ||
+        !std::isfinite(float(h.pose.t.z)) || !std::isfinite(float(h.K.fx)) ||
+        !std::isfinite(float(h.K.fy)) || !std::isfinite(float(h.K.cx)) || !std::isfinite(float(h.K.cy)))
+      throw std::invalid_argument(which + " has a translation or intrinsics beyond float range");
     const glm::ivec2 tile = options_.rasterizer == Rasterizer::kPipeline ? atlas_.tile_origin(int(i))
                                                                          : glm::ivec2(0);
     out[i] = to_gpu(h, tile);
@@ -186,10 +205,17 @@ void BatchRenderer::write_hypotheses(std::span<const Hypothesis> hypotheses) {
 
 void BatchRenderer::record(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh,
                            std::span<const Hypothesis> hypotheses) {
+  // The hypotheses live in one host-visible buffer that the submission reads when it runs, so a
+  // second record() before that submission completes would overwrite the first batch.
+  if (recorded_in_submission_ == ctx_->submission_count())
+    throw std::logic_error("render: record() called twice for one submission; submit the first "
+                           "batch (or use a larger max_batch) before recording another");
+  recorded_in_submission_ = ctx_->submission_count();
   write_hypotheses(hypotheses);
   last_mesh_ = &mesh;
   // Earlier passes may still read the buffer; then it is cleared to "empty".
-  vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageRead, S::eClear, A::eTransferWrite);
+  vulkan::memory_barrier(cmd, S::eComputeShader | S::eCopy, A::eShaderStorageRead | A::eTransferRead,
+                         S::eAllTransfer, A::eTransferWrite);
   cmd.fillBuffer(visibility_.handle(), 0,
                  vk::DeviceSize(batch_size_) * options_.width * options_.height * sizeof(uint64_t), 0);
   if (options_.rasterizer == Rasterizer::kCompute)
@@ -205,8 +231,12 @@ int BatchRenderer::hypotheses_per_pass(const GpuMesh& mesh) {
   const vk::DeviceSize clip_bytes = mesh.triangle_count() * 2 * sizeof(uint32_t);
   const vk::DeviceSize budget =
       std::min<vk::DeviceSize>(kScratchBudget, ctx_->limits().maxStorageBufferRange - 16);
-  const int per_pass = int(std::clamp<vk::DeviceSize>(budget / std::max(vertex_bytes, clip_bytes), 1,
-                                                      options_.max_batch));
+  // The clip pass runs one workgroup per 64 listed triangles, at most maxComputeWorkGroupCount[0].
+  const vk::DeviceSize clip_groups_per_hypothesis = (mesh.triangle_count() + 63) / 64;
+  const vk::DeviceSize max_by_groups =
+      std::max<vk::DeviceSize>(1, ctx_->limits().maxComputeWorkGroupCount[0] / clip_groups_per_hypothesis);
+  const int per_pass = int(std::clamp<vk::DeviceSize>(
+      std::min(budget / std::max(vertex_bytes, clip_bytes), max_by_groups), 1, options_.max_batch));
   // Safe to reallocate and rebind: every submission is waited for before the next is recorded.
   if (screen_vertices_.size() < per_pass * vertex_bytes) {
     screen_vertices_ = vulkan::Buffer(*ctx_, per_pass * vertex_bytes,
@@ -237,7 +267,7 @@ void BatchRenderer::record_compute(const vk::raii::CommandBuffer& cmd, const Gpu
   const int per_pass = hypotheses_per_pass(mesh);
   const uint32_t vertices = uint32_t(mesh.vertex_count());
   const uint32_t triangles = uint32_t(mesh.triangle_count());
-  vulkan::memory_barrier(cmd, S::eClear, A::eTransferWrite, S::eComputeShader,
+  vulkan::memory_barrier(cmd, S::eAllTransfer, A::eTransferWrite, S::eComputeShader,
                          A::eShaderStorageRead | A::eShaderStorageWrite);
   for (int first = 0; first < batch_size_; first += per_pass) {
     const int count = std::min(per_pass, batch_size_ - first);
@@ -247,11 +277,12 @@ void BatchRenderer::record_compute(const vk::raii::CommandBuffer& cmd, const Gpu
     // The previous pass still reads the projected vertices and the clip list.
     vulkan::memory_barrier(cmd, S::eComputeShader | S::eDrawIndirect,
                            A::eShaderStorageRead | A::eIndirectCommandRead,
-                           S::eComputeShader | S::eCopy, A::eShaderStorageWrite | A::eTransferWrite);
+                           S::eComputeShader | S::eAllTransfer,
+                           A::eShaderStorageWrite | A::eTransferWrite);
     const std::array<uint32_t, 4> empty_list{0, 1, 1, 0};  // dispatch (0, 1, 1), count 0
     cmd.updateBuffer<uint32_t>(clip_list_.handle(), 0, empty_list);
     transform_.dispatch(cmd, &push, (vertices + 255) / 256, uint32_t(count));
-    vulkan::memory_barrier(cmd, S::eComputeShader | S::eCopy,
+    vulkan::memory_barrier(cmd, S::eComputeShader | S::eAllTransfer,
                            A::eShaderStorageWrite | A::eTransferWrite, S::eComputeShader,
                            A::eShaderStorageRead | A::eShaderStorageWrite);
     raster_.dispatch(cmd, &push, (triangles + 255) / 256, uint32_t(count));
@@ -260,12 +291,12 @@ void BatchRenderer::record_compute(const vk::raii::CommandBuffer& cmd, const Gpu
                            A::eShaderStorageRead | A::eShaderStorageWrite | A::eIndirectCommandRead);
     clip_.dispatch_indirect(cmd, &push, clip_list_);
   }
-  vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader,
-                         A::eShaderStorageRead);
+  vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader | S::eCopy,
+                         A::eShaderStorageRead | A::eTransferRead);
 }
 
 void BatchRenderer::record_pipeline(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh) {
-  vulkan::memory_barrier(cmd, S::eClear, A::eTransferWrite, S::eFragmentShader,
+  vulkan::memory_barrier(cmd, S::eAllTransfer, A::eTransferWrite, S::eFragmentShader,
                          A::eShaderStorageRead | A::eShaderStorageWrite);
   const glm::ivec2 extent = atlas_.used_extent(batch_size_);
   const vk::Rect2D area{{0, 0}, {uint32_t(extent.x), uint32_t(extent.y)}};

@@ -47,7 +47,8 @@ class BatchRenderer {
   static int max_batch_for(const vulkan::Context& ctx, int width, int height);
 
   // Records the rasterisation of `hypotheses` (1..max_batch, valid poses and intrinsics) into
-  // `cmd`; afterwards the visibility buffer is ready for compute passes.
+  // `cmd`; afterwards the visibility buffer is ready for compute passes and copies. One record()
+  // per submission (vulkan::Context::submit_and_wait): a second throws std::logic_error.
   void record(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh,
               std::span<const Hypothesis> hypotheses);
 
@@ -57,7 +58,11 @@ class BatchRenderer {
   const GpuMesh* last_mesh() const { return last_mesh_; }
   const vulkan::Buffer& hypotheses() const { return hypotheses_; }
   const vulkan::Buffer& visibility() const { return visibility_; }
-  vk::DeviceSize memory_bytes() const { return visibility_.size() + hypotheses_.size(); }
+  // Device memory this renderer holds (its scratch buffers grow with the meshes drawn).
+  vk::DeviceSize memory_bytes() const;
+  // Unique for the process lifetime, so that caches keyed by renderer cannot mistake a new
+  // renderer at a reused address for an old one.
+  uint64_t id() const { return id_; }
 
  private:
   void write_hypotheses(std::span<const Hypothesis> hypotheses);
@@ -66,6 +71,8 @@ class BatchRenderer {
   void record_pipeline(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh);
 
   RendererOptions options_;
+  uint64_t id_ = 0;
+  uint64_t recorded_in_submission_ = ~uint64_t(0);
   int batch_size_ = 0;
   int max_target_ = -1;
   const GpuMesh* last_mesh_ = nullptr;

@@ -15,9 +15,8 @@ std::span<const std::byte> bytes_of(const std::vector<T>& v) {
 vulkan::Image upload_texture(vulkan::Context& ctx, const Texture& texture, const std::string& what) {
   using vulkan::Buffer;
   vulkan::Image image(ctx, vk::Format::eR8G8B8A8Unorm, uint32_t(texture.width),
-                      uint32_t(texture.height), 1,
-                      vk::ImageUsageFlagBits::eSampled | vk::ImageUsageFlagBits::eTransferDst,
-                      vk::ImageAspectFlagBits::eColor, what);
+                      uint32_t(texture.height),
+                      vk::ImageUsageFlagBits::eSampled | vk::ImageUsageFlagBits::eTransferDst, what);
   Buffer staging(ctx, texture.rgba.size(), vk::BufferUsageFlagBits::eTransferSrc,
                  Buffer::Memory::kHostWrite, what + " staging");
   std::memcpy(staging.mapped<uint8_t>().data(), texture.rgba.data(), texture.rgba.size());

@@ -4,6 +4,8 @@
 #pragma once
 
 #include <span>
+#include <stdexcept>
+#include <string>
 
 #include "engine/batch_renderer.h"
 
@@ -23,10 +25,19 @@ struct ImageBatchView {
   std::span<const uint8_t> color;
 
   size_t pixels() const { return size_t(width) * height; }
-  std::span<const uint8_t> mask_of(int i) const { return mask.subspan(i * pixels(), pixels()); }
-  std::span<const float> depth_of(int i) const { return depth.subspan(i * pixels(), pixels()); }
-  std::span<const uint8_t> color_of(int i) const {
-    return color.subspan(3 * i * pixels(), 3 * pixels());
+  // Image i of the batch; throws std::out_of_range for a bad i or a channel not exported.
+  std::span<const uint8_t> mask_of(int i) const { return slice(mask, i, 1); }
+  std::span<const float> depth_of(int i) const { return slice(depth, i, 1); }
+  std::span<const uint8_t> color_of(int i) const { return slice(color, i, 3); }
+
+ private:
+  template <typename T>
+  std::span<const T> slice(std::span<const T> all, int i, size_t channels) const {
+    const size_t n = channels * pixels();
+    if (i < 0 || i >= count || all.size() < (size_t(i) + 1) * n)
+      throw std::out_of_range("image batch: no image " + std::to_string(i) + " in this channel (" +
+                              std::to_string(count) + " exported)");
+    return all.subspan(size_t(i) * n, n);
   }
 };
 

@@ -97,9 +97,6 @@ LodChoice choose_lod(vulkan::Context& ctx, const Mesh& full, int resolution, dou
   }
 }
 
-}  // namespace posefree
-
-namespace posefree {
 
 LodChoice make_lod(vulkan::Context& ctx, const Mesh& full, const std::string& spec, int resolution) {
   if (spec == "none") return {full, {1.0, 1.0, 0}};

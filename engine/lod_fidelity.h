@@ -38,9 +38,6 @@ struct LodChoice {
 LodChoice choose_lod(vulkan::Context& ctx, const Mesh& full, int resolution,
                      double min_fidelity = 0.99);
 
-}  // namespace posefree
-
-namespace posefree {
 
 // The mesh to draw masks with, from a user's LOD setting: "none" (the full mesh), "auto"
 // (choose_lod for `resolution`) or a triangle count. Throws std::invalid_argument for anything else.

@@ -1,6 +1,8 @@
 // The conventional way to score a pose: copy the whole rendered image to the host and compute
 // mask statistics there. Kept as the baseline the profiler compares the GPU reductions against
-// (and as a second path tests can check them with).
+// (and as a second path tests can check them with). It copies the 8-byte visibility words, not
+// a 1-byte mask: 128 KiB instead of 16 KiB at 128x128, a cost that is small beside the
+// rendering (docs/engine.md) and that makes the baseline if anything slower than it could be.
 #pragma once
 
 #include <vector>
@@ -22,6 +24,7 @@ class MaskReadback {
 
  private:
   const BatchRenderer& renderer_;
+  int copied_ = 0;  // images in the last copy
   vulkan::Buffer host_;
 };
 

@@ -1,7 +1,6 @@
 // Per-hypothesis mask statistics computed on the device (shaders/reduce_masks.comp) from the
-// visibility buffer: area,
-// intersection and union with the hypothesis' target mask, centroid sums and box. Only these
-// scalars (48 bytes per hypothesis) are read back.
+// visibility buffer: area, intersection and union with the hypothesis' target mask, centroid
+// sums and box. Only these scalars (48 bytes per hypothesis) are read back.
 #pragma once
 
 #include <vector>

@@ -47,10 +47,10 @@ void TargetMasks::record_store(const vk::raii::CommandBuffer& cmd, const BatchRe
                                 std::to_string(width_) + "x" + std::to_string(height_));
   check_slots(first_slot, renderer.batch_size());
   auto it = std::find_if(stores_.begin(), stores_.end(),
-                         [&](const auto& s) { return s.first == &renderer; });
+                         [&](const auto& s) { return s.first == renderer.id(); });
   if (it == stores_.end())
     it = stores_.insert(stores_.end(),
-                        {&renderer, std::make_unique<ImageExporter>(ctx_, renderer, pixels_)});
+                        {renderer.id(), std::make_unique<ImageExporter>(ctx_, renderer, pixels_)});
   // Earlier reductions may still read the slots being overwritten.
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageRead, S::eComputeShader,
                          A::eShaderStorageWrite);

@@ -36,7 +36,7 @@ class TargetMasks {
   int width_, height_, capacity_;
   vulkan::Buffer pixels_;
   // The store is the image export's mask resolve writing into this set; one per renderer seen.
-  std::vector<std::pair<const BatchRenderer*, std::unique_ptr<ImageExporter>>> stores_;
+  std::vector<std::pair<uint64_t, std::unique_ptr<ImageExporter>>> stores_;  // by renderer id
 };
 
 }  // namespace posefree

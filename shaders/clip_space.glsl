@@ -4,7 +4,8 @@
 // coordinates x_edge = fx X / Z + cx + 0.5, snapped to 1/256 px with round-half-away-from-zero.
 
 const float kGuardBandPx = 1048576.0;
-const int kPlaneCount = 5;  // near, x >= -G, x <= G, y >= -G, y <= G
+const int kPlaneCount = 5;          // near, x >= -G, x <= G, y >= -G, y <= G
+const uint kInvalid = 1u << 5;      // a non-finite vertex: its triangles are not drawn
 
 // K = (fx, fy, cx, cy). Value >= 0 on the kept side.
 float plane_value(int plane, vec4 K, float near_z, vec3 p) {
@@ -19,6 +20,7 @@ float plane_value(int plane, vec4 K, float near_z, vec3 p) {
 }
 
 uint outcode(vec4 K, float near_z, vec3 p) {
+  if (any(isnan(p)) || any(isinf(p))) return kInvalid;
   uint code = 0u;
   for (int k = 0; k < kPlaneCount; ++k)
     if (plane_value(k, K, near_z, p) < 0.0) code |= 1u << k;

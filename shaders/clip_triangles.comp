@@ -50,6 +50,7 @@ void main() {
     poly[k] = to_camera(h, vec3(positions[3u * v], positions[3u * v + 1u], positions[3u * v + 2u]));
     planes |= outcode(h.intrinsics, near_z, poly[k]);
   }
+  if ((planes & kInvalid) != 0u) return;
   int n = 3;
   for (int k = 0; k < kPlaneCount && n >= 3; ++k) {
     if ((planes & (1u << k)) == 0u) continue;

@@ -47,14 +47,17 @@ void fill_triangle(ScreenVertex a, ScreenVertex b, ScreenVertex c, uint triangle
   // Depth at the first sample and its steps per pixel.
   const float d0 = a.d + gx * float(x0 - a.x) + gy * float(y0 - a.y);
   const float d_dx = gx * 256.0, d_dy = gy * 256.0;
-  // The common case, a triangle of at most 64 x 64 pixels with edges shorter than 256 pixels:
-  // every edge-function value over its box fits in 32 bits (|E| < 2^30 + 2 * 2^16 * 2^8 * 2^6),
-  // and 32-bit integer vectors are what llvmpipe's SIMD code does well.
-  const int64_t kLimit = int64_t(1) << 30;
-  const bool small = i1 - i0 < 64 && j1 - j0 < 64 && abs(row0) < kLimit && abs(row1) < kLimit &&
-                     abs(row2) < kLimit && max(max(abs(dx0), abs(dy0)), max(max(abs(dx1), abs(dy1)),
-                     max(abs(dx2), abs(dy2)))) < 65536;
   const uint columns = uint(i1 - i0) + 1u, rows = uint(j1 - j0) + 1u;
+  // E is linear, so over the box its extremes sit at the corners: when
+  // |E(first sample)| + |step_x| (columns - 1) + |step_y| (rows - 1) < 2^31 for all three edges,
+  // every value the loop meets fits in 32 bits. That holds for nearly every triangle of a mesh
+  // (any of a few pixels), and 32-bit integer vectors are what llvmpipe's SIMD code does well;
+  // the rest take the 64-bit loop.
+  const int64_t span_x = int64_t(columns - 1u) * kOne, span_y = int64_t(rows - 1u) * kOne;
+  const int64_t kLimit = int64_t(1) << 31;
+  const bool small = abs(row0) + abs(dy0) * span_x + abs(dx0) * span_y < kLimit &&
+                     abs(row1) + abs(dy1) * span_x + abs(dx1) * span_y < kLimit &&
+                     abs(row2) + abs(dy2) * span_x + abs(dx2) * span_y < kLimit;
   const uint first = raster_base + uint(j0) * uint(W) + uint(i0);
   if (small) {
     const ivec3 step_x = -ivec3(int(dy0), int(dy1), int(dy2)) * 256;

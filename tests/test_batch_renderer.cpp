@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <random>
 
 #include <nlohmann/json.hpp>
 
@@ -137,6 +138,37 @@ TEST_P(BatchRendererTest, CropsRenderTheWindowDirectly) {
   Hypothesis zoom = full;
   zoom.K = crop_intrinsics(K, Window{310, 210, 120, 90}, 240, 180);
   expect_matches_cpu(ape(), {zoom}, render(ape(), {zoom}, 240, 180));
+}
+
+// Triangles far larger than the raster, cut by its edges: the coverage loop's 32-bit fast path
+// must hand them to the 64-bit one rather than overflow.
+TEST_P(BatchRendererTest, HugeTrianglesMatchCpu) {
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<float> coordinate(-300.0f, 360.0f);
+  // With fx = fy = 1000, cx = cy = -0.5 and Z = 1000 mm, X and Y are the edge coordinates in px.
+  const Intrinsics K{1000, 1000, -0.5, -0.5};
+  std::vector<std::array<glm::vec2, 3>> triangles{
+      {glm::vec2(-147.5f, 105.6f), glm::vec2(63.8f, 63.3f), glm::vec2(61.8f, -116.5f)}};
+  for (int i = 0; i < 40; ++i)
+    triangles.push_back({glm::vec2(coordinate(rng), coordinate(rng)),
+                         glm::vec2(coordinate(rng), coordinate(rng)),
+                         glm::vec2(coordinate(rng), coordinate(rng))});
+  for (const auto& t : triangles) {
+    Mesh mesh;
+    mesh.name = "triangle";
+    for (const glm::vec2& v : t) mesh.positions.push_back({v.x, v.y, 0.0f});
+    mesh.normals.assign(3, {0, 0, -1});
+    mesh.colors.assign(3, {1, 1, 1});
+    mesh.indices = {0, 1, 2};
+    Hypothesis h;
+    h.pose.t = {0, 0, 1000};
+    h.K = K;
+    const auto gpu = render(mesh, {h}, 64, 64);
+    const auto cpu = cpu_rasterize(mesh, std::span(&h, 1), 64, 64);
+    EXPECT_EQ(compare_masks(gpu.mask, cpu.mask_of(0)).differing, 0u)
+        << "triangle (" << t[0].x << ", " << t[0].y << "), (" << t[1].x << ", " << t[1].y
+        << "), (" << t[2].x << ", " << t[2].y << ")";
+  }
 }
 
 TEST_P(BatchRendererTest, DepthIsCameraZInMillimetres) {

@@ -58,12 +58,17 @@ PosesFile read_poses_file(const std::filesystem::path& path) {
   const std::string file = path.string();
   try {
     PosesFile out;
-    out.K = intrinsics_from_K(numbers<9>(field(j, "cam_K", file), "cam_K"));
+    const auto K = numbers<9>(field(j, "cam_K", file), "cam_K");
+    // A pinhole without skew: [fx 0 cx; 0 fy cy; 0 0 1].
+    if (K[1] != 0 || K[3] != 0 || K[6] != 0 || K[7] != 0 || K[8] != 1)
+      throw PosesFileError("cam_K must be [fx, 0, cx, 0, fy, cy, 0, 0, 1] (no skew)");
+    out.K = intrinsics_from_K(K);
     if (!(out.K.fx > 0 && out.K.fy > 0)) throw PosesFileError("cam_K must have positive fx, fy");
     const json& w = field(j, "width", file);
     const json& h = field(j, "height", file);
-    if (!w.is_number_integer() || !h.is_number_integer() || w.get<int>() <= 0 || h.get<int>() <= 0)
-      throw PosesFileError("width and height must be positive integers");
+    if (!w.is_number_integer() || !h.is_number_integer() || w.get<int64_t>() <= 0 ||
+        h.get<int64_t>() <= 0 || w.get<int64_t>() > 16384 || h.get<int64_t>() > 16384)
+      throw PosesFileError("width and height must be integers in 1..16384");
     out.width = w.get<int>();
     out.height = h.get<int>();
     if (j.contains("target") && !j["target"].is_null()) out.target = read_pose(j["target"], "target");

@@ -129,8 +129,14 @@ Context::Context(const ContextOptions& options) {
                                 .applicationVersion = VK_MAKE_API_VERSION(0, 0, 1, 0),
                                 .pEngineName = "posefree",
                                 .apiVersion = VK_API_VERSION_1_3};
+  // With validation, the synchronisation checks too: a missing barrier is a bug like any other.
+  const vk::ValidationFeatureEnableEXT sync_validation =
+      vk::ValidationFeatureEnableEXT::eSynchronizationValidation;
+  const vk::ValidationFeaturesEXT validation_features{.enabledValidationFeatureCount = 1,
+                                                      .pEnabledValidationFeatures = &sync_validation};
   instance_ = vk::raii::Instance(
-      loader_, vk::InstanceCreateInfo{.pApplicationInfo = &app,
+      loader_, vk::InstanceCreateInfo{.pNext = validation_enabled_ ? &validation_features : nullptr,
+                                      .pApplicationInfo = &app,
                                       .enabledLayerCount = uint32_t(layers.size()),
                                       .ppEnabledLayerNames = layers.data(),
                                       .enabledExtensionCount = uint32_t(extensions.size()),
@@ -244,6 +250,7 @@ vk::DeviceSize Context::heap_size_of(uint32_t memory_type) const {
 }
 
 void Context::submit_and_wait(const std::function<void(const vk::raii::CommandBuffer&)>& record) {
+  ++submissions_;
   command_buffer_.reset();
   command_buffer_.begin(vk::CommandBufferBeginInfo{
       .flags = vk::CommandBufferUsageFlagBits::eOneTimeSubmit});

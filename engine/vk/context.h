@@ -63,6 +63,8 @@ class Context {
 
   // Records commands with `record`, submits them and waits for completion.
   void submit_and_wait(const std::function<void(const vk::raii::CommandBuffer&)>& record);
+  // Number of submit_and_wait calls begun so far (identifies the submission being recorded).
+  uint64_t submission_count() const { return submissions_; }
 
   // Validation messages seen so far (warnings and errors), and a way to clear them.
   std::vector<std::string> validation_messages() const;
@@ -80,6 +82,7 @@ class Context {
 
   bool validation_enabled_ = false;
   bool fragment_atomics_ = false;
+  uint64_t submissions_ = 0;
   std::unique_ptr<Messages> messages_ = std::make_unique<Messages>();
   vk::raii::Context loader_;
   vk::raii::Instance instance_{nullptr};

@@ -89,15 +89,4 @@ void ComputeKernel::dispatch_indirect(const vk::raii::CommandBuffer& cmd, const 
   cmd.dispatchIndirect(args.handle(), offset);
 }
 
-vk::raii::Sampler make_nearest_sampler(const Context& ctx) {
-  return vk::raii::Sampler(ctx.device(),
-                           vk::SamplerCreateInfo{.magFilter = vk::Filter::eNearest,
-                                                 .minFilter = vk::Filter::eNearest,
-                                                 .mipmapMode = vk::SamplerMipmapMode::eNearest,
-                                                 .addressModeU = vk::SamplerAddressMode::eClampToEdge,
-                                                 .addressModeV = vk::SamplerAddressMode::eClampToEdge,
-                                                 .addressModeW = vk::SamplerAddressMode::eClampToEdge,
-                                                 .maxLod = 0.0f});
-}
-
 }  // namespace posefree::vulkan

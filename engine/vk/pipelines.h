@@ -58,7 +58,4 @@ class ComputeKernel {
   vk::raii::Pipeline pipeline_{nullptr};
 };
 
-// Nearest-neighbour sampler for texelFetch-style reads of attachments.
-vk::raii::Sampler make_nearest_sampler(const Context& ctx);
-
 }  // namespace posefree::vulkan

@@ -84,25 +84,19 @@ void Buffer::flush() const {
 }
 
 Image::Image(const Context& ctx, vk::Format format, uint32_t width, uint32_t height,
-             uint32_t layers, vk::ImageUsageFlags usage, vk::ImageAspectFlags aspect,
-             const std::string& what)
-    : format_(format), width_(width), height_(height), layers_(layers), aspect_(aspect) {
+             vk::ImageUsageFlags usage, const std::string& what)
+    : width_(width), height_(height) {
   const auto& limits = ctx.limits();
-  if (width == 0 || height == 0 || layers == 0)
-    throw VulkanError(what + ": image size must be positive");
-  if (width > limits.maxImageDimension2D || height > limits.maxImageDimension2D ||
-      layers > limits.maxImageArrayLayers)
-    throw VulkanError(fmt::format(
-        "{} needs a {}x{}x{} image but the device allows {}x{} with {} layers: use a smaller "
-        "batch or resolution",
-        what, width, height, layers, limits.maxImageDimension2D, limits.maxImageDimension2D,
-        limits.maxImageArrayLayers));
+  if (width == 0 || height == 0) throw VulkanError(what + ": image size must be positive");
+  if (width > limits.maxImageDimension2D || height > limits.maxImageDimension2D)
+    throw VulkanError(fmt::format("{} needs a {}x{} image but the device allows {}x{}", what, width,
+                                  height, limits.maxImageDimension2D, limits.maxImageDimension2D));
   image_ = vk::raii::Image(ctx.device(),
                            vk::ImageCreateInfo{.imageType = vk::ImageType::e2D,
                                                .format = format,
                                                .extent = {width, height, 1},
                                                .mipLevels = 1,
-                                               .arrayLayers = layers,
+                                               .arrayLayers = 1,
                                                .samples = vk::SampleCountFlagBits::e1,
                                                .tiling = vk::ImageTiling::eOptimal,
                                                .usage = usage,
@@ -114,20 +108,14 @@ Image::Image(const Context& ctx, vk::Format format, uint32_t width, uint32_t hei
                                           vk::MemoryPropertyFlagBits::eDeviceLocal),
                      what);
   image_.bindMemory(*memory_, 0);
-  const vk::ImageSubresourceRange all{.aspectMask = aspect, .baseMipLevel = 0, .levelCount = 1,
-                                      .baseArrayLayer = 0, .layerCount = layers};
-  array_view_ = vk::raii::ImageView(
-      ctx.device(), vk::ImageViewCreateInfo{.image = *image_,
-                                            .viewType = vk::ImageViewType::e2DArray,
-                                            .format = format,
-                                            .subresourceRange = all});
-  auto first = all;
-  first.layerCount = 1;
-  view_ = vk::raii::ImageView(ctx.device(),
-                              vk::ImageViewCreateInfo{.image = *image_,
-                                                      .viewType = vk::ImageViewType::e2D,
-                                                      .format = format,
-                                                      .subresourceRange = first});
+  view_ = vk::raii::ImageView(
+      ctx.device(),
+      vk::ImageViewCreateInfo{.image = *image_,
+                              .viewType = vk::ImageViewType::e2D,
+                              .format = format,
+                              .subresourceRange = {.aspectMask = vk::ImageAspectFlagBits::eColor,
+                                                   .baseMipLevel = 0, .levelCount = 1,
+                                                   .baseArrayLayer = 0, .layerCount = 1}});
 }
 
 void image_barrier(const vk::raii::CommandBuffer& cmd, const Image& image, vk::ImageLayout from,
@@ -144,8 +132,8 @@ void image_barrier(const vk::raii::CommandBuffer& cmd, const Image& image, vk::I
       .srcQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED,
       .dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED,
       .image = image.handle(),
-      .subresourceRange = {.aspectMask = image.aspect(), .baseMipLevel = 0, .levelCount = 1,
-                           .baseArrayLayer = 0, .layerCount = image.layers()}};
+      .subresourceRange = {.aspectMask = vk::ImageAspectFlagBits::eColor, .baseMipLevel = 0,
+                           .levelCount = 1, .baseArrayLayer = 0, .layerCount = 1}};
   cmd.pipelineBarrier2(vk::DependencyInfo{.imageMemoryBarrierCount = 1,
                                           .pImageMemoryBarriers = &barrier});
 }
@@ -158,9 +146,6 @@ void memory_barrier(const vk::raii::CommandBuffer& cmd, vk::PipelineStageFlags2 
   cmd.pipelineBarrier2(vk::DependencyInfo{.memoryBarrierCount = 1, .pMemoryBarriers = &barrier});
 }
 
-}  // namespace posefree::vulkan
-
-namespace posefree::vulkan {
 
 void upload_into(Context& ctx, const Buffer& destination, vk::DeviceSize offset,
                  std::span<const std::byte> bytes) {

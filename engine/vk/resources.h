@@ -44,31 +44,24 @@ class Buffer {
   const vk::raii::Device* device_ = nullptr;
 };
 
-// A 2D image (optionally layered) with one view covering all layers as a 2D array.
+// A sampled 2D image (textures) with its view.
 class Image {
  public:
   Image() = default;
-  Image(const Context& ctx, vk::Format format, uint32_t width, uint32_t height, uint32_t layers,
-        vk::ImageUsageFlags usage, vk::ImageAspectFlags aspect, const std::string& what);
+  Image(const Context& ctx, vk::Format format, uint32_t width, uint32_t height,
+        vk::ImageUsageFlags usage, const std::string& what);
 
   vk::Image handle() const { return *image_; }
-  vk::ImageView array_view() const { return *array_view_; }  // 2D array view, all layers
-  vk::ImageView view() const { return *view_; }              // 2D view of layer 0
-  vk::Format format() const { return format_; }
+  vk::ImageView view() const { return *view_; }
   uint32_t width() const { return width_; }
   uint32_t height() const { return height_; }
-  uint32_t layers() const { return layers_; }
-  vk::ImageAspectFlags aspect() const { return aspect_; }
   vk::DeviceSize memory_size() const { return memory_size_; }
 
  private:
   vk::raii::Image image_{nullptr};
   vk::raii::DeviceMemory memory_{nullptr};
-  vk::raii::ImageView array_view_{nullptr};
   vk::raii::ImageView view_{nullptr};
-  vk::Format format_ = vk::Format::eUndefined;
-  uint32_t width_ = 0, height_ = 0, layers_ = 0;
-  vk::ImageAspectFlags aspect_;
+  uint32_t width_ = 0, height_ = 0;
   vk::DeviceSize memory_size_ = 0;
 };
 
@@ -86,9 +79,6 @@ void memory_barrier(const vk::raii::CommandBuffer& cmd, vk::PipelineStageFlags2 
 // Human-readable byte count ("12.5 MiB") for messages and reports.
 std::string format_bytes(double bytes);
 
-}  // namespace posefree::vulkan
-
-namespace posefree::vulkan {
 
 // A device-local buffer holding `bytes`, filled through a staging buffer (one blocking submit).
 Buffer upload_buffer(Context& ctx, std::span<const std::byte> bytes, vk::BufferUsageFlags usage,
