@@ -16,8 +16,10 @@ using S = vk::PipelineStageFlagBits2;
 using A = vk::AccessFlagBits2;
 using DT = vk::DescriptorType;
 
-vk::raii::Pipeline make_raster_pipeline(const vulkan::Context& ctx, vk::PipelineLayout layout) {
-  const auto vert = vulkan::make_shader_module(ctx, shaders::raster_pipeline_vert());
+vk::raii::Pipeline make_raster_pipeline(const vulkan::Context& ctx, vk::PipelineLayout layout,
+                                        bool layered) {
+  const auto vert = vulkan::make_shader_module(
+      ctx, layered ? shaders::raster_pipeline_layers_vert() : shaders::raster_pipeline_vert());
   const auto frag = vulkan::make_shader_module(ctx, shaders::raster_pipeline_frag());
   const std::array<vk::PipelineShaderStageCreateInfo, 2> stages{
       vk::PipelineShaderStageCreateInfo{.stage = vk::ShaderStageFlagBits::eVertex, .module = *vert, .pName = "main"},
@@ -91,10 +93,18 @@ int BatchRenderer::max_batch_for(const vulkan::Context& ctx, int width, int heig
 Rasterizer parse_rasterizer(const std::string& name) {
   if (name == "compute") return Rasterizer::kCompute;
   if (name == "pipeline") return Rasterizer::kPipeline;
-  throw std::invalid_argument("rasteriser '" + name + "' is not compute or pipeline");
+  if (name == "pipeline_layers") return Rasterizer::kPipelineLayers;
+  throw std::invalid_argument("rasteriser '" + name + "' is not compute, pipeline or pipeline_layers");
 }
 
-std::string to_string(Rasterizer r) { return r == Rasterizer::kCompute ? "compute" : "pipeline"; }
+std::string to_string(Rasterizer r) {
+  switch (r) {
+    case Rasterizer::kCompute: return "compute";
+    case Rasterizer::kPipeline: return "pipeline";
+    case Rasterizer::kPipelineLayers: return "pipeline_layers";
+  }
+  return "unknown";
+}
 
 // Scratch space per buffer (projected vertices, clip list); batches that need more run in
 // several passes within the same submission.
@@ -153,8 +163,19 @@ BatchRenderer::BatchRenderer(vulkan::Context& ctx, const RendererOptions& option
     throw vulkan::VulkanError("the pipeline rasteriser needs fragmentStoresAndAtomics and "
                               "geometryShader (gl_PrimitiveID), which '" + ctx.info().name +
                               "' lacks: use the compute rasteriser");
-  atlas_ = plan_atlas(options.width, options.height, options.max_batch,
-                      int(std::min(ctx.limits().maxFramebufferWidth, ctx.limits().maxFramebufferHeight)));
+  const bool layered = options.rasterizer == Rasterizer::kPipelineLayers;
+  if (layered && !ctx.has_output_layer())
+    throw vulkan::VulkanError("the layered pipeline rasteriser needs shaderOutputLayer, which '" +
+                              ctx.info().name + "' lacks: use the compute or pipeline rasteriser");
+  if (layered && uint32_t(options.max_batch) > ctx.limits().maxFramebufferLayers)
+    throw vulkan::VulkanError("renderer: " + batch_text(options) + " need " +
+                              std::to_string(options.max_batch) + " framebuffer layers; the device allows " +
+                              std::to_string(ctx.limits().maxFramebufferLayers));
+  // Layers: every hypothesis' tile is the whole (one-tile) framebuffer of its own layer.
+  atlas_ = layered ? plan_atlas(options.width, options.height, 1, std::max(options.width, options.height))
+                   : plan_atlas(options.width, options.height, options.max_batch,
+                                int(std::min(ctx.limits().maxFramebufferWidth,
+                                             ctx.limits().maxFramebufferHeight)));
   descriptors_ = vulkan::DescriptorSet(ctx, {DT::eStorageBuffer, DT::eStorageBuffer},
                                        vk::ShaderStageFlagBits::eVertex | vk::ShaderStageFlagBits::eFragment);
   descriptors_.write_buffer(0, hypotheses_);
@@ -168,7 +189,7 @@ BatchRenderer::BatchRenderer(vulkan::Context& ctx, const RendererOptions& option
       ctx.device(), vk::PipelineLayoutCreateInfo{.setLayoutCount = 1, .pSetLayouts = &set_layout,
                                                  .pushConstantRangeCount = 1,
                                                  .pPushConstantRanges = &push});
-  pipeline_ = make_raster_pipeline(ctx, *layout_);
+  pipeline_ = make_raster_pipeline(ctx, *layout_, layered);
 }
 
 void BatchRenderer::write_hypotheses(std::span<const Hypothesis> hypotheses) {
@@ -195,7 +216,7 @@ void BatchRenderer::write_hypotheses(std::span<const Hypothesis> hypotheses) {
         !std::isfinite(float(h.K.fy)) || !std::isfinite(float(h.K.cx)) || !std::isfinite(float(h.K.cy)))
       throw std::invalid_argument(which + " has a translation or intrinsics beyond float range");
     const glm::ivec2 tile = options_.rasterizer == Rasterizer::kPipeline ? atlas_.tile_origin(int(i))
-                                                                         : glm::ivec2(0);
+                                                                         : glm::ivec2(0);  // layers: origin
     out[i] = to_gpu(h, tile);
   }
   hypotheses_.flush();
@@ -298,9 +319,12 @@ void BatchRenderer::record_compute(const vk::raii::CommandBuffer& cmd, const Gpu
 void BatchRenderer::record_pipeline(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh) {
   vulkan::memory_barrier(cmd, S::eAllTransfer, A::eTransferWrite, S::eFragmentShader,
                          A::eShaderStorageRead | A::eShaderStorageWrite);
-  const glm::ivec2 extent = atlas_.used_extent(batch_size_);
+  const bool layered = options_.rasterizer == Rasterizer::kPipelineLayers;
+  const glm::ivec2 extent = layered ? glm::ivec2(options_.width, options_.height)
+                                    : atlas_.used_extent(batch_size_);
   const vk::Rect2D area{{0, 0}, {uint32_t(extent.x), uint32_t(extent.y)}};
-  cmd.beginRendering(vk::RenderingInfo{.renderArea = area, .layerCount = 1});
+  cmd.beginRendering(vk::RenderingInfo{.renderArea = area,
+                                       .layerCount = layered ? uint32_t(batch_size_) : 1u});
   // The viewport is the whole atlas (the vertex shader maps into tiles); the scissor the part used.
   cmd.setViewport(0, vk::Viewport{0.0f, 0.0f, float(atlas_.width()), float(atlas_.height()), 0.0f, 1.0f});
   cmd.setScissor(0, area);

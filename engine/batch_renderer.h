@@ -11,6 +11,8 @@
 //  - kPipeline: the fixed-function pipeline, instanced into the tiles of an attachment-less
 //    atlas (engine/atlas.h), the fragment shader writing the buffer. The conventional baseline,
 //    and the natural choice on real GPUs for large triangles.
+//  - kPipelineLayers: the same with one framebuffer layer per hypothesis instead of atlas tiles
+//    (needs shaderOutputLayer); kept to compare the two layouts (docs/engine.md).
 #pragma once
 
 #include <span>
@@ -24,8 +26,8 @@
 
 namespace posefree {
 
-enum class Rasterizer { kCompute, kPipeline };
-Rasterizer parse_rasterizer(const std::string& name);  // "compute" | "pipeline"
+enum class Rasterizer { kCompute, kPipeline, kPipelineLayers };
+Rasterizer parse_rasterizer(const std::string& name);  // "compute" | "pipeline" | "pipeline_layers"
 std::string to_string(Rasterizer r);
 
 struct RendererOptions {

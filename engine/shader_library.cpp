@@ -4,6 +4,7 @@
 #include "shaders/export_images.comp.spv.h"
 #include "shaders/raster_pipeline.frag.spv.h"
 #include "shaders/raster_pipeline.vert.spv.h"
+#include "shaders/raster_pipeline_layers.vert.spv.h"
 #include "shaders/raster_triangles.comp.spv.h"
 #include "shaders/reduce_masks.comp.spv.h"
 #include "shaders/transform_vertices.comp.spv.h"
@@ -11,6 +12,7 @@
 namespace posefree::shaders {
 
 std::span<const uint32_t> transform_vertices_comp() { return spv_transform_vertices_comp; }
+std::span<const uint32_t> raster_pipeline_layers_vert() { return spv_raster_pipeline_layers_vert; }
 std::span<const uint32_t> raster_triangles_comp() { return spv_raster_triangles_comp; }
 std::span<const uint32_t> raster_pipeline_vert() { return spv_raster_pipeline_vert; }
 std::span<const uint32_t> raster_pipeline_frag() { return spv_raster_pipeline_frag; }

@@ -10,6 +10,7 @@ std::span<const uint32_t> transform_vertices_comp();
 std::span<const uint32_t> raster_triangles_comp();
 std::span<const uint32_t> clip_triangles_comp();
 std::span<const uint32_t> raster_pipeline_vert();
+std::span<const uint32_t> raster_pipeline_layers_vert();
 std::span<const uint32_t> raster_pipeline_frag();
 std::span<const uint32_t> reduce_masks_comp();
 std::span<const uint32_t> export_images_comp();

@@ -5,6 +5,7 @@ set(POSEFREE_SHADERS
   raster_triangles.comp
   clip_triangles.comp
   raster_pipeline.vert
+  raster_pipeline_layers.vert
   raster_pipeline.frag
   reduce_masks.comp
   export_images.comp
@@ -19,7 +20,7 @@ foreach(src ${POSEFREE_SHADERS})
     OUTPUT ${out}
     COMMAND ${GLSLANG_VALIDATOR} --quiet -V --target-env vulkan1.2 -I${CMAKE_CURRENT_SOURCE_DIR}
             --vn spv_${var} -o ${out} ${CMAKE_CURRENT_SOURCE_DIR}/${src}
-    DEPENDS ${src} gpu_layouts.h raster_common.glsl clip_space.glsl raster_fill.glsl
+    DEPENDS ${src} gpu_layouts.h raster_common.glsl clip_space.glsl raster_fill.glsl raster_pipeline_body.glsl
     WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
     COMMENT "glslang: ${src}")
   list(APPEND headers ${out})

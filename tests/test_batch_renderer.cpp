@@ -300,7 +300,8 @@ TEST_P(BatchRendererTest, BadInputIsRejectedWithAMessage) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Rasterizers, BatchRendererTest,
-                         ::testing::Values(Rasterizer::kCompute, Rasterizer::kPipeline),
+                         ::testing::Values(Rasterizer::kCompute, Rasterizer::kPipeline,
+                                           Rasterizer::kPipelineLayers),
                          [](const auto& info) { return to_string(info.param); });
 
 }  // namespace

@@ -34,6 +34,17 @@ cx, cy = stats[0]["centroid"]
 assert x <= cx <= x + w and y <= cy <= y + h
 PY
 
+# The same scores against the target given as a mask file (the target_mask.png just written).
+python3 - "$assets/example_poses.json" "$out/no_target.json" <<'PY'
+import json, sys
+doc = json.load(open(sys.argv[1]))
+del doc["target"]
+json.dump(doc, open(sys.argv[2], "w"))
+PY
+"$bin" render --mesh "$assets/toy_figure.ply" --poses "$out/no_target.json" --out "$out/m" \
+  --lod auto --target-mask "$out/r/target_mask.png" >"$out/log2" 2>&1 || { cat "$out/log2"; fail "render with --target-mask"; }
+cmp -s "$out/r/stats.json" "$out/m/stats.json" || fail "stats against the mask file differ from stats against the pose"
+
 # Bad input: each must fail with a message naming the problem.
 expect_error() {  # expect_error "pattern" args...
   local pattern=$1; shift
@@ -48,6 +59,12 @@ json.dump(doc, open(sys.argv[2], "w"))
 PY
 echo '{"cam_K": [1, 0, 0], "width": 64, "height": 64, "hypotheses": []}' >"$out/bad_k.json"
 echo 'solid nothing' >"$out/broken.stl"
+python3 - "$out/no_target.json" "$out/small.json" <<'PY'
+import json, sys
+doc = json.load(open(sys.argv[1]))
+doc["width"] = doc["height"] = 64
+json.dump(doc, open(sys.argv[2], "w"))
+PY
 expect_error "hypotheses\[3\].cam_R_m2c is not a rotation" render --mesh "$assets/toy_figure.ply" \
   --poses "$out/bad_rotation.json" --out "$out/x"
 expect_error "cam_K must be an array of 9 numbers" render --mesh "$assets/toy_figure.ply" \
@@ -58,4 +75,6 @@ expect_error "does not exist" render --mesh "$out/missing.ply" --poses "$assets/
   --out "$out/x"
 expect_error "not none, auto or a positive triangle count" render --mesh "$assets/toy_figure.ply" \
   --poses "$assets/example_poses.json" --out "$out/x" --lod many
+expect_error "is 640x480 but the poses file renders 64x64" render --mesh "$assets/toy_figure.ply" \
+  --poses "$out/small.json" --out "$out/x" --target-mask "$out/r/target_mask.png"
 echo "test_cli_render: all checks passed"

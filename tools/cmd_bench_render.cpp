@@ -5,7 +5,8 @@
 // full mesh vs LOD.
 //
 // Backends: vulkan (batched, compute rasteriser), pipeline (batched, fixed-function
-// rasteriser), cpu (CPU reference, all cores), conventional.
+// rasteriser, atlas of tiles), layers (the same with one framebuffer layer per hypothesis),
+// cpu (CPU reference, all cores), conventional.
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -37,7 +38,7 @@ struct BenchRenderConfig {
   std::vector<int> batches{1, 4, 16, 64, 256, 1024};
   std::vector<int> resolutions{64, 128, 256};
   std::string lod = "auto";                // LOD rows: auto, a triangle count, or none (no LOD rows)
-  std::vector<std::string> backends{"vulkan", "pipeline", "cpu", "conventional"};
+  std::vector<std::string> backends{"vulkan", "pipeline", "layers", "cpu", "conventional"};
   double min_seconds = 0.4;                // timing window per row
   int cpu_batch = 256;                     // hypotheses per CPU-reference row
   std::filesystem::path json_out = "bench_render.json";
@@ -279,7 +280,7 @@ void write_charts(const BenchRenderConfig& cfg, const std::vector<Row>& rows,
       }
       if (!s.x.empty()) chart.series.push_back(std::move(s));
     };
-    for (const char* backend : {"vulkan", "pipeline", "cpu", "conventional"})
+    for (const char* backend : {"vulkan", "pipeline", "layers", "cpu", "conventional"})
       for (const char* kind : {"lod", "full"}) series_for(backend, kind);
     if (chart.series.empty()) continue;
     auto path = cfg.chart;
@@ -298,9 +299,9 @@ bool wants(const BenchRenderConfig& cfg, const std::string& backend) {
 void run_bench_render(BenchRenderConfig cfg) {
   if (cfg.mesh.empty()) cfg.mesh = default_mesh_path();
   for (const auto& b : cfg.backends)
-    if (b != "vulkan" && b != "pipeline" && b != "cpu" && b != "conventional")
+    if (b != "vulkan" && b != "pipeline" && b != "layers" && b != "cpu" && b != "conventional")
       throw std::invalid_argument("--backends: unknown backend '" + b +
-                                  "' (use vulkan, pipeline, cpu, conventional)");
+                                  "' (use vulkan, pipeline, layers, cpu, conventional)");
   vulkan::Context ctx({.device = cfg.device});
   const Mesh full = load_mesh(cfg.mesh);
   spdlog::info("mesh {}: {} vertices, {} triangles, diameter {:.1f} mm", cfg.mesh.string(),
@@ -348,7 +349,8 @@ void run_bench_render(BenchRenderConfig cfg) {
         rows.push_back(row);
       };
       for (const auto& [backend, rasterizer] :
-           {std::pair{"vulkan", Rasterizer::kCompute}, std::pair{"pipeline", Rasterizer::kPipeline}}) {
+           {std::pair{"vulkan", Rasterizer::kCompute}, std::pair{"pipeline", Rasterizer::kPipeline},
+            std::pair{"layers", Rasterizer::kPipelineLayers}}) {
         if (!wants(cfg, backend)) continue;
         for (int batch : cfg.batches) {
           try {
@@ -410,7 +412,7 @@ void add_bench_render_command(CLI::App& bench) {
   cmd->add_option("--batch", cfg->batches, "Hypotheses per submission (list)")->capture_default_str();
   cmd->add_option("--res", cfg->resolutions, "Square resolutions (list)")->capture_default_str();
   cmd->add_option("--lod", cfg->lod, "LOD rows: auto, a triangle count, or none")->capture_default_str();
-  cmd->add_option("--backends", cfg->backends, "Any of vulkan, pipeline, cpu, conventional")
+  cmd->add_option("--backends", cfg->backends, "Any of vulkan, pipeline, layers, cpu, conventional")
       ->capture_default_str();
   cmd->add_option("--min-time", cfg->min_seconds, "Seconds of timing per row")->capture_default_str();
   cmd->add_option("--cpu-batch", cfg->cpu_batch, "Hypotheses per CPU-reference row")->capture_default_str();

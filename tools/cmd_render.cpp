@@ -27,7 +27,8 @@ struct RenderConfig {
   std::string lod = "none";           // none | auto | triangle count, for the hypotheses' masks
   std::string device;                 // Vulkan device index or name
   int batch = 256;                    // hypotheses per submission
-  std::string raster = "compute";     // compute | pipeline (engine/batch_renderer.h)
+  std::string raster = "compute";     // compute | pipeline | pipeline_layers (engine/batch_renderer.h)
+  std::filesystem::path target_mask;  // a mask image (nonzero = object) instead of a target pose
 };
 
 void write_outputs(const std::filesystem::path& dir, const ImageBatchView& images, int first) {
@@ -72,6 +73,7 @@ void run_render(const RenderConfig& cfg) {
   GpuMesh gpu_lod(ctx, lod.mesh);
 
   const int n = int(poses.hypotheses.size());
+  const bool has_target = poses.target || !cfg.target_mask.empty();
   // As many per submission as asked, and as the device's buffer limits allow at this size.
   const int batch = std::min({cfg.batch, n, BatchRenderer::max_batch_for(ctx, poses.width, poses.height)});
   if (batch < 1)
@@ -81,7 +83,18 @@ void run_render(const RenderConfig& cfg) {
                                .rasterizer = parse_rasterizer(cfg.raster)});
   ImageExporter exporter(ctx, renderer, {.mask = true, .depth = true, .color = true});
   std::optional<TargetMasks> targets;
-  if (poses.target) {
+  if (!cfg.target_mask.empty()) {
+    if (poses.target)
+      throw std::invalid_argument("give either a target pose in " + cfg.poses.string() +
+                                  " or --target-mask, not both");
+    const Image8 mask = read_image(cfg.target_mask, 1);
+    if (mask.width != poses.width || mask.height != poses.height)
+      throw std::invalid_argument(fmt::format("--target-mask {} is {}x{} but the poses file renders {}x{}",
+                                              cfg.target_mask.string(), mask.width, mask.height,
+                                              poses.width, poses.height));
+    targets.emplace(ctx, poses.width, poses.height, 1);
+    targets->upload(0, mask.pixels);
+  } else if (poses.target) {
     // The target is the real silhouette: always the full mesh.
     targets.emplace(ctx, poses.width, poses.height, 1);
     const Hypothesis target{*poses.target, poses.K, -1};
@@ -101,23 +114,21 @@ void run_render(const RenderConfig& cfg) {
   for (int first = 0; first < n; first += batch) {
     chunk.clear();
     for (int i = first; i < std::min(n, first + batch); ++i)
-      chunk.push_back({poses.hypotheses[i], poses.K, poses.target ? 0 : -1});
+      chunk.push_back({poses.hypotheses[i], poses.K, has_target ? 0 : -1});
     ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
       renderer.record(cmd, gpu_lod, chunk);
       reducer.record(cmd);
       exporter.record(cmd);
     });
     write_outputs(cfg.out, exporter.images(), first);
-    if (poses.target)
+    if (has_target)
       for (const MaskStats& s : reducer.results()) stats.push_back(stats_json(s));
     progress.advance(chunk.size());
   }
   progress.finish();
-  if (poses.target) {
-    std::ofstream(cfg.out / "stats.json") << stats.dump(1) << "\n";
-  }
+  if (has_target) std::ofstream(cfg.out / "stats.json") << stats.dump(1) << "\n";
   spdlog::info("wrote {} hypotheses to {}{}", n, cfg.out.string(),
-               poses.target ? " (with stats.json)" : "");
+               has_target ? " (with stats.json)" : "");
 }
 
 }  // namespace
@@ -127,8 +138,8 @@ void add_render_command(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "render",
       "Render pose hypotheses of a mesh: DIR/mask_%06d.png (0/255), depth_%06d.png (16-bit mm), "
-      "rgb_%06d.png and, with a target pose, stats.json (area, intersection, union, iou, "
-      "centroid, bbox per hypothesis)");
+      "rgb_%06d.png and, with a target pose or --target-mask, stats.json (area, intersection, "
+      "union, iou, centroid, bbox per hypothesis)");
   cmd->add_option("--mesh", cfg->mesh, "Mesh file (PLY, OBJ, STL, glTF/GLB), millimetres")
       ->required()
       ->check(CLI::ExistingFile);
@@ -142,8 +153,12 @@ void add_render_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--device", cfg->device, "Vulkan device index or name (default: POSEFREE_DEVICE, else best)");
   cmd->add_option("--batch", cfg->batch, "Hypotheses per GPU submission")->capture_default_str();
-  cmd->add_option("--raster", cfg->raster, "Rasteriser: compute or pipeline (fixed-function)")
+  cmd->add_option("--raster", cfg->raster, "Rasteriser: compute, pipeline (fixed-function, atlas) or pipeline_layers")
       ->capture_default_str();
+  cmd->add_option("--target-mask", cfg->target_mask,
+                  "Target mask image (PNG/JPEG, nonzero = object, the poses file's size) to score "
+                  "the hypotheses against, instead of a target pose")
+      ->check(CLI::ExistingFile);
   cmd->callback([cfg] { run_render(*cfg); });
 }
 

@@ -205,6 +205,9 @@ Context::Context(const ContextOptions& options) {
   enable10.fragmentStoresAndAtomics = fragment_atomics_;
   enable10.geometryShader = fragment_atomics_;
   chain.get<vk::PhysicalDeviceVulkan12Features>().storageBuffer8BitAccess = VK_TRUE;
+  // Only the layered variant of the fixed-function rasteriser needs it.
+  output_layer_ = f12.shaderOutputLayer;
+  chain.get<vk::PhysicalDeviceVulkan12Features>().shaderOutputLayer = f12.shaderOutputLayer;
   chain.get<vk::PhysicalDeviceVulkan12Features>().shaderBufferInt64Atomics = VK_TRUE;
   chain.get<vk::PhysicalDeviceVulkan13Features>().dynamicRendering = VK_TRUE;
   chain.get<vk::PhysicalDeviceVulkan13Features>().synchronization2 = VK_TRUE;

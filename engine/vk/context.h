@@ -53,6 +53,8 @@ class Context {
   bool is_cpu_device() const { return properties_.deviceType == vk::PhysicalDeviceType::eCpu; }
   // Fragment-shader atomics and gl_PrimitiveID, needed by the fixed-function rasteriser only.
   bool has_fragment_atomics() const { return fragment_atomics_; }
+  // gl_Layer from the vertex shader, for the layered fixed-function variant only.
+  bool has_output_layer() const { return output_layer_; }
 
   // Memory type with all `required` flags among those allowed by `type_bits`, preferring one
   // that also has `preferred`. Throws VulkanError if none.
@@ -82,6 +84,7 @@ class Context {
 
   bool validation_enabled_ = false;
   bool fragment_atomics_ = false;
+  bool output_layer_ = false;
   uint64_t submissions_ = 0;
   std::unique_ptr<Messages> messages_ = std::make_unique<Messages>();
   vk::raii::Context loader_;
