@@ -17,6 +17,7 @@ add_library(posefree_engine
   image_export.cpp
   mask_readback.cpp
   lod_fidelity.cpp
+  views.cpp
 )
 target_include_directories(posefree_engine PUBLIC ${CMAKE_SOURCE_DIR})
 target_compile_definitions(posefree_engine PUBLIC VULKAN_HPP_NO_CONSTRUCTORS GLM_FORCE_DEPTH_ZERO_TO_ONE)

@@ -2,54 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numbers>
 
-#include <glm/gtc/matrix_transform.hpp>
 #include <spdlog/spdlog.h>
 
 #include "engine/batch_renderer.h"
 #include "engine/mask_reducer.h"
 #include "engine/mesh_lod.h"
 #include "engine/target_masks.h"
+#include "engine/views.h"
 
 namespace posefree {
-namespace {
-
-// Rotation whose camera looks at the object from direction `dir` (object frame), rolled by `roll`.
-glm::dmat3 look_from(const glm::dvec3& dir, double roll) {
-  const glm::dvec3 z = -glm::normalize(dir);  // camera forward, in object coordinates
-  const glm::dvec3 helper = std::abs(z.y) < 0.9 ? glm::dvec3(0, 1, 0) : glm::dvec3(1, 0, 0);
-  const glm::dvec3 x = glm::normalize(glm::cross(helper, z));
-  const glm::dvec3 y = glm::cross(z, x);
-  // Rows of R (object -> camera) are the camera axes in object coordinates.
-  glm::dmat3 R_rows = glm::transpose(glm::dmat3(x, y, z));
-  const double c = std::cos(roll), s = std::sin(roll);
-  const glm::dmat3 roll_z = glm::transpose(glm::dmat3(c, -s, 0, s, c, 0, 0, 0, 1));
-  return roll_z * R_rows;
-}
-
-}  // namespace
-
-std::vector<Hypothesis> standard_views(const Mesh& mesh, int resolution, int views, double fill) {
-  const Bounds b = mesh_bounds(mesh);
-  const glm::dvec3 centre = (glm::dvec3(b.min) + glm::dvec3(b.max)) * 0.5;
-  const double diameter = mesh_diameter(mesh);
-  Intrinsics K{1.5 * resolution, 1.5 * resolution, (resolution - 1) * 0.5, (resolution - 1) * 0.5};
-  const double distance = K.fx * diameter / (fill * resolution);
-  std::vector<Hypothesis> out;
-  const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
-  for (int i = 0; i < views; ++i) {
-    const double y = 1.0 - 2.0 * (i + 0.5) / views;
-    const double r = std::sqrt(1.0 - y * y);
-    const glm::dvec3 dir(r * std::cos(golden * i), y, r * std::sin(golden * i));
-    Hypothesis h;
-    h.pose.R = look_from(dir, 0.7 * i);
-    h.pose.t = glm::dvec3(0, 0, distance) - h.pose.R * centre;
-    h.K = K;
-    out.push_back(h);
-  }
-  return out;
-}
 
 LodFidelity measure_lod_fidelity(vulkan::Context& ctx, const Mesh& full, const Mesh& lod,
                                  std::span<const Hypothesis> hypotheses, int width, int height) {

@@ -18,11 +18,6 @@ struct LodFidelity {
   int views = 0;
 };
 
-// `views` hypotheses spread over the view sphere (Fibonacci directions, varied in-plane angle)
-// with the object centred and its diameter spanning `fill` of a resolution x resolution raster.
-std::vector<Hypothesis> standard_views(const Mesh& mesh, int resolution, int views = 64,
-                                       double fill = 0.8);
-
 // Mean and worst mask IoU of `lod` against `full` over `hypotheses` (rendered at width x height).
 LodFidelity measure_lod_fidelity(vulkan::Context& ctx, const Mesh& full, const Mesh& lod,
                                  std::span<const Hypothesis> hypotheses, int width, int height);

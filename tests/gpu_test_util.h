@@ -2,13 +2,12 @@
 // reference, and make pose sets.
 #pragma once
 
-#include <random>
 #include <vector>
 
 #include "engine/batch_renderer.h"
 #include "engine/cpu_raster.h"
 #include "engine/image_export.h"
-#include "engine/lod_fidelity.h"
+#include "engine/views.h"
 
 namespace posefree::testing {
 
@@ -49,19 +48,6 @@ inline MaskAgreement compare_masks(std::span<const uint8_t> a, std::span<const u
     m.union_pixels += x || y;
   }
   return m;
-}
-
-// Random rotations, the object centred (with jitter) and spanning about `fill` of the raster.
-inline std::vector<Hypothesis> random_views(const Mesh& mesh, int count, int width, int height,
-                                            double fill, uint32_t seed) {
-  auto views = standard_views(mesh, std::max(width, height), count, fill);
-  std::mt19937 rng(seed);
-  std::normal_distribution<double> jitter(0.0, 0.05 * std::max(width, height));
-  for (auto& h : views) {
-    h.K.cx = (width - 1) * 0.5 + jitter(rng);
-    h.K.cy = (height - 1) * 0.5 + jitter(rng);
-  }
-  return views;
 }
 
 }  // namespace posefree::testing

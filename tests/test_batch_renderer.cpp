@@ -15,17 +15,13 @@ namespace {
 
 using testing::compare_masks;
 using testing::GpuImages;
-using testing::random_views;
 using testing::render_on_gpu;
 
 // Every test runs with both rasterisers: each must agree with the CPU reference.
 class BatchRendererTest : public testing::VulkanTest,
                           public ::testing::WithParamInterface<Rasterizer> {
  protected:
-  static const Mesh& ape() {
-    static const Mesh mesh = load_mesh(testing::lmo_model(1));
-    return mesh;
-  }
+  static const Mesh& ape() { return testing::ape(); }
   GpuImages render(const Mesh& mesh, const std::vector<Hypothesis>& hyps, int w, int h,
                    bool color = false) {
     return render_on_gpu(ctx(), mesh, hyps, w, h, GetParam(), color);
@@ -173,12 +169,7 @@ TEST_P(BatchRendererTest, HugeTrianglesMatchCpu) {
 
 TEST_P(BatchRendererTest, DepthIsCameraZInMillimetres) {
   // A camera-facing square at Z = 500 mm: depth exactly 500 wherever it is drawn.
-  Mesh quad;
-  quad.name = "quad";
-  quad.positions = {{-50, -50, 0}, {50, -50, 0}, {50, 50, 0}, {-50, 50, 0}};
-  quad.normals.assign(4, {0, 0, -1});
-  quad.colors.assign(4, {1, 1, 1});
-  quad.indices = {0, 1, 2, 0, 2, 3};
+  const Mesh quad = testing::camera_facing_square();
   Hypothesis h;
   h.pose.t = {0, 0, 500};
   h.K = {200, 200, 63.5, 63.5};

@@ -10,14 +10,10 @@
 namespace posefree {
 namespace {
 
-using testing::random_views;
 
 class ImageExportTest : public testing::VulkanTest {
  protected:
-  static const Mesh& ape() {
-    static const Mesh mesh = load_mesh(testing::lmo_model(1));
-    return mesh;
-  }
+  static const Mesh& ape() { return testing::ape(); }
 };
 
 TEST_F(ImageExportTest, BatchIsContiguousAndMatchesReductions) {
@@ -64,14 +60,9 @@ TEST_F(ImageExportTest, BatchIsContiguousAndMatchesReductions) {
 // Colour comes from the texture where the mesh has one: a camera-facing quad whose 2x1 texture is
 // red on the left half and green on the right.
 TEST_F(ImageExportTest, TexturedMeshShowsItsTexture) {
-  Mesh quad;
-  quad.name = "textured quad";
-  quad.positions = {{-50, -50, 0}, {50, -50, 0}, {50, 50, 0}, {-50, 50, 0}};
-  quad.normals.assign(4, {0, 0, -1});
-  quad.colors.assign(4, {1, 1, 1});
+  Mesh quad = testing::camera_facing_square();
   quad.texcoords = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
   quad.texture = Texture{2, 1, {255, 0, 0, 255, 0, 255, 0, 255}};
-  quad.indices = {0, 1, 2, 0, 2, 3};
   Hypothesis h;
   h.pose.t = {0, 0, 500};
   h.K = {200, 200, 63.5, 63.5};

@@ -11,14 +11,10 @@
 namespace posefree {
 namespace {
 
-using testing::random_views;
 
 class MaskReducerTest : public testing::VulkanTest {
  protected:
-  static const Mesh& ape() {
-    static const Mesh mesh = load_mesh(testing::lmo_model(1));
-    return mesh;
-  }
+  static const Mesh& ape() { return testing::ape(); }
 
   // Renders `hyps`, reduces against `targets`, exports the masks; checks every statistic against
   // compute_mask_stats on the exported mask and the host copy of the target.

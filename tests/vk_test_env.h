@@ -36,4 +36,21 @@ inline std::string lmo_model(int obj_id) {
   return std::string(POSEFREE_LMO_DIR) + name;
 }
 
+// The LINEMOD ape (obj 1, 11,678 triangles), loaded once per test binary.
+inline const Mesh& ape() {
+  static const Mesh mesh = load_mesh(lmo_model(1));
+  return mesh;
+}
+
+// A 100 x 100 mm square in the object's z = 0 plane, facing -z (towards a camera looking +z).
+inline Mesh camera_facing_square() {
+  Mesh quad;
+  quad.name = "square";
+  quad.positions = {{-50, -50, 0}, {50, -50, 0}, {50, 50, 0}, {-50, 50, 0}};
+  quad.normals.assign(4, {0, 0, -1});
+  quad.colors.assign(4, {1, 1, 1});
+  quad.indices = {0, 1, 2, 0, 2, 3};
+  return quad;
+}
+
 }  // namespace posefree::testing

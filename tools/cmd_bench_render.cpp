@@ -10,7 +10,6 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
-#include <random>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -22,6 +21,7 @@
 #include "engine/mask_readback.h"
 #include "engine/mask_reducer.h"
 #include "engine/target_masks.h"
+#include "engine/views.h"
 #include "tools/commands.h"
 #include "tools/plot.h"
 #include "shaders/gpu_layouts.h"
@@ -55,33 +55,9 @@ struct Workload {
   Hypothesis target;                   // the pose whose mask every hypothesis is compared with
 };
 
-glm::dmat3 random_rotation(std::mt19937& rng) {
-  std::normal_distribution<double> n;
-  glm::dvec4 q(n(rng), n(rng), n(rng), n(rng));
-  q = glm::normalize(q);
-  const double w = q.x, x = q.y, y = q.z, z = q.w;
-  return glm::transpose(glm::dmat3(1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-                                   2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-                                   2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)));
-}
-
 Workload make_workload(const Mesh& mesh, int res, uint32_t seed) {
-  std::mt19937 rng(seed);
-  const Bounds b = mesh_bounds(mesh);
-  const glm::dvec3 centre = (glm::dvec3(b.min) + glm::dvec3(b.max)) * 0.5;
-  const double diameter = mesh_diameter(mesh);
-  Workload w{res, res, {}, {}};
-  const Intrinsics K{1.5 * res, 1.5 * res, (res - 1) * 0.5, (res - 1) * 0.5};
-  const double z = K.fx * diameter / (0.8 * res);
-  std::normal_distribution<double> jitter(0.0, 0.03 * diameter);
-  for (int i = 0; i < 1024; ++i) {
-    Hypothesis h;
-    h.pose.R = random_rotation(rng);
-    h.pose.t = glm::dvec3(jitter(rng), jitter(rng), z + jitter(rng)) - h.pose.R * centre;
-    h.K = K;
-    h.target = 0;
-    w.hypotheses.push_back(h);
-  }
+  Workload w{res, res, random_views(mesh, 1024, res, res, 0.8, seed), {}};
+  for (Hypothesis& h : w.hypotheses) h.target = 0;
   w.target = w.hypotheses[0];
   w.target.target = -1;
   return w;
