@@ -208,15 +208,21 @@ TEST_P(BatchRendererTest, PartlyOffScreenKeepsOnlyVisiblePixels) {
 }
 
 TEST_P(BatchRendererTest, NearPlaneCrossingMatchesCpu) {
+  // The ape's centre 30 mm in front of the camera: the near plane (10 mm) cuts through it. A
+  // wide lens (f = 20 px) keeps the cut visible inside the raster instead of filling it.
   auto hyps = random_views(ape(), 4, 128, 128, 0.8, 8);
   for (auto& h : hyps) {
-    const glm::dvec3 centre_cam = h.pose.t;
-    h.pose.t += glm::dvec3(0, 0, 25.0 - centre_cam.z);  // centre 25 mm away: crosses near = 10
+    h.pose.t += glm::dvec3(0, 0, 30.0 - h.pose.t.z);
+    h.K = {20, 20, 63.5, 63.5};
   }
   const auto gpu = render(ape(), hyps, 128, 128);
-  size_t drawn = 0;
+  // The same poses with a near plane behind the object's nearest point draw more.
+  const auto unclipped = cpu_rasterize(ape(), hyps, 128, 128, {.near_mm = 1.0f});
+  size_t drawn = 0, drawn_unclipped = 0;
   for (uint8_t m : gpu.mask) drawn += m != 0;
+  for (uint8_t m : unclipped.mask) drawn_unclipped += m != 0;
   EXPECT_GT(drawn, 0u);
+  EXPECT_LT(drawn, drawn_unclipped) << "the near plane clipped nothing";
   for (float d : gpu.depth)
     if (d > 0) EXPECT_GE(d, kDefaultNearMm * 0.999f);
   expect_matches_cpu(ape(), hyps, gpu, 0.005);
