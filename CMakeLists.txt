@@ -27,6 +27,7 @@ add_compile_options(-Wall -Wextra -Wno-missing-field-initializers)
 
 add_subdirectory(shaders)
 add_subdirectory(engine)
+add_subdirectory(envs)
 add_subdirectory(tools)
 
 include(CTest)

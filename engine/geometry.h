@@ -26,8 +26,14 @@ struct Pose {
 Pose pose_from_bop(const std::array<double, 9>& R_row_major, const std::array<double, 3>& t_mm);
 std::array<double, 9> rotation_to_bop(const glm::dmat3& R);
 
+// How far a rotation given as data may be from orthonormal with det +1 (largest entry of
+// |R^T R - I|, and |det R - 1|). Real BOP ground truth is not exact: LM-O's is off by up to 0.014
+// (the can and the driller), so a tighter default would reject real data; 0.05 still catches a
+// scaled, sheared, reflected or garbled matrix. Values are used as given, as the BOP toolkit does.
+inline constexpr double kRotationTolerance = 0.05;
+
 // True when every entry is finite and R is a rotation (orthonormal, det +1) within `tol`.
-bool is_valid_pose(const Pose& pose, double tol = 1e-3);
+bool is_valid_pose(const Pose& pose, double tol = kRotationTolerance);
 
 // Pinhole intrinsics in pixels, OpenCV convention (pixel centres at integer coordinates).
 struct Intrinsics {

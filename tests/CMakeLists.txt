@@ -24,6 +24,22 @@ foreach(name ${POSEFREE_TESTS})
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 900)
 endforeach()
 
+# The environment side.
+set(POSEFREE_ENV_TESTS
+  test_bop_dataset
+  test_bop_results
+  test_pose_update
+  test_reward
+)
+foreach(name ${POSEFREE_ENV_TESTS})
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE posefree_envs nlohmann_json::nlohmann_json
+                                        GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE POSEFREE_LMO_DIR="${POSEFREE_LMO_DIR}")
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES TIMEOUT 300)
+endforeach()
+
 # The command-line tools, end to end.
 add_test(NAME test_cli_render
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_render.sh $<TARGET_FILE:posefree>

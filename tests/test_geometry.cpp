@@ -1,6 +1,7 @@
 // Pose and camera conventions (engine/geometry.h): BOP conversions, pose validity, projection
 // and the crop-window intrinsics the renderer draws zoomed crops with.
 #include "engine/geometry.h"
+#include "engine/views.h"
 
 #include <gtest/gtest.h>
 
@@ -12,15 +13,6 @@
 
 namespace posefree {
 namespace {
-
-glm::dmat3 random_rotation(std::mt19937& rng) {
-  std::uniform_real_distribution<double> angle(-3.14, 3.14);
-  glm::dmat4 m(1.0);
-  m = glm::rotate(m, angle(rng), {0, 0, 1});
-  m = glm::rotate(m, angle(rng), {0, 1, 0});
-  m = glm::rotate(m, angle(rng), {1, 0, 0});
-  return glm::dmat3(m);
-}
 
 TEST(Geometry, PoseFromBopReadsRowMajorRotation) {
   // BOP's cam_R_m2c is row-major: p_cam = R * p_obj + t with R = [[1 2 3] [4 5 6] [7 8 9]].
@@ -61,7 +53,7 @@ TEST(Geometry, ValidPoseAcceptsRotationsOnly) {
   EXPECT_FALSE(is_valid_pose(inf_t));
 
   Pose scaled = pose;
-  scaled.R = pose.R * 1.01;  // orthogonal but not orthonormal
+  scaled.R = pose.R * 1.1;  // orthogonal but not orthonormal
   EXPECT_FALSE(is_valid_pose(scaled));
   Pose reflected = pose;
   reflected.R[0] = -reflected.R[0];  // orthonormal, det -1
@@ -70,7 +62,7 @@ TEST(Geometry, ValidPoseAcceptsRotationsOnly) {
   sheared.R[1][0] = 0.1;
   EXPECT_FALSE(is_valid_pose(sheared));
 
-  // Within tolerance: a rotation perturbed by 1e-5 passes the default 1e-3 but not a 1e-7 check.
+  // Within tolerance: a rotation perturbed by 1e-5 passes the default but not a 1e-7 check.
   Pose nearly = pose;
   nearly.R[0][0] += 1e-5;
   EXPECT_TRUE(is_valid_pose(nearly));

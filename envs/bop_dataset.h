@@ -1,0 +1,96 @@
+// Reader for datasets in the BOP format (bop.felk.cvut.cz): the object models with their
+// models_info.json, and per scene the ground-truth poses (scene_gt.json), their visibility
+// statistics (scene_gt_info.json, optional) and the cameras (scene_camera.json). It reads only
+// the JSON files and checks which image and mask files exist; it decodes no image.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "engine/geometry.h"
+#include "engine/mask_stats.h"
+
+namespace posefree {
+
+// Thrown for a dataset that is missing, malformed or inconsistent; the message names the file
+// (and the scene, image and annotation where one is at fault) and what to do about it.
+struct BopError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// One object of models/models_info.json that has a mesh.
+struct BopObjectInfo {
+  int obj_id = 0;
+  double diameter_mm = 0;            // largest distance between two model points
+  glm::dvec3 min{0.0}, size{0.0};    // axis-aligned bounds of the model (mm): corner and extent
+  std::filesystem::path model;       // models/obj_XXXXXX.ply
+  std::filesystem::path model_eval;  // models_eval/obj_XXXXXX.ply; empty when absent
+};
+
+// One ground-truth object instance in one image.
+struct BopAnnotation {
+  int scene_id = 0, im_id = 0, obj_id = 0;
+  int gt_index = 0;  // position in the image's scene_gt.json list: BOP names mask files by it
+  Pose pose;         // object-to-camera, mm
+  BoundingBox bbox_obj, bbox_visib;  // from scene_gt_info.json; all zero when it is absent
+  double visib_fract = -1;           // visible fraction of the silhouette; -1: no scene_gt_info
+  std::filesystem::path mask, mask_visib;  // mask/, mask_visib/ PNGs; empty when absent
+};
+
+// One image with its camera and its kept annotations.
+struct BopImage {
+  int scene_id = 0, im_id = 0;
+  Intrinsics K;                            // scene_camera.json cam_K
+  double depth_scale = 1;                  // depth PNG value * depth_scale = mm
+  std::filesystem::path rgb;               // rgb/XXXXXX.png or .jpg, whichever exists
+  int width = 0, height = 0;               // camera.json's, else read from the rgb file's header
+  std::vector<BopAnnotation> annotations;  // the kept ones, in gt_index order; never empty
+};
+
+struct BopDatasetOptions {
+  std::filesystem::path root;  // folder holding models/ and the split folders
+  std::string split = "test";  // folder under root whose subfolders 000001, ... are the scenes
+  std::vector<int> objects;    // object ids to keep; empty: every object that has a mesh
+  double min_visib_fract = 0;  // keep annotations with visib_fract at or above this, in [0, 1]
+};
+
+// An opened dataset: the kept images and annotations, and the kept objects. Annotations of
+// objects without a mesh are skipped with one logged warning per object. Images left with no
+// kept annotation are dropped.
+class BopDataset {
+ public:
+  // Reads and checks every JSON file of the split. Throws BopError for the dataset, and
+  // std::invalid_argument for a min_visib_fract outside [0, 1].
+  static BopDataset open(const BopDatasetOptions& options);
+
+  // Sorted by (scene_id, im_id).
+  const std::vector<BopImage>& images() const { return images_; }
+  // The kept objects (with a mesh, and in options.objects when that is given), by id.
+  const std::map<int, BopObjectInfo>& objects() const { return objects_; }
+  // Every kept annotation, ordered by (scene_id, im_id, gt_index). The pointers stay valid for
+  // the life of this dataset, moves included.
+  std::vector<const BopAnnotation*> annotations() const;
+
+ private:
+  std::vector<BopImage> images_;
+  std::map<int, BopObjectInfo> objects_;
+};
+
+struct Split {
+  std::vector<const BopAnnotation*> train, test;  // each in the input's order
+};
+
+// Splits by image: round(test_fraction * number of distinct images) images, chosen by a hash of
+// the seed and the image ids, go to `test` with all their annotations, the others to `train`.
+// The result depends only on the seed and the set of annotations, on any platform. Throws
+// std::invalid_argument unless 0 <= test_fraction <= 1.
+Split split_annotations(const std::vector<const BopAnnotation*>& annotations, double test_fraction,
+                        uint64_t seed);
+
+}  // namespace posefree

@@ -1,0 +1,373 @@
+#include "envs/bop_dataset.h"
+
+#include "engine/image_io.h"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <spdlog/sinks/ringbuffer_sink.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <fstream>
+#include <set>
+#include <string>
+#include <unistd.h>
+
+// CMake points this at ../shared/data/lmo; the default serves a standalone build run from the
+// repository root.
+#ifndef POSEFREE_LMO_DIR
+#define POSEFREE_LMO_DIR "../shared/data/lmo"
+#endif
+
+namespace posefree {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+const fs::path kLmo = POSEFREE_LMO_DIR;
+const fs::path kScene = kLmo / "test" / "000002";
+
+json read_json_file(const fs::path& path) {
+  std::ifstream in(path);
+  return json::parse(in);
+}
+
+// Opened once: every LM-O test reads the same dataset with the default options.
+const BopDataset& lmo() {
+  static const BopDataset dataset = BopDataset::open({.root = kLmo});
+  return dataset;
+}
+
+std::set<int> object_ids(const std::vector<const BopAnnotation*>& annotations) {
+  std::set<int> ids;
+  for (const BopAnnotation* a : annotations) ids.insert(a->obj_id);
+  return ids;
+}
+
+// Annotations in scene_gt.json (and scene_gt_info.json) that satisfy `keep`, counted directly.
+template <typename Keep>
+size_t count_in_files(Keep keep) {
+  const json gt = read_json_file(kScene / "scene_gt.json");
+  const json info = read_json_file(kScene / "scene_gt_info.json");
+  size_t count = 0;
+  for (auto it = gt.begin(); it != gt.end(); ++it)
+    for (size_t i = 0; i < it->size(); ++i)
+      count += keep((*it)[i]["obj_id"].get<int>(), info[it.key()][i]["visib_fract"].get<double>());
+  return count;
+}
+
+const std::set<int> kWithMesh = {1, 5, 6, 8, 9, 11};
+
+TEST(BopDatasetLmo, OpensTheSceneWithItsImages) {
+  const BopDataset& d = lmo();
+  ASSERT_EQ(d.images().size(), 130u);
+  for (const BopImage& image : d.images()) {
+    EXPECT_EQ(image.scene_id, 2);
+    EXPECT_FALSE(image.annotations.empty());
+    EXPECT_TRUE(fs::exists(image.rgb)) << image.rgb;
+    EXPECT_EQ(image.rgb.extension(), ".png");
+  }
+  EXPECT_TRUE(
+      std::is_sorted(d.images().begin(), d.images().end(),
+                     [](const BopImage& a, const BopImage& b) { return a.im_id < b.im_id; }));
+}
+
+TEST(BopDatasetLmo, ObjectsAreThoseWithAMesh) {
+  const BopDataset& d = lmo();
+  std::set<int> ids;
+  for (const auto& [id, object] : d.objects()) {
+    ids.insert(id);
+    EXPECT_EQ(object.obj_id, id);
+    EXPECT_TRUE(fs::exists(object.model)) << object.model;
+    EXPECT_TRUE(fs::exists(object.model_eval)) << object.model_eval;
+  }
+  EXPECT_EQ(ids, kWithMesh);
+  const BopObjectInfo& ape = d.objects().at(1);
+  EXPECT_DOUBLE_EQ(ape.diameter_mm, 102.099);
+  EXPECT_DOUBLE_EQ(ape.min.x, -37.9343);
+  EXPECT_DOUBLE_EQ(ape.size.z, 91.769);
+  EXPECT_EQ(ape.model.filename(), "obj_000001.ply");
+}
+
+TEST(BopDatasetLmo, SkipsObjectsWithoutAMeshWithOneNoticeEach) {
+  // Capture the log of a fresh open: one warning for object 10, one for 12.
+  auto sink = std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(100);
+  const auto previous = spdlog::default_logger();
+  spdlog::set_default_logger(std::make_shared<spdlog::logger>("capture", sink));
+  const BopDataset d = BopDataset::open({.root = kLmo});
+  spdlog::set_default_logger(previous);
+
+  const auto lines = sink->last_formatted();
+  ASSERT_EQ(lines.size(), 2u);
+  EXPECT_NE(lines[0].find("object 10 has no mesh in models/: its 124 annotations"),
+            std::string::npos)
+      << lines[0];
+  EXPECT_NE(lines[1].find("object 12 has no mesh in models/: its 130 annotations"),
+            std::string::npos)
+      << lines[1];
+
+  EXPECT_EQ(object_ids(d.annotations()), kWithMesh);
+  EXPECT_EQ(d.annotations().size(),
+            count_in_files([](int obj, double) { return kWithMesh.contains(obj); }));
+}
+
+TEST(BopDatasetLmo, IntrinsicsAndSizeComeFromTheCamera) {
+  const json camera = read_json_file(kLmo / "camera.json");
+  for (const BopImage& image : lmo().images()) {
+    EXPECT_DOUBLE_EQ(image.K.fx, 572.4114);
+    EXPECT_DOUBLE_EQ(image.K.fy, 573.57043);
+    EXPECT_DOUBLE_EQ(image.K.cx, 325.2611);
+    EXPECT_DOUBLE_EQ(image.K.cy, 242.04899);
+    EXPECT_DOUBLE_EQ(image.K.fx, camera["fx"].get<double>());
+    EXPECT_DOUBLE_EQ(image.K.cy, camera["cy"].get<double>());
+    EXPECT_EQ(image.width, 640);
+    EXPECT_EQ(image.height, 480);
+    EXPECT_DOUBLE_EQ(image.depth_scale, 1.0);
+  }
+}
+
+TEST(BopDatasetLmo, FirstAnnotationMatchesTheFiles) {
+  const json gt = read_json_file(kScene / "scene_gt.json");
+  const json info = read_json_file(kScene / "scene_gt_info.json");
+  int first_id = INT32_MAX;
+  for (auto it = gt.begin(); it != gt.end(); ++it)
+    first_id = std::min(first_id, std::stoi(it.key()));
+  const json& expected = gt[std::to_string(first_id)][0];
+  const json& expected_info = info[std::to_string(first_id)][0];
+
+  const BopAnnotation& a = *lmo().annotations().front();
+  EXPECT_EQ(a.scene_id, 2);
+  EXPECT_EQ(a.im_id, first_id);
+  EXPECT_EQ(a.gt_index, 0);
+  EXPECT_EQ(a.obj_id, expected["obj_id"].get<int>());
+  const auto R = expected["cam_R_m2c"].get<std::vector<double>>();
+  const auto t = expected["cam_t_m2c"].get<std::vector<double>>();
+  for (int row = 0; row < 3; ++row)
+    for (int col = 0; col < 3; ++col) EXPECT_DOUBLE_EQ(a.pose.R[col][row], R[row * 3 + col]);
+  for (int i = 0; i < 3; ++i) EXPECT_DOUBLE_EQ(a.pose.t[i], t[i]);
+  const auto box = expected_info["bbox_visib"].get<std::vector<int>>();
+  EXPECT_EQ(a.bbox_visib, (BoundingBox{box[0], box[1], box[2], box[3]}));
+  EXPECT_DOUBLE_EQ(a.visib_fract, expected_info["visib_fract"].get<double>());
+  EXPECT_TRUE(a.mask.empty());  // the sample has no mask files
+  EXPECT_TRUE(a.mask_visib.empty());
+}
+
+TEST(BopDatasetLmo, AnnotationsAreOrderedBySceneImageAndIndex) {
+  const auto all = lmo().annotations();
+  EXPECT_TRUE(
+      std::is_sorted(all.begin(), all.end(), [](const BopAnnotation* a, const BopAnnotation* b) {
+        return std::tie(a->scene_id, a->im_id, a->gt_index) <
+               std::tie(b->scene_id, b->im_id, b->gt_index);
+      }));
+}
+
+TEST(BopDatasetLmo, FiltersByVisibleFraction) {
+  const BopDataset d = BopDataset::open({.root = kLmo, .min_visib_fract = 0.8});
+  const auto kept = d.annotations();
+  EXPECT_LT(kept.size(), lmo().annotations().size());
+  for (const BopAnnotation* a : kept) EXPECT_GE(a->visib_fract, 0.8);
+  EXPECT_EQ(kept.size(), count_in_files([](int obj, double visib) {
+              return kWithMesh.contains(obj) && visib >= 0.8;
+            }));
+  for (const BopImage& image : d.images()) EXPECT_FALSE(image.annotations.empty());
+}
+
+TEST(BopDatasetLmo, FiltersByObject) {
+  const BopDataset d = BopDataset::open({.root = kLmo, .objects = {9, 1}});
+  EXPECT_EQ(object_ids(d.annotations()), (std::set<int>{1, 9}));
+  EXPECT_EQ(d.objects().size(), 2u);
+  EXPECT_EQ(d.annotations().size(),
+            count_in_files([](int obj, double) { return obj == 1 || obj == 9; }));
+}
+
+TEST(BopDatasetLmo, AskingForAnObjectWithoutAMeshIsAnError) {
+  try {
+    BopDataset::open({.root = kLmo, .objects = {10}});
+    FAIL() << "no error";
+  } catch (const BopError& e) {
+    EXPECT_NE(std::string(e.what()).find("object 10"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("1, 5, 6, 8, 9, 11"), std::string::npos) << e.what();
+  }
+}
+
+TEST(BopDatasetLmo, SplitIsDeterministicDisjointByImageAndSized) {
+  const auto all = lmo().annotations();
+  const Split a = split_annotations(all, 0.25, 7);
+  const Split again = split_annotations(all, 0.25, 7);
+  const Split other = split_annotations(all, 0.25, 8);
+  EXPECT_EQ(a.train, again.train);
+  EXPECT_EQ(a.test, again.test);
+  EXPECT_NE(a.test, other.test);
+  EXPECT_EQ(a.train.size() + a.test.size(), all.size());
+
+  const auto images_of = [](const std::vector<const BopAnnotation*>& list) {
+    std::set<std::pair<int, int>> images;
+    for (const BopAnnotation* x : list) images.insert({x->scene_id, x->im_id});
+    return images;
+  };
+  const auto train_images = images_of(a.train), test_images = images_of(a.test);
+  for (const auto& image : test_images) EXPECT_FALSE(train_images.contains(image));
+  EXPECT_EQ(test_images.size(), 33u);  // round(0.25 * 130) = 32.5 -> 33
+  EXPECT_EQ(train_images.size(), 97u);
+
+  // The result depends on the set of annotations, not their order.
+  std::vector<const BopAnnotation*> reversed(all.rbegin(), all.rend());
+  EXPECT_EQ(images_of(split_annotations(reversed, 0.25, 7).test), test_images);
+
+  EXPECT_TRUE(split_annotations(all, 0, 7).test.empty());
+  EXPECT_TRUE(split_annotations(all, 1, 7).train.empty());
+  EXPECT_THROW(split_annotations(all, 1.5, 7), std::invalid_argument);
+}
+
+TEST(BopDatasetLmo, OpensQuickly) {
+  const auto start = std::chrono::steady_clock::now();
+  const BopDataset d = BopDataset::open({.root = kLmo});
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::printf("open() of the LM-O sample: %.1f ms\n", seconds * 1e3);
+  EXPECT_EQ(d.images().size(), 130u);
+  EXPECT_LT(seconds, 1.0);  // reads JSON and checks files; it decodes no image
+}
+
+// A one-scene, one-image dataset written from scratch, which each error test breaks in one way.
+class BopDatasetErrors : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = fs::temp_directory_path() /
+            ("posefree_bop_" + std::to_string(::getpid()) + "_" +
+             ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(root_);
+    write("models/models_info.json",
+          R"({"1": {"diameter": 100, "min_x": -1, "min_y": -2, "min_z": -3,)"
+          R"( "size_x": 2, "size_y": 4, "size_z": 6}})");
+    write("models/obj_000001.ply", "ply\n");  // only its existence matters to the reader
+    write("test/000001/scene_gt.json", R"({"0": [)" + annotation(kIdentity) + "]}");
+    write("test/000001/scene_camera.json",
+          R"({"0": {"cam_K": [500, 0, 2, 0, 500, 1.5, 0, 0, 1], "depth_scale": 0.1}})");
+    write("test/000001/scene_gt_info.json",
+          R"({"0": [{"bbox_obj": [0, 0, 4, 3], "bbox_visib": [1, 1, 2, 2], "visib_fract": 0.5}]})");
+    const std::vector<uint8_t> rgb(4 * 3 * 3, 128);  // 4x3, no camera.json: size from the header
+    fs::create_directories(root_ / "test/000001/rgb");
+    write_png(root_ / "test/000001/rgb/000000.png", rgb, 4, 3, 3);
+  }
+  void TearDown() override { fs::remove_all(root_); }
+
+  static constexpr const char* kIdentity = "[1, 0, 0, 0, 1, 0, 0, 0, 1]";
+  static std::string annotation(const std::string& R) {
+    return R"({"cam_R_m2c": )" + R + R"(, "cam_t_m2c": [0, 0, 500], "obj_id": 1})";
+  }
+
+  void write(const std::string& relative, const std::string& text) const {
+    fs::create_directories((root_ / relative).parent_path());
+    std::ofstream(root_ / relative) << text;
+  }
+
+  // Opening fails with a BopError whose message contains each of `parts`.
+  void expect_error(const std::vector<std::string>& parts, BopDatasetOptions options = {}) const {
+    if (options.root.empty()) options.root = root_;
+    try {
+      BopDataset::open(options);
+      ADD_FAILURE() << "no error";
+    } catch (const BopError& e) {
+      for (const std::string& part : parts)
+        EXPECT_NE(std::string(e.what()).find(part), std::string::npos)
+            << "message lacks \"" << part << "\": " << e.what();
+    }
+  }
+
+  fs::path root_;
+};
+
+TEST_F(BopDatasetErrors, TheIntactFakeDatasetOpens) {
+  write("test/000001/mask_visib/000000_000000.png", "");  // the reader only checks it exists
+  const BopDataset d = BopDataset::open({.root = root_});
+  ASSERT_EQ(d.images().size(), 1u);
+  const BopImage& image = d.images()[0];
+  EXPECT_EQ(image.width, 4);
+  EXPECT_EQ(image.height, 3);
+  EXPECT_DOUBLE_EQ(image.depth_scale, 0.1);
+  EXPECT_DOUBLE_EQ(image.K.cy, 1.5);
+  ASSERT_EQ(image.annotations.size(), 1u);
+  const BopAnnotation& a = image.annotations[0];
+  EXPECT_EQ(a.scene_id, 1);
+  EXPECT_EQ(a.bbox_visib, (BoundingBox{1, 1, 2, 2}));
+  EXPECT_EQ(a.mask_visib, root_ / "test/000001/mask_visib/000000_000000.png");
+  EXPECT_TRUE(a.mask.empty());
+  EXPECT_TRUE(d.objects().at(1).model_eval.empty());
+}
+
+TEST_F(BopDatasetErrors, WithoutSceneGtInfoVisibilityIsUnknown) {
+  fs::remove(root_ / "test/000001/scene_gt_info.json");
+  EXPECT_DOUBLE_EQ(BopDataset::open({.root = root_}).annotations()[0]->visib_fract, -1);
+  expect_error({"scene_gt_info.json not found", "min_visib_fract"}, {.min_visib_fract = 0.5});
+}
+
+TEST_F(BopDatasetErrors, MissingRoot) {
+  expect_error({"posefree_no_such_dataset", "not found"},
+               {.root = root_ / "posefree_no_such_dataset"});
+}
+
+TEST_F(BopDatasetErrors, MissingModelsInfo) {
+  fs::remove(root_ / "models/models_info.json");
+  expect_error({"models/models_info.json not found"});
+}
+
+TEST_F(BopDatasetErrors, MissingSplit) {
+  expect_error({"train_pbr not found"}, {.split = "train_pbr"});
+}
+
+TEST_F(BopDatasetErrors, MissingSceneGt) {
+  fs::remove(root_ / "test/000001/scene_gt.json");
+  expect_error({"test/000001/scene_gt.json not found"});
+}
+
+TEST_F(BopDatasetErrors, MissingSceneCamera) {
+  fs::remove(root_ / "test/000001/scene_camera.json");
+  expect_error({"test/000001/scene_camera.json not found"});
+}
+
+TEST_F(BopDatasetErrors, MalformedSceneGt) {
+  write("test/000001/scene_gt.json", R"({"0": [{"cam_R_m2c": [1, 0,)");
+  expect_error({"test/000001/scene_gt.json is not valid JSON", "parse error"});
+}
+
+TEST_F(BopDatasetErrors, NumberBeyondDoubleIsMalformed) {
+  write("test/000001/scene_gt.json",
+        R"({"0": [{"cam_R_m2c": [1, 0, 0, 0, 1, 0, 0, 0, 1],)"
+        R"( "cam_t_m2c": [1e999, 0, 500], "obj_id": 1}]})");
+  expect_error({"scene_gt.json is not valid JSON", "1e999"});
+}
+
+TEST_F(BopDatasetErrors, RotationWithWrongLength) {
+  write("test/000001/scene_gt.json", R"({"0": [)" + annotation("[1, 0, 0, 0, 1, 0, 0, 0]") + "]}");
+  expect_error({"scene_gt.json: scene 1, image 0, annotation 0", "cam_R_m2c", "9 numbers"});
+}
+
+TEST_F(BopDatasetErrors, RotationThatIsNotARotation) {
+  write("test/000001/scene_gt.json", R"({"0": [)" + annotation(kIdentity) + ", " +
+                                         annotation("[1, 0, 0, 0, 1, 0, 0, 0, -1]") + "]}");
+  write("test/000001/scene_gt_info.json",
+        R"({"0": [{"bbox_obj": [0, 0, 4, 3], "bbox_visib": [1, 1, 2, 2], "visib_fract": 0.5},)"
+        R"( {"bbox_obj": [0, 0, 4, 3], "bbox_visib": [1, 1, 2, 2], "visib_fract": 0.5}]})");
+  expect_error({"scene_gt.json: scene 1, image 0, annotation 1", "not a rotation matrix"});
+}
+
+TEST_F(BopDatasetErrors, ImageWithoutACamera) {
+  write("test/000001/scene_camera.json", R"({"5": {"cam_K": [500, 0, 2, 0, 500, 1.5, 0, 0, 1]}})");
+  expect_error({"scene_camera.json: scene 1, image 0", "no entry for this image"});
+}
+
+TEST_F(BopDatasetErrors, SceneGtInfoThatDoesNotMatchSceneGt) {
+  write("test/000001/scene_gt_info.json", R"({"0": []})");
+  expect_error({"scene_gt_info.json: scene 1, image 0", "one per scene_gt.json annotation"});
+}
+
+TEST_F(BopDatasetErrors, MissingRgbImage) {
+  fs::remove(root_ / "test/000001/rgb/000000.png");
+  expect_error({"test/000001/rgb/000000.png (or .jpg) not found", "scene 1 image 0"});
+}
+
+}  // namespace
+}  // namespace posefree
