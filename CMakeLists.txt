@@ -24,6 +24,10 @@ find_package(OpenMP REQUIRED)
 find_package(Threads REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-missing-field-initializers)
+# GCC 12 warns falsely on "literal" + std::string at -O2 (GCC bug 105651).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  add_compile_options(-Wno-restrict)
+endif()
 
 add_subdirectory(shaders)
 add_subdirectory(engine)
