@@ -223,8 +223,11 @@ TEST_P(BatchRendererTest, NearPlaneCrossingMatchesCpu) {
   for (uint8_t m : unclipped.mask) drawn_unclipped += m != 0;
   EXPECT_GT(drawn, 0u);
   EXPECT_LT(drawn, drawn_unclipped) << "the near plane clipped nothing";
-  for (float d : gpu.depth)
-    if (d > 0) EXPECT_GE(d, kDefaultNearMm * 0.999f);
+  for (float d : gpu.depth) {
+    if (d > 0) {
+      EXPECT_GE(d, kDefaultNearMm * 0.999f);
+    }
+  }
   expect_matches_cpu(ape(), hyps, gpu, 0.005);
 }
 

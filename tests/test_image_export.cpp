@@ -50,7 +50,9 @@ TEST_F(ImageExportTest, BatchIsContiguousAndMatchesReductions) {
     const auto color = images.color_of(i);
     for (size_t p = 0; p < mask.size(); ++p) {
       EXPECT_EQ(mask[p] == 255, depth[p] > 0) << i << " " << p;
-      if (mask[p]) EXPECT_GT(int(color[3 * p]) + color[3 * p + 1] + color[3 * p + 2], 0);
+      if (mask[p]) {
+        EXPECT_GT(int(color[3 * p]) + color[3 * p + 1] + color[3 * p + 2], 0);
+      }
     }
   }
   // Sizes decrease with distance: the batch is in hypothesis order.
