@@ -2,8 +2,10 @@
 add_library(posefree_envs
   bop_dataset.cpp
   bop_results.cpp
+  pose_noise.cpp
   pose_update.cpp
   reward.cpp
+  zoom.cpp
 )
 target_include_directories(posefree_envs PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(posefree_envs PUBLIC posefree_engine PRIVATE nlohmann_json::nlohmann_json)

@@ -20,7 +20,8 @@ foreach(name test_geometry test_mask_stats test_mesh test_mesh_lod test_cpu_rast
   posefree_unit_test(${name} posefree_engine)
 endforeach()
 
-foreach(name test_bop_dataset test_bop_results test_pose_update test_reward)
+foreach(name test_bop_dataset test_bop_results test_pose_noise test_pose_update test_reward
+             test_zoom)
   posefree_unit_test(${name} posefree_envs)
 endforeach()
 
