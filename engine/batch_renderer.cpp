@@ -145,20 +145,28 @@ BatchRenderer::BatchRenderer(vulkan::Context& ctx, const RendererOptions& option
                                    vk::BufferUsageFlagBits::eTransferSrc,
                                vulkan::Buffer::Memory::kDevice,
                                "visibility buffer (" + batch_text(options) + ")");
-  if (options.rasterizer == Rasterizer::kCompute) {
-    const auto storage = [](int n) { return std::vector<DT>(n, DT::eStorageBuffer); };
-    transform_ = vulkan::ComputeKernel(ctx, shaders::transform_vertices_comp(), storage(3),
-                                       sizeof(gpu::RasterPush));
-    raster_ = vulkan::ComputeKernel(ctx, shaders::raster_triangles_comp(), storage(4),
-                                    sizeof(gpu::RasterPush));
-    clip_ = vulkan::ComputeKernel(ctx, shaders::clip_triangles_comp(), storage(5),
+  if (options.rasterizer == Rasterizer::kCompute)
+    create_compute_rasterizer(ctx);
+  else
+    create_pipeline_rasterizer(ctx);
+}
+
+void BatchRenderer::create_compute_rasterizer(vulkan::Context& ctx) {
+  const auto storage = [](int n) { return std::vector<DT>(n, DT::eStorageBuffer); };
+  transform_ = vulkan::ComputeKernel(ctx, shaders::transform_vertices_comp(), storage(3),
+                                     sizeof(gpu::RasterPush));
+  raster_ = vulkan::ComputeKernel(ctx, shaders::raster_triangles_comp(), storage(4),
                                   sizeof(gpu::RasterPush));
-    transform_.descriptors().write_buffer(0, hypotheses_);
-    raster_.descriptors().write_buffer(1, visibility_);
-    clip_.descriptors().write_buffer(0, hypotheses_);
-    clip_.descriptors().write_buffer(3, visibility_);
-    return;
-  }
+  clip_ = vulkan::ComputeKernel(ctx, shaders::clip_triangles_comp(), storage(5),
+                                sizeof(gpu::RasterPush));
+  transform_.descriptors().write_buffer(0, hypotheses_);
+  raster_.descriptors().write_buffer(1, visibility_);
+  clip_.descriptors().write_buffer(0, hypotheses_);
+  clip_.descriptors().write_buffer(3, visibility_);
+}
+
+void BatchRenderer::create_pipeline_rasterizer(vulkan::Context& ctx) {
+  const RendererOptions& options = options_;
   if (!ctx.has_fragment_atomics())
     throw vulkan::VulkanError("the pipeline rasteriser needs fragmentStoresAndAtomics and "
                               "geometryShader (gl_PrimitiveID), which '" + ctx.info().name +

@@ -67,6 +67,8 @@ class BatchRenderer {
   uint64_t id() const { return id_; }
 
  private:
+  void create_compute_rasterizer(vulkan::Context& ctx);
+  void create_pipeline_rasterizer(vulkan::Context& ctx);
   void write_hypotheses(std::span<const Hypothesis> hypotheses);
   void record_compute(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh);
   int hypotheses_per_pass(const GpuMesh& mesh);

@@ -5,6 +5,7 @@ add_library(posefree_envs
   pose_noise.cpp
   pose_update.cpp
   reward.cpp
+  synth.cpp
   zoom.cpp
 )
 target_include_directories(posefree_envs PUBLIC ${CMAKE_SOURCE_DIR})

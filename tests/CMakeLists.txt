@@ -21,7 +21,7 @@ foreach(name test_geometry test_mask_stats test_mesh test_mesh_lod test_cpu_rast
 endforeach()
 
 foreach(name test_bop_dataset test_bop_results test_pose_noise test_pose_update test_reward
-             test_zoom)
+             test_zoom test_synth)
   posefree_unit_test(${name} posefree_envs)
 endforeach()
 

@@ -4,6 +4,7 @@ add_executable(posefree
   poses_file.cpp
   cmd_render.cpp
   cmd_bench_render.cpp
+  cmd_synth.cpp
 )
 target_compile_definitions(posefree PRIVATE POSEFREE_ASSETS_DIR="${CMAKE_SOURCE_DIR}/assets")
-target_link_libraries(posefree PRIVATE posefree_engine nlohmann_json::nlohmann_json CLI11::CLI11 PNG::PNG)
+target_link_libraries(posefree PRIVATE posefree_envs posefree_engine nlohmann_json::nlohmann_json CLI11::CLI11 PNG::PNG)

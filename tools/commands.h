@@ -7,6 +7,7 @@ namespace posefree::cli {
 
 void add_render_command(CLI::App& app);
 void add_bench_render_command(CLI::App& bench);
+void add_synth_command(CLI::App& app);
 
 // Default mesh of commands that have a built-in example (shipped in assets/).
 std::string default_mesh_path();

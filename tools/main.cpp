@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   bool verbose = false;
   app.add_flag("-v,--verbose", verbose, "Debug logging");
   posefree::cli::add_render_command(app);
+  posefree::cli::add_synth_command(app);
   auto* bench = app.add_subcommand("bench", "Benchmarks that print figures (tables, JSON, charts)");
   bench->require_subcommand(1);
   posefree::cli::add_bench_render_command(*bench);
