@@ -3,6 +3,8 @@
 #include "engine/image_io.h"
 
 #include <gtest/gtest.h>
+
+#include "tests/scratch_dir.h"
 #include <nlohmann/json.hpp>
 #include <spdlog/sinks/ringbuffer_sink.h>
 #include <spdlog/spdlog.h>
@@ -13,12 +15,6 @@
 #include <set>
 #include <string>
 #include <unistd.h>
-
-// CMake points this at ../shared/data/lmo; the default serves a standalone build run from the
-// repository root.
-#ifndef POSEFREE_LMO_DIR
-#define POSEFREE_LMO_DIR "../shared/data/lmo"
-#endif
 
 namespace posefree {
 namespace {
@@ -235,10 +231,6 @@ TEST(BopDatasetLmo, OpensQuickly) {
 class BopDatasetErrors : public ::testing::Test {
  protected:
   void SetUp() override {
-    root_ = fs::temp_directory_path() /
-            ("posefree_bop_" + std::to_string(::getpid()) + "_" +
-             ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(root_);
     write("models/models_info.json",
           R"({"1": {"diameter": 100, "min_x": -1, "min_y": -2, "min_z": -3,)"
           R"( "size_x": 2, "size_y": 4, "size_z": 6}})");
@@ -252,7 +244,6 @@ class BopDatasetErrors : public ::testing::Test {
     fs::create_directories(root_ / "test/000001/rgb");
     write_png(root_ / "test/000001/rgb/000000.png", rgb, 4, 3, 3);
   }
-  void TearDown() override { fs::remove_all(root_); }
 
   static constexpr const char* kIdentity = "[1, 0, 0, 0, 1, 0, 0, 0, 1]";
   static std::string annotation(const std::string& R) {
@@ -277,7 +268,8 @@ class BopDatasetErrors : public ::testing::Test {
     }
   }
 
-  fs::path root_;
+  testing::ScratchDir scratch_{"posefree_bop"};
+  const fs::path root_ = scratch_.path();
 };
 
 TEST_F(BopDatasetErrors, TheIntactFakeDatasetOpens) {

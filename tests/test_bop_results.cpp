@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/scratch_dir.h"
+
 #include <glm/gtc/quaternion.hpp>
 
 #include <unistd.h>
@@ -234,17 +236,10 @@ TEST(BopResults, WriterRejectsWhatReaderWouldBeforeWritingAnything) {
 
 class BopResultsFileTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    const std::string name = ::testing::UnitTest::GetInstance()->current_test_info()->name();
-    dir_ = fs::temp_directory_path() / ("posefree_bop_results_" + std::to_string(::getpid()) + "_" + name);
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
   size_t entries() const { return size_t(std::distance(fs::directory_iterator(dir_), fs::directory_iterator{})); }
 
-  fs::path dir_;
+  testing::ScratchDir scratch_{"posefree_bop_results"};
+  const fs::path dir_ = scratch_.path();
 };
 
 std::string file_contents(const fs::path& path) {

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/scratch_dir.h"
+
 #include <algorithm>
 #include <fstream>
 #include <string>
@@ -13,12 +15,6 @@
 #define STB_IMAGE_WRITE_STATIC
 #include <stb/stb_image_write.h>
 
-// CMake points this at ../shared/data/lmo; the default serves a standalone build run from the
-// repository root.
-#ifndef POSEFREE_LMO_DIR
-#define POSEFREE_LMO_DIR "../shared/data/lmo"
-#endif
-
 namespace posefree {
 namespace {
 
@@ -27,18 +23,10 @@ namespace fs = std::filesystem;
 // Each test gets a fresh directory, removed afterwards.
 class ImageIoTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    // Parameterised test names contain '/'.
-    std::string name = ::testing::UnitTest::GetInstance()->current_test_info()->name();
-    std::replace(name.begin(), name.end(), '/', '_');
-    dir_ = fs::temp_directory_path() / ("posefree_image_io_" + std::to_string(::getpid()) + "_" + name);
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
   fs::path file(const std::string& name) const { return dir_ / name; }
 
-  fs::path dir_;
+  testing::ScratchDir scratch_{"posefree_image_io"};
+  const fs::path dir_ = scratch_.path();
 };
 
 // Odd sizes catch row-stride mistakes; the pattern covers 0 and 255 and differs per channel.

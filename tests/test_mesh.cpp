@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/scratch_dir.h"
+
 #include <unistd.h>
 #include <chrono>
 #include <cmath>
@@ -26,21 +28,14 @@ const fs::path kToyFigure = fs::path(POSEFREE_ASSETS_DIR) / "toy_figure.ply";
 // A scratch directory per test, removed afterwards.
 class MeshFiles : public ::testing::Test {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("posefree_test_mesh_" + std::to_string(getpid()) + "_" + info->name());
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
   fs::path write(const std::string& name, const std::string& contents) const {
     const fs::path path = dir_ / name;
     std::ofstream(path, std::ios::binary) << contents;
     return path;
   }
 
-  fs::path dir_;
+  testing::ScratchDir scratch_{"posefree_test_mesh"};
+  const fs::path dir_ = scratch_.path();
 };
 
 // Asserts that load_mesh(path) throws a MeshError naming the file.

@@ -4,6 +4,8 @@
 #include "envs/synth.h"
 
 #include <gtest/gtest.h>
+
+#include "tests/scratch_dir.h"
 #include <unistd.h>
 
 #include <fstream>
@@ -35,18 +37,6 @@ std::string read_bytes(const fs::path& path) {
 
 class SynthTest : public testing::VulkanTest {
  protected:
-  void SetUp() override {
-    VulkanTest::SetUp();
-    dir_ = fs::temp_directory_path() /
-           ("posefree_synth_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    fs::remove_all(dir_);
-    VulkanTest::TearDown();
-  }
 
   // 12 small images in batches of 5 (the last one partial), the object near enough to be
   // some 30-60 px across and, with the default margin, sometimes cut by the border.
@@ -65,7 +55,8 @@ class SynthTest : public testing::VulkanTest {
     return c;
   }
 
-  fs::path dir_;
+  testing::ScratchDir scratch_{"posefree_synth"};
+  const fs::path dir_ = scratch_.path();
 };
 
 std::vector<Hypothesis> hypotheses(const std::vector<SynthAnnotation>& annotations,
