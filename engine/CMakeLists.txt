@@ -8,6 +8,7 @@ add_library(posefree_engine
   vk/context.cpp
   vk/resources.cpp
   vk/pipelines.cpp
+  vk/gpu_timer.cpp
   shader_library.cpp
   atlas.cpp
   gpu_mesh.cpp

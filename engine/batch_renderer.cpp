@@ -282,12 +282,12 @@ int BatchRenderer::hypotheses_per_pass(const GpuMesh& mesh) {
     raster_.descriptors().write_buffer(3, clip_list_);
     clip_.descriptors().write_buffer(4, clip_list_);
   }
-  if (bound_mesh_ != &mesh) {
+  if (bound_mesh_id_ != mesh.id()) {
     transform_.descriptors().write_buffer(1, mesh.positions());
     raster_.descriptors().write_buffer(0, mesh.indices());
     clip_.descriptors().write_buffer(1, mesh.positions());
     clip_.descriptors().write_buffer(2, mesh.indices());
-    bound_mesh_ = &mesh;
+    bound_mesh_id_ = mesh.id();
   }
   return per_pass;
 }

@@ -87,7 +87,7 @@ class BatchRenderer {
   vulkan::ComputeKernel transform_, raster_, clip_;
   vulkan::Buffer screen_vertices_;  // [hypotheses per pass][vertices] ScreenVertexGpu
   vulkan::Buffer clip_list_;        // indirect dispatch args, count, (hypothesis, triangle) pairs
-  const GpuMesh* bound_mesh_ = nullptr;
+  uint64_t bound_mesh_id_ = 0;  // GpuMesh::id() the compute descriptors point at
   // kPipeline
   AtlasGeometry atlas_;
   vulkan::DescriptorSet descriptors_;

@@ -19,6 +19,13 @@ std::array<double, 9> rotation_to_bop(const glm::dmat3& R) {
   return out;
 }
 
+glm::dmat3 nearest_rotation(const glm::dmat3& R) {
+  glm::dmat3 X = R;
+  // Quadratic convergence: from LM-O's worst (0.014 off) 5 iterations reach rounding.
+  for (int i = 0; i < 8; ++i) X = 0.5 * (X + glm::transpose(glm::inverse(X)));
+  return X;
+}
+
 bool is_valid_pose(const Pose& pose, double tol) {
   for (int c = 0; c < 3; ++c) {
     if (!std::isfinite(pose.t[c])) return false;

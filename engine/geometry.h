@@ -35,6 +35,12 @@ inline constexpr double kRotationTolerance = 0.05;
 // True when every entry is finite and R is a rotation (orthonormal, det +1) within `tol`.
 bool is_valid_pose(const Pose& pose, double tol = kRotationTolerance);
 
+// The rotation nearest to R (polar decomposition, by Newton's iteration R <- (R + R^-T) / 2),
+// for rotations given as data that are close to orthonormal: real ground truth (above) becomes an
+// exact rotation before it starts an episode, so every pose derived from it is one too. R must
+// be invertible.
+glm::dmat3 nearest_rotation(const glm::dmat3& R);
+
 // Pinhole intrinsics in pixels, OpenCV convention (pixel centres at integer coordinates).
 struct Intrinsics {
   double fx = 0, fy = 0, cx = 0, cy = 0;

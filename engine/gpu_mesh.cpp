@@ -1,5 +1,6 @@
 #include "engine/gpu_mesh.h"
 
+#include <atomic>
 #include <cstring>
 
 namespace posefree {
@@ -39,7 +40,14 @@ vulkan::Image upload_texture(vulkan::Context& ctx, const Texture& texture, const
   return image;
 }
 
-GpuMesh::GpuMesh(vulkan::Context& ctx, const Mesh& mesh) : name_(mesh.name) {
+namespace {
+uint64_t next_mesh_id() {
+  static std::atomic<uint64_t> next{1};
+  return next++;
+}
+}  // namespace
+
+GpuMesh::GpuMesh(vulkan::Context& ctx, const Mesh& mesh) : name_(mesh.name), id_(next_mesh_id()) {
   validate_mesh(mesh);
   using U = vk::BufferUsageFlagBits;
   const std::string what = "mesh '" + mesh.name + "'";

@@ -23,9 +23,13 @@ class GpuMesh {
   const vulkan::Image& texture() const { return texture_; }
   bool textured() const { return textured_; }
   vk::DeviceSize memory_bytes() const;
+  // Unique for the process lifetime: renderers remember which mesh their descriptors point at by
+  // this, not by address, since a new mesh can be allocated where a destroyed one was.
+  uint64_t id() const { return id_; }
 
  private:
   std::string name_;
+  uint64_t id_ = 0;
   uint32_t index_count_ = 0;
   size_t vertex_count_ = 0;
   bool textured_ = false;

@@ -77,7 +77,7 @@ void ImageExporter::record(const vk::raii::CommandBuffer& cmd, int first_slot) {
   const GpuMesh* mesh = renderer_.last_mesh();
   if (!mesh) throw std::logic_error("image export: nothing has been rendered yet");
   // Safe to rebind: every submission is waited for before the next is recorded.
-  if (bound_mesh_ != mesh) {
+  if (bound_mesh_id_ != mesh->id()) {
     auto& d = kernel_.descriptors();
     d.write_buffer(kPositions, mesh->positions());
     d.write_buffer(kNormals, mesh->normals());
@@ -85,7 +85,7 @@ void ImageExporter::record(const vk::raii::CommandBuffer& cmd, int first_slot) {
     d.write_buffer(kTexcoords, mesh->texcoords());
     d.write_buffer(kIndices, mesh->indices());
     d.write_image(kTexture, mesh->texture().view(), *sampler_, vk::ImageLayout::eShaderReadOnlyOptimal);
-    bound_mesh_ = mesh;
+    bound_mesh_id_ = mesh->id();
   }
   const auto& opt = renderer_.options();
   count_ = renderer_.batch_size();

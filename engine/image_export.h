@@ -54,6 +54,10 @@ class ImageExporter {
   // The exported images; call after the submission has completed.
   ImageBatchView images() const;
   vk::DeviceSize memory_bytes() const;
+  // The output buffers themselves, for later passes of the same submission (e.g. the state
+  // composer); empty buffers for channels not exported.
+  const vulkan::Buffer& mask_buffer() const { return mask_; }
+  const vulkan::Buffer& color_buffer() const { return color_; }
 
  private:
   void bind_common(vulkan::Context& ctx);
@@ -64,7 +68,7 @@ class ImageExporter {
   vulkan::Buffer mask_, depth_, color_, unused_;
   vulkan::ComputeKernel kernel_;
   vk::raii::Sampler sampler_{nullptr};
-  const GpuMesh* bound_mesh_ = nullptr;
+  uint64_t bound_mesh_id_ = 0;  // GpuMesh::id() the descriptors point at
 };
 
 }  // namespace posefree

@@ -1,6 +1,7 @@
 #include "engine/shader_library.h"
 
 #include "shaders/clip_triangles.comp.spv.h"
+#include "shaders/compose_state.comp.spv.h"
 #include "shaders/export_images.comp.spv.h"
 #include "shaders/raster_pipeline.frag.spv.h"
 #include "shaders/raster_pipeline.vert.spv.h"
@@ -19,5 +20,6 @@ std::span<const uint32_t> raster_pipeline_frag() { return spv_raster_pipeline_fr
 std::span<const uint32_t> clip_triangles_comp() { return spv_clip_triangles_comp; }
 std::span<const uint32_t> reduce_masks_comp() { return spv_reduce_masks_comp; }
 std::span<const uint32_t> export_images_comp() { return spv_export_images_comp; }
+std::span<const uint32_t> compose_state_comp() { return spv_compose_state_comp; }
 
 }  // namespace posefree::shaders

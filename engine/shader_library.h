@@ -14,5 +14,6 @@ std::span<const uint32_t> raster_pipeline_layers_vert();
 std::span<const uint32_t> raster_pipeline_frag();
 std::span<const uint32_t> reduce_masks_comp();
 std::span<const uint32_t> export_images_comp();
+std::span<const uint32_t> compose_state_comp();
 
 }  // namespace posefree::shaders

@@ -2,9 +2,17 @@
 add_library(posefree_envs
   bop_dataset.cpp
   bop_results.cpp
+  episode_source.cpp
+  evaluation.cpp
+  batch_env.cpp
+  image_cache.cpp
+  mask_scorer.cpp
+  observation.cpp
+  pose_metrics.cpp
   pose_noise.cpp
   pose_update.cpp
   reward.cpp
+  search_refiner.cpp
   synth.cpp
   zoom.cpp
 )

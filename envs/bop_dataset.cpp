@@ -194,7 +194,7 @@ CameraDefaults read_camera_defaults(const fs::path& root) {
 std::map<int, fs::path> scene_folders(const fs::path& split_dir) {
   if (!fs::is_directory(split_dir))
     throw BopError(split_dir.string() +
-                   " not found: BopDatasetOptions::split names the folder under the dataset root "
+                   " not found: the split (--split) names the folder under the dataset root "
                    "that holds the scene folders (test, train_pbr, ...)");
   std::map<int, fs::path> scenes;
   for (const auto& entry : fs::directory_iterator(split_dir)) {

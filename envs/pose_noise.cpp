@@ -52,7 +52,7 @@ Pose perturb_pose(const Pose& gt, const InitNoiseConfig& config, std::mt19937_64
   std::normal_distribution<double> unit(0.0, 1.0);
   const glm::dvec3 offset(unit(rng) * config.translation_sd_mm.x, unit(rng) * config.translation_sd_mm.y,
                           unit(rng) * config.translation_sd_mm.z);
-  return {R_noise * gt.R, gt.t + offset};
+  return {R_noise * nearest_rotation(gt.R), gt.t + offset};
 }
 
 }  // namespace posefree

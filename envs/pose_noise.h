@@ -23,7 +23,8 @@ glm::dvec3 sample_rotation_noise_deg(std::mt19937_64& rng, const InitNoiseConfig
 // R = Rz(z) Ry(y) Rx(x) of camera-frame angles in degrees.
 glm::dmat3 rotation_from_angles_deg(const glm::dvec3& angles_deg);
 
-// gt with R = R_noise * R_gt (camera axes, about the object's origin) and t = t_gt + offset.
+// gt with R = R_noise * R_gt (camera axes, about the object's origin) and t = t_gt + offset;
+// R_gt is first made exactly orthonormal (nearest_rotation), as real ground truth is not quite.
 // Throws std::invalid_argument for a negative sd, or a maximum below half the rotation sd (the
 // redrawing could then run for very long).
 Pose perturb_pose(const Pose& gt, const InitNoiseConfig& config, std::mt19937_64& rng);

@@ -9,6 +9,7 @@ set(POSEFREE_SHADERS
   raster_pipeline.frag
   reduce_masks.comp
   export_images.comp
+  compose_state.comp
 )
 set(generated_dir ${CMAKE_CURRENT_BINARY_DIR}/generated)
 file(MAKE_DIRECTORY ${generated_dir}/shaders)

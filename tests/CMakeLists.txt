@@ -21,7 +21,8 @@ foreach(name test_geometry test_mask_stats test_mesh test_mesh_lod test_cpu_rast
 endforeach()
 
 foreach(name test_bop_dataset test_bop_results test_pose_noise test_pose_update test_reward
-             test_zoom test_synth)
+             test_zoom test_synth test_observation test_mask_scorer test_episode_source
+             test_batch_env test_search_refiner test_pose_metrics)
   posefree_unit_test(${name} posefree_envs)
 endforeach()
 
@@ -30,3 +31,13 @@ add_test(NAME test_cli_render
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_render.sh $<TARGET_FILE:posefree>
                  ${CMAKE_SOURCE_DIR}/assets)
 set_tests_properties(test_cli_render PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 300)
+add_test(NAME test_cli_refine
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_refine.sh $<TARGET_FILE:posefree>
+                 ${POSEFREE_LMO_DIR})
+set_tests_properties(test_cli_refine PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 600)
+
+# The CPU drawing of posefree viz (tools/overlay.cpp belongs to the executable, not a library).
+add_executable(test_overlay test_overlay.cpp ${CMAKE_SOURCE_DIR}/tools/overlay.cpp)
+target_link_libraries(test_overlay PRIVATE posefree_engine GTest::gtest GTest::gtest_main)
+target_include_directories(test_overlay PRIVATE ${CMAKE_SOURCE_DIR})
+add_test(NAME test_overlay COMMAND test_overlay)

@@ -69,6 +69,20 @@ TEST(Geometry, ValidPoseAcceptsRotationsOnly) {
   EXPECT_FALSE(is_valid_pose(nearly, 1e-7));
 }
 
+TEST(Geometry, NearestRotationRepairsNearlyOrthonormalData) {
+  std::mt19937 rng(8);
+  const glm::dmat3 R = random_rotation(rng);
+  EXPECT_LT(glm::length(glm::dvec3(nearest_rotation(R)[1] - R[1])), 1e-14);  // a rotation stays
+  // Off by 0.014, as LM-O's worst ground truth: the result is a rotation to rounding, and close.
+  glm::dmat3 off = R;
+  off[0][0] += 0.014;
+  off[2][1] -= 0.01;
+  const glm::dmat3 fixed = nearest_rotation(off);
+  EXPECT_FALSE(is_valid_pose({off, {0, 0, 500}}, 1e-3));
+  EXPECT_TRUE(is_valid_pose({fixed, {0, 0, 500}}, 1e-12));
+  for (int c = 0; c < 3; ++c) EXPECT_LT(glm::length(fixed[c] - off[c]), 0.02);
+}
+
 TEST(Geometry, IntrinsicsFromKAndProjection) {
   const Intrinsics K = intrinsics_from_K({572.4114, 0, 325.2611, 0, 573.57043, 242.04899, 0, 0, 1});
   EXPECT_EQ(K.fx, 572.4114);

@@ -59,6 +59,29 @@ TEST_F(ImageExportTest, BatchIsContiguousAndMatchesReductions) {
   for (int i = 1; i < n; ++i) EXPECT_LT(stats[i].area, stats[i - 1].area);
 }
 
+// A renderer and an exporter that outlive the meshes they drew must draw each new mesh from its
+// own buffers, even when it is allocated where a destroyed one was.
+TEST_F(ImageExportTest, NewMeshesAreDrawnFromTheirOwnBuffers) {
+  const int w = 64, h = 48;
+  const auto hyps = random_views(ape(), 3, w, h, 0.8, 2);
+  BatchRenderer renderer(ctx(), {.width = w, .height = h, .max_batch = 4});
+  ImageExporter exporter(ctx(), renderer, {.mask = true});
+  const Mesh square = testing::camera_facing_square();
+  const auto cpu = cpu_rasterize(ape(), hyps, w, h, {.depth = false});
+  for (int round = 0; round < 4; ++round) {
+    const bool draw_ape = round % 2 == 1;
+    GpuMesh mesh(ctx(), draw_ape ? ape() : square);
+    ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+      renderer.record(cmd, mesh, hyps);
+      exporter.record(cmd);
+    });
+    if (!draw_ape) continue;
+    for (int i = 0; i < 3; ++i)
+      EXPECT_LE(testing::compare_masks(exporter.images().mask_of(i), cpu.mask_of(i)).differing, 2u)
+          << round << " " << i;
+  }
+}
+
 // Colour comes from the texture where the mesh has one: a camera-facing quad whose 2x1 texture is
 // red on the left half and green on the right.
 TEST_F(ImageExportTest, TexturedMeshShowsItsTexture) {

@@ -4,7 +4,12 @@ add_executable(posefree
   poses_file.cpp
   cmd_render.cpp
   cmd_bench_render.cpp
+  cmd_bench_env.cpp
   cmd_synth.cpp
+  cmd_refine.cpp
+  cmd_eval.cpp
+  overlay.cpp
+  cmd_viz.cpp
 )
 target_compile_definitions(posefree PRIVATE POSEFREE_ASSETS_DIR="${CMAKE_SOURCE_DIR}/assets")
 target_link_libraries(posefree PRIVATE posefree_envs posefree_engine nlohmann_json::nlohmann_json CLI11::CLI11 PNG::PNG)

@@ -84,19 +84,22 @@ void Buffer::flush() const {
 }
 
 Image::Image(const Context& ctx, vk::Format format, uint32_t width, uint32_t height,
-             vk::ImageUsageFlags usage, const std::string& what)
-    : width_(width), height_(height) {
+             vk::ImageUsageFlags usage, const std::string& what, uint32_t layers)
+    : width_(width), height_(height), layers_(layers) {
   const auto& limits = ctx.limits();
   if (width == 0 || height == 0) throw VulkanError(what + ": image size must be positive");
   if (width > limits.maxImageDimension2D || height > limits.maxImageDimension2D)
     throw VulkanError(fmt::format("{} needs a {}x{} image but the device allows {}x{}", what, width,
                                   height, limits.maxImageDimension2D, limits.maxImageDimension2D));
+  if (layers == 0 || layers > limits.maxImageArrayLayers)
+    throw VulkanError(fmt::format("{} needs an image with {} layers but the device allows 1 to {}",
+                                  what, layers, limits.maxImageArrayLayers));
   image_ = vk::raii::Image(ctx.device(),
                            vk::ImageCreateInfo{.imageType = vk::ImageType::e2D,
                                                .format = format,
                                                .extent = {width, height, 1},
                                                .mipLevels = 1,
-                                               .arrayLayers = 1,
+                                               .arrayLayers = layers,
                                                .samples = vk::SampleCountFlagBits::e1,
                                                .tiling = vk::ImageTiling::eOptimal,
                                                .usage = usage,
@@ -111,17 +114,18 @@ Image::Image(const Context& ctx, vk::Format format, uint32_t width, uint32_t hei
   view_ = vk::raii::ImageView(
       ctx.device(),
       vk::ImageViewCreateInfo{.image = *image_,
-                              .viewType = vk::ImageViewType::e2D,
+                              .viewType = layers > 1 ? vk::ImageViewType::e2DArray
+                                                     : vk::ImageViewType::e2D,
                               .format = format,
                               .subresourceRange = {.aspectMask = vk::ImageAspectFlagBits::eColor,
                                                    .baseMipLevel = 0, .levelCount = 1,
-                                                   .baseArrayLayer = 0, .layerCount = 1}});
+                                                   .baseArrayLayer = 0, .layerCount = layers}});
 }
 
 void image_barrier(const vk::raii::CommandBuffer& cmd, const Image& image, vk::ImageLayout from,
                    vk::ImageLayout to, vk::PipelineStageFlags2 src_stage,
                    vk::AccessFlags2 src_access, vk::PipelineStageFlags2 dst_stage,
-                   vk::AccessFlags2 dst_access) {
+                   vk::AccessFlags2 dst_access, uint32_t first_layer, uint32_t layer_count) {
   const vk::ImageMemoryBarrier2 barrier{
       .srcStageMask = src_stage,
       .srcAccessMask = src_access,
@@ -133,7 +137,8 @@ void image_barrier(const vk::raii::CommandBuffer& cmd, const Image& image, vk::I
       .dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED,
       .image = image.handle(),
       .subresourceRange = {.aspectMask = vk::ImageAspectFlagBits::eColor, .baseMipLevel = 0,
-                           .levelCount = 1, .baseArrayLayer = 0, .layerCount = 1}};
+                           .levelCount = 1, .baseArrayLayer = first_layer,
+                           .layerCount = layer_count}};
   cmd.pipelineBarrier2(vk::DependencyInfo{.imageMemoryBarrierCount = 1,
                                           .pImageMemoryBarriers = &barrier});
 }

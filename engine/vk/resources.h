@@ -44,32 +44,36 @@ class Buffer {
   const vk::raii::Device* device_ = nullptr;
 };
 
-// A sampled 2D image (textures) with its view.
+// A sampled 2D image (textures) with its view; with layers > 1 a 2D array image whose view
+// covers every layer.
 class Image {
  public:
   Image() = default;
   Image(const Context& ctx, vk::Format format, uint32_t width, uint32_t height,
-        vk::ImageUsageFlags usage, const std::string& what);
+        vk::ImageUsageFlags usage, const std::string& what, uint32_t layers = 1);
 
   vk::Image handle() const { return *image_; }
   vk::ImageView view() const { return *view_; }
   uint32_t width() const { return width_; }
   uint32_t height() const { return height_; }
+  uint32_t layers() const { return layers_; }
   vk::DeviceSize memory_size() const { return memory_size_; }
 
  private:
   vk::raii::Image image_{nullptr};
   vk::raii::DeviceMemory memory_{nullptr};
   vk::raii::ImageView view_{nullptr};
-  uint32_t width_ = 0, height_ = 0;
+  uint32_t width_ = 0, height_ = 0, layers_ = 1;
   vk::DeviceSize memory_size_ = 0;
 };
 
-// Layout transition + memory dependency for a whole image (synchronization2).
+// Layout transition + memory dependency for layers [first_layer, first_layer + layer_count) of an
+// image (all of them by default).
 void image_barrier(const vk::raii::CommandBuffer& cmd, const Image& image, vk::ImageLayout from,
                    vk::ImageLayout to, vk::PipelineStageFlags2 src_stage,
                    vk::AccessFlags2 src_access, vk::PipelineStageFlags2 dst_stage,
-                   vk::AccessFlags2 dst_access);
+                   vk::AccessFlags2 dst_access, uint32_t first_layer = 0,
+                   uint32_t layer_count = VK_REMAINING_ARRAY_LAYERS);
 
 // Global memory dependency (buffers).
 void memory_barrier(const vk::raii::CommandBuffer& cmd, vk::PipelineStageFlags2 src_stage,

@@ -1,0 +1,158 @@
+// The pose-refinement MDP of PFRL (REFERENCE.md section 1) over B episodes at once, in the style
+// of a Gymnasium vector environment with next-step autoreset:
+//
+//   env.reset(seed);                    // every episode starts; observations() is ready
+//   loop: env.step(actions);            // rewards(), terminated(), truncated(), infos()
+//
+// An episode that terminates (IoU >= IoU_thr after the step) or is truncated (max_steps taken)
+// keeps its final observation for that step; the next step() ignores its action and resets it
+// (info.reset = true, reward 0, both flags false). So a trainer can bootstrap truncated episodes
+// from their real final observation.
+//
+// Per step, on the device: every episode's current pose is rendered into its fixed reward frame
+// and reduced against its target (envs/mask_scorer.h); then rendered straight into its zoom
+// window and composed with the observed image and box into the 8-channel state
+// (envs/observation.h). Only the stats and the state batch reach the host.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <optional>
+#include <random>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "envs/bop_dataset.h"
+#include "envs/episode_source.h"
+#include "envs/image_cache.h"
+#include "envs/mask_scorer.h"
+#include "envs/observation.h"
+#include "envs/pose_update.h"
+#include "envs/reward.h"
+#include "envs/zoom.h"
+
+namespace posefree {
+
+// What an episode's target mask is.
+enum class TargetSource {
+  kRender,     // rendered from the ground-truth pose (the full silhouette)
+  kMaskVisib,  // the dataset's mask_visib file (the visible part)
+  kMask,       // the dataset's mask file (the full silhouette, as the dataset drew it)
+};
+TargetSource parse_target_source(const std::string& name);  // "render" | "mask_visib" | "mask"
+std::string to_string(TargetSource source);
+
+// What the state's box channel shows.
+enum class BoxSource {
+  kTarget,   // the target mask's box (training, as in the paper)
+  kInitial,  // the box of the object rendered at the episode's initial pose (test time)
+};
+BoxSource parse_box_source(const std::string& name);  // "target" | "initial"
+
+struct EnvConfig {
+  int num_envs = 64;   // B: episodes stepped together
+  int max_steps = 50;  // truncation: steps per episode (paper: 50 in training)
+  uint64_t seed = 0;
+  ObservationConfig observation;  // state size
+  ScorerConfig frame;             // reward frame: raster size and scale
+  ZoomConfig zoom;
+  DiscreteActionConfig discrete;
+  RewardConfig reward;
+  TargetSource target = TargetSource::kRender;
+  BoxSource box = BoxSource::kTarget;
+};
+
+struct DiscreteAction {
+  int rotation = 0;     // [0, 13), table in envs/pose_update.h
+  int translation = 0;  // [0, 13)
+};
+
+struct ContinuousAction {
+  glm::dvec4 quaternion{1, 0, 0, 0};  // (w, x, y, z), normalised by the update
+  glm::dvec3 translation{0.0};        // (du px, dv px, v_z), envs/pose_update.h
+};
+
+// What happened to one episode in the last reset() or step().
+struct StepInfo {
+  RewardTerms reward;       // every term, unweighted, and the weighted total
+  double iou = 0;           // after the step, in the episode's reward frame
+  double iou_before = 0;    // before the step
+  double centre_distance_px = -1;  // rendered vs target centroid after the step; -1: empty render
+  bool clipped = false;     // the render touched the frame border: iou is an upper bound
+  int steps = 0;            // steps taken in this episode so far
+  bool reset = false;       // this call started the episode (action ignored, reward 0)
+  bool active = true;       // false once a fixed episode list ran out: the slot idles
+  uint64_t episode = 0;     // episodes started in this slot before this one
+};
+
+// Where the time of the steps so far went (seconds).
+struct EnvTimings {
+  double render = 0;       // reward-frame rasterisation (device time)
+  double reductions = 0;   // reward-frame reductions (device time)
+  double observation = 0;  // zoomed state: render, export and composition (wall time)
+  double total = 0;        // wall time of step() and reset() calls
+  int64_t steps = 0;       // step() calls
+  double other() const { return total - render - reductions - observation; }
+};
+
+class BatchEnv {
+ public:
+  // `mesh`: the mesh to draw (e.g. a LOD of the object's model); all episodes are of one object.
+  // Every image the source can name must have the dataset's first image's size.
+  BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Mesh& mesh, EpisodeSource source,
+           const EnvConfig& config);
+  ~BatchEnv();
+
+  // Starts every episode (seeding the per-episode generators when a seed is given).
+  void reset(std::optional<uint64_t> seed = std::nullopt);
+  // One step of every episode. Throws std::invalid_argument for the wrong number of actions, an
+  // action index outside [0, 13) or a non-finite continuous action (naming the episode).
+  void step(std::span<const DiscreteAction> actions);
+  void step(std::span<const ContinuousAction> actions);
+
+  int num_envs() const { return config_.num_envs; }
+  const EnvConfig& config() const { return config_; }
+  // The state batch, [B][H][W][8] uint8 (NHWC; channels in envs/observation.h); device memory.
+  std::span<const uint8_t> observations() const;
+  std::span<const float> rewards() const { return rewards_; }
+  std::span<const uint8_t> terminated() const { return terminated_; }
+  std::span<const uint8_t> truncated() const { return truncated_; }
+  std::span<const StepInfo> infos() const { return infos_; }
+  // The current pose of episode i (object-to-camera, mm), its start and its target annotation.
+  const Pose& pose(int i) const;
+  const EpisodeStart& start(int i) const;
+  const TargetFrame& target(int i) const;
+  bool all_idle() const;  // every slot idles (a fixed list ran out and its episodes ended)
+  const EnvTimings& timings() const { return timings_; }
+
+ private:
+  struct Episode;
+  template <typename Action, typename Update>
+  void step_impl(std::span<const Action> actions, Update&& update);
+  void begin_episodes(std::span<const int> slots);
+  // Scores every active episode, computes the rewards of those that stepped (not in `started`)
+  // and renders every active episode's state.
+  void finish_step(std::span<const int> started);
+  void render_states(std::span<const int> slots);
+
+  vulkan::Context& ctx_;
+  const BopDataset& dataset_;
+  EnvConfig config_;
+  EpisodeSource source_;
+  int image_width_ = 0, image_height_ = 0;
+  Bounds bounds_;
+  std::unique_ptr<GpuMesh> mesh_;
+  std::unique_ptr<MaskScorer> scorer_;
+  std::unique_ptr<ObservationRenderer> observation_;
+  std::map<std::pair<int, int>, const BopImage*> images_by_id_;  // (scene_id, im_id)
+  ImageCache images_;
+  std::vector<Episode> episodes_;
+  std::vector<float> rewards_;
+  std::vector<uint8_t> terminated_, truncated_;
+  std::vector<StepInfo> infos_;
+  EnvTimings timings_;
+};
+
+}  // namespace posefree

@@ -1,0 +1,78 @@
+#include "envs/episode_source.h"
+
+#include <map>
+#include <set>
+#include <stdexcept>
+#include <tuple>
+
+#include <fmt/format.h>
+#include <glm/gtx/norm.hpp>
+
+namespace posefree {
+
+EpisodeSource EpisodeSource::noisy_ground_truth(std::vector<const BopAnnotation*> annotations,
+                                                const InitNoiseConfig& noise) {
+  if (annotations.empty())
+    throw std::invalid_argument("episode source: no annotations to draw episodes from (check the "
+                                "dataset's objects and the visibility filter)");
+  EpisodeSource s;
+  s.random_ = true;
+  s.annotations_ = std::move(annotations);
+  s.noise_ = noise;
+  return s;
+}
+
+EpisodeSource EpisodeSource::fixed(std::vector<EpisodeStart> starts) {
+  for (size_t i = 0; i < starts.size(); ++i)
+    if (!starts[i].annotation || !is_valid_pose(starts[i].initial))
+      throw std::invalid_argument(fmt::format(
+          "episode source: start {} has {}", i,
+          starts[i].annotation ? "an initial pose that is not a finite rigid transform" : "no annotation"));
+  EpisodeSource s;
+  s.starts_ = std::move(starts);
+  return s;
+}
+
+std::optional<EpisodeStart> EpisodeSource::next(std::mt19937_64& rng) {
+  if (!random_) {
+    if (position_ == starts_.size()) return std::nullopt;
+    return starts_[position_++];
+  }
+  std::uniform_int_distribution<size_t> pick(0, annotations_.size() - 1);
+  const BopAnnotation* a = annotations_[pick(rng)];
+  return EpisodeStart{a, perturb_pose(a->pose, noise_, rng)};
+}
+
+std::vector<EpisodeStart> noisy_starts(std::span<const BopAnnotation* const> annotations,
+                                       const InitNoiseConfig& noise, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::vector<EpisodeStart> starts;
+  for (const BopAnnotation* a : annotations) starts.push_back({a, perturb_pose(a->pose, noise, rng)});
+  return starts;
+}
+
+std::vector<EpisodeStart> starts_from_results(std::span<const BopAnnotation* const> annotations,
+                                              std::span<const BopResult> results) {
+  std::map<std::tuple<int, int, int>, std::vector<const BopAnnotation*>> by_key;
+  std::set<int> objects;
+  for (const BopAnnotation* a : annotations) {
+    by_key[{a->scene_id, a->im_id, a->obj_id}].push_back(a);
+    objects.insert(a->obj_id);
+  }
+  std::vector<EpisodeStart> starts;
+  for (const BopResult& r : results) {
+    if (!objects.count(r.obj_id)) continue;
+    auto it = by_key.find({r.scene_id, r.im_id, r.obj_id});
+    if (it == by_key.end())
+      throw BopResultsError(fmt::format(
+          "results line {}: scene {} image {} has no annotation of object {} in the dataset (after "
+          "its filters): the results and the dataset do not match", r.line, r.scene_id, r.im_id, r.obj_id));
+    const BopAnnotation* best = it->second.front();
+    for (const BopAnnotation* a : it->second)
+      if (glm::distance2(a->pose.t, r.pose.t) < glm::distance2(best->pose.t, r.pose.t)) best = a;
+    starts.push_back({best, r.pose});
+  }
+  return starts;
+}
+
+}  // namespace posefree

@@ -1,0 +1,59 @@
+// Where the environment's episodes come from: which annotated object instance, and which initial
+// pose. Training draws annotations at random and perturbs their ground truth with the paper's
+// noise; evaluation walks a fixed list (e.g. another method's estimates from a BOP results file).
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <random>
+#include <span>
+#include <vector>
+
+#include "envs/bop_dataset.h"
+#include "envs/bop_results.h"
+#include "envs/pose_noise.h"
+
+namespace posefree {
+
+struct EpisodeStart {
+  const BopAnnotation* annotation = nullptr;  // target object instance (its image, mask, GT)
+  Pose initial;                               // the pose the episode starts from
+};
+
+class EpisodeSource {
+ public:
+  // Training: each episode an annotation drawn uniformly, starting at ground truth + noise.
+  // Throws std::invalid_argument when `annotations` is empty.
+  static EpisodeSource noisy_ground_truth(std::vector<const BopAnnotation*> annotations,
+                                          const InitNoiseConfig& noise = {});
+  // Evaluation: the given starts, in order, each once; then none (the environment idles).
+  static EpisodeSource fixed(std::vector<EpisodeStart> starts);
+
+  // The next episode, drawn with `rng` (the resetting environment's own generator); empty when
+  // a fixed list is used up.
+  std::optional<EpisodeStart> next(std::mt19937_64& rng);
+  // Starts left in a fixed list (0 for a random source, which never runs out).
+  size_t remaining() const { return random_ ? 0 : starts_.size() - position_; }
+  bool is_random() const { return random_; }
+
+ private:
+  bool random_ = false;
+  std::vector<const BopAnnotation*> annotations_;
+  InitNoiseConfig noise_;
+  std::vector<EpisodeStart> starts_;
+  size_t position_ = 0;
+};
+
+// Fixed starts at ground truth + noise, one per annotation, drawn from `seed`: the same
+// perturbed poses for every method evaluated with that seed.
+std::vector<EpisodeStart> noisy_starts(std::span<const BopAnnotation* const> annotations,
+                                       const InitNoiseConfig& noise, uint64_t seed);
+
+// Fixed starts from a results file: one per result of a kept object, matched to the annotation
+// of its (scene_id, im_id, obj_id) (the nearest ground-truth translation when an image holds
+// several instances). Results for objects not in `annotations` are skipped. Throws
+// BopResultsError naming the line for a result whose image has no annotation of that object.
+std::vector<EpisodeStart> starts_from_results(std::span<const BopAnnotation* const> annotations,
+                                              std::span<const BopResult> results);
+
+}  // namespace posefree

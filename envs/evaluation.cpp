@@ -1,0 +1,90 @@
+#include "envs/evaluation.h"
+
+#include <map>
+#include <stdexcept>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace posefree {
+
+std::vector<EstimateErrors> evaluate_estimates(const BopDataset& dataset,
+                                               std::span<const EpisodeStart> estimates,
+                                               const EvalConfig& config) {
+  std::map<std::pair<int, int>, const BopImage*> images;
+  for (const BopImage& im : dataset.images()) images[{im.scene_id, im.im_id}] = &im;
+  std::map<int, ModelPoints> models;
+  std::vector<EstimateErrors> out;
+  out.reserve(estimates.size());
+  for (const EpisodeStart& e : estimates) {
+    const BopAnnotation& a = *e.annotation;
+    const BopObjectInfo& object = dataset.objects().at(a.obj_id);
+    auto model = models.find(a.obj_id);
+    if (model == models.end()) model = models.emplace(a.obj_id, ModelPoints::of(object)).first;
+    const BopImage& image = *images.at({a.scene_id, a.im_id});
+    EstimateErrors x{.annotation = &a, .errors = pose_errors(model->second, e.initial, a.pose, image.K),
+                     .diameter_mm = object.diameter_mm};
+    x.add_or_adds_mm = config.symmetric.count(a.obj_id) ? x.errors.adds_mm : x.errors.add_mm;
+    out.push_back(x);
+  }
+  return out;
+}
+
+Accuracy summarize(std::span<const EstimateErrors> errors, const EvalConfig& config) {
+  Accuracy a;
+  a.n = int(errors.size());
+  if (errors.empty()) return a;
+  for (const EstimateErrors& e : errors) {
+    for (int k = 0; k < 3; ++k) {
+      a.add[k] += e.add_or_adds_mm < kAddFractions[k] * e.diameter_mm;
+      a.proj2d[k] += e.errors.proj2d_px < kProj2dPixels[k];
+      a.axis_cm[k] += e.errors.axis_mm[k] / 10.0;
+      a.axis_acc[k] += e.errors.axis_mm[k] < config.axis_threshold_mm;
+    }
+    const double angles[3] = {e.errors.angles_deg.azimuth, e.errors.angles_deg.elevation,
+                              e.errors.angles_deg.in_plane};
+    for (int k = 0; k < 3; ++k) {
+      a.angle_deg[k] += angles[k];
+      a.angle_acc[k] += angles[k] < config.angle_threshold_deg;
+    }
+    a.rotation_deg += e.errors.rotation_deg;
+    a.translation_mm += e.errors.translation_mm;
+  }
+  const double n = double(a.n);
+  for (int k = 0; k < 3; ++k) {
+    a.add[k] *= 100 / n, a.proj2d[k] *= 100 / n, a.axis_acc[k] *= 100 / n, a.angle_acc[k] *= 100 / n;
+    a.axis_cm[k] /= n, a.angle_deg[k] /= n;
+  }
+  a.rotation_deg /= n;
+  a.translation_mm /= n;
+  return a;
+}
+
+AccuracyReport report(std::span<const EstimateErrors> errors, const EvalConfig& config) {
+  std::map<int, std::vector<EstimateErrors>> by_object;
+  for (const EstimateErrors& e : errors) by_object[e.annotation->obj_id].push_back(e);
+  AccuracyReport r;
+  for (const auto& [obj_id, list] : by_object) r.objects[obj_id] = summarize(list, config);
+  r.all = summarize(errors, config);
+  return r;
+}
+
+nlohmann::json to_json(const Accuracy& a) {
+  return {{"n", a.n},
+          {"add_0.02d", a.add[0]}, {"add_0.05d", a.add[1]}, {"add_0.1d", a.add[2]},
+          {"proj2d_2px", a.proj2d[0]}, {"proj2d_5px", a.proj2d[1]}, {"proj2d_10px", a.proj2d[2]},
+          {"rotation_error_deg", a.rotation_deg}, {"translation_error_mm", a.translation_mm},
+          {"x_error_cm", a.axis_cm[0]}, {"y_error_cm", a.axis_cm[1]}, {"z_error_cm", a.axis_cm[2]},
+          {"azimuth_error_deg", a.angle_deg[0]}, {"elevation_error_deg", a.angle_deg[1]},
+          {"inplane_error_deg", a.angle_deg[2]},
+          {"x_acc", a.axis_acc[0]}, {"y_acc", a.axis_acc[1]}, {"z_acc", a.axis_acc[2]},
+          {"azimuth_acc", a.angle_acc[0]}, {"elevation_acc", a.angle_acc[1]}, {"inplane_acc", a.angle_acc[2]}};
+}
+
+nlohmann::json to_json(const AccuracyReport& r) {
+  nlohmann::json objects = nlohmann::json::object();
+  for (const auto& [obj_id, a] : r.objects) objects[std::to_string(obj_id)] = to_json(a);
+  return {{"all", to_json(r.all)}, {"objects", objects}};
+}
+
+}  // namespace posefree

@@ -1,0 +1,72 @@
+// Accuracy of pose estimates against a BOP dataset's ground truth, the way the paper and the BOP
+// benchmark report it: ADD(-S) at 0.02 / 0.05 / 0.1 of the diameter, Proj.2D at 2 / 5 / 10 px,
+// mean rotation and translation errors, and per-axis errors and accuracies (PFRL's supplementary
+// table: x, y, z in cm; azimuth, elevation, in-plane in degrees). An estimate is correct when
+// its error is strictly below the threshold (BOP: e < theta).
+#pragma once
+
+#include <map>
+#include <set>
+#include <span>
+#include <vector>
+
+#include <nlohmann/json_fwd.hpp>
+
+#include "envs/episode_source.h"
+#include "envs/pose_metrics.h"
+
+namespace posefree {
+
+struct EvalConfig {
+  std::set<int> symmetric;  // objects scored with ADD-S instead of ADD; see linemod_symmetric_objects()
+  double axis_threshold_mm = 10.0;    // per-axis translation accuracy: error < 1 cm
+  double angle_threshold_deg = 5.0;   // per-axis angle accuracy: error < 5 degrees
+};
+
+inline constexpr double kAddFractions[3] = {0.02, 0.05, 0.1};  // of the diameter
+inline constexpr double kProj2dPixels[3] = {2.0, 5.0, 10.0};
+
+// The errors of one estimate against its annotation.
+struct EstimateErrors {
+  const BopAnnotation* annotation = nullptr;
+  PoseErrors errors;
+  double add_or_adds_mm = 0;  // ADD-S for symmetric objects, else ADD
+  double diameter_mm = 0;
+};
+
+// Accuracies in percent, mean errors in the units named.
+struct Accuracy {
+  int n = 0;
+  double add[3] = {0, 0, 0};     // ADD(-S) < 0.02 d, 0.05 d, 0.1 d
+  double proj2d[3] = {0, 0, 0};  // Proj.2D < 2, 5, 10 px
+  double rotation_deg = 0, translation_mm = 0;  // means
+  double axis_cm[3] = {0, 0, 0};      // mean |error| along camera x, y, z (cm)
+  double angle_deg[3] = {0, 0, 0};    // mean |error| of azimuth, elevation, in-plane (degrees)
+  double axis_acc[3] = {0, 0, 0};     // % with axis error < axis_threshold_mm
+  double angle_acc[3] = {0, 0, 0};    // % with angle error < angle_threshold_deg
+};
+
+// Errors of every estimate (one EpisodeStart per estimate: its annotation and the pose to judge).
+// Model points come from models_eval when the dataset has it.
+std::vector<EstimateErrors> evaluate_estimates(const BopDataset& dataset,
+                                               std::span<const EpisodeStart> estimates,
+                                               const EvalConfig& config);
+
+Accuracy summarize(std::span<const EstimateErrors> errors, const EvalConfig& config);
+
+// Per object (by obj_id) and over all estimates.
+struct AccuracyReport {
+  std::map<int, Accuracy> objects;
+  Accuracy all;
+};
+AccuracyReport report(std::span<const EstimateErrors> errors, const EvalConfig& config);
+
+// {"n": .., "add_0.02d": .., "add_0.05d": .., "add_0.1d": .., "proj2d_2px": .., "proj2d_5px": ..,
+//  "proj2d_10px": .., "rotation_error_deg": .., "translation_error_mm": .., "x_error_cm": ..,
+//  "y_error_cm", "z_error_cm", "azimuth_error_deg", "elevation_error_deg", "inplane_error_deg",
+//  "x_acc", "y_acc", "z_acc", "azimuth_acc", "elevation_acc", "inplane_acc"}
+nlohmann::json to_json(const Accuracy& accuracy);
+// {"all": {...}, "objects": {"1": {...}, ...}}
+nlohmann::json to_json(const AccuracyReport& report);
+
+}  // namespace posefree

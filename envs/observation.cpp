@@ -1,0 +1,260 @@
+#include "envs/observation.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+#include <string>
+
+#include <fmt/format.h>
+
+#include "engine/shader_library.h"
+
+namespace posefree {
+namespace {
+
+using S = vk::PipelineStageFlagBits2;
+using A = vk::AccessFlagBits2;
+using DT = vk::DescriptorType;
+
+// Layouts of shaders/compose_state.comp, declared on both sides (gpu_layouts.h is shared with
+// other work): keep them in step with the shader, std430, padded to 16 bytes by hand.
+struct alignas(16) ComposeRequestGpu {
+  glm::vec4 window;  // x, y, width, height in full-image edge coordinates
+  glm::ivec4 box;    // x, y, width, height in full-image pixels
+  glm::ivec4 slot;   // x: output row and layer of the observed image; y, z, w unused
+};
+static_assert(sizeof(ComposeRequestGpu) == 48);
+
+struct alignas(16) ComposePush {
+  glm::ivec4 sizes;  // state width, state height, requests in this batch, unused
+  glm::vec4 image;   // observed image width, height (pixels), unused x2
+};
+static_assert(sizeof(ComposePush) == 32);
+
+// Bindings of shaders/compose_state.comp.
+enum Binding : uint32_t { kRequests, kRenderedMask, kRenderedColor, kObserved, kStates, kBindingCount };
+
+vulkan::ComputeKernel make_kernel(const vulkan::Context& ctx) {
+  std::vector<DT> types(kBindingCount, DT::eStorageBuffer);
+  types[kObserved] = DT::eCombinedImageSampler;
+  return vulkan::ComputeKernel(ctx, shaders::compose_state_comp(), types, sizeof(ComposePush));
+}
+
+const ObservationConfig& checked(const ObservationConfig& config, int capacity, int image_width,
+                                 int image_height) {
+  if (config.width <= 0 || config.height <= 0 || config.max_batch < 0)
+    throw std::invalid_argument(fmt::format(
+        "observation: state size {}x{} must be positive and max_batch ({}) not negative",
+        config.width, config.height, config.max_batch));
+  if (capacity <= 0) throw std::invalid_argument("observation: capacity must be positive");
+  if (image_width <= 0 || image_height <= 0)
+    throw std::invalid_argument(fmt::format("observation: image size {}x{} must be positive",
+                                            image_width, image_height));
+  return config;
+}
+
+// The state batch is one storage buffer: refuse, naming the sizes, a capacity it cannot hold.
+vulkan::Buffer make_states(const vulkan::Context& ctx, const ObservationConfig& config,
+                           int capacity) {
+  const vk::DeviceSize row = vk::DeviceSize(config.width) * config.height * kStateChannels;
+  const vk::DeviceSize limit = ctx.limits().maxStorageBufferRange;
+  const std::string what = fmt::format("observation: {} states of {}x{}x{} bytes", capacity,
+                                       config.width, config.height, kStateChannels);
+  if (row * capacity > limit)
+    throw vulkan::VulkanError(fmt::format(
+        "{} need {} but the device allows storage buffers of at most {}: use a capacity of at "
+        "most {} at this state size",
+        what, vulkan::format_bytes(double(row * capacity)), vulkan::format_bytes(double(limit)),
+        limit / row));
+  return vulkan::Buffer(ctx, row * capacity, vk::BufferUsageFlagBits::eStorageBuffer,
+                        vulkan::Buffer::Memory::kHostRead, what);
+}
+
+RendererOptions renderer_options(const vulkan::Context& ctx, const ObservationConfig& config,
+                                 int capacity) {
+  const int device_max = BatchRenderer::max_batch_for(ctx, config.width, config.height);
+  const int batch = config.max_batch > 0 ? config.max_batch : std::max(device_max, 1);
+  return {.width = config.width, .height = config.height, .max_batch = std::min(batch, capacity)};
+}
+
+bool finite_positive(double v) { return std::isfinite(v) && v > 0; }
+
+}  // namespace
+
+ObservationRenderer::ObservationRenderer(vulkan::Context& ctx, const ObservationConfig& config,
+                                         int capacity, int image_width, int image_height)
+    : ctx_(ctx),
+      config_(checked(config, capacity, image_width, image_height)),
+      capacity_(capacity),
+      image_width_(image_width),
+      image_height_(image_height),
+      state_bytes_(size_t(config.width) * config.height * kStateChannels),
+      states_(make_states(ctx, config, capacity)),
+      renderer_(ctx, renderer_options(ctx, config, capacity)),
+      exporter_(ctx, renderer_, {.mask = true, .color = true}),
+      // The shader samples a 2D array, and a one-layer Image gets a plain 2D view: keep >= 2.
+      observed_(ctx, vk::Format::eR8G8B8A8Unorm, uint32_t(image_width), uint32_t(image_height),
+                vk::ImageUsageFlagBits::eSampled | vk::ImageUsageFlagBits::eTransferDst,
+                fmt::format("observed images ({} of {}x{})", capacity, image_width, image_height),
+                uint32_t(std::max(capacity, 2))),
+      staging_(ctx, vk::DeviceSize(image_width) * image_height * 4,
+               vk::BufferUsageFlagBits::eTransferSrc, vulkan::Buffer::Memory::kHostWrite,
+               "observed image staging"),
+      requests_(ctx, sizeof(ComposeRequestGpu) * renderer_.options().max_batch,
+                vk::BufferUsageFlagBits::eStorageBuffer, vulkan::Buffer::Memory::kHostWrite,
+                "state requests"),
+      compose_(make_kernel(ctx)),
+      intrinsics_(capacity),
+      uploaded_(capacity, false) {
+  // Bilinear, black outside the image (the layer coordinate is not filtered or wrapped).
+  sampler_ = vk::raii::Sampler(
+      ctx.device(), vk::SamplerCreateInfo{.magFilter = vk::Filter::eLinear,
+                                          .minFilter = vk::Filter::eLinear,
+                                          .mipmapMode = vk::SamplerMipmapMode::eNearest,
+                                          .addressModeU = vk::SamplerAddressMode::eClampToBorder,
+                                          .addressModeV = vk::SamplerAddressMode::eClampToBorder,
+                                          .maxLod = 0.0f,
+                                          .borderColor = vk::BorderColor::eFloatTransparentBlack,
+                                          .unnormalizedCoordinates = false});
+  auto& d = compose_.descriptors();
+  d.write_buffer(kRequests, requests_);
+  d.write_buffer(kRenderedMask, exporter_.mask_buffer());
+  d.write_buffer(kRenderedColor, exporter_.color_buffer());
+  d.write_image(kObserved, observed_.view(), *sampler_, vk::ImageLayout::eShaderReadOnlyOptimal);
+  d.write_buffer(kStates, states_);
+  std::memset(states_.mapped<uint8_t>().data(), 0, states_.size());
+  states_.flush();
+  // The descriptor names every layer, so every layer is in the sampled layout from the start;
+  // a layer is read only once an image has been uploaded into it.
+  ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    vulkan::image_barrier(cmd, observed_, vk::ImageLayout::eUndefined,
+                          vk::ImageLayout::eShaderReadOnlyOptimal, S::eNone, A::eNone,
+                          S::eComputeShader, A::eShaderSampledRead);
+  });
+}
+
+void ObservationRenderer::upload_image(int slot, std::span<const uint8_t> rgb, const Intrinsics& K) {
+  if (slot < 0 || slot >= capacity_)
+    throw std::invalid_argument(
+        fmt::format("observation upload: slot {} is out of range (capacity {})", slot, capacity_));
+  const size_t pixels = size_t(image_width_) * image_height_;
+  if (rgb.size() != 3 * pixels)
+    throw std::invalid_argument(fmt::format(
+        "observation upload: image of {} bytes, expected {}x{} RGB ({} bytes)", rgb.size(),
+        image_width_, image_height_, 3 * pixels));
+  if (!(finite_positive(K.fx) && finite_positive(K.fy) && std::isfinite(K.cx) && std::isfinite(K.cy)))
+    throw std::invalid_argument(
+        "observation upload: intrinsics must be finite with positive focal lengths");
+  uint8_t* rgba = staging_.mapped<uint8_t>().data();
+  for (size_t p = 0; p < pixels; ++p) {
+    std::memcpy(rgba + 4 * p, rgb.data() + 3 * p, 3);
+    rgba[4 * p + 3] = 255;
+  }
+  staging_.flush();
+  const uint32_t layer = uint32_t(slot);
+  ctx_.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    // The whole layer is replaced, so its old contents may be discarded (from UNDEFINED); the
+    // barrier still orders the copy after earlier renders' reads.
+    vulkan::image_barrier(cmd, observed_, vk::ImageLayout::eUndefined,
+                          vk::ImageLayout::eTransferDstOptimal, S::eComputeShader,
+                          A::eShaderSampledRead, S::eCopy, A::eTransferWrite, layer, 1);
+    cmd.copyBufferToImage(
+        staging_.handle(), observed_.handle(), vk::ImageLayout::eTransferDstOptimal,
+        vk::BufferImageCopy{.imageSubresource = {.aspectMask = vk::ImageAspectFlagBits::eColor,
+                                                 .mipLevel = 0, .baseArrayLayer = layer,
+                                                 .layerCount = 1},
+                            .imageExtent = {uint32_t(image_width_), uint32_t(image_height_), 1}});
+    vulkan::image_barrier(cmd, observed_, vk::ImageLayout::eTransferDstOptimal,
+                          vk::ImageLayout::eShaderReadOnlyOptimal, S::eCopy, A::eTransferWrite,
+                          S::eComputeShader, A::eShaderSampledRead, layer, 1);
+  });
+  intrinsics_[slot] = K;
+  uploaded_[slot] = true;
+}
+
+void ObservationRenderer::validate(std::span<const StateRequest> requests) const {
+  std::vector<bool> seen(capacity_, false);
+  for (size_t k = 0; k < requests.size(); ++k) {
+    const StateRequest& r = requests[k];
+    const std::string which = fmt::format("observation render: request {} (slot {})", k, r.slot);
+    if (r.slot < 0 || r.slot >= capacity_)
+      throw std::invalid_argument(
+          fmt::format("{}: slot out of range (capacity {})", which, capacity_));
+    if (!uploaded_[r.slot])
+      throw std::invalid_argument(which + ": no image has been uploaded for this slot");
+    if (seen[r.slot]) throw std::invalid_argument(which + ": repeated slot in one render");
+    seen[r.slot] = true;
+    if (!is_valid_pose(r.pose))
+      throw std::invalid_argument(which + ": invalid pose (non-finite values or R not a rotation)");
+    const Window& w = r.window;
+    if (!(std::isfinite(w.x) && std::isfinite(w.y) && finite_positive(w.width) &&
+          finite_positive(w.height)))
+      throw std::invalid_argument(which + ": window is not finite and positive");
+    if (r.box.width < 0 || r.box.height < 0)
+      throw std::invalid_argument(which + ": box of negative size");
+  }
+}
+
+void ObservationRenderer::record_batch(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh,
+                                       std::span<const StateRequest> batch) {
+  std::vector<Hypothesis> hypotheses;
+  hypotheses.reserve(batch.size());
+  const auto gpu_requests = requests_.mapped<ComposeRequestGpu>();
+  for (size_t n = 0; n < batch.size(); ++n) {
+    const StateRequest& r = batch[n];
+    hypotheses.push_back(
+        {r.pose, crop_intrinsics(intrinsics_[r.slot], r.window, config_.width, config_.height), -1});
+    gpu_requests[n] = {glm::vec4(r.window.x, r.window.y, r.window.width, r.window.height),
+                       glm::ivec4(r.box.x, r.box.y, r.box.width, r.box.height),
+                       glm::ivec4(r.slot, 0, 0, 0)};
+  }
+  requests_.flush();
+  renderer_.record(cmd, mesh, hypotheses);
+  exporter_.record(cmd);
+  // The exported images before the composer reads them, and the previous batch's state writes
+  // before this batch's (the dispatch counts as writing the whole state buffer). The exporter's
+  // and renderer's own barriers happen to cover both today; this one keeps the composer correct
+  // without relying on them.
+  vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader,
+                         A::eShaderStorageRead | A::eShaderStorageWrite);
+  const ComposePush push{glm::ivec4(config_.width, config_.height, int(batch.size()), 0),
+                         glm::vec4(image_width_, image_height_, 0, 0)};
+  compose_.dispatch(cmd, &push, uint32_t(config_.width + 7) / 8, uint32_t(config_.height + 7) / 8,
+                    uint32_t(batch.size()));
+  vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eHost, A::eHostRead);
+}
+
+void ObservationRenderer::render(const GpuMesh& mesh, std::span<const StateRequest> requests) {
+  const auto start = std::chrono::steady_clock::now();
+  validate(requests);
+  // One renderer record() per submission: a batch larger than the renderer's takes several.
+  const size_t per_submission = size_t(renderer_.options().max_batch);
+  for (size_t first = 0; first < requests.size(); first += per_submission) {
+    const auto batch = requests.subspan(first, std::min(per_submission, requests.size() - first));
+    ctx_.submit_and_wait(
+        [&](const vk::raii::CommandBuffer& cmd) { record_batch(cmd, mesh, batch); });
+  }
+  states_.invalidate();
+  last_render_seconds_ =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+std::span<const uint8_t> ObservationRenderer::states() const {
+  return states_.mapped<const uint8_t>().first(state_bytes_ * capacity_);
+}
+
+std::span<const uint8_t> ObservationRenderer::state_of(int slot) const {
+  if (slot < 0 || slot >= capacity_)
+    throw std::out_of_range(
+        fmt::format("observation: no slot {} (capacity {})", slot, capacity_));
+  return states().subspan(size_t(slot) * state_bytes_, state_bytes_);
+}
+
+vk::DeviceSize ObservationRenderer::memory_bytes() const {
+  return states_.size() + renderer_.memory_bytes() + exporter_.memory_bytes() +
+         observed_.memory_size() + staging_.size() + requests_.size();
+}
+
+}  // namespace posefree

@@ -1,0 +1,105 @@
+// The state of PFRL's MDP (REFERENCE.md section 1), made on the GPU for a whole batch of
+// episodes: 8 channels at the network's input size, zoomed through each episode's window
+// (envs/zoom.h). The rendered channels come from rendering the mesh directly at the crop's
+// intrinsics (crop_intrinsics), so nothing full-size is rendered or resampled; the observed
+// channels are sampled from the episode's image, which stays on the device for the episode.
+//
+// One render() = per batch of at most the renderer's max batch: rasterise, export mask and
+// colour, compose the states, in one submission; the states stay in host-visible device memory
+// for the trainer to wrap without copying.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "engine/batch_renderer.h"
+#include "engine/image_export.h"
+#include "engine/mask_stats.h"
+
+namespace posefree {
+
+// observed RGB (0-2), box (3), rendered RGB (4-6), rendered mask (7)
+inline constexpr int kStateChannels = 8;
+
+struct ObservationConfig {
+  int width = 128;   // state size in pixels (the 4/3 zoom aspect)
+  int height = 96;
+  // Requests per submission; 0: as many as the device allows (BatchRenderer::max_batch_for),
+  // at most the capacity. Smaller values save device memory for a large capacity.
+  int max_batch = 0;
+};
+
+// What the state of one episode is made from, this step.
+struct StateRequest {
+  int slot = 0;    // episode slot: which uploaded image, and which row of the output batch
+  Pose pose;       // current pose (object-to-camera, mm)
+  Window window;   // zoom window in the full image, edge coordinates (engine/geometry.h)
+  BoundingBox box; // box drawn into the box channel, full-image pixels ([x, x + w) convention)
+};
+
+// Every channel is uint8. State pixel (i, j) stands for the full-image edge point
+//   x = window.x + (i + 0.5) * window.width / W,  y = window.y + (j + 0.5) * window.height / H:
+//  - 0-2: the observed image sampled bilinearly there (source pixel k centred at k + 0.5),
+//    black outside the image;
+//  - 3: 255 where that point lies in [box.x, box.x + box.width) x [box.y, box.y + box.height);
+//  - 4-6, 7: ImageExporter's colour and mask of Hypothesis{pose, crop_intrinsics(K, window, W, H)}.
+class ObservationRenderer {
+ public:
+  // `capacity` episode slots; every uploaded observed image is image_width x image_height RGB.
+  // Throws std::invalid_argument (sizes not positive) or vulkan::VulkanError (too large for the
+  // device, with the capacity and state size in the message).
+  ObservationRenderer(vulkan::Context& ctx, const ObservationConfig& config, int capacity,
+                      int image_width, int image_height);
+  // Its exporter refers to its renderer: not copyable or movable.
+  ObservationRenderer(const ObservationRenderer&) = delete;
+  ObservationRenderer& operator=(const ObservationRenderer&) = delete;
+
+  // Once per episode: the observed image (image_width * image_height * 3 bytes, RGB,
+  // row-major) and its camera intrinsics, for slot `slot`. Throws std::invalid_argument (bad
+  // slot, wrong size, invalid intrinsics).
+  void upload_image(int slot, std::span<const uint8_t> rgb, const Intrinsics& K);
+
+  // Renders the states of `requests` (any subset of slots, each at most once) into rows `slot`
+  // of the output, in as many submissions as the max batch needs; other rows keep what they
+  // held. Throws std::invalid_argument, before anything is rendered, for a slot out of range or
+  // without an uploaded image, a repeated slot, an invalid pose (is_valid_pose), a window that
+  // is not finite and positive, or a box of negative size.
+  void render(const GpuMesh& mesh, std::span<const StateRequest> requests);
+
+  // The whole batch: [capacity][height][width][kStateChannels] bytes (NHWC), in host-visible
+  // device memory, valid until the next render(). Rows never rendered are zero.
+  std::span<const uint8_t> states() const;
+  // One row of states(); throws std::out_of_range for a bad slot.
+  std::span<const uint8_t> state_of(int slot) const;
+
+  const ObservationConfig& config() const { return config_; }
+  int capacity() const { return capacity_; }
+  int max_batch() const { return renderer_.options().max_batch; }  // requests per submission
+  vk::DeviceSize memory_bytes() const;
+  double last_render_seconds() const { return last_render_seconds_; }  // all submissions of it
+
+ private:
+  void validate(std::span<const StateRequest> requests) const;
+  void record_batch(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh,
+                    std::span<const StateRequest> batch);
+
+  vulkan::Context& ctx_;
+  ObservationConfig config_;
+  int capacity_ = 0;
+  int image_width_ = 0, image_height_ = 0;
+  size_t state_bytes_ = 0;  // one row of states()
+  vulkan::Buffer states_;   // first, so that an oversized capacity fails before anything else
+  BatchRenderer renderer_;
+  ImageExporter exporter_;
+  vulkan::Image observed_;  // RGBA8, one layer per slot
+  vulkan::Buffer staging_;  // one observed image, reused by every upload
+  vulkan::Buffer requests_;
+  vulkan::ComputeKernel compose_;
+  vk::raii::Sampler sampler_{nullptr};
+  std::vector<Intrinsics> intrinsics_;  // per slot
+  std::vector<bool> uploaded_;          // per slot
+  double last_render_seconds_ = 0;
+};
+
+}  // namespace posefree

@@ -1,0 +1,50 @@
+#version 460
+// Composes the 8-channel zoomed state of each request of a batch: observed RGB sampled from the
+// episode's uploaded image through the zoom window, the filled box, and the rendered RGB and
+// mask that ImageExporter wrote for the same request earlier in the submission. State pixel
+// (i, j) of request n samples the full-image edge point
+//   (window.x + (i + 0.5) * window.width / W, window.y + (j + 0.5) * window.height / H)
+// and its 8 bytes go to row `slot` of the [capacity][H][W][8] output, as one uvec2 store.
+#extension GL_EXT_shader_8bit_storage : require
+
+// One request. Declared here and in envs/observation.cpp (ComposeRequestGpu), which
+// static_asserts its size: keep the two in step.
+struct ComposeRequestGpu {
+  vec4 window;  // x, y, width, height in full-image edge coordinates
+  ivec4 box;    // x, y, width, height in full-image pixels: [x, x + width) x [y, y + height)
+  ivec4 slot;   // x: output row and layer of the observed image; y, z, w unused
+};
+
+layout(local_size_x = 8, local_size_y = 8) in;
+layout(std430, set = 0, binding = 0) readonly buffer Requests { ComposeRequestGpu requests[]; };
+layout(std430, set = 0, binding = 1) readonly buffer Masks { uint8_t rendered_mask[]; };
+layout(std430, set = 0, binding = 2) readonly buffer Colors { uint8_t rendered_color[]; };
+layout(set = 0, binding = 3) uniform sampler2DArray observed;
+layout(std430, set = 0, binding = 4) writeonly buffer States { uvec2 states[]; };
+layout(push_constant) uniform Push {
+  ivec4 sizes;  // state width, state height, requests in this batch, unused
+  vec4 image;   // observed image width, height (pixels), unused x2
+} pc;
+
+void main() {
+  const uint W = uint(pc.sizes.x), H = uint(pc.sizes.y);
+  const uint i = gl_GlobalInvocationID.x, j = gl_GlobalInvocationID.y, n = gl_GlobalInvocationID.z;
+  if (i >= W || j >= H || n >= uint(pc.sizes.z)) return;
+  const ComposeRequestGpu r = requests[n];
+  const vec2 p = r.window.xy + (vec2(i, j) + 0.5) * (r.window.zw / vec2(W, H));
+
+  // Normalised coordinates put source pixel k's centre at k + 0.5; the sampler's border is black.
+  const vec3 rgb = textureLod(observed, vec3(p / pc.image.xy, float(r.slot.x)), 0.0).rgb;
+  const uvec3 obs = uvec3(round(clamp(rgb, 0.0, 1.0) * 255.0));
+  const bool in_box = all(greaterThanEqual(p, vec2(r.box.xy))) &&
+                      all(lessThan(p, vec2(r.box.xy + r.box.zw)));
+
+  const uint pixel = n * W * H + j * W + i;
+  const uint mask = uint(rendered_mask[pixel]);
+  const uvec3 ren = uvec3(rendered_color[3u * pixel], rendered_color[3u * pixel + 1u],
+                          rendered_color[3u * pixel + 2u]);
+  // Little-endian: byte c of the pixel is bits 8c..8c+7 of its word.
+  states[uint(r.slot.x) * W * H + j * W + i] =
+      uvec2(obs.r | (obs.g << 8) | (obs.b << 16) | ((in_box ? 255u : 0u) << 24),
+            ren.r | (ren.g << 8) | (ren.b << 16) | (mask << 24));
+}

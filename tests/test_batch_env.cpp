@@ -1,0 +1,226 @@
+// The batched environment on real LM-O frames: termination, truncation and next-step autoreset,
+// reproducibility, a reward IoU that ignores the zoom, the rewards and the bad-input errors.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "engine/mesh_lod.h"
+#include "envs/batch_env.h"
+#include "tests/error_message.h"
+#include "tests/vk_test_env.h"
+
+namespace posefree {
+namespace {
+
+class BatchEnvTest : public testing::VulkanTest {
+ protected:
+  static const BopDataset& lmo() {
+    static const BopDataset d =
+        BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {1}, .min_visib_fract = 0.8});
+    return d;
+  }
+  // A LOD keeps these tests fast; the environment draws whatever mesh it is given.
+  static const Mesh& mesh() {
+    static const Mesh m = simplify_mesh(testing::ape(), 2048);
+    return m;
+  }
+  static EnvConfig small_config(int envs) {
+    EnvConfig c;
+    c.num_envs = envs;
+    c.observation = {.width = 64, .height = 48};
+    c.frame = {.width = 96, .height = 72};
+    return c;
+  }
+  static std::vector<DiscreteAction> noops(int n) { return std::vector<DiscreteAction>(n); }
+};
+
+TEST_F(BatchEnvTest, GoalTerminatesAndTheNextStepResets) {
+  const auto anns = lmo().annotations();
+  // Two episodes start at the ground truth (IoU 1: goal at the first step), then two more.
+  std::vector<EpisodeStart> starts;
+  for (int i = 0; i < 4; ++i) starts.push_back({anns[i], anns[i]->pose});
+  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::fixed(starts), small_config(2));
+  env.reset();
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_TRUE(env.infos()[i].reset);
+    EXPECT_DOUBLE_EQ(env.infos()[i].iou, 1.0);
+    EXPECT_EQ(env.start(i).annotation, anns[i]);
+  }
+  env.step(noops(2));
+  for (int i = 0; i < 2; ++i) {
+    const StepInfo& info = env.infos()[i];
+    EXPECT_TRUE(env.terminated()[i]);
+    EXPECT_FALSE(env.truncated()[i]);
+    EXPECT_FALSE(info.reset);
+    // r_I = f(1) - f(1) = 0, r_C = 1 (same centroid), r_G = 1: total 0 + 1 + 2 * 1.
+    EXPECT_DOUBLE_EQ(info.reward.iou_term, 0.0);
+    EXPECT_DOUBLE_EQ(info.reward.centre_term, 1.0);
+    EXPECT_DOUBLE_EQ(info.reward.goal_term, 1.0);
+    EXPECT_FLOAT_EQ(env.rewards()[i], 3.0f);
+  }
+  // Next step: the action is ignored, the episodes restart from the list's next starts.
+  std::vector<DiscreteAction> big(2, {2, 2});
+  env.step(big);
+  for (int i = 0; i < 2; ++i) {
+    const StepInfo& info = env.infos()[i];
+    EXPECT_TRUE(info.reset);
+    EXPECT_FALSE(env.terminated()[i] || env.truncated()[i]);
+    EXPECT_EQ(env.rewards()[i], 0.0f);
+    EXPECT_EQ(info.steps, 0);
+    EXPECT_EQ(env.start(i).annotation, anns[2 + i]);
+    EXPECT_EQ(env.pose(i).t, anns[2 + i]->pose.t);
+  }
+  env.step(noops(2));
+  env.step(noops(2));  // the list is used up: both slots idle
+  EXPECT_TRUE(env.all_idle());
+  EXPECT_FALSE(env.infos()[0].active);
+}
+
+TEST_F(BatchEnvTest, TruncatesAtMaxStepsAndBootstrapsFromTheFinalObservation) {
+  EnvConfig config = small_config(3);
+  config.max_steps = 3;
+  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(lmo().annotations()), config);
+  env.reset(11);
+  for (int step = 1; step <= 3; ++step) {
+    env.step(noops(3));
+    for (int i = 0; i < 3; ++i) {
+      if (env.terminated()[i]) GTEST_SKIP() << "a noisy start reached the goal by standing still";
+      EXPECT_EQ(env.infos()[i].steps, step);
+      EXPECT_EQ(bool(env.truncated()[i]), step == 3);
+    }
+  }
+  // The truncated step's observation is the final state at the last pose (for bootstrapping).
+  const std::vector<uint8_t> final_obs(env.observations().begin(), env.observations().end());
+  const Pose final_pose = env.pose(0);
+  env.step(noops(3));
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_TRUE(env.infos()[i].reset);
+    EXPECT_EQ(env.infos()[i].episode, 1u);
+    EXPECT_FALSE(env.truncated()[i]);
+  }
+  EXPECT_NE(env.pose(0).t, final_pose.t);
+  EXPECT_NE(final_obs, std::vector<uint8_t>(env.observations().begin(), env.observations().end()));
+}
+
+TEST_F(BatchEnvTest, SameSeedSameTrajectory) {
+  auto run = [&](uint64_t seed) {
+    BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(lmo().annotations()),
+                 small_config(4));
+    env.reset(seed);
+    std::mt19937 actions_rng(3);
+    std::uniform_int_distribution<int> pick(0, kNumDiscreteActions - 1);
+    std::vector<double> trace;
+    std::vector<uint8_t> last_obs;
+    for (int step = 0; step < 6; ++step) {
+      std::vector<DiscreteAction> a(4);
+      for (auto& x : a) x = {pick(actions_rng), pick(actions_rng)};
+      env.step(a);
+      for (int i = 0; i < 4; ++i) {
+        trace.push_back(env.rewards()[i]);
+        trace.push_back(env.pose(i).t.x);
+        trace.push_back(env.pose(i).R[0][1]);
+      }
+    }
+    last_obs.assign(env.observations().begin(), env.observations().end());
+    return std::make_pair(trace, last_obs);
+  };
+  const auto a = run(5), b = run(5), c = run(6);
+  EXPECT_EQ(a.first, b.first);
+  EXPECT_EQ(a.second, b.second);
+  EXPECT_NE(a.first, c.first);
+}
+
+TEST_F(BatchEnvTest, RewardIouDoesNotDependOnTheZoom) {
+  // Same episodes and actions, two very different zoom windows: the states differ, the IoUs and
+  // rewards do not (they are measured in the episode's fixed reward frame).
+  const auto starts = noisy_starts(lmo().annotations(), {}, 21);
+  auto run = [&](double zoom_scale) {
+    EnvConfig config = small_config(3);
+    config.zoom.scale = zoom_scale;
+    BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::fixed(starts), config);
+    env.reset();
+    std::vector<double> ious;
+    std::vector<DiscreteAction> a{{1, 5}, {10, 2}, {6, 11}};
+    for (int step = 0; step < 3; ++step) {
+      env.step(a);
+      for (int i = 0; i < 3; ++i) ious.push_back(env.infos()[i].iou), ious.push_back(env.rewards()[i]);
+    }
+    return std::make_pair(ious, std::vector<uint8_t>(env.observations().begin(), env.observations().end()));
+  };
+  const auto tight = run(1.2), wide = run(3.0);
+  EXPECT_EQ(tight.first, wide.first);
+  EXPECT_NE(tight.second, wide.second);
+}
+
+TEST_F(BatchEnvTest, RewardsFollowTheReportedTerms) {
+  EnvConfig config = small_config(4);
+  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(lmo().annotations()), config);
+  env.reset(2);
+  std::vector<DiscreteAction> a{{2, 0}, {0, 6}, {9, 10}, {4, 3}};
+  env.step(a);
+  for (int i = 0; i < 4; ++i) {
+    const StepInfo& info = env.infos()[i];
+    const double f_before = iou_shaping(info.iou_before, config.reward);
+    const double f_after = iou_shaping(info.iou, config.reward);
+    EXPECT_NEAR(info.reward.iou_term, f_after - f_before, 1e-12);
+    const double rc = info.centre_distance_px < 0 ? 0.0 : std::min(1.0, 1.0 / std::sqrt(info.centre_distance_px));
+    EXPECT_NEAR(info.reward.centre_term, rc, 1e-12);
+    EXPECT_NEAR(env.rewards()[i], info.reward.iou_term + info.reward.centre_term + 2.0 * info.reward.goal_term, 1e-5);
+    EXPECT_EQ(info.reward.goal, info.iou >= 0.98);
+  }
+}
+
+TEST_F(BatchEnvTest, ObservationBatchHasOneRowPerEpisode) {
+  EnvConfig config = small_config(2);
+  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(lmo().annotations()), config);
+  env.reset(1);
+  const auto obs = env.observations();
+  ASSERT_EQ(obs.size(), size_t(2) * 48 * 64 * kStateChannels);
+  for (int i = 0; i < 2; ++i) {
+    size_t mask = 0, box = 0, observed = 0;
+    for (size_t p = 0; p < size_t(48) * 64; ++p) {
+      const uint8_t* px = &obs[(size_t(i) * 48 * 64 + p) * kStateChannels];
+      mask += px[7] != 0, box += px[3] != 0, observed += px[0] + px[1] + px[2] != 0;
+    }
+    // The zoom holds the rendered object and the target box with room around them.
+    EXPECT_GT(mask, 100u) << i;
+    EXPECT_GT(box, 100u) << i;
+    EXPECT_LT(box, size_t(48) * 64) << i;
+    EXPECT_GT(observed, size_t(48) * 64 / 2) << i;
+  }
+}
+
+TEST_F(BatchEnvTest, ContinuousActions) {
+  const auto anns = lmo().annotations();
+  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::fixed({{anns[0], anns[0]->pose}}), small_config(1));
+  env.reset();
+  env.step(std::vector<ContinuousAction>{{{1, 0, 0, 0}, {3.0, 0.0, 0.0}}});
+  const double fx = lmo().images().front().K.fx;
+  EXPECT_NEAR(env.pose(0).t.x / env.pose(0).t.z - anns[0]->pose.t.x / anns[0]->pose.t.z, 3.0 / fx, 1e-12);
+  EXPECT_LT(env.infos()[0].iou, 1.0);
+}
+
+TEST_F(BatchEnvTest, BadInputGetsAClearError) {
+  const auto anns = lmo().annotations();
+  auto message = [](auto&& f) { return testing::invalid_argument_message(f); };
+  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(anns), small_config(2));
+  env.reset(0);
+  EXPECT_NE(message([&] { env.step(noops(3)); }).find("3 actions for 2 episodes"), std::string::npos);
+  EXPECT_NE(message([&] { env.step(std::vector<DiscreteAction>{{0, 0}, {13, 0}}); }).find("episode 1"),
+            std::string::npos);
+  EXPECT_NE(message([&] {
+              env.step(std::vector<ContinuousAction>{{{1, 0, 0, 0}, {std::nan(""), 0, 0}}, {}});
+            }).find("episode 0"), std::string::npos);
+  // LM-O's sample has no mask_visib files.
+  EnvConfig visib = small_config(1);
+  visib.target = TargetSource::kMaskVisib;
+  BatchEnv needs_masks(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(anns), visib);
+  EXPECT_NE(message([&] { needs_masks.reset(0); }).find("no mask_visib file"), std::string::npos);
+  Pose nan = anns[0]->pose;
+  nan.R[0][0] = std::nan("");
+  EXPECT_NE(message([&] { EpisodeSource::fixed({{anns[0], nan}}); }).find("not a finite"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace posefree

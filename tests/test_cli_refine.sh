@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# End to end on the LM-O sample: `posefree refine` (search) writes BOP results and one results
+# file per step, `posefree eval` reports them beside the initial poses and per step, `posefree viz`
+# draws the contours; bad input fails with a message naming the problem.
+# Usage: test_cli_refine.sh POSEFREE_BINARY LMO_DIR
+set -euo pipefail
+bin=$1
+lmo=$2
+out=$(mktemp -d)
+trap 'rm -rf "$out"' EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+run() { "$@" >"$out/log" 2>&1 || { cat "$out/log"; fail "exit status of: $*"; }; }
+
+run "$bin" refine --dataset "$lmo" --objects 1,5 --min-visib 0.8 --max-poses 6 --steps 8 \
+  --frame-width 96 --frame-height 72 --seed 3 --out "$out/results.csv" --trajectory-dir "$out/steps"
+if grep -q "Vulkan validation" "$out/log"; then cat "$out/log"; fail "validation messages"; fi
+[ "$(wc -l <"$out/results.csv")" = 7 ] || fail "results.csv should hold a header and 6 estimates"
+head -1 "$out/results.csv" | grep -qx "scene_id,im_id,obj_id,score,R,t,time" || fail "results header"
+[ -s "$out/steps/step_000.csv" ] && [ -s "$out/steps/step_008.csv" ] || fail "per-step results"
+
+run "$bin" eval --dataset "$lmo" --min-visib 0.8 --results "$out/results.csv" \
+  --init "$out/steps/step_000.csv" --steps-dir "$out/steps" --out "$out/eval"
+for f in metrics.json metrics.csv errors.csv accuracy_vs_steps.png; do
+  [ -s "$out/eval/$f" ] || fail "eval did not write $f"
+done
+python3 - "$out/eval/metrics.json" <<'PY' || fail "metrics.json content"
+import json, sys
+m = json.load(open(sys.argv[1]))
+for part in (m["all"], m["initial"]["all"], m["objects"]["5"]):
+    for key in ("n", "add_0.02d", "add_0.05d", "add_0.1d", "proj2d_2px", "proj2d_5px", "proj2d_10px",
+                "rotation_error_deg", "translation_error_mm", "x_error_cm", "inplane_error_deg"):
+        assert key in part, key
+assert m["all"]["n"] == 6, m["all"]
+# Eight greedy steps from the paper's noise: much closer than where they started.
+assert m["all"]["rotation_error_deg"] < m["initial"]["all"]["rotation_error_deg"], m
+assert m["all"]["translation_error_mm"] < 0.7 * m["initial"]["all"]["translation_error_mm"], m
+assert [s["step"] for s in m["steps"]] == [0, 5, 8], m["steps"]
+PY
+
+run "$bin" viz --dataset "$lmo" --results "$out/results.csv" --init "$out/steps/step_000.csv" \
+  --out "$out/viz" --frames 2
+[ -s "$out/viz/contours_grid.png" ] || fail "viz did not write the grid"
+[ "$(ls "$out/viz" | grep -c '^contour_.*png$')" = 2 ] || fail "viz: two contour pictures expected"
+[ "$(ls "$out/viz" | grep -c '^mask_.*png$')" = 2 ] || fail "viz: two mask pictures expected"
+
+# Bad input: a NaN in the initial poses, an unknown object, missing mask files.
+expect_error() {  # expect_error PATTERN COMMAND...
+  local pattern=$1; shift
+  if "$@" >"$out/log" 2>&1; then fail "should have failed: $*"; fi
+  grep -q -- "$pattern" "$out/log" || { cat "$out/log"; fail "message should mention '$pattern'"; }
+}
+sed '2s/^\([^,]*,[^,]*,[^,]*,[^,]*,[^,]*,\)[^ ]*/\1nan/' "$out/results.csv" >"$out/nan.csv"
+expect_error "nan.csv:2" "$bin" refine --dataset "$lmo" --init "$out/nan.csv" --out "$out/x.csv"
+sed '2s/^\([^,]*,[^,]*,\)[^,]*/\177/' "$out/results.csv" >"$out/unknown.csv"
+expect_error "unknown.csv:2" "$bin" eval --dataset "$lmo" --results "$out/unknown.csv" --out "$out/e2"
+expect_error "no mask_visib file" "$bin" refine --dataset "$lmo" --objects 1 --max-poses 1 \
+  --target mask_visib --out "$out/x.csv"
+expect_error "lmo/nope not found" "$bin" refine --dataset "$lmo" --split nope --out "$out/x.csv"
+echo "refine, eval and viz: OK"

@@ -1,0 +1,200 @@
+// posefree eval: BOP-style accuracy of pose estimates (a results CSV) against a dataset's ground
+// truth, per object and overall, beside the initial poses; and accuracy versus refinement steps.
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <regex>
+#include <set>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "envs/bop_results.h"
+#include "envs/evaluation.h"
+#include "tools/commands.h"
+#include "tools/plot.h"
+
+namespace posefree::cli {
+namespace {
+
+struct EvalOptions {
+  std::filesystem::path dataset;
+  std::string split = "test";
+  std::vector<int> objects;
+  double min_visib = 0.0;
+  std::filesystem::path results, init, steps_dir;
+  std::filesystem::path out = "out/eval";
+  std::vector<int> symmetric = linemod_symmetric_objects();
+};
+
+// The estimates of a results file, matched to the dataset's annotations.
+std::vector<EpisodeStart> load_estimates(const BopDataset& dataset, const std::filesystem::path& path,
+                                         const std::vector<int>& objects) {
+  auto results = read_bop_results(path);
+  if (!objects.empty())
+    std::erase_if(results, [&](const BopResult& r) {
+      return std::find(objects.begin(), objects.end(), r.obj_id) == objects.end();
+    });
+  std::set<int> known;
+  for (const auto& [id, _] : dataset.objects()) known.insert(id);
+  check_objects(results, known, path.string());
+  try {
+    return starts_from_results(dataset.annotations(), results);
+  } catch (const BopResultsError& e) {
+    throw BopResultsError(path.string() + ": " + e.what());
+  }
+}
+
+void print_table(const std::string& title, const AccuracyReport& r) {
+  fmt::print("\n{}\n{:>6} {:>5} | {:>6} {:>6} {:>6} | {:>6} {:>6} {:>6} | {:>7} {:>7}\n", title, "object",
+             "n", "ADD.02", "ADD.05", "ADD.1", "2D@2", "2D@5", "2D@10", "R deg", "t mm");
+  auto row = [](const std::string& name, const Accuracy& a) {
+    fmt::print("{:>6} {:>5} | {:>6.1f} {:>6.1f} {:>6.1f} | {:>6.1f} {:>6.1f} {:>6.1f} | {:>7.2f} {:>7.1f}\n",
+               name, a.n, a.add[0], a.add[1], a.add[2], a.proj2d[0], a.proj2d[1], a.proj2d[2],
+               a.rotation_deg, a.translation_mm);
+  };
+  for (const auto& [id, a] : r.objects) row(std::to_string(id), a);
+  row("all", r.all);
+  const Accuracy& a = r.all;
+  fmt::print("  per axis (all): mean error x {:.2f} y {:.2f} z {:.2f} cm, azimuth {:.2f} elevation {:.2f} "
+             "in-plane {:.2f} deg\n", a.axis_cm[0], a.axis_cm[1], a.axis_cm[2], a.angle_deg[0],
+             a.angle_deg[1], a.angle_deg[2]);
+  fmt::print("  per axis (all): accuracy x {:.1f} y {:.1f} z {:.1f} % (< 1 cm), azimuth {:.1f} elevation "
+             "{:.1f} in-plane {:.1f} % (< 5 deg)\n", a.axis_acc[0], a.axis_acc[1], a.axis_acc[2],
+             a.angle_acc[0], a.angle_acc[1], a.angle_acc[2]);
+}
+
+void append_csv(std::ofstream& csv, const std::string& poses, const AccuracyReport& r) {
+  auto row = [&](const std::string& object, const Accuracy& a) {
+    const nlohmann::json j = to_json(a);
+    csv << poses << ',' << object;
+    for (const auto& [key, value] : j.items()) csv << ',' << value.dump();
+    csv << '\n';
+  };
+  for (const auto& [id, a] : r.objects) row(std::to_string(id), a);
+  row("all", r.all);
+}
+
+// Accuracy after each recorded step of `posefree refine --trajectory-dir`.
+nlohmann::json steps_report(const BopDataset& dataset, const EvalOptions& o, const EvalConfig& config) {
+  std::map<int, std::filesystem::path> files;
+  const std::regex name(R"(step_(\d+)\.csv)");
+  for (const auto& entry : std::filesystem::directory_iterator(o.steps_dir)) {
+    std::smatch m;
+    const std::string file = entry.path().filename().string();
+    if (std::regex_match(file, m, name)) files[std::stoi(m[1])] = entry.path();
+  }
+  if (files.empty())
+    throw std::invalid_argument("eval: " + o.steps_dir.string() + " holds no step_XXX.csv (write them "
+                                "with posefree refine --trajectory-dir)");
+  const int last = files.rbegin()->first;
+  std::set<int> chosen{last};
+  for (int s : {0, 5, 10, 20, 50})
+    if (files.count(s)) chosen.insert(s);
+
+  nlohmann::json rows = nlohmann::json::array();
+  plot::LineChart chart{"Accuracy versus refinement steps", "step", "accuracy (%)", false, false, {}};
+  plot::Series add{"ADD(-S) < 0.1 d", {}, {}}, proj{"Proj.2D < 5 px", {}, {}};
+  fmt::print("\n{:>5} {:>5} {:>9} {:>9} {:>9} {:>9} {:>14}\n", "step", "n", "ADD.1 %", "2D@5 %",
+             "2D@2 %", "R deg", "ms/image/step");
+  for (int step : chosen) {
+    const auto estimates = load_estimates(dataset, files[step], o.objects);
+    const Accuracy a = summarize(evaluate_estimates(dataset, estimates, config), config);
+    // The files' time is the whole refinement per image; spread over the steps recorded.
+    double seconds = 0;
+    std::set<std::pair<int, int>> images;
+    for (const BopResult& r : read_bop_results(files[step]))
+      if (r.time_s > 0 && images.insert({r.scene_id, r.im_id}).second) seconds += r.time_s;
+    const double ms = images.empty() || last == 0 ? -1 : 1000 * seconds / double(images.size()) / last;
+    fmt::print("{:>5} {:>5} {:>9.1f} {:>9.1f} {:>9.1f} {:>9.2f} {:>14.2f}\n", step, a.n, a.add[2], a.proj2d[1],
+               a.proj2d[0], a.rotation_deg, ms);
+    nlohmann::json row = to_json(a);
+    row["step"] = step;
+    row["ms_per_image_step"] = ms;
+    rows.push_back(row);
+    add.x.push_back(step), add.y.push_back(a.add[2]);
+    proj.x.push_back(step), proj.y.push_back(a.proj2d[1]);
+  }
+  chart.series = {add, proj};
+  plot::write_chart(chart, o.out / "accuracy_vs_steps.png");
+  return rows;
+}
+
+void run_eval(const EvalOptions& o) {
+  const BopDataset dataset = BopDataset::open(
+      {.root = o.dataset, .split = o.split, .objects = o.objects, .min_visib_fract = o.min_visib});
+  const EvalConfig config{.symmetric = {o.symmetric.begin(), o.symmetric.end()}};
+  std::filesystem::create_directories(o.out);
+  nlohmann::json metrics;
+  std::ofstream csv(o.out / "metrics.csv");
+  csv << "poses,object";
+  const nlohmann::json columns = to_json(Accuracy{});  // keys sorted, as in every row
+  for (const auto& [key, _] : columns.items()) csv << ',' << key;
+  csv << '\n';
+
+  if (!o.results.empty()) {
+    const auto estimates = load_estimates(dataset, o.results, o.objects);
+    const size_t missing = dataset.annotations().size() - estimates.size();
+    if (missing > 0)
+      spdlog::warn("{} of the dataset's {} object instances (after its filters) have no estimate in {}; "
+                   "accuracies are over the {} that do", missing, dataset.annotations().size(),
+                   o.results.string(), estimates.size());
+    const auto errors = evaluate_estimates(dataset, estimates, config);
+    const AccuracyReport refined = report(errors, config);
+    print_table("Estimates: " + o.results.string(), refined);
+    metrics = to_json(refined);
+    append_csv(csv, "estimates", refined);
+
+    std::ofstream per(o.out / "errors.csv");
+    per << "scene_id,im_id,obj_id,add_mm,adds_mm,proj2d_px,rotation_deg,translation_mm\n";
+    for (const EstimateErrors& e : errors)
+      per << fmt::format("{},{},{},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f}\n", e.annotation->scene_id,
+                         e.annotation->im_id, e.annotation->obj_id, e.errors.add_mm, e.errors.adds_mm,
+                         e.errors.proj2d_px, e.errors.rotation_deg, e.errors.translation_mm);
+  }
+  if (!o.init.empty()) {
+    const auto initial = load_estimates(dataset, o.init, o.objects);
+    const AccuracyReport r = report(evaluate_estimates(dataset, initial, config), config);
+    print_table("Initial poses: " + o.init.string(), r);
+    metrics["initial"] = to_json(r);
+    append_csv(csv, "initial", r);
+  }
+  if (!o.steps_dir.empty()) metrics["steps"] = steps_report(dataset, o, config);
+  std::ofstream(o.out / "metrics.json") << metrics.dump(2) << '\n';
+  spdlog::info("wrote {}/metrics.json, metrics.csv{}{}", o.out.string(), o.results.empty() ? "" : ", errors.csv",
+               o.steps_dir.empty() ? "" : ", accuracy_vs_steps.png");
+}
+
+}  // namespace
+
+void add_eval_command(CLI::App& app) {
+  auto o = std::make_shared<EvalOptions>();
+  auto* cmd = app.add_subcommand(
+      "eval",
+      "Accuracy of pose estimates against a BOP dataset's ground truth: ADD(-S)@0.02/0.05/0.1d, "
+      "Proj.2D@2/5/10px, rotation and translation errors, per-axis errors; per object and overall, "
+      "beside the initial poses (--init) and per refinement step (--steps-dir). Writes "
+      "OUT/metrics.json, metrics.csv, errors.csv and accuracy_vs_steps.png");
+  cmd->add_option("--dataset", o->dataset, "BOP dataset folder")->required()->check(CLI::ExistingDirectory);
+  cmd->add_option("--split", o->split, "Split folder under the dataset")->capture_default_str();
+  cmd->add_option("--results", o->results, "Estimates to evaluate (BOP results CSV)")->check(CLI::ExistingFile);
+  cmd->add_option("--init", o->init, "Initial poses (BOP results CSV), evaluated beside them")->check(CLI::ExistingFile);
+  cmd->add_option("--steps-dir", o->steps_dir,
+                  "Folder of step_XXX.csv from posefree refine --trajectory-dir: accuracy at steps 0, 5, "
+                  "10, 20, 50 and the last")->check(CLI::ExistingDirectory);
+  cmd->add_option("--out", o->out, "Report folder")->capture_default_str();
+  cmd->add_option("--objects", o->objects, "Object ids to evaluate (default: all)")->delimiter(',');
+  cmd->add_option("--min-visib", o->min_visib, "Evaluate instances with visib_fract at least this")
+      ->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--symmetric", o->symmetric, "Objects scored with ADD-S (default: LINEMOD's 3, 7, 10, 11)")
+      ->delimiter(',')->capture_default_str();
+  cmd->callback([o] {
+    if (o->results.empty() && o->init.empty() && o->steps_dir.empty())
+      throw std::invalid_argument("eval: give --results, --init or --steps-dir");
+    run_eval(*o);
+  });
+}
+
+}  // namespace posefree::cli
