@@ -22,6 +22,8 @@ find_package(fmt REQUIRED)
 find_package(PNG REQUIRED)
 find_package(OpenMP REQUIRED)
 find_package(Threads REQUIRED)
+find_package(tomlplusplus REQUIRED)
+find_package(Torch REQUIRED)  # Debian's libtorch-dev (CPU)
 
 add_compile_options(-Wall -Wextra -Wno-missing-field-initializers)
 # GCC 12 warns falsely on "literal" + std::string at -O2 (GCC bug 105651).
@@ -32,6 +34,7 @@ endif()
 add_subdirectory(shaders)
 add_subdirectory(engine)
 add_subdirectory(envs)
+add_subdirectory(train)
 add_subdirectory(tools)
 
 include(CTest)

@@ -15,6 +15,10 @@
 
 namespace posefree {
 
+// Decorrelated seeds from one seed (splitmix64 of seed and index): per-episode generators of the
+// environment, per-iteration seeds of the trainer.
+uint64_t mix_seed(uint64_t seed, uint64_t index);
+
 struct EpisodeStart {
   const BopAnnotation* annotation = nullptr;  // target object instance (its image, mask, GT)
   Pose initial;                               // the pose the episode starts from

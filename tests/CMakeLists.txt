@@ -26,6 +26,13 @@ foreach(name test_bop_dataset test_bop_results test_pose_noise test_pose_update 
   posefree_unit_test(${name} posefree_envs)
 endforeach()
 
+# The trainer: the torch-free maths (fast to build) and the LibTorch parts.
+foreach(name test_returns test_replay test_train_config)
+  posefree_unit_test(${name} posefree_rl)
+endforeach()
+posefree_unit_test(test_train posefree_train)
+target_link_libraries(test_train PRIVATE ${TORCH_LIBRARIES})
+
 # The command-line tools, end to end.
 add_test(NAME test_cli_render
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_render.sh $<TARGET_FILE:posefree>
@@ -35,6 +42,9 @@ add_test(NAME test_cli_refine
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_refine.sh $<TARGET_FILE:posefree>
                  ${POSEFREE_LMO_DIR})
 set_tests_properties(test_cli_refine PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 600)
+add_test(NAME test_cli_train
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_train.sh $<TARGET_FILE:posefree>)
+set_tests_properties(test_cli_train PROPERTIES TIMEOUT 600)
 
 # The CPU drawing of posefree viz (tools/overlay.cpp belongs to the executable, not a library).
 add_executable(test_overlay test_overlay.cpp ${CMAKE_SOURCE_DIR}/tools/overlay.cpp)

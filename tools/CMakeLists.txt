@@ -8,8 +8,9 @@ add_executable(posefree
   cmd_synth.cpp
   cmd_refine.cpp
   cmd_eval.cpp
+  cmd_train.cpp
   overlay.cpp
   cmd_viz.cpp
 )
 target_compile_definitions(posefree PRIVATE POSEFREE_ASSETS_DIR="${CMAKE_SOURCE_DIR}/assets")
-target_link_libraries(posefree PRIVATE posefree_envs posefree_engine nlohmann_json::nlohmann_json CLI11::CLI11 PNG::PNG)
+target_link_libraries(posefree PRIVATE posefree_train posefree_envs posefree_engine nlohmann_json::nlohmann_json CLI11::CLI11 PNG::PNG)

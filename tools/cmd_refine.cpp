@@ -15,6 +15,7 @@
 #include "envs/episode_source.h"
 #include "envs/pose_metrics.h"
 #include "envs/search_refiner.h"
+#include "train/trainer.h"
 #include "tools/commands.h"
 #include "tools/progress.h"
 
@@ -23,6 +24,7 @@ namespace {
 
 struct RefineOptions {
   std::string method = "search";
+  std::filesystem::path checkpoint;  // --method policy
   std::filesystem::path dataset;
   std::string split = "test";
   std::vector<int> objects;
@@ -61,8 +63,10 @@ std::vector<BopResult> results_at(const std::vector<EpisodeStart>& starts,
 }
 
 void run_refine(const RefineOptions& o) {
-  if (o.method != "search")
-    throw std::invalid_argument("refine: method '" + o.method + "' is not available; use --method search");
+  if (o.method != "search" && o.method != "policy")
+    throw std::invalid_argument("refine: --method is search or policy, not '" + o.method + "'");
+  if (o.method == "policy" && o.checkpoint.empty())
+    throw std::invalid_argument("refine: --method policy needs --checkpoint RUN/checkpoint.pt (from posefree train)");
   const BopDataset dataset = BopDataset::open(
       {.root = o.dataset, .split = o.split, .objects = o.objects, .min_visib_fract = o.min_visib});
   const auto annotations = dataset.annotations();
@@ -113,11 +117,22 @@ void run_refine(const RefineOptions& o) {
     }
     std::optional<Progress> bar;
     const auto t0 = std::chrono::steady_clock::now();
-    const auto results = refine_by_search(ctx, lod.mesh, episodes, cfg, [&](int step, int steps, int moving) {
-      if (!bar) bar.emplace(fmt::format("object {} ({} poses)", obj_id, episodes.size()), size_t(steps));
-      bar->advance(step == 0 ? 0 : 1);
-      (void)moving;
-    });
+    std::vector<SearchResult> results;
+    if (o.method == "search") {
+      results = refine_by_search(ctx, lod.mesh, episodes, cfg, [&](int step, int steps, int) {
+        if (!bar) bar.emplace(fmt::format("object {} ({} poses)", obj_id, episodes.size()), size_t(steps));
+        bar->advance(step == 0 ? 0 : 1);
+      });
+    } else {
+      std::vector<EpisodeStart> group;
+      for (size_t i : indices) group.push_back(starts[i]);
+      size_t reported = 0;
+      bar.emplace(fmt::format("object {} ({} poses)", obj_id, group.size()), group.size());
+      results = refine_with_policy(ctx, dataset, group, o.checkpoint, cfg.steps, target, [&](int done, int) {
+        bar->advance(size_t(done) - reported);
+        reported = size_t(done);
+      });
+    }
     if (bar) bar->finish();
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
@@ -178,8 +193,11 @@ void add_refine_command(CLI::App& app) {
       "refine",
       "Refine initial poses of a BOP dataset's objects and write BOP results (CSV). "
       "Accuracy with the ground truth is printed per object (IoU in the reward frame, Proj.2D@5px).");
-  cmd->add_option("--method", o->method, "search: greedy batched search over the discrete actions")
-      ->capture_default_str();
+  cmd->add_option("--method", o->method,
+                  "search: greedy batched search over the discrete actions; policy: a trained policy "
+                  "(--checkpoint), greedy")->capture_default_str();
+  cmd->add_option("--checkpoint", o->checkpoint, "RUN/checkpoint.pt of posefree train (--method policy)")
+      ->check(CLI::ExistingFile);
   cmd->add_option("--dataset", o->dataset, "BOP dataset folder (models/, SPLIT/)")->required()->check(CLI::ExistingDirectory);
   cmd->add_option("--split", o->split, "Split folder under the dataset")->capture_default_str();
   cmd->add_option("--objects", o->objects, "Object ids to refine (default: all with a mesh)")->delimiter(',');

@@ -11,6 +11,8 @@ void add_bench_env_command(CLI::App& bench);
 void add_synth_command(CLI::App& app);
 void add_refine_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
+void add_train_command(CLI::App& app);
+void add_bench_train_command(CLI::App& bench);
 void add_viz_command(CLI::App& app);
 
 // Default mesh of commands that have a built-in example (shipped in assets/).

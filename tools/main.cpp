@@ -31,11 +31,13 @@ int main(int argc, char** argv) {
   posefree::cli::add_synth_command(app);
   posefree::cli::add_refine_command(app);
   posefree::cli::add_eval_command(app);
+  posefree::cli::add_train_command(app);
   posefree::cli::add_viz_command(app);
   auto* bench = app.add_subcommand("bench", "Benchmarks that print figures (tables, JSON, charts)");
   bench->require_subcommand(1);
   posefree::cli::add_bench_render_command(*bench);
   posefree::cli::add_bench_env_command(*bench);
+  posefree::cli::add_bench_train_command(*bench);
   app.parse_complete_callback([&] {
     spdlog::set_level(verbose ? spdlog::level::debug : spdlog::level::info);
   });

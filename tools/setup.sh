@@ -9,7 +9,7 @@ packages=(
   glslang-tools spirv-tools
   libglm-dev libtinygltf-dev libassimp-dev libmeshoptimizer-dev libnanoflann-dev libeigen3-dev
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev libstb-dev libpng-dev
-  libtomlplusplus-dev libgtest-dev libbenchmark-dev
+  libtomlplusplus-dev libgtest-dev libbenchmark-dev libtorch-dev libopenblas0-openmp
 )
 
 missing=()

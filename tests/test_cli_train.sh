@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# End to end: `posefree train` on a small synthetic dataset writes its log, checkpoint and curves,
+# resumes from the checkpoint, and `posefree refine --method policy` uses the checkpoint; a bad
+# configuration is refused naming the key. Usage: test_cli_train.sh POSEFREE_BINARY
+set -euo pipefail
+bin=$1
+out=$(mktemp -d)
+trap 'rm -rf "$out"' EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+run() { "$@" >"$out/log" 2>&1 || { cat "$out/log"; fail "exit status of: $*"; }; }
+
+run "$bin" synth --out "$out/data" --images 24 --width 320 --height 240 --seed 2
+cat >"$out/tiny.toml" <<'TOML'
+[env]
+num_envs = 4
+max_steps = 6
+state_width = 32
+state_height = 24
+frame_width = 64
+frame_height = 48
+[ppo]
+rollout_steps = 6
+batch = 16
+epochs = 1
+[vtrace]
+n_steps = 2
+batch = 8
+[run]
+split = "train"
+iterations = 2
+checkpoint_every = 1
+eval_every = 2
+eval_episodes = 4
+eval_steps = 4
+TOML
+run "$bin" train --config "$out/tiny.toml" --dataset "$out/data" --out "$out/run"
+for f in checkpoint.pt metrics.jsonl config.toml curves.png; do
+  [ -s "$out/run/$f" ] || fail "train did not write $f"
+done
+[ "$(wc -l <"$out/run/metrics.jsonl")" = 2 ] || fail "two iterations should log two lines"
+run "$bin" train --config "$out/tiny.toml" --dataset "$out/data" --out "$out/run" --resume --iterations 3
+grep -q "resumed" "$out/log" || fail "resume not reported"
+[ "$(wc -l <"$out/run/metrics.jsonl")" = 3 ] || fail "the resumed run should add the third iteration only"
+python3 - "$out/run/metrics.jsonl" <<'PY' || fail "metrics.jsonl content"
+import json, sys
+lines = [json.loads(l) for l in open(sys.argv[1])]
+assert [l["iteration"] for l in lines] == [1, 2, 3], lines
+for key in ("episode_return", "final_iou", "goal_rate", "policy_loss", "value_loss", "entropy",
+            "vtrace_value_loss", "vtrace_rho", "samples_per_s", "final_rotation_error_deg"):
+    assert key in lines[-1], key
+assert "heldout" in lines[1], lines[1]
+PY
+run "$bin" refine --method policy --checkpoint "$out/run/checkpoint.pt" --dataset "$out/data" \
+  --split train --max-poses 3 --steps 3 --out "$out/policy.csv"
+[ "$(wc -l <"$out/policy.csv")" = 4 ] || fail "policy refinement should write 3 estimates"
+
+printf '[ppo]\nlearning_rate = 1\n' >"$out/bad.toml"
+if "$bin" train --config "$out/bad.toml" --dataset "$out/data" --out "$out/bad" >"$out/log" 2>&1; then
+  fail "an unknown key should be refused"
+fi
+grep -q "unknown key ppo.learning_rate" "$out/log" || { cat "$out/log"; fail "message should name the key"; }
+echo "train, resume and policy refinement: OK"

@@ -1,0 +1,57 @@
+// Training configurations: TOML over the defaults, round trip, and errors that name the key.
+#include <gtest/gtest.h>
+
+#include "train/config.h"
+
+namespace posefree {
+namespace {
+
+std::string error_of(const std::string& text) {
+  try {
+    parse_train_config(text, "run.toml");
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+TEST(TrainConfig, DefaultsAreThePapersWhereItGivesThem) {
+  const TrainConfig c = parse_train_config("", "empty.toml");
+  EXPECT_DOUBLE_EQ(c.ppo.lr, 1e-4);
+  EXPECT_DOUBLE_EQ(c.ppo.value_coef, 0.5);
+  EXPECT_DOUBLE_EQ(c.ppo.entropy_coef, 0.001);
+  EXPECT_EQ(c.ppo.batch, 256);
+  EXPECT_EQ(c.vtrace.on_off_ratio, 4);
+  EXPECT_EQ(c.env.max_steps, 50);
+  EXPECT_DOUBLE_EQ(c.env.reward.iou_thr, 0.98);
+  EXPECT_TRUE(c.network.discrete);
+  EXPECT_TRUE(c.env.reward.continuous_f);  // the training default, for the reason in config.cpp
+}
+
+TEST(TrainConfig, FileOverridesAndRoundTrips) {
+  const TrainConfig c = parse_train_config(
+      "[ppo]\nlr = 3e-4\nepochs = 2\n[network]\nbackbone = \"flownet\"\n[env]\ntarget = \"mask_visib\"\n"
+      "[run]\nseed = 12\n",
+      "run.toml");
+  EXPECT_DOUBLE_EQ(c.ppo.lr, 3e-4);
+  EXPECT_EQ(c.ppo.epochs, 2);
+  EXPECT_EQ(c.network.backbone, "flownet");
+  EXPECT_EQ(c.env.target, TargetSource::kMaskVisib);
+  EXPECT_EQ(c.ppo.batch, 256);  // untouched keys keep their defaults
+  const TrainConfig back = parse_train_config(to_toml(c), "written.toml");
+  EXPECT_EQ(to_toml(back), to_toml(c));
+  EXPECT_EQ(back.run.seed, 12u);
+  EXPECT_DOUBLE_EQ(back.ppo.lr, 3e-4);
+}
+
+TEST(TrainConfig, ErrorsNameTheKey) {
+  EXPECT_NE(error_of("[ppo]\nlearning_rate = 1\n").find("unknown key ppo.learning_rate"), std::string::npos);
+  EXPECT_NE(error_of("[ppo]\nepochs = \"four\"\n").find("ppo.epochs must be an integer"), std::string::npos);
+  EXPECT_NE(error_of("[vtrace]\nrho_bar = 0.5\nc_bar = 1.0\n").find("vtrace.rho_bar"), std::string::npos);
+  EXPECT_NE(error_of("[network]\nbackbone = \"resnet\"\n").find("network.backbone"), std::string::npos);
+  EXPECT_NE(error_of("[ppo\nlr = 1\n").find("run.toml:1"), std::string::npos);
+  EXPECT_THROW(load_train_config("/nonexistent/run.toml"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace posefree

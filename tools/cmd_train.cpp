@@ -1,0 +1,168 @@
+// posefree train: a training run (train/trainer.h) with a progress bar, a machine-readable log,
+// atomic checkpoints, --resume, and training-curve plots. posefree bench train: where the time
+// of training goes.
+#include <filesystem>
+#include <fstream>
+#include <optional>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "train/trainer.h"
+#include "tools/commands.h"
+#include "tools/plot.h"
+#include "tools/progress.h"
+
+namespace posefree::cli {
+namespace {
+
+struct TrainOptions {
+  std::filesystem::path config, dataset, out = "out/train";
+  std::string split;  // overrides the config's run.split when set
+  int iterations = 0;  // overrides run.iterations when > 0
+  bool resume = false;
+  std::string device;
+};
+
+TrainConfig config_of(const TrainOptions& o) {
+  TrainConfig c = o.config.empty() ? default_train_config() : load_train_config(o.config);
+  if (!o.split.empty()) c.run.split = o.split;
+  if (o.iterations > 0) c.run.iterations = o.iterations;
+  validate(c);
+  return c;
+}
+
+BopDataset open_dataset(const TrainOptions& o, const TrainConfig& c) {
+  return BopDataset::open({.root = o.dataset, .split = c.run.split,
+                           .objects = c.run.object ? std::vector<int>{c.run.object} : std::vector<int>{},
+                           .min_visib_fract = c.run.min_visib});
+}
+
+// Curves from RUN/metrics.jsonl: training (final IoU, goal rate, return) and held-out accuracy.
+void write_curves(const std::filesystem::path& run) {
+  plot::Series iou{"final IoU of episodes", {}, {}}, goal{"goal rate", {}, {}}, ret{"episode return", {}, {}};
+  plot::Series proj{"held-out Proj.2D@5px (%)", {}, {}}, add{"held-out ADD(-S)@0.1d (%)", {}, {}};
+  plot::Series proj0{"initial Proj.2D@5px (%)", {}, {}}, add0{"initial ADD(-S)@0.1d (%)", {}, {}};
+  std::ifstream in(run / "metrics.jsonl");
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty()) continue;
+    const auto j = nlohmann::json::parse(line);
+    const double it = j["iteration"];
+    iou.x.push_back(it), iou.y.push_back(j["final_iou"]);
+    goal.x.push_back(it), goal.y.push_back(j["goal_rate"]);
+    ret.x.push_back(it), ret.y.push_back(j["episode_return"]);
+    if (j.contains("heldout")) {
+      const auto& h = j["heldout"];
+      proj.x.push_back(it), proj.y.push_back(h["proj2d_5px"]);
+      add.x.push_back(it), add.y.push_back(h["add_0.1d"]);
+      proj0.x.push_back(it), proj0.y.push_back(h["proj2d_5px_initial"]);
+      add0.x.push_back(it), add0.y.push_back(h["add_0.1d_initial"]);
+    }
+  }
+  if (iou.x.size() < 2) return;
+  plot::write_chart({"Training episodes", "iteration", "IoU / rate", false, false, {iou, goal}}, run / "curves.png");
+  plot::write_chart({"Training return", "iteration", "return", false, false, {ret}}, run / "return.png");
+  if (proj.x.size() >= 2)
+    plot::write_chart({"Held-out accuracy (greedy policy)", "iteration", "accuracy (%)", false, false,
+                       {proj, add, proj0, add0}}, run / "heldout.png");
+}
+
+void run_train(const TrainOptions& o) {
+  const TrainConfig config = config_of(o);
+  const BopDataset dataset = open_dataset(o, config);
+  vulkan::Context ctx({.device = o.device});
+  Trainer trainer(ctx, dataset, config, o.out);
+  std::optional<Progress> bar;
+  trainer.train(o.resume, [&](const IterationMetrics& m) {
+    // Started after the first iteration, so that the rate and ETA count iterations of this process.
+    if (!bar) bar.emplace("train", size_t(config.run.iterations - m.iteration));
+    else bar->advance();
+    if (m.evaluated || m.iteration == config.run.iterations) {
+      std::fputc('\n', stderr);
+      spdlog::info("iteration {}: episode return {:.2f}, final IoU {:.3f}, goal {:.0f}%, {:.0f} samples/s{}",
+                   m.iteration, m.episode_return, m.final_iou, 100 * m.goal_rate, m.samples_per_s,
+                   m.evaluated ? fmt::format("; held-out IoU {:.3f} (initial {:.3f}), Proj.2D@5px {:.1f}% ({:.1f}%), "
+                                             "ADD@0.1d {:.1f}% ({:.1f}%)", m.heldout_iou, m.heldout_iou_initial,
+                                             m.heldout_proj2d_5px, m.heldout_proj2d_5px_initial, m.heldout_add_01d,
+                                             m.heldout_add_01d_initial)
+                               : "");
+    }
+    if (m.iteration % config.run.checkpoint_every == 0 || m.iteration == config.run.iterations)
+      write_curves(o.out);
+  });
+  if (bar) bar->finish();
+  write_curves(o.out);
+  spdlog::info("run in {}: checkpoint.pt, metrics.jsonl, config.toml, curves.png, heldout.png", o.out.string());
+}
+
+void run_bench_train(const TrainOptions& o) {
+  TrainConfig config = config_of(o);
+  config.run.eval_every = 0;
+  const BopDataset dataset = open_dataset(o, config);
+  vulkan::Context ctx({.device = o.device});
+  Trainer trainer(ctx, dataset, config, o.out);
+  trainer.iterate();  // warm-up: allocations, first LOD and pipeline use
+  const auto before = trainer.timings();
+  const int iterations = std::max(1, o.iterations > 0 ? o.iterations : 2);
+  Progress bar("bench train", size_t(iterations));
+  for (int i = 0; i < iterations; ++i) {
+    trainer.iterate();
+    bar.advance();
+  }
+  bar.finish();
+  const auto& t = trainer.timings();
+  const double env = t.env - before.env, inf = t.inference - before.inference, ppo = t.ppo - before.ppo,
+               vt = t.vtrace - before.vtrace, total = env + inf + ppo + vt;
+  const double rollout_samples = double(t.rollout_samples - before.rollout_samples);
+  const double update_samples = double(t.update_samples - before.update_samples);
+  fmt::print("\n{} network, state {}x{}, {} environments, {} threads\n", config.network.backbone,
+             config.env.observation.width, config.env.observation.height, config.env.num_envs, config.run.threads);
+  fmt::print("  rollout: {:.0f} samples/s (environment + inference)\n", rollout_samples / (env + inf));
+  fmt::print("  PPO update: {:.0f} samples/s (forward + backward, {} epochs)\n", update_samples / ppo, config.ppo.epochs);
+  fmt::print("  overall: {:.0f} environment samples/s\n", rollout_samples / total);
+  fmt::print("  time: environment {:.1f}%, policy inference {:.1f}%, PPO updates {:.1f}%, V-trace updates {:.1f}%\n",
+             100 * env / total, 100 * inf / total, 100 * ppo / total, 100 * vt / total);
+  std::filesystem::create_directories(o.out);
+  std::ofstream(o.out / "bench_train.json")
+      << nlohmann::json{{"backbone", config.network.backbone}, {"envs", config.env.num_envs},
+                        {"rollout_samples_per_s", rollout_samples / (env + inf)},
+                        {"update_samples_per_s", update_samples / ppo},
+                        {"overall_samples_per_s", rollout_samples / total},
+                        {"env_fraction", env / total}, {"inference_fraction", inf / total},
+                        {"ppo_fraction", ppo / total}, {"vtrace_fraction", vt / total}}.dump(2)
+      << '\n';
+}
+
+void add_common(CLI::App* cmd, TrainOptions& o) {
+  cmd->add_option("--config", o.config, "TOML configuration (default: built-in CPU defaults; see train/config.h)")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--dataset", o.dataset, "BOP dataset folder")->required()->check(CLI::ExistingDirectory);
+  cmd->add_option("--split", o.split, "Split folder (overrides run.split)");
+  cmd->add_option("--out", o.out, "Run folder")->capture_default_str();
+  cmd->add_option("--device", o.device, "Vulkan device index or name");
+}
+
+}  // namespace
+
+void add_train_command(CLI::App& app) {
+  auto o = std::make_shared<TrainOptions>();
+  auto* cmd = app.add_subcommand(
+      "train", "Train a refinement policy (PPO + V-trace value updates) on one object of a BOP dataset; "
+               "held-out images are evaluated every run.eval_every iterations");
+  add_common(cmd, *o);
+  cmd->add_option("--iterations", o->iterations, "Overrides run.iterations");
+  cmd->add_flag("--resume", o->resume, "Continue from OUT/checkpoint.pt");
+  cmd->callback([o] { run_train(*o); });
+}
+
+void add_bench_train_command(CLI::App& bench) {
+  auto o = std::make_shared<TrainOptions>();
+  o->out = "out/bench_train";
+  auto* cmd = bench.add_subcommand("train", "Rollout and update samples/s of training, and where the time goes");
+  add_common(cmd, *o);
+  cmd->add_option("--iterations", o->iterations, "Timed iterations (after one warm-up)");
+  cmd->callback([o] { run_bench_train(*o); });
+}
+
+}  // namespace posefree::cli

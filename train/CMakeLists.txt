@@ -1,0 +1,19 @@
+# The trainer. posefree_rl holds the torch-free reinforcement-learning maths (returns, V-trace,
+# the priority replay) so that it compiles and tests in seconds; posefree_train holds everything
+# that includes LibTorch (about 30 s and 1 GB of compiler memory per file: keep them few).
+add_library(posefree_rl
+  config.cpp
+  returns.cpp
+  replay.cpp
+)
+target_include_directories(posefree_rl PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(posefree_rl PUBLIC posefree_envs PRIVATE tomlplusplus::tomlplusplus)
+
+add_library(posefree_train
+  policy.cpp
+  losses.cpp
+  trainer.cpp
+)
+target_include_directories(posefree_train PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(posefree_train PUBLIC posefree_rl posefree_envs PRIVATE ${TORCH_LIBRARIES}
+                      nlohmann_json::nlohmann_json)

@@ -1,0 +1,200 @@
+#include "train/config.h"
+
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+#include <type_traits>
+#include <vector>
+
+#include <fmt/format.h>
+#include <toml++/toml.h>
+
+namespace posefree {
+namespace {
+
+// One list of every field, used to read, write and check them: f(table, key, field).
+template <typename Config, typename F>
+void for_each_field(Config& c, F&& f) {
+  f("env", "num_envs", c.env.num_envs);
+  f("env", "max_steps", c.env.max_steps);
+  f("env", "state_width", c.env.observation.width);
+  f("env", "state_height", c.env.observation.height);
+  f("env", "frame_width", c.env.frame.width);
+  f("env", "frame_height", c.env.frame.height);
+  f("env", "frame_scale", c.env.frame.scale);
+  f("env", "zoom_scale", c.env.zoom.scale);
+  f("env", "target", c.env.target);
+  f("actions", "rotation_small_deg", c.env.discrete.rotation_small_deg);
+  f("actions", "rotation_large_deg", c.env.discrete.rotation_large_deg);
+  f("actions", "translation_small_px", c.env.discrete.translation_small_px);
+  f("actions", "translation_large_px", c.env.discrete.translation_large_px);
+  f("actions", "depth_small_log", c.env.discrete.depth_small_log);
+  f("actions", "depth_large_log", c.env.discrete.depth_large_log);
+  f("reward", "x_thr", c.env.reward.x_thr);
+  f("reward", "iou_thr", c.env.reward.iou_thr);
+  f("reward", "alpha", c.env.reward.alpha);
+  f("reward", "beta", c.env.reward.beta);
+  f("reward", "sigma_c", c.env.reward.sigma_c);
+  f("reward", "sigma_g", c.env.reward.sigma_g);
+  f("reward", "continuous_f", c.env.reward.continuous_f);
+  f("noise", "rotation_sd_deg", c.noise.rotation_sd_deg);
+  f("noise", "rotation_max_deg", c.noise.rotation_max_deg);
+  f("noise", "translation_sd_x_mm", c.noise.translation_sd_mm.x);
+  f("noise", "translation_sd_y_mm", c.noise.translation_sd_mm.y);
+  f("noise", "translation_sd_z_mm", c.noise.translation_sd_mm.z);
+  f("network", "backbone", c.network.backbone);
+  f("network", "hidden", c.network.hidden);
+  f("network", "discrete", c.network.discrete);
+  f("ppo", "lr", c.ppo.lr);
+  f("ppo", "gamma", c.ppo.gamma);
+  f("ppo", "gae_lambda", c.ppo.gae_lambda);
+  f("ppo", "clip", c.ppo.clip);
+  f("ppo", "value_coef", c.ppo.value_coef);
+  f("ppo", "entropy_coef", c.ppo.entropy_coef);
+  f("ppo", "batch", c.ppo.batch);
+  f("ppo", "epochs", c.ppo.epochs);
+  f("ppo", "rollout_steps", c.ppo.rollout_steps);
+  f("ppo", "max_grad_norm", c.ppo.max_grad_norm);
+  f("ppo", "normalize_advantages", c.ppo.normalize_advantages);
+  f("vtrace", "n_steps", c.vtrace.n_steps);
+  f("vtrace", "rho_bar", c.vtrace.rho_bar);
+  f("vtrace", "c_bar", c.vtrace.c_bar);
+  f("vtrace", "on_off_ratio", c.vtrace.on_off_ratio);
+  f("vtrace", "replay_rollouts", c.vtrace.replay_rollouts);
+  f("vtrace", "batch", c.vtrace.batch);
+  f("vtrace", "priority_alpha", c.vtrace.priority_alpha);
+  f("run", "iterations", c.run.iterations);
+  f("run", "checkpoint_every", c.run.checkpoint_every);
+  f("run", "threads", c.run.threads);
+  f("run", "test_fraction", c.run.test_fraction);
+  f("run", "split_seed", c.run.split_seed);
+  f("run", "eval_every", c.run.eval_every);
+  f("run", "eval_episodes", c.run.eval_episodes);
+  f("run", "eval_steps", c.run.eval_steps);
+  f("run", "object", c.run.object);
+  f("run", "split", c.run.split);
+  f("run", "min_visib", c.run.min_visib);
+  f("run", "seed", c.run.seed);
+}
+
+void require(bool ok, const char* key, const std::string& what) {
+  if (!ok) throw std::invalid_argument(fmt::format("training config: {} {}", key, what));
+}
+
+}  // namespace
+
+TrainConfig default_train_config() {
+  TrainConfig c;
+  c.env.num_envs = 16;
+  c.env.observation = {.width = 64, .height = 48};
+  c.env.frame = {.width = 128, .height = 96};
+  // The printed f pays +0.42 for a step from IoU 0.51 down to 0.49 and charges as much for the
+  // step back up, and the paper's initial noise starts most episodes near IoU 0.4-0.5: a policy
+  // learns to stay below 0.5. Training therefore uses the continuous variant (envs/reward.h).
+  c.env.reward.continuous_f = true;
+  return c;
+}
+
+void validate(const TrainConfig& c) {
+  require(c.env.num_envs > 0, "env.num_envs", "must be positive");
+  require(c.env.max_steps > 0, "env.max_steps", "must be positive");
+  require(c.network.backbone == "light" || c.network.backbone == "flownet", "network.backbone",
+          "must be \"light\" or \"flownet\"");
+  require(c.network.hidden > 0, "network.hidden", "must be positive");
+  require(c.ppo.lr > 0, "ppo.lr", "must be positive");
+  require(c.ppo.gamma > 0 && c.ppo.gamma <= 1, "ppo.gamma", "must be in (0, 1]");
+  require(c.ppo.gae_lambda >= 0 && c.ppo.gae_lambda <= 1, "ppo.gae_lambda", "must be in [0, 1]");
+  require(c.ppo.clip > 0, "ppo.clip", "must be positive");
+  require(c.ppo.batch > 0 && c.ppo.epochs > 0 && c.ppo.rollout_steps > 0, "ppo.batch/epochs/rollout_steps",
+          "must be positive");
+  require(c.vtrace.n_steps > 0 && c.vtrace.n_steps <= c.ppo.rollout_steps, "vtrace.n_steps",
+          "must be in [1, ppo.rollout_steps]");
+  require(c.vtrace.c_bar > 0 && c.vtrace.rho_bar >= c.vtrace.c_bar, "vtrace.rho_bar",
+          "must be >= vtrace.c_bar > 0");
+  require(c.vtrace.on_off_ratio >= 0, "vtrace.on_off_ratio", "must be >= 0 (0: no off-policy updates)");
+  require(c.vtrace.replay_rollouts > 0 && c.vtrace.batch > 0, "vtrace.replay_rollouts/batch", "must be positive");
+  require(c.run.iterations >= 0 && c.run.checkpoint_every > 0, "run.iterations/checkpoint_every",
+          "must be >= 0 and > 0");
+  require(c.run.threads > 0, "run.threads", "must be positive");
+  require(c.run.test_fraction >= 0 && c.run.test_fraction < 1, "run.test_fraction", "must be in [0, 1)");
+}
+
+TrainConfig load_train_config(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument("training config: cannot read " + path.string());
+  std::stringstream text;
+  text << in.rdbuf();
+  return parse_train_config(text.str(), path.string());
+}
+
+TrainConfig parse_train_config(const std::string& text, const std::string& source) {
+  struct Path { std::string s; std::string string() const { return s; } } path{source};
+  toml::table file;
+  try {
+    file = toml::parse(text, source);
+  } catch (const toml::parse_error& e) {
+    throw std::invalid_argument(fmt::format("{}:{}: {}", source, e.source().begin.line,
+                                            std::string(e.description())));
+  }
+  TrainConfig c = default_train_config();
+  std::set<std::string> known;
+  for_each_field(c, [&](const char* table, const char* key, auto& field) {
+    known.insert(std::string(table) + "." + key);
+    const toml::node* node = file[table][key].node();
+    if (!node) return;
+    using T = std::decay_t<decltype(field)>;
+    auto bad = [&](const char* expected) {
+      return std::invalid_argument(fmt::format("{}: {}.{} must be {}", path.string(), table, key, expected));
+    };
+    if constexpr (std::is_same_v<T, bool>) {
+      if (!node->is_boolean()) throw bad("true or false");
+      field = node->as_boolean()->get();
+    } else if constexpr (std::is_integral_v<T>) {
+      if (!node->is_integer()) throw bad("an integer");
+      field = T(node->as_integer()->get());
+    } else if constexpr (std::is_floating_point_v<T>) {
+      if (!node->is_number()) throw bad("a number");
+      field = T(node->value<double>().value());
+    } else if constexpr (std::is_same_v<T, std::string>) {
+      if (!node->is_string()) throw bad("a string");
+      field = node->as_string()->get();
+    } else {  // TargetSource
+      if (!node->is_string()) throw bad("\"render\", \"mask_visib\" or \"mask\"");
+      field = parse_target_source(node->as_string()->get());
+    }
+  });
+  for (const auto& [table, contents] : file) {
+    if (!contents.is_table())
+      throw std::invalid_argument(fmt::format("{}: top-level key '{}' is not a table", path.string(), table.str()));
+    for (const auto& [key, _] : *contents.as_table())
+      if (!known.count(std::string(table.str()) + "." + std::string(key.str())))
+        throw std::invalid_argument(fmt::format("{}: unknown key {}.{}", path.string(), table.str(), key.str()));
+  }
+  try {
+    validate(c);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(path.string() + ": " + e.what());
+  }
+  return c;
+}
+
+std::string to_toml(const TrainConfig& config) {
+  TrainConfig c = config;
+  std::map<std::string, toml::table> tables;
+  std::vector<std::string> order;
+  for_each_field(c, [&](const char* table, const char* key, auto& field) {
+    if (!tables.count(table)) order.push_back(table);
+    using T = std::decay_t<decltype(field)>;
+    if constexpr (std::is_same_v<T, TargetSource>) tables[table].insert(key, to_string(field));
+    else if constexpr (std::is_same_v<T, uint64_t>) tables[table].insert(key, int64_t(field));
+    else if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) tables[table].insert(key, int64_t(field));
+    else tables[table].insert(key, field);
+  });
+  std::ostringstream out;
+  for (const std::string& t : order) out << '[' << t << "]\n" << tables[t] << "\n\n";
+  return out.str();
+}
+
+}  // namespace posefree

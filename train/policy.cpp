@@ -1,0 +1,135 @@
+#include "train/policy.h"
+
+#include <stdexcept>
+
+namespace posefree {
+namespace {
+
+namespace nn = torch::nn;
+
+nn::Sequential conv(nn::Sequential seq, int in, int out, int kernel, int stride) {
+  seq->push_back(nn::Conv2d(nn::Conv2dOptions(in, out, kernel).stride(stride).padding(kernel / 2)));
+  seq->push_back(nn::LeakyReLU(nn::LeakyReLUOptions().negative_slope(0.1)));
+  return seq;
+}
+
+// FlowNet-S's first ten convolutions, as DeepIM uses them (REFERENCE.md section 1).
+nn::Sequential flownet_backbone() {
+  nn::Sequential s;
+  const int layers[10][4] = {{8, 64, 7, 2},     {64, 128, 5, 2},   {128, 256, 5, 2}, {256, 256, 3, 1},
+                             {256, 512, 3, 2},  {512, 512, 3, 1},  {512, 512, 3, 2}, {512, 512, 3, 1},
+                             {512, 1024, 3, 2}, {1024, 1024, 3, 1}};
+  for (const auto& l : layers) conv(s, l[0], l[1], l[2], l[3]);
+  return s;
+}
+
+// Four strided convolutions (1/16 of the state's size, 64 channels): about 100 times fewer
+// multiply-adds than FlowNet-S at the same input, for 2-core CPU runs.
+nn::Sequential light_backbone() {
+  nn::Sequential s;
+  conv(s, 8, 32, 5, 2);
+  conv(s, 32, 32, 3, 2);
+  conv(s, 32, 64, 3, 2);
+  conv(s, 64, 64, 3, 2);
+  return s;
+}
+
+nn::Sequential mlp(int in, int hidden) {
+  nn::Sequential s;
+  s->push_back(nn::Linear(in, hidden));
+  s->push_back(nn::LeakyReLU(nn::LeakyReLUOptions().negative_slope(0.1)));
+  s->push_back(nn::Linear(hidden, hidden));
+  s->push_back(nn::LeakyReLU(nn::LeakyReLUOptions().negative_slope(0.1)));
+  return s;
+}
+
+torch::Tensor gaussian_log_prob(const torch::Tensor& mean, const torch::Tensor& log_std,
+                                const torch::Tensor& x) {
+  const auto z = (x - mean) * torch::exp(-log_std);
+  return (-0.5 * z * z - log_std - 0.5 * std::log(2 * M_PI)).sum(-1);
+}
+
+}  // namespace
+
+PolicyNetImpl::PolicyNetImpl(const NetworkConfig& config, int state_width, int state_height)
+    : config_(config) {
+  if (config.backbone == "flownet") backbone = flownet_backbone();
+  else if (config.backbone == "light") backbone = light_backbone();
+  else throw std::invalid_argument("network: unknown backbone '" + config.backbone + "' (light or flownet)");
+  register_module("backbone", backbone);
+  int64_t features = 0;
+  {
+    torch::NoGradGuard no_grad;
+    features = backbone->forward(torch::zeros({1, 8, state_height, state_width})).numel();
+  }
+  rotation_branch = register_module("rotation_branch", mlp(int(features), config.hidden));
+  translation_branch = register_module("translation_branch", mlp(int(features), config.hidden));
+  const int rot_out = config.discrete ? kNumDiscreteActions : 4;
+  const int trans_out = config.discrete ? kNumDiscreteActions : 3;
+  rotation_head = register_module("rotation_head", nn::Linear(config.hidden, rot_out));
+  translation_head = register_module("translation_head", nn::Linear(config.hidden, trans_out));
+  value_head = register_module("value_head", mlp(2 * config.hidden, config.hidden));
+  value_head->push_back(nn::Linear(config.hidden, 1));
+  log_std = register_parameter("log_std", torch::full({7}, -0.5), !config.discrete);
+  // Small initial heads: the first policy is close to uniform (or to the no-op mean).
+  for (auto* head : {&rotation_head, &translation_head}) {
+    torch::NoGradGuard no_grad;
+    (*head)->weight.mul_(0.01);
+    (*head)->bias.zero_();
+  }
+}
+
+PolicyOutput PolicyNetImpl::forward(const torch::Tensor& states) {
+  const auto x = states.permute({0, 3, 1, 2}).to(torch::kFloat32).div(255.0).sub(0.5);
+  const auto f = backbone->forward(x).flatten(1);
+  const auto r = rotation_branch->forward(f);
+  const auto t = translation_branch->forward(f);
+  return {rotation_head->forward(r), translation_head->forward(t),
+          value_head->forward(torch::cat({r, t}, 1)).squeeze(1)};
+}
+
+torch::Tensor categorical_log_prob(const torch::Tensor& logits, const torch::Tensor& index) {
+  return torch::log_softmax(logits, -1).gather(-1, index.unsqueeze(-1)).squeeze(-1);
+}
+
+torch::Tensor categorical_entropy(const torch::Tensor& logits) {
+  const auto logp = torch::log_softmax(logits, -1);
+  return -(logp.exp() * logp).sum(-1);
+}
+
+ActionSample sample_actions(const PolicyOutput& out, const torch::Tensor& log_std, bool discrete,
+                            bool greedy, torch::Generator& generator) {
+  torch::Tensor actions;
+  if (discrete) {
+    auto pick = [&](const torch::Tensor& logits) {
+      return greedy ? logits.argmax(-1)
+                    : torch::multinomial(torch::softmax(logits, -1), 1, false, generator).squeeze(-1);
+    };
+    actions = torch::stack({pick(out.rotation), pick(out.translation)}, 1);
+  } else {
+    const auto mean = torch::cat({out.rotation, out.translation}, 1);
+    actions = greedy ? mean : mean + torch::exp(log_std) * at::normal(0.0, 1.0, mean.sizes(), generator);
+  }
+  return {actions, log_prob(out, log_std, discrete, actions)};
+}
+
+torch::Tensor log_prob(const PolicyOutput& out, const torch::Tensor& log_std, bool discrete,
+                       const torch::Tensor& actions) {
+  if (discrete)
+    return categorical_log_prob(out.rotation, actions.select(1, 0)) +
+           categorical_log_prob(out.translation, actions.select(1, 1));
+  return gaussian_log_prob(torch::cat({out.rotation, out.translation}, 1), log_std, actions);
+}
+
+torch::Tensor entropy(const PolicyOutput& out, const torch::Tensor& log_std, bool discrete) {
+  if (discrete) return categorical_entropy(out.rotation) + categorical_entropy(out.translation);
+  const auto per = 0.5 + 0.5 * std::log(2 * M_PI) + log_std;
+  return per.sum().expand({out.value.size(0)});
+}
+
+ContinuousAction continuous_action(const float* a) {
+  return {{1.0 + 0.05 * a[0], 0.05 * a[1], 0.05 * a[2], 0.05 * a[3]},
+          {5.0 * a[4], 5.0 * a[5], 0.05 * a[6]}};
+}
+
+}  // namespace posefree

@@ -1,0 +1,67 @@
+// The policy and value network of PFRL (REFERENCE.md section 1) and its action distributions.
+// LibTorch: include only from train/*.cpp.
+//
+//   state [N][H][W][8] uint8 ─► backbone (convolutions) ─► flatten ─┬─► rotation branch (2 FC)
+//                                                                    └─► translation branch (2 FC)
+//   rotation branch ─► rotation head: 13 logits (discrete) or 4 Gaussian means (quaternion)
+//   translation branch ─► translation head: 13 logits or 3 Gaussian means (du, dv, v_z)
+//   [rotation features, translation features] ─► value head (2 FC) ─► V(s)
+#pragma once
+
+#include <torch/torch.h>
+
+#include "train/config.h"
+
+namespace posefree {
+
+struct PolicyOutput {
+  torch::Tensor rotation;     // [N][13] logits, or [N][4] means
+  torch::Tensor translation;  // [N][13] logits, or [N][3] means
+  torch::Tensor value;        // [N]
+};
+
+class PolicyNetImpl : public torch::nn::Module {
+ public:
+  // The backbone's flattened size depends on the state size, which is fixed per network.
+  PolicyNetImpl(const NetworkConfig& config, int state_width, int state_height);
+  // `states`: [N][H][W][8] uint8 as the environment hands them (scaled to [-0.5, 0.5] here).
+  PolicyOutput forward(const torch::Tensor& states);
+
+  const NetworkConfig& config() const { return config_; }
+  // Continuous mode: state-independent log standard deviations of the 7 Gaussians.
+  torch::Tensor log_std;
+
+ private:
+  NetworkConfig config_;
+  torch::nn::Sequential backbone{nullptr};
+  torch::nn::Sequential rotation_branch{nullptr}, translation_branch{nullptr}, value_head{nullptr};
+  torch::nn::Linear rotation_head{nullptr}, translation_head{nullptr};
+};
+TORCH_MODULE(PolicyNet);
+
+// Actions as tensors: discrete [N][2] int64 (rotation, translation index); continuous [N][7]
+// float (quaternion offsets 4, translation 3; see continuous_action()).
+struct ActionSample {
+  torch::Tensor actions;
+  torch::Tensor log_prob;  // [N]
+};
+
+// Sum over both heads of log softmax(logits)[index].
+torch::Tensor categorical_log_prob(const torch::Tensor& logits, const torch::Tensor& index);
+// -sum p log p per row.
+torch::Tensor categorical_entropy(const torch::Tensor& logits);
+
+// Samples (or with greedy, takes the most likely) actions and their log-probabilities.
+ActionSample sample_actions(const PolicyOutput& out, const torch::Tensor& log_std, bool discrete,
+                            bool greedy, torch::Generator& generator);
+// Log-probability [N] of given actions and the entropy [N] of the distributions.
+torch::Tensor log_prob(const PolicyOutput& out, const torch::Tensor& log_std, bool discrete,
+                       const torch::Tensor& actions);
+torch::Tensor entropy(const PolicyOutput& out, const torch::Tensor& log_std, bool discrete);
+
+// The environment action of a continuous sample a (7 numbers): quaternion (1 + 0.05 a0, 0.05 a1,
+// 0.05 a2, 0.05 a3) (about 6 degrees for a unit sample on one axis) and translation
+// (5 a4 px, 5 a5 px, 0.05 a6), the scale of the discrete actions' large steps.
+ContinuousAction continuous_action(const float* a);
+
+}  // namespace posefree
