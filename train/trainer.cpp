@@ -152,6 +152,9 @@ struct Trainer::Impl {
                    (cfg.ppo.rollout_steps - cfg.vtrace.n_steps + 1),
                cfg.vtrace.priority_alpha, 1e-3, mix_seed(cfg.run.seed, 7)) {}
 
+  std::map<std::pair<int, int>, Intrinsics> cameras;  // (scene_id, im_id) -> K
+  const Intrinsics& camera(const BopAnnotation& a) const { return cameras.at({a.scene_id, a.im_id}); }
+
   int segments_per_rollout() const {
     return config.env.num_envs * (config.ppo.rollout_steps - config.vtrace.n_steps + 1);
   }
@@ -228,7 +231,7 @@ void Trainer::Impl::rollout(Rollout& r, IterationMetrics& m) {
         m.goal_rate += r.terminated[k];
         const BopAnnotation& a = *env->start(b).annotation;  // ground truth: logged, never a loss
         rot += rotation_error_deg(env->pose(b).R, a.pose.R);
-        proj += proj2d_error(model->points(), env->pose(b), a.pose, dataset.images().front().K);
+        proj += proj2d_error(model->points(), env->pose(b), a.pose, camera(a));
         returns[b] = 0;
       }
     }
@@ -428,7 +431,7 @@ void Trainer::Impl::evaluate(IterationMetrics& m) {
   for (size_t i = 0; i < starts.size(); ++i) {
     const BopAnnotation& a = *starts[i].annotation;
     const BopObjectInfo& object = dataset.objects().at(a.obj_id);
-    const Intrinsics& K = dataset.images().front().K;
+    const Intrinsics& K = camera(a);
     auto add_of = [&](const Pose& p) {
       return symmetric.count(a.obj_id) ? model->adds_error(p, a.pose) : add_error(model->points(), p, a.pose);
     };
@@ -465,6 +468,7 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
   s.test_set = split.test;
   if (s.train_set.empty())
     throw std::invalid_argument(fmt::format("trainer: no training annotations of object {}", obj_id));
+  for (const BopImage& im : dataset.images()) s.cameras[{im.scene_id, im.im_id}] = im.K;
   const BopObjectInfo& object = dataset.objects().at(obj_id);
   const Mesh full = load_mesh(object.model);
   s.mesh = make_lod(ctx, full, "auto", std::max(config.env.frame.width, config.env.frame.height)).mesh;
