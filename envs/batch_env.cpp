@@ -60,7 +60,6 @@ BatchEnv::BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Mesh& 
   if (dataset.images().empty()) throw std::invalid_argument("environment: the dataset has no images");
   image_width_ = dataset.images().front().width;
   image_height_ = dataset.images().front().height;
-  for (const BopImage& im : dataset.images()) images_by_id_[{im.scene_id, im.im_id}] = &im;
   bounds_ = mesh_bounds(mesh);
   mesh_ = std::make_unique<GpuMesh>(ctx, mesh);
   scorer_ = std::make_unique<MaskScorer>(ctx, *mesh_, bounds_, config.frame, config.num_envs);
@@ -116,11 +115,10 @@ void BatchEnv::begin_episodes(std::span<const int> slots) {
     e.ended = false;
     if (!e.start) continue;
     const BopAnnotation& a = *e.start->annotation;
-    auto it = images_by_id_.find({a.scene_id, a.im_id});
-    if (it == images_by_id_.end())
+    e.image = dataset_.find_image(a.scene_id, a.im_id);
+    if (!e.image)
       throw std::invalid_argument(fmt::format("environment: scene {} image {} is not in the dataset",
                                               a.scene_id, a.im_id));
-    e.image = it->second;
     e.pose = e.start->initial;
     ++e.count;
     if (config_.target == TargetSource::kRender) {

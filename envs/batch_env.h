@@ -16,7 +16,6 @@
 #pragma once
 
 #include <cstdint>
-#include <map>
 #include <memory>
 #include <optional>
 #include <random>
@@ -146,7 +145,6 @@ class BatchEnv {
   std::unique_ptr<GpuMesh> mesh_;
   std::unique_ptr<MaskScorer> scorer_;
   std::unique_ptr<ObservationRenderer> observation_;
-  std::map<std::pair<int, int>, const BopImage*> images_by_id_;  // (scene_id, im_id)
   ImageCache images_;
   std::vector<Episode> episodes_;
   std::vector<float> rewards_;

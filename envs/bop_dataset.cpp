@@ -415,6 +415,19 @@ uint64_t mix(uint64_t x) {
 
 }  // namespace
 
+const BopImage* BopDataset::find_image(int scene_id, int im_id) const {
+  const auto it = std::lower_bound(images_.begin(), images_.end(), std::pair{scene_id, im_id},
+                                   [](const BopImage& im, const std::pair<int, int>& key) {
+                                     return std::pair{im.scene_id, im.im_id} < key;
+                                   });
+  return it != images_.end() && it->scene_id == scene_id && it->im_id == im_id ? &*it : nullptr;
+}
+
+const BopImage& BopDataset::image_of(const BopAnnotation& a) const {
+  if (const BopImage* im = find_image(a.scene_id, a.im_id)) return *im;
+  throw BopError(fmt::format("scene {} image {} is not in the dataset", a.scene_id, a.im_id));
+}
+
 BopDataset BopDataset::open(const BopDatasetOptions& options) {
   check_options(options);
   const std::map<int, BopObjectInfo> with_mesh = read_objects(options.root);

@@ -71,6 +71,10 @@ class BopDataset {
 
   // Sorted by (scene_id, im_id).
   const std::vector<BopImage>& images() const { return images_; }
+  // The kept image (scene_id, im_id), or null (binary search over the sorted images).
+  const BopImage* find_image(int scene_id, int im_id) const;
+  // The image an annotation belongs to; throws BopError if it is not in this dataset.
+  const BopImage& image_of(const BopAnnotation& annotation) const;
   // The kept objects (with a mesh, and in options.objects when that is given), by id.
   const std::map<int, BopObjectInfo>& objects() const { return objects_; }
   // Every kept annotation, ordered by (scene_id, im_id, gt_index). The pointers stay valid for

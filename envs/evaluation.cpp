@@ -11,8 +11,6 @@ namespace posefree {
 std::vector<EstimateErrors> evaluate_estimates(const BopDataset& dataset,
                                                std::span<const EpisodeStart> estimates,
                                                const EvalConfig& config) {
-  std::map<std::pair<int, int>, const BopImage*> images;
-  for (const BopImage& im : dataset.images()) images[{im.scene_id, im.im_id}] = &im;
   std::map<int, ModelPoints> models;
   std::vector<EstimateErrors> out;
   out.reserve(estimates.size());
@@ -21,7 +19,7 @@ std::vector<EstimateErrors> evaluate_estimates(const BopDataset& dataset,
     const BopObjectInfo& object = dataset.objects().at(a.obj_id);
     auto model = models.find(a.obj_id);
     if (model == models.end()) model = models.emplace(a.obj_id, ModelPoints::of(object)).first;
-    const BopImage& image = *images.at({a.scene_id, a.im_id});
+    const BopImage& image = dataset.image_of(a);
     EstimateErrors x{.annotation = &a, .errors = pose_errors(model->second, e.initial, a.pose, image.K),
                      .diameter_mm = object.diameter_mm};
     x.add_or_adds_mm = config.symmetric.count(a.obj_id) ? x.errors.adds_mm : x.errors.add_mm;

@@ -85,8 +85,6 @@ void run_refine(const RefineOptions& o) {
     throw std::invalid_argument("refine: --candidates is joint or single, not " + o.candidates);
   cfg.joint = o.candidates == "joint";
 
-  std::map<std::pair<int, int>, const BopImage*> images;
-  for (const BopImage& im : dataset.images()) images[{im.scene_id, im.im_id}] = &im;
   std::map<int, std::vector<size_t>> by_object;
   for (size_t i = 0; i < starts.size(); ++i) by_object[starts[i].annotation->obj_id].push_back(i);
 
@@ -102,7 +100,7 @@ void run_refine(const RefineOptions& o) {
     std::vector<SearchEpisode> episodes;
     for (size_t i : indices) {
       const BopAnnotation& a = *starts[i].annotation;
-      SearchEpisode e{.target = {.K = images.at({a.scene_id, a.im_id})->K}, .initial = starts[i].initial};
+      SearchEpisode e{.target = {.K = dataset.image_of(a).K}, .initial = starts[i].initial};
       if (target == TargetSource::kRender) {
         e.target.pose = a.pose;
       } else {
@@ -145,7 +143,7 @@ void run_refine(const RefineOptions& o) {
       refined[i] = results[k];
       seconds_of[i] = seconds / double(indices.size());
       const BopAnnotation& a = *starts[i].annotation;
-      const Intrinsics& K = images.at({a.scene_id, a.im_id})->K;
+      const Intrinsics& K = dataset.image_of(a).K;
       ++s.n;
       s.iou0 += results[k].iou_initial;
       s.iou += results[k].iou;

@@ -151,8 +151,6 @@ void run_viz(const VizOptions& o) {
   // estimates instead.
   const BopDataset dataset = BopDataset::open({.root = o.dataset, .split = o.split});
   const std::string where = fmt::format("{} split '{}'", o.dataset.string(), o.split);
-  std::map<ImageKey, const BopImage*> images;
-  for (const BopImage& im : dataset.images()) images[{im.scene_id, im.im_id}] = &im;
   const std::set<int> wanted(o.objects.begin(), o.objects.end());
   const auto keep = [&](int obj_id) { return wanted.empty() || wanted.contains(obj_id); };
   const std::string for_objects = wanted.empty() ? "" : fmt::format(" for objects {}", fmt::join(wanted, ","));
@@ -165,7 +163,7 @@ void run_viz(const VizOptions& o) {
   for (const auto& [id, info] : dataset.objects()) meshes += (meshes.empty() ? "" : " ") + std::to_string(id);
   std::map<ImageKey, std::vector<const BopResult*>> estimates;  // sorted by scene, then image
   for (const BopResult& r : results) {
-    if (!images.contains({r.scene_id, r.im_id}))
+    if (!dataset.find_image(r.scene_id, r.im_id))
       throw std::invalid_argument(fmt::format("viz: {}:{}: scene {} image {} (object {}) is not an image of {}",
                                               o.results.string(), r.line, r.scene_id, r.im_id, r.obj_id, where));
     if (!dataset.objects().contains(r.obj_id))
@@ -186,7 +184,7 @@ void run_viz(const VizOptions& o) {
   if (!o.images.empty()) {
     for (const std::string& text : o.images) {
       const ImageKey key = parse_image(text);
-      if (!images.contains(key))
+      if (!dataset.find_image(key.first, key.second))
         throw std::invalid_argument(fmt::format("viz: --images {}: scene {} image {} is not an image of {}",
                                                 text, key.first, key.second, where));
       if (!estimates.contains(key))
@@ -211,7 +209,7 @@ void run_viz(const VizOptions& o) {
     ++total;
   };
   for (const ImageKey& key : chosen) {
-    frames.push_back({.image = images.at(key)});
+    frames.push_back({.image = dataset.find_image(key.first, key.second)});
     std::set<int> objects;
     for (const BopResult* r : estimates.at(key)) {
       add_job(r->obj_id, r->pose, kRefined);
@@ -228,7 +226,7 @@ void run_viz(const VizOptions& o) {
     }
     // The ground truth of the objects estimated here, every instance of them.
     if (o.gt)
-      for (const BopAnnotation& a : images.at(key)->annotations)
+      for (const BopAnnotation& a : dataset.find_image(key.first, key.second)->annotations)
         if (objects.contains(a.obj_id)) add_job(a.obj_id, a.pose, kGt);
   }
   spdlog::info("viz: {} images, {} estimates{}; colours: green = refined ({}){}{}", frames.size(),

@@ -11,6 +11,7 @@
 
 #include "engine/lod_fidelity.h"
 #include "envs/batch_env.h"
+#include "envs/evaluation.h"
 #include "envs/pose_metrics.h"
 #include "train/losses.h"
 #include "train/policy.h"
@@ -152,9 +153,6 @@ struct Trainer::Impl {
                    (cfg.ppo.rollout_steps - cfg.vtrace.n_steps + 1),
                cfg.vtrace.priority_alpha, 1e-3, mix_seed(cfg.run.seed, 7)) {}
 
-  std::map<std::pair<int, int>, Intrinsics> cameras;  // (scene_id, im_id) -> K
-  const Intrinsics& camera(const BopAnnotation& a) const { return cameras.at({a.scene_id, a.im_id}); }
-
   int segments_per_rollout() const {
     return config.env.num_envs * (config.ppo.rollout_steps - config.vtrace.n_steps + 1);
   }
@@ -231,7 +229,7 @@ void Trainer::Impl::rollout(Rollout& r, IterationMetrics& m) {
         m.goal_rate += r.terminated[k];
         const BopAnnotation& a = *env->start(b).annotation;  // ground truth: logged, never a loss
         rot += rotation_error_deg(env->pose(b).R, a.pose.R);
-        proj += proj2d_error(model->points(), env->pose(b), a.pose, camera(a));
+        proj += proj2d_error(model->points(), env->pose(b), a.pose, dataset.image_of(a).K);
         returns[b] = 0;
       }
     }
@@ -426,27 +424,23 @@ void Trainer::Impl::evaluate(IterationMetrics& m) {
                                    config.noise, mix_seed(config.run.seed, 99));
   if (starts.empty()) return;
   const GreedyRun run = run_greedy(ctx, dataset, mesh, config, net, starts, config.run.eval_steps, {});
-  const std::set<int> symmetric = {3, 7, 10, 11};
-  double add = 0, proj = 0, add0 = 0, proj0 = 0, iou = 0, iou0 = 0;
+  // The same metrics as posefree eval (envs/evaluation.h), LINEMOD's symmetric objects by ADD-S.
+  const auto symmetric = linemod_symmetric_objects();
+  const EvalConfig eval{.symmetric = {symmetric.begin(), symmetric.end()}};
+  std::vector<EpisodeStart> refined(starts.begin(), starts.end());
+  double iou = 0, iou0 = 0;
   for (size_t i = 0; i < starts.size(); ++i) {
-    const BopAnnotation& a = *starts[i].annotation;
-    const BopObjectInfo& object = dataset.objects().at(a.obj_id);
-    const Intrinsics& K = camera(a);
-    auto add_of = [&](const Pose& p) {
-      return symmetric.count(a.obj_id) ? model->adds_error(p, a.pose) : add_error(model->points(), p, a.pose);
-    };
-    add += add_of(run.final_pose[i]) < 0.1 * object.diameter_mm;
-    add0 += add_of(starts[i].initial) < 0.1 * object.diameter_mm;
-    proj += proj2d_error(model->points(), run.final_pose[i], a.pose, K) < 5.0;
-    proj0 += proj2d_error(model->points(), starts[i].initial, a.pose, K) < 5.0;
+    refined[i].initial = run.final_pose[i];
     iou += run.iou_final[i];
     iou0 += run.iou_initial[i];
   }
+  const Accuracy after = summarize(evaluate_estimates(dataset, refined, eval), eval);
+  const Accuracy before = summarize(evaluate_estimates(dataset, starts, eval), eval);
   const double n = double(starts.size());
   m.evaluated = true;
   m.heldout_iou = iou / n, m.heldout_iou_initial = iou0 / n;
-  m.heldout_add_01d = 100 * add / n, m.heldout_add_01d_initial = 100 * add0 / n;
-  m.heldout_proj2d_5px = 100 * proj / n, m.heldout_proj2d_5px_initial = 100 * proj0 / n;
+  m.heldout_add_01d = after.add[2], m.heldout_add_01d_initial = before.add[2];
+  m.heldout_proj2d_5px = after.proj2d[1], m.heldout_proj2d_5px_initial = before.proj2d[1];
 }
 
 Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainConfig& config,
@@ -468,7 +462,6 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
   s.test_set = split.test;
   if (s.train_set.empty())
     throw std::invalid_argument(fmt::format("trainer: no training annotations of object {}", obj_id));
-  for (const BopImage& im : dataset.images()) s.cameras[{im.scene_id, im.im_id}] = im.K;
   const BopObjectInfo& object = dataset.objects().at(obj_id);
   const Mesh full = load_mesh(object.model);
   s.mesh = make_lod(ctx, full, "auto", std::max(config.env.frame.width, config.env.frame.height)).mesh;
