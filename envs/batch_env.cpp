@@ -39,6 +39,8 @@ BoxSource parse_box_source(const std::string& name) {
   throw std::invalid_argument("unknown box source '" + name + "' (use target or initial)");
 }
 
+std::string to_string(BoxSource source) { return source == BoxSource::kTarget ? "target" : "initial"; }
+
 struct BatchEnv::Episode {
   std::mt19937_64 rng;
   std::optional<EpisodeStart> start;  // empty: the slot idles

@@ -45,10 +45,11 @@ std::string to_string(TargetSource source);
 
 // What the state's box channel shows.
 enum class BoxSource {
-  kTarget,   // the target mask's box (training, as in the paper)
-  kInitial,  // the box of the object rendered at the episode's initial pose (test time)
+  kTarget,   // the target mask's box: training (the paper's), or a 2D detection at test time
+  kInitial,  // the box of the object rendered at the episode's initial pose (the paper's test time)
 };
 BoxSource parse_box_source(const std::string& name);  // "target" | "initial"
+std::string to_string(BoxSource source);
 
 struct EnvConfig {
   int num_envs = 64;   // B: episodes stepped together

@@ -24,6 +24,7 @@ RewardTerms compute_reward(const MaskStats& before, const MaskStats& after,
   RewardTerms r;
   r.iou_term = iou_shaping(after.iou(), config) - iou_shaping(before.iou(), config);
   r.centre_term = centre_reward(after.centroid, target_centroid);
+  if (config.centre_difference) r.centre_term -= centre_reward(before.centroid, target_centroid);
   r.goal = after.iou() >= config.iou_thr;
   r.goal_term = r.goal ? 1.0 : 0.0;
   r.total = r.iou_term + config.sigma_c * r.centre_term + config.sigma_g * r.goal_term;

@@ -7,6 +7,14 @@
 //   f(x) = alpha x^2 - beta x     for x >= X_thr
 // As printed, f drops from 0.5 to 0.05 at X_thr = 0.5 (f(1) = 2), so crossing IoU 0.5 upwards
 // costs about -0.45 once. That is the default; continuous_f removes the drop (see below).
+//
+// centre_difference pays r_C(after) - r_C(before) instead of r_C: potential-based shaping (Ng,
+// Harada and Russell 1999, who use gamma r_C(after) - r_C(before) and show that it keeps the
+// optimal policy of r_I + r_G; without the gamma, which the environment does not know, the rest
+// is a bonus of at most (1 - gamma) r_C a step). It sums over an episode to r_C(last) -
+// r_C(first). The printed r_C pays up to 1 on every step, so an episode that
+// reaches the goal (and terminates) forgoes up to 1 / (1 - gamma) of future r_C against
+// sigma_G = 2 for the goal: it pays to stay just below IoU_thr, near the centre.
 #pragma once
 
 #include "engine/mask_stats.h"
@@ -25,6 +33,7 @@ struct RewardConfig {
   double sigma_c = 1.0;       // sigma_C: weight of the centring reward r_C
   double sigma_g = 2.0;       // sigma_G: weight of the goal reward r_G
   bool continuous_f = false;  // use f_c (continuous at X_thr) instead of the printed f
+  bool centre_difference = false;  // r_C as a difference, r_C(after) - r_C(before) (see below)
 };
 
 // The printed f, or with config.continuous_f the "continuous f" variant f_c, which shifts the
@@ -43,7 +52,7 @@ double centre_reward(const std::optional<glm::dvec2>& rendered,
 // Each term of one step's reward, unweighted, and the weighted total for the step info.
 struct RewardTerms {
   double iou_term = 0;     // r_I = f(IoU after) - f(IoU before)
-  double centre_term = 0;  // r_C, from the rendered mask's centroid after the step
+  double centre_term = 0;  // r_C, from the rendered mask's centroid after the step (or its change)
   double goal_term = 0;    // r_G: 1 when goal, else 0
   double total = 0;        // r_I + sigma_C r_C + sigma_G r_G
   bool goal = false;       // IoU after the step >= IoU_thr: the episode terminates

@@ -3,15 +3,15 @@
 # ../shared/data/lmo (POSEFREE_LMO_DIR overrides).
 set(POSEFREE_LMO_DIR "${CMAKE_SOURCE_DIR}/../shared/data/lmo" CACHE PATH "LM-O sample in BOP format")
 
-# posefree_unit_test(NAME LIBRARY): NAME.cpp linked with LIBRARY, GoogleTest and the JSON and glTF
-# libraries some tests use to write their own inputs.
+# posefree_unit_test(NAME LIBRARY [ARGS...]): NAME.cpp linked with LIBRARY, GoogleTest and the JSON
+# and glTF libraries some tests use to write their own inputs; ARGS go to the test's command line.
 function(posefree_unit_test name library)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE ${library} nlohmann_json::nlohmann_json TinyGLTF::TinyGLTF
                                         GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     POSEFREE_LMO_DIR="${POSEFREE_LMO_DIR}" POSEFREE_ASSETS_DIR="${CMAKE_SOURCE_DIR}/assets")
-  add_test(NAME ${name} COMMAND ${name})
+  add_test(NAME ${name} COMMAND ${name} ${ARGN})
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 900)
 endfunction()
 
@@ -30,8 +30,13 @@ endforeach()
 foreach(name test_returns test_replay test_train_config)
   posefree_unit_test(${name} posefree_rl)
 endforeach()
-posefree_unit_test(test_train posefree_train)
+# The learning smoke test runs as its own entry: minutes of real training, without validation
+# layers (they would triple its time; every other Vulkan test runs with them).
+set(POSEFREE_LEARNING_TEST "TrainerTest.ShortRunBeatsTheNoOpPolicyOnHeldOutPoses")
+posefree_unit_test(test_train posefree_train --gtest_filter=-${POSEFREE_LEARNING_TEST})
 target_link_libraries(test_train PRIVATE ${TORCH_LIBRARIES})
+add_test(NAME test_train_learns COMMAND test_train --gtest_filter=${POSEFREE_LEARNING_TEST})
+set_tests_properties(test_train_learns PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=0" TIMEOUT 900)
 
 # The command-line tools, end to end.
 add_test(NAME test_cli_render

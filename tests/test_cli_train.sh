@@ -34,7 +34,7 @@ eval_episodes = 4
 eval_steps = 4
 TOML
 run "$bin" train --config "$out/tiny.toml" --dataset "$out/data" --out "$out/run"
-for f in checkpoint.pt metrics.jsonl config.toml curves.png; do
+for f in checkpoint.pt metrics.jsonl config.toml curves.png heldout_initial.csv heldout_refined.csv; do
   [ -s "$out/run/$f" ] || fail "train did not write $f"
 done
 [ "$(wc -l <"$out/run/metrics.jsonl")" = 2 ] || fail "two iterations should log two lines"
@@ -53,6 +53,17 @@ PY
 run "$bin" refine --method policy --checkpoint "$out/run/checkpoint.pt" --dataset "$out/data" \
   --split train --max-poses 3 --steps 3 --out "$out/policy.csv"
 [ "$(wc -l <"$out/policy.csv")" = 4 ] || fail "policy refinement should write 3 estimates"
+run "$bin" refine --method policy --box initial --checkpoint "$out/run/checkpoint.pt" --dataset "$out/data" \
+  --split train --max-poses 3 --steps 3 --out "$out/policy_initial_box.csv"
+if "$bin" refine --method policy --box gt --checkpoint "$out/run/checkpoint.pt" --dataset "$out/data" \
+  --split train --out "$out/x.csv" >"$out/log" 2>&1; then
+  fail "an unknown --box should be refused"
+fi
+grep -q "box" "$out/log" || { cat "$out/log"; fail "the message should name --box"; }
+# The held-out poses as BOP results: posefree eval reads them.
+run "$bin" eval --dataset "$out/data" --split train --results "$out/run/heldout_refined.csv" \
+  --init "$out/run/heldout_initial.csv" --out "$out/heldout_eval"
+[ -s "$out/heldout_eval/metrics.json" ] || fail "eval of the held-out results wrote no metrics.json"
 
 printf '[ppo]\nlearning_rate = 1\n' >"$out/bad.toml"
 if "$bin" train --config "$out/bad.toml" --dataset "$out/data" --out "$out/bad" >"$out/log" 2>&1; then

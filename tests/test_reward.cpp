@@ -116,5 +116,22 @@ TEST(Reward, ContinuousVariantIsContinuousAtThreshold) {
   EXPECT_NEAR(compute_reward(stats(40, 100), stats(50, 100), std::nullopt, c).iou_term, 0.1, 1e-15);
 }
 
+TEST(Reward, CentreDifferencePaysTheChangeAndTelescopes) {
+  RewardConfig c;
+  c.centre_difference = true;
+  const glm::dvec2 target(50, 60);
+  // 16 px -> 4 px from the target: 0.5 - 0.25; and back: the negative.
+  const MaskStats far = stats(0, 10, glm::dvec2(50, 76)), near = stats(0, 10, glm::dvec2(54, 60));
+  EXPECT_NEAR(compute_reward(far, near, target, c).centre_term, 0.25, 1e-15);
+  EXPECT_NEAR(compute_reward(near, far, target, c).centre_term, -0.25, 1e-15);
+  // From an empty render (no centroid, r_C = 0) to the centre: the full 1.
+  EXPECT_EQ(compute_reward(stats(0, 10), stats(0, 10, target), target, c).centre_term, 1.0);
+  // Over an episode the terms sum to r_C(last) - r_C(first), whatever the path.
+  const MaskStats path[] = {far, near, stats(0, 10, glm::dvec2(50, 61)), far, stats(0, 10, target)};
+  double sum = 0;
+  for (size_t k = 1; k < std::size(path); ++k) sum += compute_reward(path[k - 1], path[k], target, c).centre_term;
+  EXPECT_NEAR(sum, 1.0 - 0.25, 1e-15);
+}
+
 }  // namespace
 }  // namespace posefree

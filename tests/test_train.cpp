@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <numeric>
 
 #include "envs/synth.h"
 #include "tests/scratch_dir.h"
@@ -136,6 +137,36 @@ TEST_F(TrainerTest, CheckpointResumesToTheSameNextUpdate) {
 
   std::ofstream(dir.path() / "broken.pt") << "not a checkpoint";
   EXPECT_THROW(b.load_checkpoint(dir.path() / "broken.pt"), std::invalid_argument);
+}
+
+// The smoke test of learning, on real data: LM-O's ape, trained on part of the frames from the
+// paper's noise, and the greedy policy evaluated on the held-out frames. The no-op policy keeps
+// every initial pose, so its final IoU is the initial IoU; the trained policy must beat it by a
+// clear margin. Fixed seeds; registered as its own ctest entry (test_train_learns, without
+// validation layers, which would triple its time).
+TEST_F(TrainerTest, ShortRunBeatsTheNoOpPolicyOnHeldOutPoses) {
+  const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {1}, .min_visib_fract = 0.5});
+  TrainConfig c = default_train_config();  // 16 environments, 50-step episodes, the light network
+  c.run.iterations = 20;
+  c.run.eval_episodes = 33;
+  c.run.eval_steps = 20;
+  testing::ScratchDir dir("posefree_learns");
+  Trainer trainer(ctx(), lmo, c, dir.path());
+  IterationMetrics before;
+  trainer.evaluate(before);
+  std::vector<double> final_iou;  // of the training episodes, per iteration
+  for (int i = 0; i < c.run.iterations; ++i) final_iou.push_back(trainer.iterate().final_iou);
+  const double first_iou = std::accumulate(final_iou.begin(), final_iou.begin() + 5, 0.0) / 5;
+  const double last_iou = std::accumulate(final_iou.end() - 5, final_iou.end(), 0.0) / 5;
+  IterationMetrics after;
+  trainer.evaluate(after);
+  std::printf("held-out final IoU: no-op %.3f, untrained %.3f, trained %.3f; training episodes %.3f -> %.3f\n",
+              after.heldout_iou_initial, before.heldout_iou, after.heldout_iou, first_iou, last_iou);
+  EXPECT_EQ(after.heldout_iou_initial, before.heldout_iou_initial);  // the same held-out starts
+  const double kMargin = 0.05;  // IoU; the no-op policy's is about 0.39 here
+  EXPECT_GT(after.heldout_iou, after.heldout_iou_initial + kMargin);
+  EXPECT_GT(after.heldout_iou, before.heldout_iou + kMargin);
+  EXPECT_GT(last_iou, first_iou + kMargin);
 }
 
 }  // namespace

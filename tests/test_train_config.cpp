@@ -17,7 +17,10 @@ std::string error_of(const std::string& text) {
 
 TEST(TrainConfig, DefaultsAreThePapersWhereItGivesThem) {
   const TrainConfig c = parse_train_config("", "empty.toml");
-  EXPECT_DOUBLE_EQ(c.ppo.lr, 1e-4);
+  EXPECT_DOUBLE_EQ(PpoConfig{}.lr, 1e-4);  // the paper's; the CPU default is higher (config.cpp)
+  EXPECT_DOUBLE_EQ(c.ppo.lr, 3e-4);
+  EXPECT_DOUBLE_EQ(c.ppo.gamma, 0.9);
+  EXPECT_EQ(c.run.eval_box, BoxSource::kTarget);
   EXPECT_DOUBLE_EQ(c.ppo.value_coef, 0.5);
   EXPECT_DOUBLE_EQ(c.ppo.entropy_coef, 0.001);
   EXPECT_EQ(c.ppo.batch, 256);
@@ -25,23 +28,27 @@ TEST(TrainConfig, DefaultsAreThePapersWhereItGivesThem) {
   EXPECT_EQ(c.env.max_steps, 50);
   EXPECT_DOUBLE_EQ(c.env.reward.iou_thr, 0.98);
   EXPECT_TRUE(c.network.discrete);
-  EXPECT_TRUE(c.env.reward.continuous_f);  // the training default, for the reason in config.cpp
+  EXPECT_TRUE(c.env.reward.continuous_f);  // the training defaults, for the reasons in config.cpp
+  EXPECT_TRUE(c.env.reward.centre_difference);
+  EXPECT_FALSE(RewardConfig{}.centre_difference);  // the environment's own default is the paper's
 }
 
 TEST(TrainConfig, FileOverridesAndRoundTrips) {
   const TrainConfig c = parse_train_config(
-      "[ppo]\nlr = 3e-4\nepochs = 2\n[network]\nbackbone = \"flownet\"\n[env]\ntarget = \"mask_visib\"\n"
-      "[run]\nseed = 12\n",
+      "[ppo]\nlr = 5e-4\nepochs = 2\n[network]\nbackbone = \"flownet\"\n[env]\ntarget = \"mask_visib\"\n"
+      "[run]\nseed = 12\neval_box = \"initial\"\n",
       "run.toml");
-  EXPECT_DOUBLE_EQ(c.ppo.lr, 3e-4);
+  EXPECT_DOUBLE_EQ(c.ppo.lr, 5e-4);
   EXPECT_EQ(c.ppo.epochs, 2);
+  EXPECT_EQ(c.run.eval_box, BoxSource::kInitial);
   EXPECT_EQ(c.network.backbone, "flownet");
   EXPECT_EQ(c.env.target, TargetSource::kMaskVisib);
   EXPECT_EQ(c.ppo.batch, 256);  // untouched keys keep their defaults
   const TrainConfig back = parse_train_config(to_toml(c), "written.toml");
   EXPECT_EQ(to_toml(back), to_toml(c));
   EXPECT_EQ(back.run.seed, 12u);
-  EXPECT_DOUBLE_EQ(back.ppo.lr, 3e-4);
+  EXPECT_DOUBLE_EQ(back.ppo.lr, 5e-4);
+  EXPECT_EQ(back.run.eval_box, BoxSource::kInitial);
 }
 
 TEST(TrainConfig, ErrorsNameTheKey) {
@@ -50,6 +57,9 @@ TEST(TrainConfig, ErrorsNameTheKey) {
   EXPECT_NE(error_of("[vtrace]\nrho_bar = 0.5\nc_bar = 1.0\n").find("vtrace.rho_bar"), std::string::npos);
   EXPECT_NE(error_of("[network]\nbackbone = \"resnet\"\n").find("network.backbone"), std::string::npos);
   EXPECT_NE(error_of("[ppo\nlr = 1\n").find("run.toml:1"), std::string::npos);
+  const std::string box = error_of("[run]\neval_box = \"gt\"\n");
+  EXPECT_NE(box.find("run.eval_box"), std::string::npos) << box;
+  EXPECT_NE(box.find("target or initial"), std::string::npos) << box;
   EXPECT_THROW(load_train_config("/nonexistent/run.toml"), std::invalid_argument);
 }
 

@@ -1,10 +1,12 @@
 // Shared by the Vulkan tests: one context per test binary (device creation is the slow part),
-// validation layers on, and a fixture that fails any test during which the validation layer
-// printed a message.
+// validation layers on (POSEFREE_VALIDATION=0 turns them off: the training smoke test, whose
+// minutes of rendering they would slow down), and a fixture that fails any test during which the
+// validation layer printed a message.
 #pragma once
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <memory>
 #include <string>
 
@@ -14,8 +16,11 @@
 namespace posefree::testing {
 
 inline vulkan::Context& shared_context() {
-  static std::unique_ptr<vulkan::Context> ctx =
-      std::make_unique<vulkan::Context>(vulkan::ContextOptions{.device = "", .validation = true});
+  static std::unique_ptr<vulkan::Context> ctx = [] {
+    const char* env = std::getenv("POSEFREE_VALIDATION");
+    const bool validation = !(env && std::string(env) == "0");
+    return std::make_unique<vulkan::Context>(vulkan::ContextOptions{.device = "", .validation = validation});
+  }();
   return *ctx;
 }
 

@@ -35,6 +35,7 @@ struct RefineOptions {
   size_t max_poses = 0;  // 0: all
   std::filesystem::path trajectory_dir;  // step_XXX.csv per step when set
   std::string target = "render";
+  std::string box = "target";  // --method policy: the state's box channel
   std::string candidates = "joint";
   std::string lod = "auto";
   std::string device;
@@ -126,7 +127,8 @@ void run_refine(const RefineOptions& o) {
       for (size_t i : indices) group.push_back(starts[i]);
       size_t reported = 0;
       bar.emplace(fmt::format("object {} ({} poses)", obj_id, group.size()), group.size());
-      results = refine_with_policy(ctx, dataset, group, o.checkpoint, cfg.steps, target, [&](int done, int) {
+      results = refine_with_policy(ctx, dataset, group, o.checkpoint, cfg.steps, target,
+                                   parse_box_source(o.box), [&](int done, int) {
         bar->advance(size_t(done) - reported);
         reported = size_t(done);
       });
@@ -213,6 +215,10 @@ void add_refine_command(CLI::App& app) {
                   "Also write the poses after each step as DIR/step_000.csv, step_001.csv, ...");
   cmd->add_option("--target", o->target,
                   "Target masks: render (from the ground-truth poses), mask_visib or mask (files)")->capture_default_str();
+  cmd->add_option("--box", o->box,
+                  "--method policy: the state's box channel: target (the target mask's box, i.e. a 2D "
+                  "detection; as in training) or initial (the initial pose's box, the paper's test time)")
+      ->capture_default_str()->check(CLI::IsMember({"target", "initial"}));
   cmd->add_option("--candidates", o->candidates,
                   "joint: all 169 (rotation, translation) pairs per step; single: the 24 single ops")->capture_default_str();
   cmd->add_option("--frame-width", o->search.frame.width, "Reward-frame raster width")->capture_default_str();

@@ -75,8 +75,12 @@ void run_train(const TrainOptions& o) {
   Trainer trainer(ctx, dataset, config, o.out);
   std::optional<Progress> bar;
   trainer.train(o.resume, [&](const IterationMetrics& m) {
-    // Started after the first iteration, so that the rate and ETA count iterations of this process.
-    if (!bar) bar.emplace("train", size_t(config.run.iterations - m.iteration));
+    // Started after the first iteration, so that the rate and ETA count iterations of this process
+    // (not its set-up); the label says which iterations the bar counts.
+    if (!bar && m.iteration < config.run.iterations)
+      bar.emplace(fmt::format("train (iterations {}-{})", m.iteration + 1, config.run.iterations),
+                  size_t(config.run.iterations - m.iteration));
+    else if (bar) bar->advance();
     else bar->advance();
     if (m.evaluated || m.iteration == config.run.iterations) {
       std::fputc('\n', stderr);

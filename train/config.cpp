@@ -39,6 +39,7 @@ void for_each_field(Config& c, F&& f) {
   f("reward", "sigma_c", c.env.reward.sigma_c);
   f("reward", "sigma_g", c.env.reward.sigma_g);
   f("reward", "continuous_f", c.env.reward.continuous_f);
+  f("reward", "centre_difference", c.env.reward.centre_difference);
   f("noise", "rotation_sd_deg", c.noise.rotation_sd_deg);
   f("noise", "rotation_max_deg", c.noise.rotation_max_deg);
   f("noise", "translation_sd_x_mm", c.noise.translation_sd_mm.x);
@@ -73,6 +74,7 @@ void for_each_field(Config& c, F&& f) {
   f("run", "eval_every", c.run.eval_every);
   f("run", "eval_episodes", c.run.eval_episodes);
   f("run", "eval_steps", c.run.eval_steps);
+  f("run", "eval_box", c.run.eval_box);
   f("run", "object", c.run.object);
   f("run", "split", c.run.split);
   f("run", "min_visib", c.run.min_visib);
@@ -94,6 +96,20 @@ TrainConfig default_train_config() {
   // step back up, and the paper's initial noise starts most episodes near IoU 0.4-0.5: a policy
   // learns to stay below 0.5. Training therefore uses the continuous variant (envs/reward.h).
   c.env.reward.continuous_f = true;
+  // The paper prints neither gamma nor lambda. With 0.99 / 0.95 and the paper's lr of 1e-4 the
+  // LM-O ape run did not learn in 50 minutes (training episodes' final IoU stayed at the initial
+  // poses' 0.4); with 0.9 / 0.9 and 3e-4 it passed 0.6 within 30 iterations (docs/training.md).
+  // Refinement is nearly greedy (r_I telescopes, r_C pays every step), so a short horizon costs
+  // little and cuts the variance of the advantages.
+  c.ppo.lr = 3e-4;
+  c.ppo.gamma = 0.9;
+  c.ppo.gae_lambda = 0.9;
+  // The printed r_C pays up to 1 a step, so reaching the goal (which ends the episode) forgoes
+  // more centring reward than sigma_G pays, and the return is mostly r_C: on LM-O the held-out
+  // accuracy peaked at iteration 120 and fell back to the initial poses' by 170. Paying the
+  // change of r_C (potential-based shaping, envs/reward.h) learned faster and kept its accuracy
+  // to the end of a 400-iteration run (docs/training.md).
+  c.env.reward.centre_difference = true;
   return c;
 }
 
@@ -160,9 +176,14 @@ TrainConfig parse_train_config(const std::string& text, const std::string& sourc
     } else if constexpr (std::is_same_v<T, std::string>) {
       if (!node->is_string()) throw bad("a string");
       field = node->as_string()->get();
-    } else {  // TargetSource
-      if (!node->is_string()) throw bad("\"render\", \"mask_visib\" or \"mask\"");
-      field = parse_target_source(node->as_string()->get());
+    } else {  // TargetSource or BoxSource: their parsers name the accepted values
+      if (!node->is_string()) throw bad("a string");
+      try {
+        if constexpr (std::is_same_v<T, BoxSource>) field = parse_box_source(node->as_string()->get());
+        else field = parse_target_source(node->as_string()->get());
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument(fmt::format("{}: {}.{}: {}", path.string(), table, key, e.what()));
+      }
     }
   });
   for (const auto& [table, contents] : file) {
@@ -187,7 +208,8 @@ std::string to_toml(const TrainConfig& config) {
   for_each_field(c, [&](const char* table, const char* key, auto& field) {
     if (!tables.count(table)) order.push_back(table);
     using T = std::decay_t<decltype(field)>;
-    if constexpr (std::is_same_v<T, TargetSource>) tables[table].insert(key, to_string(field));
+    if constexpr (std::is_same_v<T, TargetSource> || std::is_same_v<T, BoxSource>)
+      tables[table].insert(key, to_string(field));
     else if constexpr (std::is_same_v<T, uint64_t>) tables[table].insert(key, int64_t(field));
     else if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) tables[table].insert(key, int64_t(field));
     else tables[table].insert(key, field);

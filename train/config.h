@@ -19,9 +19,9 @@ struct NetworkConfig {
 };
 
 struct PpoConfig {
-  double lr = 1e-4;            // paper: 1e-4 (Adam)
-  double gamma = 0.99;         // discount (paper: not printed)
-  double gae_lambda = 0.95;    // GAE lambda for the advantages (not printed)
+  double lr = 1e-4;            // paper: 1e-4 (Adam); default_train_config(): 3e-4
+  double gamma = 0.99;         // discount (paper: not printed; default_train_config(): 0.9)
+  double gae_lambda = 0.95;    // GAE lambda for the advantages (not printed; there: 0.9)
   double clip = 0.2;           // PPO ratio clip epsilon (not printed; PPO's default)
   double value_coef = 0.5;     // paper: lambda_v 0.5
   double entropy_coef = 0.001; // paper: lambda_e 0.001
@@ -52,6 +52,8 @@ struct RunConfig {
   int eval_every = 10;         // iterations between held-out evaluations (0: never)
   int eval_episodes = 32;      // held-out episodes per evaluation
   int eval_steps = 20;         // steps per held-out episode (paper: saturates after 15-20)
+  BoxSource eval_box = BoxSource::kTarget;  // held-out box channel: the target mask's box (a 2D
+                               // detection), or "initial": the initial pose's (docs/training.md)
   int object = 0;              // object id to train on; 0: the dataset's first
   std::string split = "train"; // dataset split folder
   double min_visib = 0.5;
@@ -67,8 +69,8 @@ struct TrainConfig {
   RunConfig run;
 };
 
-// The defaults for a 2-core CPU: the light network at a 64x48 state, 16 environments, and the
-// reward's continuous f (config.cpp says why).
+// The defaults for a 2-core CPU: the light network at a 64x48 state, 16 environments, the
+// reward's continuous f, lr 3e-4 and gamma = lambda = 0.9 (config.cpp says why).
 TrainConfig default_train_config();
 // Reads a TOML file over the defaults. Throws std::invalid_argument naming the file, the key and
 // the problem (unknown key, wrong type, out-of-range value).

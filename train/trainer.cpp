@@ -11,6 +11,7 @@
 
 #include "engine/lod_fidelity.h"
 #include "envs/batch_env.h"
+#include "envs/bop_results.h"
 #include "envs/evaluation.h"
 #include "envs/pose_metrics.h"
 #include "train/losses.h"
@@ -64,7 +65,7 @@ struct GreedyRun {
 
 GreedyRun run_greedy(vulkan::Context& ctx, const BopDataset& dataset, const Mesh& mesh,
                      const TrainConfig& config, PolicyNet& net, std::span<const EpisodeStart> starts,
-                     int steps, const std::function<void(int, int)>& progress) {
+                     int steps, BoxSource box, const std::function<void(int, int)>& progress) {
   GreedyRun run;
   const size_t n = starts.size();
   run.final_pose.resize(n);
@@ -77,7 +78,7 @@ GreedyRun run_greedy(vulkan::Context& ctx, const BopDataset& dataset, const Mesh
   EnvConfig env_config = config.env;
   env_config.num_envs = int(std::min<size_t>(n, 64));
   env_config.max_steps = steps;
-  env_config.box = BoxSource::kInitial;  // test time: the box of the initial pose
+  env_config.box = box;
   BatchEnv env(ctx, dataset, mesh, EpisodeSource::fixed({starts.begin(), starts.end()}), env_config);
   env.reset();
   torch::Generator generator = at::detail::createCPUGenerator(0);
@@ -423,7 +424,8 @@ void Trainer::Impl::evaluate(IterationMetrics& m) {
   const auto starts = noisy_starts(std::span(test_set).first(std::min<size_t>(test_set.size(), config.run.eval_episodes)),
                                    config.noise, mix_seed(config.run.seed, 99));
   if (starts.empty()) return;
-  const GreedyRun run = run_greedy(ctx, dataset, mesh, config, net, starts, config.run.eval_steps, {});
+  const GreedyRun run = run_greedy(ctx, dataset, mesh, config, net, starts, config.run.eval_steps,
+                                  config.run.eval_box, {});
   // The same metrics as posefree eval (envs/evaluation.h), LINEMOD's symmetric objects by ADD-S.
   const auto symmetric = linemod_symmetric_objects();
   const EvalConfig eval{.symmetric = {symmetric.begin(), symmetric.end()}};
@@ -434,6 +436,16 @@ void Trainer::Impl::evaluate(IterationMetrics& m) {
     iou += run.iou_final[i];
     iou0 += run.iou_initial[i];
   }
+  // Both pose sets as BOP results, for posefree eval's full tables (score = IoU in the reward frame).
+  std::vector<BopResult> initial_csv, refined_csv;
+  for (size_t i = 0; i < starts.size(); ++i) {
+    const BopAnnotation& a = *starts[i].annotation;
+    initial_csv.push_back({a.scene_id, a.im_id, a.obj_id, run.iou_initial[i], starts[i].initial});
+    refined_csv.push_back({a.scene_id, a.im_id, a.obj_id, run.iou_final[i], run.final_pose[i]});
+  }
+  std::filesystem::create_directories(run_dir);
+  write_bop_results(run_dir / "heldout_initial.csv", initial_csv);
+  write_bop_results(run_dir / "heldout_refined.csv", refined_csv);
   const Accuracy after = summarize(evaluate_estimates(dataset, refined, eval), eval);
   const Accuracy before = summarize(evaluate_estimates(dataset, starts, eval), eval);
   const double n = double(starts.size());
@@ -577,7 +589,7 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
 std::vector<SearchResult> refine_with_policy(vulkan::Context& ctx, const BopDataset& dataset,
                                              std::span<const EpisodeStart> starts,
                                              const std::filesystem::path& checkpoint, int steps,
-                                             TargetSource target,
+                                             TargetSource target, BoxSource box,
                                              const std::function<void(int, int)>& progress) {
   torch::serialize::InputArchive archive, model;
   try {
@@ -601,7 +613,7 @@ std::vector<SearchResult> refine_with_policy(vulkan::Context& ctx, const BopData
     if (s.annotation->obj_id != obj_id) throw std::invalid_argument("refine_with_policy: one object at a time");
   const Mesh full = load_mesh(dataset.objects().at(obj_id).model);
   const Mesh mesh = make_lod(ctx, full, "auto", std::max(config.env.frame.width, config.env.frame.height)).mesh;
-  const GreedyRun run = run_greedy(ctx, dataset, mesh, config, net, starts, steps, progress);
+  const GreedyRun run = run_greedy(ctx, dataset, mesh, config, net, starts, steps, box, progress);
   for (size_t i = 0; i < starts.size(); ++i) {
     results[i].pose = run.final_pose[i];
     results[i].iou_initial = run.iou_initial[i];

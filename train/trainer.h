@@ -60,7 +60,9 @@ class Trainer {
   void train(bool resume, const std::function<void(const IterationMetrics&)>& on_iteration = {});
   // One iteration (rollout + updates), for benchmarks and tests.
   IterationMetrics iterate();
-  // The held-out evaluation alone (greedy policy from noisy starts), filling the heldout_ fields.
+  // The held-out evaluation alone (greedy policy from noisy starts, box channel from
+  // run.eval_box), filling the heldout_ fields; also writes both pose sets as BOP results,
+  // RUN/heldout_initial.csv and RUN/heldout_refined.csv, for posefree eval.
   void evaluate(IterationMetrics& metrics);
 
   void save_checkpoint(const std::filesystem::path& path) const;
@@ -84,11 +86,12 @@ class Trainer {
 
 // Refines `starts` (one object) with the greedy policy of a checkpoint for `steps` steps (fewer
 // when an episode reaches IoU_thr against its `target` mask); the same result shape as the
-// search refiner (iou = final IoU in the reward frame). The state's box is the initial pose's.
+// search refiner (iou = final IoU in the reward frame). The state's box channel comes from `box`:
+// the target mask's box (a 2D detection) or the initial pose's (the paper's test time).
 std::vector<SearchResult> refine_with_policy(vulkan::Context& ctx, const BopDataset& dataset,
                                              std::span<const EpisodeStart> starts,
                                              const std::filesystem::path& checkpoint, int steps,
-                                             TargetSource target,
+                                             TargetSource target, BoxSource box,
                                              const std::function<void(int, int)>& progress = {});
 
 }  // namespace posefree
