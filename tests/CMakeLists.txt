@@ -31,7 +31,7 @@ foreach(name test_returns test_replay test_train_config)
   posefree_unit_test(${name} posefree_rl)
 endforeach()
 # The learning smoke test runs as its own entry: minutes of real training, without validation
-# layers (they would triple its time; every other Vulkan test runs with them).
+# layers (they would slow its rendering down; every other Vulkan test runs with them).
 set(POSEFREE_LEARNING_TEST "TrainerTest.ShortRunBeatsTheNoOpPolicyOnHeldOutPoses")
 posefree_unit_test(test_train posefree_train --gtest_filter=-${POSEFREE_LEARNING_TEST})
 target_link_libraries(test_train PRIVATE ${TORCH_LIBRARIES})

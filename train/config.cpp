@@ -99,8 +99,8 @@ TrainConfig default_train_config() {
   // The paper prints neither gamma nor lambda. With 0.99 / 0.95 and the paper's lr of 1e-4 the
   // LM-O ape run did not learn in 50 minutes (training episodes' final IoU stayed at the initial
   // poses' 0.4); with 0.9 / 0.9 and 3e-4 it passed 0.6 within 30 iterations (docs/training.md).
-  // Refinement is nearly greedy (r_I telescopes, r_C pays every step), so a short horizon costs
-  // little and cuts the variance of the advantages.
+  // Refinement is nearly greedy (r_I telescopes, and so does r_C as a difference, below), so a
+  // short horizon costs little and cuts the variance of the advantages.
   c.ppo.lr = 3e-4;
   c.ppo.gamma = 0.9;
   c.ppo.gae_lambda = 0.9;

@@ -70,7 +70,8 @@ struct TrainConfig {
 };
 
 // The defaults for a 2-core CPU: the light network at a 64x48 state, 16 environments, the
-// reward's continuous f, lr 3e-4 and gamma = lambda = 0.9 (config.cpp says why).
+// reward's continuous f and r_C as a difference, lr 3e-4 and gamma = lambda = 0.9 (config.cpp
+// says why).
 TrainConfig default_train_config();
 // Reads a TOML file over the defaults. Throws std::invalid_argument naming the file, the key and
 // the problem (unknown key, wrong type, out-of-range value).
