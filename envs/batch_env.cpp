@@ -66,7 +66,8 @@ BatchEnv::BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Mesh& 
   mesh_ = std::make_unique<GpuMesh>(ctx, mesh);
   scorer_ = std::make_unique<MaskScorer>(ctx, *mesh_, bounds_, config.frame, config.num_envs);
   observation_ = std::make_unique<ObservationRenderer>(ctx, config.observation, config.num_envs,
-                                                       image_width_, image_height_);
+                                                       image_width_, image_height_,
+                                                       &scorer_->target_masks());
   episodes_.resize(config.num_envs);
   for (int i = 0; i < config.num_envs; ++i) episodes_[i].rng.seed(mix_seed(config.seed, i));
   rewards_.assign(config.num_envs, 0.f);
@@ -238,7 +239,7 @@ void BatchEnv::render_states(std::span<const int> slots) {
     const Episode& e = episodes_[i];
     requests.push_back({.slot = i, .pose = e.pose,
                         .window = zoom_window(e.pose, e.image->K, e.box, e.stats.bbox, config_.zoom),
-                        .box = e.box});
+                        .box = e.box, .frame = scorer_->target(i).window});
   }
   observation_->render(*mesh_, requests);
   timings_.observation += observation_->last_render_seconds();

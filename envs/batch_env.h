@@ -55,13 +55,13 @@ struct EnvConfig {
   int num_envs = 64;   // B: episodes stepped together
   int max_steps = 50;  // truncation: steps per episode (paper: 50 in training)
   uint64_t seed = 0;
-  ObservationConfig observation;  // state size
+  ObservationConfig observation;  // state size, and what its target channel shows
   ScorerConfig frame;             // reward frame: raster size and scale
   ZoomConfig zoom;
   DiscreteActionConfig discrete;
   RewardConfig reward;
   TargetSource target = TargetSource::kRender;
-  BoxSource box = BoxSource::kTarget;
+  BoxSource box = BoxSource::kTarget;  // with TargetChannel::kBox
 };
 
 struct DiscreteAction {

@@ -78,6 +78,8 @@ class MaskScorer {
   // segmentation), naming the slot.
   void set_targets(std::span<const TargetRequest> requests);
   const TargetFrame& target(int slot) const;
+  // Every slot's target mask in its reward frame (target(slot).window), slot by slot.
+  const TargetMasks& target_masks() const { return targets_; }
 
   // Stats of every hypothesis against its slot's target, in request order; as many submissions
   // as the batch needs. Throws std::invalid_argument for a slot with no target or an invalid pose.

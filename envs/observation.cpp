@@ -23,18 +23,21 @@ using DT = vk::DescriptorType;
 struct alignas(16) ComposeRequestGpu {
   glm::vec4 window;  // x, y, width, height in full-image edge coordinates
   glm::ivec4 box;    // x, y, width, height in full-image pixels
-  glm::ivec4 slot;   // x: output row and layer of the observed image; y, z, w unused
+  glm::vec4 frame;   // reward frame of the slot's target mask, full-image edge coordinates
+  glm::ivec4 slot;   // x: output row, observed image layer and target mask slot; y, z, w unused
 };
-static_assert(sizeof(ComposeRequestGpu) == 48);
+static_assert(sizeof(ComposeRequestGpu) == 64);
 
 struct alignas(16) ComposePush {
-  glm::ivec4 sizes;  // state width, state height, requests in this batch, unused
-  glm::vec4 image;   // observed image width, height (pixels), unused x2
+  glm::ivec4 sizes;  // state width, state height, requests in this batch, target channel
+  glm::vec4 image;   // observed image width, height; target mask width, height (pixels)
 };
 static_assert(sizeof(ComposePush) == 32);
 
 // Bindings of shaders/compose_state.comp.
-enum Binding : uint32_t { kRequests, kRenderedMask, kRenderedColor, kObserved, kStates, kBindingCount };
+enum Binding : uint32_t {
+  kRequests, kRenderedMask, kRenderedColor, kObserved, kStates, kTargets, kBindingCount
+};
 
 vulkan::ComputeKernel make_kernel(const vulkan::Context& ctx) {
   std::vector<DT> types(kBindingCount, DT::eStorageBuffer);
@@ -43,7 +46,7 @@ vulkan::ComputeKernel make_kernel(const vulkan::Context& ctx) {
 }
 
 const ObservationConfig& checked(const ObservationConfig& config, int capacity, int image_width,
-                                 int image_height) {
+                                 int image_height, const TargetMasks* targets) {
   if (config.width <= 0 || config.height <= 0 || config.max_batch < 0)
     throw std::invalid_argument(fmt::format(
         "observation: state size {}x{} must be positive and max_batch ({}) not negative",
@@ -52,6 +55,10 @@ const ObservationConfig& checked(const ObservationConfig& config, int capacity, 
   if (image_width <= 0 || image_height <= 0)
     throw std::invalid_argument(fmt::format("observation: image size {}x{} must be positive",
                                             image_width, image_height));
+  if (config.target_channel == TargetChannel::kMask && (!targets || targets->capacity() < capacity))
+    throw std::invalid_argument(fmt::format(
+        "observation: the mask target channel needs the target masks of all {} slots ({})",
+        capacity, targets ? fmt::format("given {}", targets->capacity()) : "none given"));
   return config;
 }
 
@@ -83,10 +90,19 @@ bool finite_positive(double v) { return std::isfinite(v) && v > 0; }
 
 }  // namespace
 
+TargetChannel parse_target_channel(const std::string& name) {
+  if (name == "box") return TargetChannel::kBox;
+  if (name == "mask") return TargetChannel::kMask;
+  throw std::invalid_argument("unknown target channel '" + name + "' (use box or mask)");
+}
+
+std::string to_string(TargetChannel channel) { return channel == TargetChannel::kBox ? "box" : "mask"; }
+
 ObservationRenderer::ObservationRenderer(vulkan::Context& ctx, const ObservationConfig& config,
-                                         int capacity, int image_width, int image_height)
+                                         int capacity, int image_width, int image_height,
+                                         const TargetMasks* targets)
     : ctx_(ctx),
-      config_(checked(config, capacity, image_width, image_height)),
+      config_(checked(config, capacity, image_width, image_height, targets)),
       capacity_(capacity),
       image_width_(image_width),
       image_height_(image_height),
@@ -106,6 +122,8 @@ ObservationRenderer::ObservationRenderer(vulkan::Context& ctx, const Observation
                 vk::BufferUsageFlagBits::eStorageBuffer, vulkan::Buffer::Memory::kHostWrite,
                 "state requests"),
       compose_(make_kernel(ctx)),
+      no_targets_(ctx, 16, vk::BufferUsageFlagBits::eStorageBuffer, vulkan::Buffer::Memory::kDevice,
+                  "no target masks"),
       intrinsics_(capacity),
       uploaded_(capacity, false) {
   // Bilinear, black outside the image (the layer coordinate is not filtered or wrapped).
@@ -124,6 +142,9 @@ ObservationRenderer::ObservationRenderer(vulkan::Context& ctx, const Observation
   d.write_buffer(kRenderedColor, exporter_.color_buffer());
   d.write_image(kObserved, observed_.view(), *sampler_, vk::ImageLayout::eShaderReadOnlyOptimal);
   d.write_buffer(kStates, states_);
+  const bool mask = config_.target_channel == TargetChannel::kMask;
+  d.write_buffer(kTargets, mask ? targets->buffer() : no_targets_);
+  if (mask) target_width_ = targets->width(), target_height_ = targets->height();
   std::memset(states_.mapped<uint8_t>().data(), 0, states_.size());
   states_.flush();
   // The descriptor names every layer, so every layer is in the sampled layout from the start;
@@ -194,6 +215,10 @@ void ObservationRenderer::validate(std::span<const StateRequest> requests) const
       throw std::invalid_argument(which + ": window is not finite and positive");
     if (r.box.width < 0 || r.box.height < 0)
       throw std::invalid_argument(which + ": box of negative size");
+    const Window& f = r.frame;
+    if (config_.target_channel == TargetChannel::kMask &&
+        !(std::isfinite(f.x) && std::isfinite(f.y) && finite_positive(f.width) && finite_positive(f.height)))
+      throw std::invalid_argument(which + ": target frame is not finite and positive");
   }
 }
 
@@ -208,6 +233,7 @@ void ObservationRenderer::record_batch(const vk::raii::CommandBuffer& cmd, const
         {r.pose, crop_intrinsics(intrinsics_[r.slot], r.window, config_.width, config_.height), -1});
     gpu_requests[n] = {glm::vec4(r.window.x, r.window.y, r.window.width, r.window.height),
                        glm::ivec4(r.box.x, r.box.y, r.box.width, r.box.height),
+                       glm::vec4(r.frame.x, r.frame.y, r.frame.width, r.frame.height),
                        glm::ivec4(r.slot, 0, 0, 0)};
   }
   requests_.flush();
@@ -219,8 +245,10 @@ void ObservationRenderer::record_batch(const vk::raii::CommandBuffer& cmd, const
   // without relying on them.
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader,
                          A::eShaderStorageRead | A::eShaderStorageWrite);
-  const ComposePush push{glm::ivec4(config_.width, config_.height, int(batch.size()), 0),
-                         glm::vec4(image_width_, image_height_, 0, 0)};
+  const ComposePush push{
+      glm::ivec4(config_.width, config_.height, int(batch.size()),
+                 config_.target_channel == TargetChannel::kMask ? 1 : 0),
+      glm::vec4(image_width_, image_height_, target_width_, target_height_)};
   compose_.dispatch(cmd, &push, uint32_t(config_.width + 7) / 8, uint32_t(config_.height + 7) / 8,
                     uint32_t(batch.size()));
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eHost, A::eHostRead);
@@ -254,7 +282,7 @@ std::span<const uint8_t> ObservationRenderer::state_of(int slot) const {
 
 vk::DeviceSize ObservationRenderer::memory_bytes() const {
   return states_.size() + renderer_.memory_bytes() + exporter_.memory_bytes() +
-         observed_.memory_size() + staging_.size() + requests_.size();
+         observed_.memory_size() + staging_.size() + requests_.size() + no_targets_.size();
 }
 
 }  // namespace posefree

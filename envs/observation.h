@@ -11,20 +11,32 @@
 
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "engine/batch_renderer.h"
 #include "engine/image_export.h"
 #include "engine/mask_stats.h"
+#include "engine/target_masks.h"
 
 namespace posefree {
 
-// observed RGB (0-2), box (3), rendered RGB (4-6), rendered mask (7)
+// observed RGB (0-2), target (3: box or mask), rendered RGB (4-6), rendered mask (7)
 inline constexpr int kStateChannels = 8;
+
+// What channel 3 shows of the target.
+enum class TargetChannel {
+  kBox,   // its 2D box, filled (the paper's state)
+  kMask,  // the target mask itself: a policy then compares silhouettes directly, and needs a
+          // mask at test time (a segmentation), not only a box
+};
+TargetChannel parse_target_channel(const std::string& name);  // "box" | "mask"
+std::string to_string(TargetChannel channel);
 
 struct ObservationConfig {
   int width = 128;   // state size in pixels (the 4/3 zoom aspect)
   int height = 96;
+  TargetChannel target_channel = TargetChannel::kBox;
   // Requests per submission; 0: as many as the device allows (BatchRenderer::max_batch_for),
   // at most the capacity. Smaller values save device memory for a large capacity.
   int max_batch = 0;
@@ -36,21 +48,28 @@ struct StateRequest {
   Pose pose;       // current pose (object-to-camera, mm)
   Window window;   // zoom window in the full image, edge coordinates (engine/geometry.h)
   BoundingBox box; // box drawn into the box channel, full-image pixels ([x, x + w) convention)
+  Window frame;    // TargetChannel::kMask: the reward frame that the slot's target mask fills
 };
 
 // Every channel is uint8. State pixel (i, j) stands for the full-image edge point
 //   x = window.x + (i + 0.5) * window.width / W,  y = window.y + (j + 0.5) * window.height / H:
 //  - 0-2: the observed image sampled bilinearly there (source pixel k centred at k + 0.5),
 //    black outside the image;
-//  - 3: 255 where that point lies in [box.x, box.x + box.width) x [box.y, box.y + box.height);
+//  - 3, TargetChannel::kBox: 255 where that point lies in [box.x, box.x + box.width) x
+//    [box.y, box.y + box.height);
+//    TargetChannel::kMask: the slot's target mask (slot `slot` of the TargetMasks, covering
+//    `frame`) sampled bilinearly there as 0-255 (frame pixel k centred at k + 0.5, 0 outside);
 //  - 4-6, 7: ImageExporter's colour and mask of Hypothesis{pose, crop_intrinsics(K, window, W, H)}.
 class ObservationRenderer {
  public:
   // `capacity` episode slots; every uploaded observed image is image_width x image_height RGB.
-  // Throws std::invalid_argument (sizes not positive) or vulkan::VulkanError (too large for the
-  // device, with the capacity and state size in the message).
+  // `targets` (TargetChannel::kMask only, at least `capacity` slots; it must outlive this)
+  // holds each slot's target mask, e.g. MaskScorer::target_masks().
+  // Throws std::invalid_argument (sizes not positive, kMask without targets or with too few) or
+  // vulkan::VulkanError (too large for the device, with the capacity and state size in the
+  // message).
   ObservationRenderer(vulkan::Context& ctx, const ObservationConfig& config, int capacity,
-                      int image_width, int image_height);
+                      int image_width, int image_height, const TargetMasks* targets = nullptr);
   // Its exporter refers to its renderer: not copyable or movable.
   ObservationRenderer(const ObservationRenderer&) = delete;
   ObservationRenderer& operator=(const ObservationRenderer&) = delete;
@@ -64,7 +83,8 @@ class ObservationRenderer {
   // of the output, in as many submissions as the max batch needs; other rows keep what they
   // held. Throws std::invalid_argument, before anything is rendered, for a slot out of range or
   // without an uploaded image, a repeated slot, an invalid pose (is_valid_pose), a window that
-  // is not finite and positive, or a box of negative size.
+  // is not finite and positive, a box of negative size, or (kMask) a frame that is not finite
+  // and positive.
   void render(const GpuMesh& mesh, std::span<const StateRequest> requests);
 
   // The whole batch: [capacity][height][width][kStateChannels] bytes (NHWC), in host-visible
@@ -96,6 +116,8 @@ class ObservationRenderer {
   vulkan::Buffer staging_;  // one observed image, reused by every upload
   vulkan::Buffer requests_;
   vulkan::ComputeKernel compose_;
+  vulkan::Buffer no_targets_;  // bound in place of the target masks with TargetChannel::kBox
+  int target_width_ = 0, target_height_ = 0;
   vk::raii::Sampler sampler_{nullptr};
   std::vector<Intrinsics> intrinsics_;  // per slot
   std::vector<bool> uploaded_;          // per slot

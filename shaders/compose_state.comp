@@ -1,7 +1,8 @@
 #version 460
 // Composes the 8-channel zoomed state of each request of a batch: observed RGB sampled from the
-// episode's uploaded image through the zoom window, the filled box, and the rendered RGB and
-// mask that ImageExporter wrote for the same request earlier in the submission. State pixel
+// episode's uploaded image through the zoom window, the target channel (the filled box, or the
+// slot's target mask sampled from its reward frame), and the rendered RGB and mask that
+// ImageExporter wrote for the same request earlier in the submission. State pixel
 // (i, j) of request n samples the full-image edge point
 //   (window.x + (i + 0.5) * window.width / W, window.y + (j + 0.5) * window.height / H)
 // and its 8 bytes go to row `slot` of the [capacity][H][W][8] output, as one uvec2 store.
@@ -12,7 +13,8 @@
 struct ComposeRequestGpu {
   vec4 window;  // x, y, width, height in full-image edge coordinates
   ivec4 box;    // x, y, width, height in full-image pixels: [x, x + width) x [y, y + height)
-  ivec4 slot;   // x: output row and layer of the observed image; y, z, w unused
+  vec4 frame;   // the reward frame holding the slot's target mask (full-image edge coordinates)
+  ivec4 slot;   // x: output row, layer of the observed image and target mask slot; y, z, w unused
 };
 
 layout(local_size_x = 8, local_size_y = 8) in;
@@ -21,10 +23,30 @@ layout(std430, set = 0, binding = 1) readonly buffer Masks { uint8_t rendered_ma
 layout(std430, set = 0, binding = 2) readonly buffer Colors { uint8_t rendered_color[]; };
 layout(set = 0, binding = 3) uniform sampler2DArray observed;
 layout(std430, set = 0, binding = 4) writeonly buffer States { uvec2 states[]; };
+layout(std430, set = 0, binding = 5) readonly buffer Targets { uint8_t target_mask[]; };
 layout(push_constant) uniform Push {
-  ivec4 sizes;  // state width, state height, requests in this batch, unused
-  vec4 image;   // observed image width, height (pixels), unused x2
+  ivec4 sizes;  // state width, state height, requests in this batch, target channel (0 box, 1 mask)
+  vec4 image;   // observed image width, height; target mask (reward frame) width, height (pixels)
 } pc;
+
+// Target mask texel (x, y) of slot s as 0 or 1; 0 outside the frame (the frame holds the whole
+// target).
+float target_texel(uint s, int x, int y) {
+  const int tw = int(pc.image.z), th = int(pc.image.w);
+  if (x < 0 || y < 0 || x >= tw || y >= th) return 0.0;
+  return uint(target_mask[s * uint(tw * th) + uint(y * tw + x)]) != 0u ? 1.0 : 0.0;
+}
+
+// The target mask at full-image edge point p, bilinear between frame pixel centres (k + 0.5), so
+// its outline keeps sub-pixel position when the state is coarser or finer than the frame.
+float target_at(const ComposeRequestGpu r, vec2 p) {
+  const vec2 q = (p - r.frame.xy) * (pc.image.zw / r.frame.zw) - 0.5;
+  const ivec2 k = ivec2(floor(q));
+  const vec2 f = q - vec2(k);
+  const uint s = uint(r.slot.x);
+  return mix(mix(target_texel(s, k.x, k.y), target_texel(s, k.x + 1, k.y), f.x),
+             mix(target_texel(s, k.x, k.y + 1), target_texel(s, k.x + 1, k.y + 1), f.x), f.y);
+}
 
 void main() {
   const uint W = uint(pc.sizes.x), H = uint(pc.sizes.y);
@@ -36,8 +58,14 @@ void main() {
   // Normalised coordinates put source pixel k's centre at k + 0.5; the sampler's border is black.
   const vec3 rgb = textureLod(observed, vec3(p / pc.image.xy, float(r.slot.x)), 0.0).rgb;
   const uvec3 obs = uvec3(round(clamp(rgb, 0.0, 1.0) * 255.0));
-  const bool in_box = all(greaterThanEqual(p, vec2(r.box.xy))) &&
-                      all(lessThan(p, vec2(r.box.xy + r.box.zw)));
+  uint target;
+  if (pc.sizes.w == 1) {
+    target = uint(round(target_at(r, p) * 255.0));
+  } else {
+    const bool in_box = all(greaterThanEqual(p, vec2(r.box.xy))) &&
+                        all(lessThan(p, vec2(r.box.xy + r.box.zw)));
+    target = in_box ? 255u : 0u;
+  }
 
   const uint pixel = n * W * H + j * W + i;
   const uint mask = uint(rendered_mask[pixel]);
@@ -45,6 +73,6 @@ void main() {
                           rendered_color[3u * pixel + 2u]);
   // Little-endian: byte c of the pixel is bits 8c..8c+7 of its word.
   states[uint(r.slot.x) * W * H + j * W + i] =
-      uvec2(obs.r | (obs.g << 8) | (obs.b << 16) | ((in_box ? 255u : 0u) << 24),
+      uvec2(obs.r | (obs.g << 8) | (obs.b << 16) | (target << 24),
             ren.r | (ren.g << 8) | (ren.b << 16) | (mask << 24));
 }

@@ -191,6 +191,36 @@ TEST_F(BatchEnvTest, ObservationBatchHasOneRowPerEpisode) {
   }
 }
 
+TEST_F(BatchEnvTest, MaskTargetChannelShowsTheTargetSilhouette) {
+  const auto anns = lmo().annotations();
+  std::vector<EpisodeStart> starts;
+  for (int i = 0; i < 2; ++i) starts.push_back({anns[i], anns[i]->pose});
+  EnvConfig config = small_config(2);
+  config.observation.target_channel = TargetChannel::kMask;
+  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::fixed(starts), config);
+  env.reset();
+  // At the ground truth the rendered mask (channel 7) is the target's silhouette: the target
+  // channel (rendered into the coarser reward frame, resampled) agrees with it but for the
+  // outline. One large step right moves the render and leaves the target where it was.
+  auto overlap = [&](int i) {
+    size_t both = 0, either = 0;
+    for (size_t p = 0; p < size_t(48) * 64; ++p) {
+      const uint8_t* px = &env.observations()[(size_t(i) * 48 * 64 + p) * kStateChannels];
+      const bool t = px[3] >= 128, r = px[7] != 0;
+      both += t && r, either += t || r;
+    }
+    return double(both) / double(either);
+  };
+  for (int i = 0; i < 2; ++i) EXPECT_GT(overlap(i), 0.9) << i;
+  std::vector<DiscreteAction> right(2, DiscreteAction{.rotation = 0, .translation = 2});
+  env.step(right);
+  env.step(right);
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_LT(overlap(i), 0.85) << i;
+    EXPECT_NEAR(overlap(i), env.infos()[i].iou, 0.1) << i;  // the reward frame's IoU, the same idea
+  }
+}
+
 TEST_F(BatchEnvTest, ContinuousActions) {
   const auto anns = lmo().annotations();
   BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::fixed({{anns[0], anns[0]->pose}}), small_config(1));

@@ -1,6 +1,6 @@
 // The 8-channel zoomed state (envs/observation.h) on real LM-O images and the real ape mesh:
-// every channel against a CPU reference crop, rows placed by slot, batches split over several
-// submissions, refused input, and the time of a 256-state render.
+// every channel against a CPU reference crop (the target channel as a box and as a mask), rows
+// placed by slot, batches split over several submissions, and refused input.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -13,6 +13,7 @@
 
 #include "engine/image_io.h"
 #include "envs/bop_dataset.h"
+#include "envs/mask_scorer.h"
 #include "envs/observation.h"
 #include "envs/zoom.h"
 #include "tests/gpu_test_util.h"
@@ -186,6 +187,62 @@ TEST_F(ObservationTest, ChannelsMatchCpuReferenceCrop) {
   EXPECT_LE(double(mask_differing), 0.002 * mask_union);
 }
 
+TEST_F(ObservationTest, MaskTargetChannelIsTheTargetMaskSampledBilinearly) {
+  // Each slot's target: the CPU raster of the ground truth in a reward frame around its box, the
+  // way MaskScorer keeps it; the frame is coarser than the state here, so the bilinear outline
+  // has fractional values.
+  constexpr int kFW = 96, kFH = 72;
+  TargetMasks targets(ctx(), kFW, kFH, 4);
+  std::vector<StateRequest> requests{request(0), request(1, 2.0), request(2), request(3)};
+  std::vector<std::vector<uint8_t>> masks;
+  for (StateRequest& r : requests) {
+    const Episode& e = episodes()[r.slot];
+    r.frame = frame_around(e.box, 2.0);
+    const Hypothesis h{e.gt, crop_intrinsics(e.K, r.frame, kFW, kFH), -1};
+    const auto cpu = cpu_rasterize(ape(), std::span(&h, 1), kFW, kFH);
+    masks.emplace_back(cpu.mask_of(0).begin(), cpu.mask_of(0).end());
+    targets.upload(r.slot, masks.back());
+  }
+  ObservationRenderer obs(
+      ctx(), {.width = kW, .height = kH, .target_channel = TargetChannel::kMask}, 4, kImageW,
+      kImageH, &targets);
+  for (int s = 0; s < 4; ++s) obs.upload_image(s, episodes()[s].image.pixels, episodes()[s].K);
+  const auto box_owner = make(4);
+  GpuMesh mesh(ctx(), ape());
+  obs.render(mesh, requests);
+  box_owner->render(mesh, requests);
+
+  for (const StateRequest& r : requests) {
+    SCOPED_TRACE("slot " + std::to_string(r.slot));
+    const auto& m = masks[size_t(&r - requests.data())];
+    auto texel = [&](int x, int y) -> double {
+      return x >= 0 && y >= 0 && x < kFW && y < kFH && m[size_t(y) * kFW + x] ? 1.0 : 0.0;
+    };
+    const auto state = obs.state_of(r.slot), boxed = box_owner->state_of(r.slot);
+    int max_diff = 0;
+    size_t inside = 0, fractional = 0, other_channels_differ = 0;
+    for (int j = 0; j < kH; ++j)
+      for (int i = 0; i < kW; ++i) {
+        const glm::dvec2 p = state_point(r.window, i, j);
+        const double u = (p.x - r.frame.x) * kFW / r.frame.width - 0.5;
+        const double v = (p.y - r.frame.y) * kFH / r.frame.height - 0.5;
+        const int x0 = int(std::floor(u)), y0 = int(std::floor(v));
+        const double fx = u - x0, fy = v - y0;
+        const double want = (1 - fy) * ((1 - fx) * texel(x0, y0) + fx * texel(x0 + 1, y0)) +
+                            fy * ((1 - fx) * texel(x0, y0 + 1) + fx * texel(x0 + 1, y0 + 1));
+        const int got = at(state, i, j, 3);
+        max_diff = std::max(max_diff, std::abs(got - int(std::lround(want * 255))));
+        inside += got == 255;
+        fractional += got != 0 && got != 255;
+        for (int c : {0, 1, 2, 4, 5, 6, 7}) other_channels_differ += at(state, i, j, c) != at(boxed, i, j, c);
+      }
+    EXPECT_LE(max_diff, 1);  // float rounding at exact halves
+    EXPECT_GT(inside, 300u);
+    EXPECT_GT(fractional, 30u);
+    EXPECT_EQ(other_channels_differ, 0u);  // only channel 3 depends on the target channel
+  }
+}
+
 TEST_F(ObservationTest, RowsArePlacedBySlot) {
   const auto owner = make(4);
   ObservationRenderer& obs = *owner;
@@ -267,6 +324,20 @@ TEST_F(ObservationTest, BadInputIsRejected) {
   expect_invalid([&] { render({bad_window}); }, "window is not finite and positive");
   // Nothing was rendered by the refused calls.
   EXPECT_TRUE(all_zero(obs.states()));
+
+  const ObservationConfig with_mask{.width = kW, .height = kH, .target_channel = TargetChannel::kMask};
+  expect_invalid([&] { ObservationRenderer(ctx(), with_mask, 3, kImageW, kImageH); },
+                 "needs the target masks of all 3 slots (none given)");
+  TargetMasks two(ctx(), 8, 8, 2);
+  expect_invalid([&] { ObservationRenderer(ctx(), with_mask, 3, kImageW, kImageH, &two); },
+                 "(given 2)");
+  TargetMasks three(ctx(), 8, 8, 3);
+  ObservationRenderer masked(ctx(), with_mask, 3, kImageW, kImageH, &three);
+  masked.upload_image(0, e.image.pixels, e.K);
+  StateRequest no_frame = ok;
+  no_frame.frame = {};
+  expect_invalid([&] { masked.render(mesh, std::span(&no_frame, 1)); },
+                 "target frame is not finite and positive");
 }
 
 TEST_F(ObservationTest, CapacityBeyondTheDeviceIsRefusedWithTheSizes) {
