@@ -18,14 +18,17 @@ uint64_t mix_seed(uint64_t seed, uint64_t index) {
 }
 
 EpisodeSource EpisodeSource::noisy_ground_truth(std::vector<const BopAnnotation*> annotations,
-                                                const InitNoiseConfig& noise) {
+                                                const InitNoiseConfig& noise, double min_scale) {
   if (annotations.empty())
     throw std::invalid_argument("episode source: no annotations to draw episodes from (check the "
                                 "dataset's objects and the visibility filter)");
+  if (!(min_scale > 0 && min_scale <= 1))
+    throw std::invalid_argument(fmt::format("episode source: noise min_scale {} is not in (0, 1]", min_scale));
   EpisodeSource s;
   s.random_ = true;
   s.annotations_ = std::move(annotations);
   s.noise_ = noise;
+  s.min_scale_ = min_scale;
   return s;
 }
 
@@ -47,7 +50,12 @@ std::optional<EpisodeStart> EpisodeSource::next(std::mt19937_64& rng) {
   }
   std::uniform_int_distribution<size_t> pick(0, annotations_.size() - 1);
   const BopAnnotation* a = annotations_[pick(rng)];
-  return EpisodeStart{a, perturb_pose(a->pose, noise_, rng)};
+  if (min_scale_ == 1.0) return EpisodeStart{a, perturb_pose(a->pose, noise_, rng)};
+  const double u = std::uniform_real_distribution<double>(min_scale_, 1.0)(rng);
+  InitNoiseConfig scaled = noise_;
+  scaled.rotation_sd_deg *= u;
+  scaled.translation_sd_mm *= u;
+  return EpisodeStart{a, perturb_pose(a->pose, scaled, rng)};
 }
 
 std::vector<EpisodeStart> noisy_starts(std::span<const BopAnnotation* const> annotations,

@@ -27,9 +27,12 @@ struct EpisodeStart {
 class EpisodeSource {
  public:
   // Training: each episode an annotation drawn uniformly, starting at ground truth + noise.
-  // Throws std::invalid_argument when `annotations` is empty.
+  // With min_scale < 1 each episode first draws u ~ U[min_scale, 1] and scales every sd of
+  // `noise` by u, so that some episodes start close to the ground truth (a curriculum; the
+  // default 1 is the paper's noise for every episode, and draws nothing extra).
+  // Throws std::invalid_argument when `annotations` is empty or min_scale is not in (0, 1].
   static EpisodeSource noisy_ground_truth(std::vector<const BopAnnotation*> annotations,
-                                          const InitNoiseConfig& noise = {});
+                                          const InitNoiseConfig& noise = {}, double min_scale = 1.0);
   // Evaluation: the given starts, in order, each once; then none (the environment idles).
   static EpisodeSource fixed(std::vector<EpisodeStart> starts);
 
@@ -44,6 +47,7 @@ class EpisodeSource {
   bool random_ = false;
   std::vector<const BopAnnotation*> annotations_;
   InitNoiseConfig noise_;
+  double min_scale_ = 1.0;
   std::vector<EpisodeStart> starts_;
   size_t position_ = 0;
 };

@@ -1,7 +1,9 @@
-// Episode sources: random draws, fixed lists, and initial poses from a BOP results file.
+// Episode sources: random draws (with the noise curriculum), fixed lists, and initial poses from a BOP results file.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <sstream>
+#include <utility>
 
 #include "envs/episode_source.h"
 
@@ -26,6 +28,36 @@ TEST(EpisodeSource, RandomDrawsComeFromTheAnnotationsWithTheirNoise) {
     EXPECT_TRUE(is_valid_pose(x->initial));
   }
   EXPECT_THROW(EpisodeSource::noisy_ground_truth({}), std::invalid_argument);
+}
+
+TEST(EpisodeSource, MinScaleBringsSomeStartsCloseToTheGroundTruth) {
+  const auto anns = lmo().annotations();
+  auto full = EpisodeSource::noisy_ground_truth(anns);
+  auto scaled = EpisodeSource::noisy_ground_truth(anns, {}, 0.1);
+  // Mean |z offset| and the share within 5 mm, over many draws: with sd 50 mm scaled by
+  // u ~ U[0.1, 1] the mean is 0.55 of the full noise's (sqrt(2/pi) 50 = 39.9 mm).
+  auto z_stats = [](EpisodeSource& source, uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    double sum = 0;
+    int close = 0, n = 4000;
+    for (int i = 0; i < n; ++i) {
+      const auto e = source.next(rng);
+      const double dz = std::abs(e->initial.t.z - e->annotation->pose.t.z);
+      sum += dz, close += dz < 5.0;
+    }
+    return std::pair(sum / n, double(close) / n);
+  };
+  const auto [full_mean, full_close] = z_stats(full, 4);
+  const auto [scaled_mean, scaled_close] = z_stats(scaled, 4);
+  EXPECT_NEAR(full_mean, 39.9, 2.0);
+  EXPECT_NEAR(scaled_mean, 0.55 * 39.9, 2.0);
+  EXPECT_GT(scaled_close, 1.5 * full_close);
+  // min_scale 1 is the paper's noise, draw for draw.
+  auto one = EpisodeSource::noisy_ground_truth(anns, {}, 1.0);
+  std::mt19937_64 a(9), b(9);
+  for (int i = 0; i < 5; ++i) EXPECT_EQ(one.next(a)->initial.t, full.next(b)->initial.t);
+  for (double bad : {0.0, -0.5, 1.5, std::nan("")})
+    EXPECT_THROW(EpisodeSource::noisy_ground_truth(anns, {}, bad), std::invalid_argument) << bad;
 }
 
 TEST(EpisodeSource, FixedListsRunOutInOrder) {
