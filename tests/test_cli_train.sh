@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # End to end: `posefree train` on a small synthetic dataset writes its log, checkpoint and curves,
 # resumes from the checkpoint, and `posefree refine --method policy` uses the checkpoint; a bad
-# configuration is refused naming the key. Usage: test_cli_train.sh POSEFREE_BINARY
+# configuration is refused naming the key; a policy trained with the mask target channel refines
+# too. Usage: test_cli_train.sh POSEFREE_BINARY
 set -euo pipefail
 bin=$1
 out=$(mktemp -d)
@@ -70,4 +71,16 @@ if "$bin" train --config "$out/bad.toml" --dataset "$out/data" --out "$out/bad" 
   fail "an unknown key should be refused"
 fi
 grep -q "unknown key ppo.learning_rate" "$out/log" || { cat "$out/log"; fail "message should name the key"; }
+if "$bin" train --config "$out/tiny.toml" --dataset "$out/data" --out "$out/zero" --iterations 0 >"$out/log" 2>&1; then
+  fail "--iterations 0 should be refused"
+fi
+grep -q "iterations" "$out/log" || { cat "$out/log"; fail "the message should name --iterations"; }
+
+# The target channel as a mask: trains, records it in the run's config, and the policy refines.
+sed 's/^max_steps = 6$/max_steps = 6\ntarget_channel = "mask"/' "$out/tiny.toml" >"$out/mask.toml"
+run "$bin" train --config "$out/mask.toml" --dataset "$out/data" --out "$out/mask_run" --iterations 1
+grep -Eq "target_channel = ['\"]mask" "$out/mask_run/config.toml" || fail "config.toml should record the mask channel"
+run "$bin" refine --method policy --checkpoint "$out/mask_run/checkpoint.pt" --dataset "$out/data" \
+  --split train --max-poses 3 --steps 3 --out "$out/policy_mask.csv"
+[ "$(wc -l <"$out/policy_mask.csv")" = 4 ] || fail "the mask-channel policy should write 3 estimates"
 echo "train, resume and policy refinement: OK"

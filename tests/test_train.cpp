@@ -2,6 +2,7 @@
 // networks' shapes, checkpoints that resume to the same next update, and a short run that learns.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <numeric>
@@ -137,6 +138,23 @@ TEST_F(TrainerTest, CheckpointResumesToTheSameNextUpdate) {
 
   std::ofstream(dir.path() / "broken.pt") << "not a checkpoint";
   EXPECT_THROW(b.load_checkpoint(dir.path() / "broken.pt"), std::invalid_argument);
+}
+
+TEST_F(TrainerTest, KlEarlyStopSkipsTheRestOfTheUpdate) {
+  // tiny(): 4 x 8 = 32 samples, minibatches of 16, 2 epochs: 4 minibatch steps without a stop.
+  testing::ScratchDir dir("posefree_kl");
+  TrainConfig c = tiny();
+  c.ppo.lr = 0.05;  // a step this large moves the policy far past any small KL target
+  Trainer full(ctx(), dataset(), c, dir.path() / "full");
+  EXPECT_EQ(full.iterate().ppo_updates, 4);
+  c.ppo.target_kl = 1e-4;
+  Trainer stopped(ctx(), dataset(), c, dir.path() / "stopped");
+  const auto m = stopped.iterate();
+  // The first minibatch is measured against the unchanged policy (KL 0) and taken; the next one
+  // sees the moved policy and stops the update.
+  EXPECT_GE(m.ppo_updates, 1);
+  EXPECT_LT(m.ppo_updates, 4);
+  EXPECT_EQ(m.vtrace_updates, std::max(1, m.ppo_updates / c.vtrace.on_off_ratio));
 }
 
 // The smoke test of learning, on real data: LM-O's ape, trained on part of the frames from the

@@ -21,6 +21,8 @@ TEST(TrainConfig, DefaultsAreThePapersWhereItGivesThem) {
   EXPECT_DOUBLE_EQ(c.ppo.lr, 3e-4);
   EXPECT_DOUBLE_EQ(c.ppo.gamma, 0.9);
   EXPECT_EQ(c.run.eval_box, BoxSource::kTarget);
+  EXPECT_EQ(c.env.observation.target_channel, TargetChannel::kBox);  // the paper's state
+  EXPECT_DOUBLE_EQ(c.train_noise_min_scale, 1.0);  // the paper's noise for every episode
   EXPECT_DOUBLE_EQ(c.ppo.value_coef, 0.5);
   EXPECT_DOUBLE_EQ(c.ppo.entropy_coef, 0.001);
   EXPECT_EQ(c.ppo.batch, 256);
@@ -36,6 +38,7 @@ TEST(TrainConfig, DefaultsAreThePapersWhereItGivesThem) {
 TEST(TrainConfig, FileOverridesAndRoundTrips) {
   const TrainConfig c = parse_train_config(
       "[ppo]\nlr = 5e-4\nepochs = 2\n[network]\nbackbone = \"flownet\"\n[env]\ntarget = \"mask_visib\"\n"
+      "target_channel = \"mask\"\n"
       "[run]\nseed = 12\neval_box = \"initial\"\n",
       "run.toml");
   EXPECT_DOUBLE_EQ(c.ppo.lr, 5e-4);
@@ -43,12 +46,14 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   EXPECT_EQ(c.run.eval_box, BoxSource::kInitial);
   EXPECT_EQ(c.network.backbone, "flownet");
   EXPECT_EQ(c.env.target, TargetSource::kMaskVisib);
+  EXPECT_EQ(c.env.observation.target_channel, TargetChannel::kMask);
   EXPECT_EQ(c.ppo.batch, 256);  // untouched keys keep their defaults
   const TrainConfig back = parse_train_config(to_toml(c), "written.toml");
   EXPECT_EQ(to_toml(back), to_toml(c));
   EXPECT_EQ(back.run.seed, 12u);
   EXPECT_DOUBLE_EQ(back.ppo.lr, 5e-4);
   EXPECT_EQ(back.run.eval_box, BoxSource::kInitial);
+  EXPECT_EQ(back.env.observation.target_channel, TargetChannel::kMask);
 }
 
 TEST(TrainConfig, ErrorsNameTheKey) {
@@ -60,6 +65,10 @@ TEST(TrainConfig, ErrorsNameTheKey) {
   const std::string box = error_of("[run]\neval_box = \"gt\"\n");
   EXPECT_NE(box.find("run.eval_box"), std::string::npos) << box;
   EXPECT_NE(box.find("target or initial"), std::string::npos) << box;
+  const std::string channel = error_of("[env]\ntarget_channel = \"depth\"\n");
+  EXPECT_NE(channel.find("env.target_channel"), std::string::npos) << channel;
+  EXPECT_NE(channel.find("box or mask"), std::string::npos) << channel;
+  EXPECT_NE(error_of("[noise]\ntrain_min_scale = 0\n").find("noise.train_min_scale"), std::string::npos);
   EXPECT_THROW(load_train_config("/nonexistent/run.toml"), std::invalid_argument);
 }
 

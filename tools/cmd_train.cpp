@@ -20,7 +20,7 @@ namespace {
 struct TrainOptions {
   std::filesystem::path config, dataset, out = "out/train";
   std::string split;  // overrides the config's run.split when set
-  int iterations = 0;  // overrides run.iterations when > 0
+  int iterations = 0;  // overrides run.iterations when given (positive: CLI::PositiveNumber)
   bool resume = false;
   std::string device;
 };
@@ -155,7 +155,7 @@ void add_train_command(CLI::App& app) {
       "train", "Train a refinement policy (PPO + V-trace value updates) on one object of a BOP dataset; "
                "held-out images are evaluated every run.eval_every iterations");
   add_common(cmd, *o);
-  cmd->add_option("--iterations", o->iterations, "Overrides run.iterations");
+  cmd->add_option("--iterations", o->iterations, "Overrides run.iterations")->check(CLI::PositiveNumber);
   cmd->add_flag("--resume", o->resume, "Continue from OUT/checkpoint.pt");
   cmd->callback([o] { run_train(*o); });
 }
@@ -165,7 +165,8 @@ void add_bench_train_command(CLI::App& bench) {
   o->out = "out/bench_train";
   auto* cmd = bench.add_subcommand("train", "Rollout and update samples/s of training, and where the time goes");
   add_common(cmd, *o);
-  cmd->add_option("--iterations", o->iterations, "Timed iterations (after one warm-up)");
+  cmd->add_option("--iterations", o->iterations, "Timed iterations (after one warm-up)")
+      ->check(CLI::PositiveNumber);
   cmd->callback([o] { run_bench_train(*o); });
 }
 

@@ -26,6 +26,7 @@ void for_each_field(Config& c, F&& f) {
   f("env", "frame_scale", c.env.frame.scale);
   f("env", "zoom_scale", c.env.zoom.scale);
   f("env", "target", c.env.target);
+  f("env", "target_channel", c.env.observation.target_channel);
   f("actions", "rotation_small_deg", c.env.discrete.rotation_small_deg);
   f("actions", "rotation_large_deg", c.env.discrete.rotation_large_deg);
   f("actions", "translation_small_px", c.env.discrete.translation_small_px);
@@ -45,6 +46,7 @@ void for_each_field(Config& c, F&& f) {
   f("noise", "translation_sd_x_mm", c.noise.translation_sd_mm.x);
   f("noise", "translation_sd_y_mm", c.noise.translation_sd_mm.y);
   f("noise", "translation_sd_z_mm", c.noise.translation_sd_mm.z);
+  f("noise", "train_min_scale", c.train_noise_min_scale);
   f("network", "backbone", c.network.backbone);
   f("network", "hidden", c.network.hidden);
   f("network", "discrete", c.network.discrete);
@@ -56,6 +58,7 @@ void for_each_field(Config& c, F&& f) {
   f("ppo", "entropy_coef", c.ppo.entropy_coef);
   f("ppo", "batch", c.ppo.batch);
   f("ppo", "epochs", c.ppo.epochs);
+  f("ppo", "target_kl", c.ppo.target_kl);
   f("ppo", "rollout_steps", c.ppo.rollout_steps);
   f("ppo", "max_grad_norm", c.ppo.max_grad_norm);
   f("ppo", "normalize_advantages", c.ppo.normalize_advantages);
@@ -123,6 +126,7 @@ void validate(const TrainConfig& c) {
   require(c.ppo.gamma > 0 && c.ppo.gamma <= 1, "ppo.gamma", "must be in (0, 1]");
   require(c.ppo.gae_lambda >= 0 && c.ppo.gae_lambda <= 1, "ppo.gae_lambda", "must be in [0, 1]");
   require(c.ppo.clip > 0, "ppo.clip", "must be positive");
+  require(c.ppo.target_kl >= 0, "ppo.target_kl", "must be >= 0 (0: no early stop)");
   require(c.ppo.batch > 0 && c.ppo.epochs > 0 && c.ppo.rollout_steps > 0, "ppo.batch/epochs/rollout_steps",
           "must be positive");
   require(c.vtrace.n_steps > 0 && c.vtrace.n_steps <= c.ppo.rollout_steps, "vtrace.n_steps",
@@ -134,6 +138,7 @@ void validate(const TrainConfig& c) {
   require(c.run.iterations >= 0 && c.run.checkpoint_every > 0, "run.iterations/checkpoint_every",
           "must be >= 0 and > 0");
   require(c.run.threads > 0, "run.threads", "must be positive");
+  require(c.train_noise_min_scale > 0 && c.train_noise_min_scale <= 1, "noise.train_min_scale", "must be in (0, 1]");
   require(c.run.test_fraction >= 0 && c.run.test_fraction < 1, "run.test_fraction", "must be in [0, 1)");
 }
 
@@ -176,11 +181,13 @@ TrainConfig parse_train_config(const std::string& text, const std::string& sourc
     } else if constexpr (std::is_same_v<T, std::string>) {
       if (!node->is_string()) throw bad("a string");
       field = node->as_string()->get();
-    } else {  // TargetSource or BoxSource: their parsers name the accepted values
+    } else {  // TargetSource, TargetChannel or BoxSource: their parsers name the accepted values
       if (!node->is_string()) throw bad("a string");
       try {
-        if constexpr (std::is_same_v<T, BoxSource>) field = parse_box_source(node->as_string()->get());
-        else field = parse_target_source(node->as_string()->get());
+        const std::string& name = node->as_string()->get();
+        if constexpr (std::is_same_v<T, BoxSource>) field = parse_box_source(name);
+        else if constexpr (std::is_same_v<T, TargetChannel>) field = parse_target_channel(name);
+        else field = parse_target_source(name);
       } catch (const std::invalid_argument& e) {
         throw std::invalid_argument(fmt::format("{}: {}.{}: {}", path.string(), table, key, e.what()));
       }
@@ -208,7 +215,7 @@ std::string to_toml(const TrainConfig& config) {
   for_each_field(c, [&](const char* table, const char* key, auto& field) {
     if (!tables.count(table)) order.push_back(table);
     using T = std::decay_t<decltype(field)>;
-    if constexpr (std::is_same_v<T, TargetSource> || std::is_same_v<T, BoxSource>)
+    if constexpr (std::is_enum_v<T>)
       tables[table].insert(key, to_string(field));
     else if constexpr (std::is_same_v<T, uint64_t>) tables[table].insert(key, int64_t(field));
     else if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) tables[table].insert(key, int64_t(field));

@@ -27,6 +27,10 @@ struct PpoConfig {
   double entropy_coef = 0.001; // paper: lambda_e 0.001
   int batch = 256;             // paper: 256 samples per minibatch
   int epochs = 4;              // passes over each rollout
+  // Early stop (as in Stable-Baselines3): the rollout's remaining minibatches are skipped once
+  // one's approximate KL to the rollout policy exceeds 1.5 x target_kl. 0: off (the paper's
+  // PPO, every epoch runs).
+  double target_kl = 0;
   int rollout_steps = 50;      // steps per environment per rollout: one episode length, so that
                                // every episode of a rollout starts fresh and truncation is seen
   double max_grad_norm = 1.0;  // gradient clipping (global L2 norm)
@@ -63,6 +67,10 @@ struct RunConfig {
 struct TrainConfig {
   EnvConfig env;  // num_envs, max_steps (paper: 50), state size, reward constants, actions
   InitNoiseConfig noise;  // initial poses = ground truth + this noise (paper: 15 deg, (20, 20, 50) mm)
+  // Training episodes only: each scales the noise's sds by u ~ U[train_noise_min_scale, 1]
+  // (EpisodeSource::noisy_ground_truth). 1: the paper's noise throughout. Held-out episodes
+  // always use the full noise.
+  double train_noise_min_scale = 1.0;
   NetworkConfig network;
   PpoConfig ppo;
   VtraceConfig vtrace;

@@ -260,7 +260,8 @@ void Trainer::Impl::ppo_update(Rollout& r, IterationMetrics& m, int& updates) {
   const auto returns = torch::from_blob(r.returns.data(), {int64_t(T) * B});
   const auto valid_index = torch::tensor(valid, torch::kInt64);
   const auto t0 = Clock::now();
-  for (int epoch = 0; epoch < config.ppo.epochs; ++epoch) {
+  bool stop = false;
+  for (int epoch = 0; epoch < config.ppo.epochs && !stop; ++epoch) {
     const auto order = valid_index.index_select(0, torch::randperm(int64_t(valid.size()), generator));
     for (int64_t first = 0; first < order.size(0); first += config.ppo.batch) {
       const auto idx = order.narrow(0, first, std::min<int64_t>(config.ppo.batch, order.size(0) - first));
@@ -273,6 +274,11 @@ void Trainer::Impl::ppo_update(Rollout& r, IterationMetrics& m, int& updates) {
                                     returns.index_select(0, idx),
                                     entropy(out, net->log_std, config.network.discrete), config.ppo.clip,
                                     config.ppo.value_coef, config.ppo.entropy_coef);
+      // The KL is measured before this minibatch's step: the policy has moved far enough.
+      if (config.ppo.target_kl > 0 && loss.approx_kl > 1.5 * config.ppo.target_kl) {
+        stop = true;
+        break;
+      }
       optimizer->zero_grad();
       loss.total.backward();
       torch::nn::utils::clip_grad_norm_(net->parameters(), config.ppo.max_grad_norm);
@@ -287,6 +293,7 @@ void Trainer::Impl::ppo_update(Rollout& r, IterationMetrics& m, int& updates) {
     }
   }
   timings.ppo += since(t0);
+  m.ppo_updates = updates;
   if (updates > 0) {
     m.policy_loss /= updates, m.value_loss /= updates, m.entropy /= updates;
     m.approx_kl /= updates, m.clip_fraction /= updates;
@@ -478,7 +485,7 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
   const Mesh full = load_mesh(object.model);
   s.mesh = make_lod(ctx, full, "auto", std::max(config.env.frame.width, config.env.frame.height)).mesh;
   s.model = std::make_unique<ModelPoints>(ModelPoints::of(object));
-  s.env = std::make_unique<BatchEnv>(ctx, dataset, s.mesh, EpisodeSource::noisy_ground_truth(s.train_set, config.noise), config.env);
+  s.env = std::make_unique<BatchEnv>(ctx, dataset, s.mesh, EpisodeSource::noisy_ground_truth(s.train_set, config.noise, config.train_noise_min_scale), config.env);
   s.net = PolicyNet(config.network, config.env.observation.width, config.env.observation.height);
   s.optimizer = std::make_unique<torch::optim::Adam>(s.net->parameters(), torch::optim::AdamOptions(config.ppo.lr));
   spdlog::info("training object {} ({} triangles drawn): {} training and {} held-out instances, {} network, "
@@ -571,6 +578,7 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
                      {"episode_return", m.episode_return}, {"final_iou", m.final_iou}, {"goal_rate", m.goal_rate},
                      {"mean_iou", m.mean_iou}, {"policy_loss", m.policy_loss}, {"value_loss", m.value_loss},
                      {"entropy", m.entropy}, {"approx_kl", m.approx_kl}, {"clip_fraction", m.clip_fraction},
+                     {"ppo_updates", m.ppo_updates},
                      {"vtrace_value_loss", m.vtrace_value_loss}, {"vtrace_rho", m.vtrace_rho},
                      {"vtrace_rho_clipped", m.vtrace_rho_clipped}, {"vtrace_target", m.vtrace_target},
                      {"vtrace_updates", m.vtrace_updates}, {"final_rotation_error_deg", m.final_rotation_deg},

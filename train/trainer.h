@@ -38,6 +38,7 @@ struct IterationMetrics {
   double goal_rate = 0;           // share that reached IoU_thr
   double mean_iou = 0;            // mean IoU over all valid steps of the rollout
   double policy_loss = 0, value_loss = 0, entropy = 0, approx_kl = 0, clip_fraction = 0;
+  int ppo_updates = 0;  // minibatch steps taken (fewer than epochs x minibatches after a KL stop)
   double vtrace_value_loss = 0, vtrace_rho = 0, vtrace_rho_clipped = 0, vtrace_target = 0;
   int vtrace_updates = 0;
   double final_rotation_deg = 0, final_proj2d_px = 0;  // of ended episodes; logging only
