@@ -1,5 +1,8 @@
-// Training configurations: TOML over the defaults, round trip, and errors that name the key.
+// Training configurations: TOML over the defaults, round trip, errors that name the key, and the
+// configurations shipped in assets/.
 #include <gtest/gtest.h>
+
+#include <filesystem>
 
 #include "train/config.h"
 
@@ -54,6 +57,18 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   EXPECT_DOUBLE_EQ(back.ppo.lr, 5e-4);
   EXPECT_EQ(back.run.eval_box, BoxSource::kInitial);
   EXPECT_EQ(back.env.observation.target_channel, TargetChannel::kMask);
+}
+
+TEST(TrainConfig, ShippedConfigurationsParse) {
+  // The README's commands use these; a renamed key must not break them silently.
+  const std::filesystem::path assets = POSEFREE_ASSETS_DIR;
+  const TrainConfig ape = load_train_config(assets / "train_lmo_ape.toml");
+  EXPECT_EQ(ape.run.object, 1);
+  EXPECT_EQ(ape.env.observation.target_channel, TargetChannel::kBox);
+  const TrainConfig mask = load_train_config(assets / "train_lmo_ape_mask.toml");
+  EXPECT_EQ(mask.env.observation.target_channel, TargetChannel::kMask);
+  EXPECT_DOUBLE_EQ(mask.ppo.target_kl, 0.02);
+  EXPECT_NO_THROW(load_train_config(assets / "demo_train.toml"));
 }
 
 TEST(TrainConfig, ErrorsNameTheKey) {
