@@ -77,11 +77,11 @@ void run_train(const TrainOptions& o) {
   trainer.train(o.resume, [&](const IterationMetrics& m) {
     // Started after the first iteration, so that the rate and ETA count iterations of this process
     // (not its set-up); the label says which iterations the bar counts.
-    if (!bar && m.iteration < config.run.iterations)
+    // A resumed run whose first iteration is its last gets no bar.
+    if (bar) bar->advance();
+    else if (m.iteration < config.run.iterations)
       bar.emplace(fmt::format("train (iterations {}-{})", m.iteration + 1, config.run.iterations),
                   size_t(config.run.iterations - m.iteration));
-    else if (bar) bar->advance();
-    else bar->advance();
     if (m.evaluated || m.iteration == config.run.iterations) {
       std::fputc('\n', stderr);
       spdlog::info("iteration {}: episode return {:.2f}, final IoU {:.3f}, goal {:.0f}%, {:.0f} samples/s{}",
