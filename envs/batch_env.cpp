@@ -48,6 +48,7 @@ struct BatchEnv::Episode {
   Pose pose;
   MaskStats stats;   // of the current pose in the reward frame (centroid, box in full-image px)
   BoundingBox box;   // the state's box channel
+  std::vector<Pose> single_op;  // this step's pose with only the rotation op, only the translation op
   int steps = 0;
   bool ended = false;  // terminated or truncated by the last step: reset by the next
   uint64_t count = 0;  // episodes started in this slot
@@ -74,6 +75,7 @@ BatchEnv::BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Mesh& 
   terminated_.assign(config.num_envs, 0);
   truncated_.assign(config.num_envs, 0);
   infos_.assign(config.num_envs, {});
+  if (config.single_op_rewards) single_op_rewards_.assign(config.num_envs, {});
 }
 
 BatchEnv::~BatchEnv() = default;
@@ -161,7 +163,7 @@ void BatchEnv::step_impl(std::span<const Action> actions, Update&& update) {
       continue;
     }
     try {
-      e.pose = update(actions[i], e.pose, e.image->K);
+      e.pose = update(actions[i], e);  // the new pose (from e.pose)
     } catch (const std::invalid_argument& error) {
       throw std::invalid_argument(fmt::format("environment: episode {}: {}", i, error.what()));
     }
@@ -174,14 +176,22 @@ void BatchEnv::step_impl(std::span<const Action> actions, Update&& update) {
 }
 
 void BatchEnv::step(std::span<const DiscreteAction> actions) {
-  step_impl(actions, [&](const DiscreteAction& a, const Pose& pose, const Intrinsics& K) {
-    return apply_delta(pose, discrete_delta(a.rotation, a.translation, config_.discrete, K.fx, K.fy));
+  step_impl(actions, [&](const DiscreteAction& a, Episode& e) {
+    const Intrinsics& K = e.image->K;
+    const auto delta = [&](int rotation, int translation) {
+      return discrete_delta(rotation, translation, config_.discrete, K.fx, K.fy);
+    };
+    if (config_.single_op_rewards)
+      e.single_op = {apply_delta(e.pose, delta(a.rotation, 0)), apply_delta(e.pose, delta(0, a.translation))};
+    return apply_delta(e.pose, delta(a.rotation, a.translation));
   });
 }
 
 void BatchEnv::step(std::span<const ContinuousAction> actions) {
-  step_impl(actions, [](const ContinuousAction& a, const Pose& pose, const Intrinsics& K) {
-    return apply_delta(pose, continuous_delta(a.quaternion, a.translation, K.fx, K.fy));
+  if (config_.single_op_rewards)
+    throw std::invalid_argument("environment: single_op_rewards needs discrete actions");
+  step_impl(actions, [](const ContinuousAction& a, Episode& e) {
+    return apply_delta(e.pose, continuous_delta(a.quaternion, a.translation, e.image->K.fx, e.image->K.fy));
   });
 }
 
@@ -198,13 +208,31 @@ void BatchEnv::finish_step(std::span<const int> started) {
       slots.push_back(i);
     }
   }
+  // The single-op poses follow, two per episode that stepped, in slot order.
+  std::vector<uint8_t> is_started(config_.num_envs, 0);
+  for (int i : started) is_started[i] = 1;
+  for (SingleOpRewards& r : single_op_rewards_) r = {};
+  std::vector<int> single_op_slots;
+  for (int i : slots) {
+    std::vector<Pose>& poses = episodes_[i].single_op;
+    if (is_started[i] || poses.empty()) continue;
+    for (const Pose& p : poses) requests.push_back({i, p});
+    single_op_slots.push_back(i);
+  }
   const double render0 = scorer_->render_seconds(), reduce0 = scorer_->reduce_seconds();
   const auto scores = scorer_->score(requests);
   timings_.render += scorer_->render_seconds() - render0;
   timings_.reductions += scorer_->reduce_seconds() - reduce0;
 
-  std::vector<uint8_t> is_started(config_.num_envs, 0);
-  for (int i : started) is_started[i] = 1;
+  for (size_t k = 0; k < single_op_slots.size(); ++k) {  // against the stats before the step
+    const int i = single_op_slots[k];
+    const auto pay = [&](const FrameScore& s) {
+      return float(compute_reward(episodes_[i].stats, s.stats, scorer_->target(i).centroid, config_.reward).total);
+    };
+    single_op_rewards_[i] = {.rotation_only = pay(scores[slots.size() + 2 * k]),
+                             .translation_only = pay(scores[slots.size() + 2 * k + 1])};
+    episodes_[i].single_op.clear();
+  }
   for (size_t k = 0; k < slots.size(); ++k) {
     const int i = slots[k];
     Episode& e = episodes_[i];

@@ -62,6 +62,10 @@ struct EnvConfig {
   RewardConfig reward;
   TargetSource target = TargetSource::kRender;
   BoxSource box = BoxSource::kTarget;  // with TargetChannel::kBox
+  // Discrete steps also score each episode's rotation op alone and its translation op alone
+  // (single_op_rewards()), in the same submission: the per-head baselines of training
+  // (train/config.h, ppo.head_baselines). Twice the reward-frame hypotheses per step.
+  bool single_op_rewards = false;
 };
 
 struct DiscreteAction {
@@ -72,6 +76,13 @@ struct DiscreteAction {
 struct ContinuousAction {
   glm::dvec4 quaternion{1, 0, 0, 0};  // (w, x, y, z), normalised by the update
   glm::dvec3 translation{0.0};        // (du px, dv px, v_z), envs/pose_update.h
+};
+
+// What one episode's last discrete step would have paid with only one of its two ops taken (the
+// other replaced by the no-op), scored against the same pose before the step.
+struct SingleOpRewards {
+  float rotation_only = 0;     // the rotation op alone
+  float translation_only = 0;  // the translation op alone
 };
 
 // What happened to one episode in the last reset() or step().
@@ -120,6 +131,9 @@ class BatchEnv {
   std::span<const uint8_t> terminated() const { return terminated_; }
   std::span<const uint8_t> truncated() const { return truncated_; }
   std::span<const StepInfo> infos() const { return infos_; }
+  // With config.single_op_rewards, after a discrete step: for every episode that stepped (zero
+  // for those that reset). Otherwise empty.
+  std::span<const SingleOpRewards> single_op_rewards() const { return single_op_rewards_; }
   // The current pose of episode i (object-to-camera, mm), its start and its target annotation.
   const Pose& pose(int i) const;
   const EpisodeStart& start(int i) const;
@@ -151,6 +165,7 @@ class BatchEnv {
   std::vector<float> rewards_;
   std::vector<uint8_t> terminated_, truncated_;
   std::vector<StepInfo> infos_;
+  std::vector<SingleOpRewards> single_op_rewards_;
   EnvTimings timings_;
 };
 

@@ -171,6 +171,38 @@ TEST_F(BatchEnvTest, RewardsFollowTheReportedTerms) {
   }
 }
 
+TEST_F(BatchEnvTest, SingleOpRewardsAreWhatEachOpAlonePays) {
+  // The rewards of the rotation op alone and of the translation op alone, scored beside the step,
+  // equal those of stepping other environments from the same starts with only that op.
+  const auto starts = noisy_starts(lmo().annotations(), {}, 21);
+  auto rewards_of = [&](const std::vector<DiscreteAction>& a, bool single_op) {
+    EnvConfig config = small_config(3);
+    config.single_op_rewards = single_op;
+    auto env = std::make_unique<BatchEnv>(ctx(), lmo(), mesh(), EpisodeSource::fixed(starts), config);
+    env->reset();
+    env->step(a);
+    return env;
+  };
+  const std::vector<DiscreteAction> joint{{2, 5}, {10, 0}, {6, 11}};
+  const auto both = rewards_of(joint, true);
+  const auto rotation = rewards_of({{2, 0}, {10, 0}, {6, 0}}, false);
+  const auto translation = rewards_of({{0, 5}, {0, 0}, {0, 11}}, false);
+  const auto plain = rewards_of(joint, false);
+  ASSERT_EQ(both->single_op_rewards().size(), 3u);
+  EXPECT_TRUE(plain->single_op_rewards().empty());
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_FLOAT_EQ(both->single_op_rewards()[i].rotation_only, rotation->rewards()[i]) << i;
+    EXPECT_FLOAT_EQ(both->single_op_rewards()[i].translation_only, translation->rewards()[i]) << i;
+    EXPECT_EQ(both->rewards()[i], plain->rewards()[i]) << i;  // the step itself is unchanged
+  }
+  EXPECT_NE(both->single_op_rewards()[0].rotation_only, both->single_op_rewards()[0].translation_only);
+  // Episode 1's translation op is the no-op: alone it pays what no step pays.
+  const auto still = rewards_of({{0, 0}, {0, 0}, {0, 0}}, false);
+  EXPECT_FLOAT_EQ(both->single_op_rewards()[1].translation_only, still->rewards()[1]);
+  EXPECT_NE(testing::invalid_argument_message([&] { both->step(std::vector<ContinuousAction>(3)); })
+                .find("discrete"), std::string::npos);
+}
+
 TEST_F(BatchEnvTest, ObservationBatchHasOneRowPerEpisode) {
   EnvConfig config = small_config(2);
   BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(lmo().annotations()), config);

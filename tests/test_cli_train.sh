@@ -83,4 +83,10 @@ grep -Eq "target_channel = ['\"]mask" "$out/mask_run/config.toml" || fail "confi
 run "$bin" refine --method policy --checkpoint "$out/mask_run/checkpoint.pt" --dataset "$out/data" \
   --split train --max-poses 3 --steps 3 --out "$out/policy_mask.csv"
 [ "$(wc -l <"$out/policy_mask.csv")" = 4 ] || fail "the mask-channel policy should write 3 estimates"
+# Its state has no box channel, so a box source would be ignored: refused, saying what to do.
+if "$bin" refine --method policy --checkpoint "$out/mask_run/checkpoint.pt" --dataset "$out/data" \
+  --split train --max-poses 3 --steps 3 --box initial --out "$out/policy_mask_box.csv" >"$out/log" 2>&1; then
+  fail "--box initial with a mask-channel checkpoint should be refused"
+fi
+grep -q 'target_channel = "mask".*drop --box' "$out/log" || { cat "$out/log"; fail "the refusal should name the mask channel and say to drop --box"; }
 echo "train, resume and policy refinement: OK"

@@ -59,6 +59,27 @@ TEST(Losses, PpoTermsMatchHandComputedValues) {
   EXPECT_NEAR(n.std().item<float>(), 1.0, 1e-5);
 }
 
+TEST(Losses, PerHeadSurrogatesEachClipTheirOwnRatio) {
+  // One sample; rotation ratio 1.5 with advantage +1, translation ratio 1.1 with advantage +2:
+  //   rotation min(1.5, 1.2) * 1 = 1.2 (clipped); translation min(1.1, 1.1) * 2 = 2.2
+  //   policy = -(1.2 + 2.2) = -3.4; clip fraction 1 of 2 surrogates; approx KL = -ln(1.5 * 1.1)
+  // The joint surrogate of the same action would clip the product 1.65 instead.
+  const Surrogate heads[] = {{torch::tensor({std::log(1.5f)}), torch::zeros({1}), torch::tensor({1.0f})},
+                             {torch::tensor({std::log(1.1f)}), torch::zeros({1}), torch::tensor({2.0f})}};
+  const PpoLoss l = ppo_loss(heads, torch::zeros({1}), torch::zeros({1}), torch::zeros({1}), 0.2, 0.5, 0.001);
+  EXPECT_NEAR(l.policy.item<float>(), -3.4, 1e-5);
+  EXPECT_DOUBLE_EQ(l.clip_fraction, 0.5);
+  EXPECT_NEAR(l.approx_kl, -std::log(1.5 * 1.1), 1e-6);
+  // Gradients reach both heads' log-probabilities (inside the clip range only).
+  auto rotation = torch::tensor({std::log(1.05f)}).requires_grad_(true);
+  auto translation = torch::tensor({std::log(1.1f)}).requires_grad_(true);
+  const Surrogate live[] = {{rotation, torch::zeros({1}), torch::tensor({1.0f})},
+                            {translation, torch::zeros({1}), torch::tensor({2.0f})}};
+  ppo_loss(live, torch::zeros({1}), torch::zeros({1}), torch::zeros({1}), 0.2, 0.5, 0.0).total.backward();
+  EXPECT_NEAR(rotation.grad().item<float>(), -1.05, 1e-5);     // -d(ratio * A)/d log p = -ratio * A
+  EXPECT_NEAR(translation.grad().item<float>(), -2.2, 1e-5);
+}
+
 TEST(Network, HeadsHaveTheDocumentedShapes) {
   const auto states = torch::randint(0, 255, {3, 48, 64, 8}).to(torch::kUInt8);
   for (const char* backbone : {"light", "flownet"}) {
@@ -155,6 +176,23 @@ TEST_F(TrainerTest, KlEarlyStopSkipsTheRestOfTheUpdate) {
   EXPECT_GE(m.ppo_updates, 1);
   EXPECT_LT(m.ppo_updates, 4);
   EXPECT_EQ(m.vtrace_updates, std::max(1, m.ppo_updates / c.vtrace.on_off_ratio));
+}
+
+TEST_F(TrainerTest, HeadBaselinesChangeTheUpdateNotTheRollout) {
+  // Same seeds: the same rollout (the single-op scoring beside each step changes no episode), but
+  // per-head surrogates with their own baselines give a different update.
+  testing::ScratchDir dir("posefree_heads");
+  TrainConfig c = tiny();
+  Trainer joint(ctx(), dataset(), c, dir.path() / "joint");
+  c.ppo.head_baselines = true;
+  Trainer heads(ctx(), dataset(), c, dir.path() / "heads");
+  EXPECT_EQ(joint.parameters(), heads.parameters());
+  const auto a = joint.iterate(), b = heads.iterate();
+  EXPECT_EQ(a.episode_return, b.episode_return);
+  EXPECT_EQ(a.mean_iou, b.mean_iou);
+  EXPECT_NE(joint.parameters(), heads.parameters());
+  EXPECT_TRUE(std::isfinite(b.policy_loss) && std::isfinite(b.value_loss));
+  EXPECT_EQ(b.ppo_updates, 4);
 }
 
 // The smoke test of learning, on real data: LM-O's ape, trained on part of the frames from the

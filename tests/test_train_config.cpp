@@ -40,12 +40,13 @@ TEST(TrainConfig, DefaultsAreThePapersWhereItGivesThem) {
 
 TEST(TrainConfig, FileOverridesAndRoundTrips) {
   const TrainConfig c = parse_train_config(
-      "[ppo]\nlr = 5e-4\nepochs = 2\n[network]\nbackbone = \"flownet\"\n[env]\ntarget = \"mask_visib\"\n"
+      "[ppo]\nlr = 5e-4\nepochs = 2\nhead_baselines = true\n[network]\nbackbone = \"flownet\"\n[env]\ntarget = \"mask_visib\"\n"
       "target_channel = \"mask\"\n"
       "[run]\nseed = 12\neval_box = \"initial\"\n",
       "run.toml");
   EXPECT_DOUBLE_EQ(c.ppo.lr, 5e-4);
   EXPECT_EQ(c.ppo.epochs, 2);
+  EXPECT_TRUE(c.ppo.head_baselines);
   EXPECT_EQ(c.run.eval_box, BoxSource::kInitial);
   EXPECT_EQ(c.network.backbone, "flownet");
   EXPECT_EQ(c.env.target, TargetSource::kMaskVisib);
@@ -56,6 +57,7 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   EXPECT_EQ(back.run.seed, 12u);
   EXPECT_DOUBLE_EQ(back.ppo.lr, 5e-4);
   EXPECT_EQ(back.run.eval_box, BoxSource::kInitial);
+  EXPECT_TRUE(back.ppo.head_baselines);
   EXPECT_EQ(back.env.observation.target_channel, TargetChannel::kMask);
 }
 
@@ -68,6 +70,7 @@ TEST(TrainConfig, ShippedConfigurationsParse) {
   const TrainConfig mask = load_train_config(assets / "train_lmo_ape_mask.toml");
   EXPECT_EQ(mask.env.observation.target_channel, TargetChannel::kMask);
   EXPECT_DOUBLE_EQ(mask.ppo.target_kl, 0.02);
+  EXPECT_TRUE(mask.ppo.head_baselines);
   EXPECT_NO_THROW(load_train_config(assets / "demo_train.toml"));
 }
 
@@ -84,6 +87,8 @@ TEST(TrainConfig, ErrorsNameTheKey) {
   EXPECT_NE(channel.find("env.target_channel"), std::string::npos) << channel;
   EXPECT_NE(channel.find("box or mask"), std::string::npos) << channel;
   EXPECT_NE(error_of("[noise]\ntrain_min_scale = 0\n").find("noise.train_min_scale"), std::string::npos);
+  const std::string heads = error_of("[network]\ndiscrete = false\n[ppo]\nhead_baselines = true\n");
+  EXPECT_NE(heads.find("ppo.head_baselines needs discrete actions"), std::string::npos) << heads;
   EXPECT_THROW(load_train_config("/nonexistent/run.toml"), std::invalid_argument);
 }
 

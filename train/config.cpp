@@ -62,6 +62,7 @@ void for_each_field(Config& c, F&& f) {
   f("ppo", "rollout_steps", c.ppo.rollout_steps);
   f("ppo", "max_grad_norm", c.ppo.max_grad_norm);
   f("ppo", "normalize_advantages", c.ppo.normalize_advantages);
+  f("ppo", "head_baselines", c.ppo.head_baselines);
   f("vtrace", "n_steps", c.vtrace.n_steps);
   f("vtrace", "rho_bar", c.vtrace.rho_bar);
   f("vtrace", "c_bar", c.vtrace.c_bar);
@@ -127,6 +128,8 @@ void validate(const TrainConfig& c) {
   require(c.ppo.gae_lambda >= 0 && c.ppo.gae_lambda <= 1, "ppo.gae_lambda", "must be in [0, 1]");
   require(c.ppo.clip > 0, "ppo.clip", "must be positive");
   require(c.ppo.target_kl >= 0, "ppo.target_kl", "must be >= 0 (0: no early stop)");
+  require(!c.ppo.head_baselines || c.network.discrete, "ppo.head_baselines",
+          "needs discrete actions (network.discrete = true)");
   require(c.ppo.batch > 0 && c.ppo.epochs > 0 && c.ppo.rollout_steps > 0, "ppo.batch/epochs/rollout_steps",
           "must be positive");
   require(c.vtrace.n_steps > 0 && c.vtrace.n_steps <= c.ppo.rollout_steps, "vtrace.n_steps",

@@ -35,6 +35,12 @@ struct PpoConfig {
                                // every episode of a rollout starts fresh and truncation is seen
   double max_grad_norm = 1.0;  // gradient clipping (global L2 norm)
   bool normalize_advantages = true;
+  // Discrete actions: one clipped surrogate per head, each with its own advantage. The rotation
+  // head's is the step's advantage minus what the translation op alone would have paid (and vice
+  // versa), scored by the environment beside the step (EnvConfig::single_op_rewards): a baseline
+  // that does not depend on the head's own action, so the gradient stays unbiased while the other
+  // head's share of the reward stops being noise to it. false: the paper's one joint surrogate.
+  bool head_baselines = false;
 };
 
 struct VtraceConfig {

@@ -2,21 +2,34 @@
 
 namespace posefree {
 
+PpoLoss ppo_loss(std::span<const Surrogate> surrogates, const torch::Tensor& values,
+                 const torch::Tensor& returns, const torch::Tensor& entropy, double clip,
+                 double value_coef, double entropy_coef) {
+  PpoLoss l;
+  l.policy = torch::zeros({});
+  torch::Tensor log_ratio = torch::zeros_like(values), clipped_share = torch::zeros({});
+  for (const Surrogate& s : surrogates) {
+    const auto ratio = torch::exp(s.new_log_prob - s.old_log_prob);
+    const auto clipped = torch::clamp(ratio, 1.0 - clip, 1.0 + clip);
+    l.policy = l.policy - torch::min(ratio * s.advantages, clipped * s.advantages).mean();
+    torch::NoGradGuard no_grad;
+    log_ratio = log_ratio + (s.new_log_prob - s.old_log_prob);
+    clipped_share = clipped_share + ((ratio - 1.0).abs() > clip).to(torch::kFloat32).mean();
+  }
+  l.value = 0.5 * (values - returns).pow(2).mean();
+  l.entropy = entropy.mean();
+  l.total = l.policy + value_coef * l.value - entropy_coef * l.entropy;
+  l.clip_fraction = clipped_share.item<double>() / double(std::max<size_t>(surrogates.size(), 1));
+  l.approx_kl = (-log_ratio).mean().item<double>();
+  return l;
+}
+
 PpoLoss ppo_loss(const torch::Tensor& new_log_prob, const torch::Tensor& old_log_prob,
                  const torch::Tensor& advantages, const torch::Tensor& values,
                  const torch::Tensor& returns, const torch::Tensor& entropy, double clip,
                  double value_coef, double entropy_coef) {
-  PpoLoss l;
-  const auto ratio = torch::exp(new_log_prob - old_log_prob);
-  const auto clipped = torch::clamp(ratio, 1.0 - clip, 1.0 + clip);
-  l.policy = -torch::min(ratio * advantages, clipped * advantages).mean();
-  l.value = 0.5 * (values - returns).pow(2).mean();
-  l.entropy = entropy.mean();
-  l.total = l.policy + value_coef * l.value - entropy_coef * l.entropy;
-  torch::NoGradGuard no_grad;
-  l.clip_fraction = ((ratio - 1.0).abs() > clip).to(torch::kFloat32).mean().item<double>();
-  l.approx_kl = (old_log_prob - new_log_prob).mean().item<double>();
-  return l;
+  const Surrogate joint{new_log_prob, old_log_prob, advantages};
+  return ppo_loss({&joint, 1}, values, returns, entropy, clip, value_coef, entropy_coef);
 }
 
 torch::Tensor normalize_advantages(const torch::Tensor& a) {

@@ -2,12 +2,14 @@
 // value loss of the off-policy V-trace updates. LibTorch: include only from train/*.cpp.
 #pragma once
 
+#include <span>
+
 #include <torch/torch.h>
 
 namespace posefree {
 
 struct PpoLoss {
-  torch::Tensor policy;   // -mean(min(ratio A, clip(ratio, 1 - eps, 1 + eps) A))
+  torch::Tensor policy;   // -mean(min(ratio A, clip(ratio, 1 - eps, 1 + eps) A)), summed over surrogates
   torch::Tensor value;    // 0.5 mean((V - R)^2)
   torch::Tensor entropy;  // mean H
   torch::Tensor total;    // policy + value_coef value - entropy_coef entropy
@@ -15,7 +17,19 @@ struct PpoLoss {
   double approx_kl = 0;      // mean(old log p - new log p)
 };
 
-// All tensors [N]; `advantages` already normalised if wanted.
+// One clipped surrogate: the log-probabilities of a (part of the) action under the new and the
+// rollout's policy, and its advantages (already normalised if wanted). All [N].
+struct Surrogate {
+  torch::Tensor new_log_prob, old_log_prob, advantages;
+};
+
+// The policy term sums the surrogates' (one for the joint action, or one per head, each with its
+// own ratio and advantage); clip_fraction is over samples and surrogates, approx_kl that of the
+// whole action (the surrogates' log-probabilities summed). Other tensors [N].
+PpoLoss ppo_loss(std::span<const Surrogate> surrogates, const torch::Tensor& values,
+                 const torch::Tensor& returns, const torch::Tensor& entropy, double clip,
+                 double value_coef, double entropy_coef);
+// The paper's one joint surrogate.
 PpoLoss ppo_loss(const torch::Tensor& new_log_prob, const torch::Tensor& old_log_prob,
                  const torch::Tensor& advantages, const torch::Tensor& values,
                  const torch::Tensor& returns, const torch::Tensor& entropy, double clip,

@@ -46,7 +46,7 @@ struct ActionSample {
   torch::Tensor log_prob;  // [N]
 };
 
-// Sum over both heads of log softmax(logits)[index].
+// One head's log-probability per row: log softmax(logits)[index].
 torch::Tensor categorical_log_prob(const torch::Tensor& logits, const torch::Tensor& index);
 // -sum p log p per row.
 torch::Tensor categorical_entropy(const torch::Tensor& logits);

@@ -54,6 +54,10 @@ struct Rollout {
   torch::Tensor states, actions, log_probs;
   std::vector<float> rewards, values, advantages, returns;
   std::vector<uint8_t> terminated, truncated, valid;
+  // With ppo.head_baselines: the rotation head's share of log_probs, and what each op alone
+  // would have paid (BatchEnv::single_op_rewards()).
+  torch::Tensor rotation_log_probs;
+  std::vector<float> rotation_only, translation_only;
 };
 
 // The greedy policy over fixed starts: final poses and IoUs (initial and final).
@@ -173,6 +177,12 @@ void Trainer::Impl::rollout(Rollout& r, IterationMetrics& m) {
   r.actions = discrete ? torch::empty({T, B, 2}, torch::kInt64) : torch::empty({T, B, 7});
   r.log_probs = torch::empty({T, B});
   r.rewards.assign(size_t(T) * B, 0.f);
+  const bool head_baselines = config.ppo.head_baselines;
+  if (head_baselines) {
+    r.rotation_log_probs = torch::empty({T, B});
+    r.rotation_only.assign(size_t(T) * B, 0.f);
+    r.translation_only.assign(size_t(T) * B, 0.f);
+  }
   r.values.assign(size_t(T + 1) * B, 0.f);
   r.terminated.assign(size_t(T) * B, 0);
   r.truncated.assign(size_t(T) * B, 0);
@@ -200,6 +210,7 @@ void Trainer::Impl::rollout(Rollout& r, IterationMetrics& m) {
         const ActionSample s = sample_actions(out, net->log_std, discrete, false, generator);
         r.actions[t].copy_(s.actions);
         r.log_probs[t].copy_(s.log_prob);
+        if (head_baselines) r.rotation_log_probs[t].copy_(categorical_log_prob(out.rotation, s.actions.select(1, 0)));
         actions = s.actions;
       }
     }
@@ -218,6 +229,10 @@ void Trainer::Impl::rollout(Rollout& r, IterationMetrics& m) {
       r.terminated[k] = env->terminated()[b];
       r.truncated[k] = env->truncated()[b];
       if (!r.valid[k]) continue;
+      if (head_baselines) {
+        r.rotation_only[k] = env->single_op_rewards()[b].rotation_only;
+        r.translation_only[k] = env->single_op_rewards()[b].translation_only;
+      }
       ++samples;
       ++timings.rollout_samples;
       returns[b] += r.rewards[k];
@@ -258,7 +273,16 @@ void Trainer::Impl::ppo_update(Rollout& r, IterationMetrics& m, int& updates) {
   const auto old_log_probs = r.log_probs.reshape({-1});
   const auto advantages = torch::from_blob(r.advantages.data(), {int64_t(T) * B});
   const auto returns = torch::from_blob(r.returns.data(), {int64_t(T) * B});
+  torch::Tensor old_rotation_log_probs, rotation_only, translation_only;
+  if (config.ppo.head_baselines) {
+    old_rotation_log_probs = r.rotation_log_probs.reshape({-1});
+    rotation_only = torch::from_blob(r.rotation_only.data(), {int64_t(T) * B});
+    translation_only = torch::from_blob(r.translation_only.data(), {int64_t(T) * B});
+  }
   const auto valid_index = torch::tensor(valid, torch::kInt64);
+  const auto normalized = [&](const torch::Tensor& adv) {
+    return config.ppo.normalize_advantages ? normalize_advantages(adv) : adv;
+  };
   const auto t0 = Clock::now();
   bool stop = false;
   for (int epoch = 0; epoch < config.ppo.epochs && !stop; ++epoch) {
@@ -266,12 +290,21 @@ void Trainer::Impl::ppo_update(Rollout& r, IterationMetrics& m, int& updates) {
     for (int64_t first = 0; first < order.size(0); first += config.ppo.batch) {
       const auto idx = order.narrow(0, first, std::min<int64_t>(config.ppo.batch, order.size(0) - first));
       const PolicyOutput out = forward(states.index_select(0, idx));
-      auto adv = advantages.index_select(0, idx);
-      if (config.ppo.normalize_advantages) adv = normalize_advantages(adv);
+      const auto adv = advantages.index_select(0, idx);
       const auto a = actions.index_select(0, idx);
-      const PpoLoss loss = ppo_loss(log_prob(out, net->log_std, config.network.discrete, a),
-                                    old_log_probs.index_select(0, idx), adv, out.value,
-                                    returns.index_select(0, idx),
+      const auto old_lp = old_log_probs.index_select(0, idx);
+      std::vector<Surrogate> surrogates;
+      if (config.ppo.head_baselines) {
+        // Each head's baseline is what the step would have paid had that head taken the no-op.
+        const auto old_rotation = old_rotation_log_probs.index_select(0, idx);
+        surrogates.push_back({categorical_log_prob(out.rotation, a.select(1, 0)), old_rotation,
+                              normalized(adv - translation_only.index_select(0, idx))});
+        surrogates.push_back({categorical_log_prob(out.translation, a.select(1, 1)), old_lp - old_rotation,
+                              normalized(adv - rotation_only.index_select(0, idx))});
+      } else {
+        surrogates.push_back({log_prob(out, net->log_std, config.network.discrete, a), old_lp, normalized(adv)});
+      }
+      const PpoLoss loss = ppo_loss(surrogates, out.value, returns.index_select(0, idx),
                                     entropy(out, net->log_std, config.network.discrete), config.ppo.clip,
                                     config.ppo.value_coef, config.ppo.entropy_coef);
       // The KL is measured before this minibatch's step: the policy has moved far enough.
@@ -485,7 +518,9 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
   const Mesh full = load_mesh(object.model);
   s.mesh = make_lod(ctx, full, "auto", std::max(config.env.frame.width, config.env.frame.height)).mesh;
   s.model = std::make_unique<ModelPoints>(ModelPoints::of(object));
-  s.env = std::make_unique<BatchEnv>(ctx, dataset, s.mesh, EpisodeSource::noisy_ground_truth(s.train_set, config.noise, config.train_noise_min_scale), config.env);
+  EnvConfig env_config = config.env;
+  env_config.single_op_rewards = config.ppo.head_baselines;
+  s.env = std::make_unique<BatchEnv>(ctx, dataset, s.mesh, EpisodeSource::noisy_ground_truth(s.train_set, config.noise, config.train_noise_min_scale), env_config);
   s.net = PolicyNet(config.network, config.env.observation.width, config.env.observation.height);
   s.optimizer = std::make_unique<torch::optim::Adam>(s.net->parameters(), torch::optim::AdamOptions(config.ppo.lr));
   spdlog::info("training object {} ({} triangles drawn): {} training and {} held-out instances, {} network, "
@@ -609,6 +644,11 @@ std::vector<SearchResult> refine_with_policy(vulkan::Context& ctx, const BopData
   archive.read("config", text);
   TrainConfig config = parse_train_config(text.toStringRef(), checkpoint.string() + " (its config)");
   config.env.target = target;
+  // A mask-channel state has no box in it, so a box source asked for would be silently ignored.
+  if (config.env.observation.target_channel == TargetChannel::kMask && box == BoxSource::kInitial)
+    throw std::invalid_argument("checkpoint " + checkpoint.string() +
+                                " was trained with target_channel = \"mask\": its state shows the target mask, "
+                                "not a box, so box source 'initial' does not apply (drop --box)");
   torch::set_num_threads(config.run.threads);
   PolicyNet net(config.network, config.env.observation.width, config.env.observation.height);
   archive.read("model", model);

@@ -88,7 +88,8 @@ class Trainer {
 // Refines `starts` (one object) with the greedy policy of a checkpoint for `steps` steps (fewer
 // when an episode reaches IoU_thr against its `target` mask); the same result shape as the
 // search refiner (iou = final IoU in the reward frame). The state's box channel comes from `box`:
-// the target mask's box (a 2D detection) or the initial pose's (the paper's test time).
+// the target mask's box (a 2D detection) or the initial pose's (the paper's test time); a
+// checkpoint trained with the mask target channel refuses kInitial (its state has no box).
 std::vector<SearchResult> refine_with_policy(vulkan::Context& ctx, const BopDataset& dataset,
                                              std::span<const EpisodeStart> starts,
                                              const std::filesystem::path& checkpoint, int steps,
