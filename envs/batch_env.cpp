@@ -118,6 +118,7 @@ void BatchEnv::begin_episodes(std::span<const int> slots) {
     e.start = source_.next(e.rng);
     e.steps = 0;
     e.ended = false;
+    e.single_op.clear();
     if (!e.start) continue;
     const BopAnnotation& a = *e.start->annotation;
     e.image = dataset_.find_image(a.scene_id, a.im_id);
@@ -208,15 +209,13 @@ void BatchEnv::finish_step(std::span<const int> started) {
       slots.push_back(i);
     }
   }
-  // The single-op poses follow, two per episode that stepped, in slot order.
-  std::vector<uint8_t> is_started(config_.num_envs, 0);
-  for (int i : started) is_started[i] = 1;
+  // The single-op poses follow, two per episode that stepped (set by step(), cleared when an
+  // episode begins), in slot order.
   for (SingleOpRewards& r : single_op_rewards_) r = {};
   std::vector<int> single_op_slots;
   for (int i : slots) {
-    std::vector<Pose>& poses = episodes_[i].single_op;
-    if (is_started[i] || poses.empty()) continue;
-    for (const Pose& p : poses) requests.push_back({i, p});
+    if (episodes_[i].single_op.empty()) continue;
+    for (const Pose& p : episodes_[i].single_op) requests.push_back({i, p});
     single_op_slots.push_back(i);
   }
   const double render0 = scorer_->render_seconds(), reduce0 = scorer_->reduce_seconds();
@@ -233,6 +232,8 @@ void BatchEnv::finish_step(std::span<const int> started) {
                              .translation_only = pay(scores[slots.size() + 2 * k + 1])};
     episodes_[i].single_op.clear();
   }
+  std::vector<uint8_t> is_started(config_.num_envs, 0);
+  for (int i : started) is_started[i] = 1;
   for (size_t k = 0; k < slots.size(); ++k) {
     const int i = slots[k];
     Episode& e = episodes_[i];

@@ -87,6 +87,9 @@ RendererOptions renderer_options(const vulkan::Context& ctx, const ObservationCo
 }
 
 bool finite_positive(double v) { return std::isfinite(v) && v > 0; }
+bool finite_positive(const Window& w) {
+  return std::isfinite(w.x) && std::isfinite(w.y) && finite_positive(w.width) && finite_positive(w.height);
+}
 
 }  // namespace
 
@@ -209,15 +212,11 @@ void ObservationRenderer::validate(std::span<const StateRequest> requests) const
     seen[r.slot] = true;
     if (!is_valid_pose(r.pose))
       throw std::invalid_argument(which + ": invalid pose (non-finite values or R not a rotation)");
-    const Window& w = r.window;
-    if (!(std::isfinite(w.x) && std::isfinite(w.y) && finite_positive(w.width) &&
-          finite_positive(w.height)))
+    if (!finite_positive(r.window))
       throw std::invalid_argument(which + ": window is not finite and positive");
     if (r.box.width < 0 || r.box.height < 0)
       throw std::invalid_argument(which + ": box of negative size");
-    const Window& f = r.frame;
-    if (config_.target_channel == TargetChannel::kMask &&
-        !(std::isfinite(f.x) && std::isfinite(f.y) && finite_positive(f.width) && finite_positive(f.height)))
+    if (config_.target_channel == TargetChannel::kMask && !finite_positive(r.frame))
       throw std::invalid_argument(which + ": target frame is not finite and positive");
   }
 }
