@@ -1,4 +1,5 @@
 add_library(posefree_engine
+  atomic_file.cpp
   geometry.cpp
   mask_stats.cpp
   mesh.cpp
@@ -11,7 +12,7 @@ add_library(posefree_engine
   vk/gpu_timer.cpp
   shader_library.cpp
   atlas.cpp
-  gpu_mesh.cpp
+  gpu_mesh_table.cpp
   batch_renderer.cpp
   target_masks.cpp
   mask_reducer.cpp

@@ -65,7 +65,7 @@ gpu::HypothesisGpu to_gpu(const Hypothesis& h, glm::ivec2 tile) {
   g.pose_row1 = glm::vec4(R[0][1], R[1][1], R[2][1], h.pose.t.y);
   g.pose_row2 = glm::vec4(R[0][2], R[1][2], R[2][2], h.pose.t.z);
   g.intrinsics = glm::vec4(h.K.fx, h.K.fy, h.K.cx, h.K.cy);
-  g.tile = glm::ivec4(tile.x, tile.y, 0, h.target);
+  g.tile = glm::ivec4(tile.x, tile.y, h.mesh, h.target);
   return g;
 }
 
@@ -153,14 +153,15 @@ BatchRenderer::BatchRenderer(vulkan::Context& ctx, const RendererOptions& option
 
 void BatchRenderer::create_compute_rasterizer(vulkan::Context& ctx) {
   const auto storage = [](int n) { return std::vector<DT>(n, DT::eStorageBuffer); };
-  transform_ = vulkan::ComputeKernel(ctx, shaders::transform_vertices_comp(), storage(3),
+  transform_ = vulkan::ComputeKernel(ctx, shaders::transform_vertices_comp(), storage(4),
                                      sizeof(gpu::RasterPush));
-  raster_ = vulkan::ComputeKernel(ctx, shaders::raster_triangles_comp(), storage(4),
+  raster_ = vulkan::ComputeKernel(ctx, shaders::raster_triangles_comp(), storage(6),
                                   sizeof(gpu::RasterPush));
-  clip_ = vulkan::ComputeKernel(ctx, shaders::clip_triangles_comp(), storage(5),
+  clip_ = vulkan::ComputeKernel(ctx, shaders::clip_triangles_comp(), storage(6),
                                 sizeof(gpu::RasterPush));
   transform_.descriptors().write_buffer(0, hypotheses_);
   raster_.descriptors().write_buffer(1, visibility_);
+  raster_.descriptors().write_buffer(4, hypotheses_);
   clip_.descriptors().write_buffer(0, hypotheses_);
   clip_.descriptors().write_buffer(3, visibility_);
 }
@@ -200,7 +201,7 @@ void BatchRenderer::create_pipeline_rasterizer(vulkan::Context& ctx) {
   pipeline_ = make_raster_pipeline(ctx, *layout_, layered);
 }
 
-void BatchRenderer::write_hypotheses(std::span<const Hypothesis> hypotheses) {
+void BatchRenderer::write_hypotheses(const GpuMeshTable& meshes, std::span<const Hypothesis> hypotheses) {
   if (hypotheses.empty()) throw std::invalid_argument("render: the batch is empty");
   if (int(hypotheses.size()) > options_.max_batch)
     throw std::invalid_argument("render: batch of " + std::to_string(hypotheses.size()) +
@@ -208,6 +209,8 @@ void BatchRenderer::write_hypotheses(std::span<const Hypothesis> hypotheses) {
                                 std::to_string(options_.max_batch));
   auto out = hypotheses_.mapped<gpu::HypothesisGpu>();
   int max_target = -1;
+  batch_meshes_.clear();
+  batch_vertices_ = batch_triangles_ = 0;
   for (size_t i = 0; i < hypotheses.size(); ++i) {
     const Hypothesis& h = hypotheses[i];
     const std::string which = "render: hypothesis " + std::to_string(i);
@@ -219,6 +222,14 @@ void BatchRenderer::write_hypotheses(std::span<const Hypothesis> hypotheses) {
     if (h.target < -1)
       throw std::invalid_argument(which + " has target index " + std::to_string(h.target) + " (use -1 for none)");
     max_target = std::max(max_target, h.target);
+    if (h.mesh < 0 || size_t(h.mesh) >= meshes.size())
+      throw std::invalid_argument(which + " names mesh " + std::to_string(h.mesh) + " but the mesh table '" +
+                                  meshes.name() + "' holds " + std::to_string(meshes.size()) +
+                                  (meshes.size() == 1 ? " mesh" : " meshes") + " (valid: 0 to " +
+                                  std::to_string(meshes.size() - 1) + ")");
+    batch_meshes_.push_back(h.mesh);
+    batch_vertices_ = std::max(batch_vertices_, uint32_t(meshes.vertex_count(h.mesh)));
+    batch_triangles_ = std::max(batch_triangles_, uint32_t(meshes.triangle_count(h.mesh)));
     if (!std::isfinite(float(h.pose.t.x)) || !std::isfinite(float(h.pose.t.y)) ||
         !std::isfinite(float(h.pose.t.z)) || !std::isfinite(float(h.K.fx)) ||
         !std::isfinite(float(h.K.fy)) || !std::isfinite(float(h.K.cx)) || !std::isfinite(float(h.K.cy)))
@@ -232,7 +243,7 @@ void BatchRenderer::write_hypotheses(std::span<const Hypothesis> hypotheses) {
   max_target_ = max_target;
 }
 
-void BatchRenderer::record(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh,
+void BatchRenderer::record(const vk::raii::CommandBuffer& cmd, const GpuMeshTable& meshes,
                            std::span<const Hypothesis> hypotheses) {
   // The hypotheses live in one host-visible buffer that the submission reads when it runs, so a
   // second record() before that submission completes would overwrite the first batch.
@@ -240,28 +251,29 @@ void BatchRenderer::record(const vk::raii::CommandBuffer& cmd, const GpuMesh& me
     throw std::logic_error("render: record() called twice for one submission; submit the first "
                            "batch (or use a larger max_batch) before recording another");
   recorded_in_submission_ = ctx_->submission_count();
-  write_hypotheses(hypotheses);
-  last_mesh_ = &mesh;
+  write_hypotheses(meshes, hypotheses);
+  last_mesh_ = &meshes;
   // Earlier passes may still read the buffer; then it is cleared to "empty".
   vulkan::memory_barrier(cmd, S::eComputeShader | S::eCopy, A::eShaderStorageRead | A::eTransferRead,
                          S::eAllTransfer, A::eTransferWrite);
   cmd.fillBuffer(visibility_.handle(), 0,
                  vk::DeviceSize(batch_size_) * options_.width * options_.height * sizeof(uint64_t), 0);
   if (options_.rasterizer == Rasterizer::kCompute)
-    record_compute(cmd, mesh);
+    record_compute(cmd, meshes);
   else
-    record_pipeline(cmd, mesh);
+    record_pipeline(cmd, meshes);
 }
 
-int BatchRenderer::hypotheses_per_pass(const GpuMesh& mesh) {
+int BatchRenderer::hypotheses_per_pass(const GpuMeshTable& meshes) {
   // Per hypothesis: its projected vertices, and room for every triangle in the clip list (the
-  // worst case, an object across the near plane at close range, must not drop triangles).
-  const vk::DeviceSize vertex_bytes = mesh.vertex_count() * sizeof(gpu::ScreenVertexGpu);
-  const vk::DeviceSize clip_bytes = mesh.triangle_count() * 2 * sizeof(uint32_t);
+  // worst case, an object across the near plane at close range, must not drop triangles), as
+  // for the largest mesh of the batch.
+  const vk::DeviceSize vertex_bytes = vk::DeviceSize(batch_vertices_) * sizeof(gpu::ScreenVertexGpu);
+  const vk::DeviceSize clip_bytes = vk::DeviceSize(batch_triangles_) * 2 * sizeof(uint32_t);
   const vk::DeviceSize budget =
       std::min<vk::DeviceSize>(kScratchBudget, ctx_->limits().maxStorageBufferRange - 16);
   // The clip pass runs one workgroup per 64 listed triangles, at most maxComputeWorkGroupCount[0].
-  const vk::DeviceSize clip_groups_per_hypothesis = (mesh.triangle_count() + 63) / 64;
+  const vk::DeviceSize clip_groups_per_hypothesis = (batch_triangles_ + 63) / 64;
   const vk::DeviceSize max_by_groups =
       std::max<vk::DeviceSize>(1, ctx_->limits().maxComputeWorkGroupCount[0] / clip_groups_per_hypothesis);
   const int per_pass = int(std::clamp<vk::DeviceSize>(
@@ -282,20 +294,24 @@ int BatchRenderer::hypotheses_per_pass(const GpuMesh& mesh) {
     raster_.descriptors().write_buffer(3, clip_list_);
     clip_.descriptors().write_buffer(4, clip_list_);
   }
-  if (bound_mesh_id_ != mesh.id()) {
-    transform_.descriptors().write_buffer(1, mesh.positions());
-    raster_.descriptors().write_buffer(0, mesh.indices());
-    clip_.descriptors().write_buffer(1, mesh.positions());
-    clip_.descriptors().write_buffer(2, mesh.indices());
-    bound_mesh_id_ = mesh.id();
+  if (bound_mesh_id_ != meshes.id()) {
+    transform_.descriptors().write_buffer(1, meshes.positions());
+    transform_.descriptors().write_buffer(3, meshes.mesh_entries());
+    raster_.descriptors().write_buffer(0, meshes.indices());
+    raster_.descriptors().write_buffer(5, meshes.mesh_entries());
+    clip_.descriptors().write_buffer(1, meshes.positions());
+    clip_.descriptors().write_buffer(2, meshes.indices());
+    clip_.descriptors().write_buffer(5, meshes.mesh_entries());
+    bound_mesh_id_ = meshes.id();
   }
   return per_pass;
 }
 
-void BatchRenderer::record_compute(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh) {
-  const int per_pass = hypotheses_per_pass(mesh);
-  const uint32_t vertices = uint32_t(mesh.vertex_count());
-  const uint32_t triangles = uint32_t(mesh.triangle_count());
+void BatchRenderer::record_compute(const vk::raii::CommandBuffer& cmd, const GpuMeshTable& meshes) {
+  const int per_pass = hypotheses_per_pass(meshes);
+  // One set of dispatches whatever the mix: over the largest mesh of the batch.
+  const uint32_t vertices = batch_vertices_;
+  const uint32_t triangles = batch_triangles_;
   vulkan::memory_barrier(cmd, S::eAllTransfer, A::eTransferWrite, S::eComputeShader,
                          A::eShaderStorageRead | A::eShaderStorageWrite);
   for (int first = 0; first < batch_size_; first += per_pass) {
@@ -324,7 +340,7 @@ void BatchRenderer::record_compute(const vk::raii::CommandBuffer& cmd, const Gpu
                          A::eShaderStorageRead | A::eTransferRead);
 }
 
-void BatchRenderer::record_pipeline(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh) {
+void BatchRenderer::record_pipeline(const vk::raii::CommandBuffer& cmd, const GpuMeshTable& meshes) {
   vulkan::memory_barrier(cmd, S::eAllTransfer, A::eTransferWrite, S::eFragmentShader,
                          A::eShaderStorageRead | A::eShaderStorageWrite);
   const bool layered = options_.rasterizer == Rasterizer::kPipelineLayers;
@@ -339,13 +355,21 @@ void BatchRenderer::record_pipeline(const vk::raii::CommandBuffer& cmd, const Gp
   cmd.bindPipeline(vk::PipelineBindPoint::eGraphics, *pipeline_);
   cmd.bindDescriptorSets(vk::PipelineBindPoint::eGraphics, *layout_, 0, descriptors_.set(), {});
   const gpu::RasterPush push{glm::ivec4(options_.width, options_.height, atlas_.width(), atlas_.height()),
-                             glm::ivec4(int(mesh.triangle_count()), batch_size_, 0, 0),
+                             glm::ivec4(int(batch_triangles_), batch_size_, 0, int(batch_vertices_)),
                              glm::vec4(options_.near_mm, 0, 0, 0)};
   cmd.pushConstants<gpu::RasterPush>(
       *layout_, vk::ShaderStageFlagBits::eVertex | vk::ShaderStageFlagBits::eFragment, 0, push);
-  cmd.bindVertexBuffers(0, mesh.positions().handle(), vk::DeviceSize(0));
-  cmd.bindIndexBuffer(mesh.indices().handle(), 0, vk::IndexType::eUint32);
-  cmd.drawIndexed(mesh.index_count(), uint32_t(batch_size_), 0, 0, 0);
+  cmd.bindVertexBuffers(0, meshes.positions().handle(), vk::DeviceSize(0));
+  cmd.bindIndexBuffer(meshes.indices().handle(), 0, vk::IndexType::eUint32);
+  // One instanced draw per run of consecutive hypotheses with the same mesh; firstInstance keeps
+  // gl_InstanceIndex the hypothesis' index in the batch.
+  for (int first = 0, end = 0; first < batch_size_; first = end) {
+    end = first + 1;
+    while (end < batch_size_ && batch_meshes_[end] == batch_meshes_[first]) ++end;
+    const gpu::MeshEntryGpu& m = meshes.entry(batch_meshes_[first]);
+    cmd.drawIndexed(3 * m.triangle_count, uint32_t(end - first), m.first_index,
+                    int32_t(m.first_vertex), uint32_t(first));
+  }
   cmd.endRendering();
   vulkan::memory_barrier(cmd, S::eFragmentShader, A::eShaderStorageWrite, S::eComputeShader | S::eCopy,
                          A::eShaderStorageRead | A::eTransferRead);

@@ -17,6 +17,7 @@
 #include <array>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 #include <utility>
 
 namespace posefree {
@@ -265,11 +266,7 @@ void depth_to_camera_z(float* depth, size_t n, double near) {
     if (depth[k] > 0) depth[k] = float(near / double(depth[k]));
 }
 
-void validate(const Mesh& mesh, int width, int height, const CpuRasterOptions& options) {
-  if (width <= 0 || height <= 0 || width > kMaxRasterSide || height > kMaxRasterSide)
-    throw std::invalid_argument("cpu_rasterize: raster size must be in [1, 65536]");
-  if (!(options.near_mm > 0) || !std::isfinite(options.near_mm))
-    throw std::invalid_argument("cpu_rasterize: near plane must be positive and finite");
+void validate(const Mesh& mesh) {
   if (mesh.indices.size() % 3 != 0)
     throw std::invalid_argument("cpu_rasterize: mesh '" + mesh.name +
                                 "' index count is not a multiple of 3");
@@ -279,11 +276,31 @@ void validate(const Mesh& mesh, int width, int height, const CpuRasterOptions& o
                                   "' has a vertex index out of range");
 }
 
+void validate(std::span<const Mesh> meshes, std::span<const Hypothesis> hypotheses, int width,
+              int height, const CpuRasterOptions& options) {
+  if (width <= 0 || height <= 0 || width > kMaxRasterSide || height > kMaxRasterSide)
+    throw std::invalid_argument("cpu_rasterize: raster size must be in [1, 65536]");
+  if (!(options.near_mm > 0) || !std::isfinite(options.near_mm))
+    throw std::invalid_argument("cpu_rasterize: near plane must be positive and finite");
+  if (meshes.empty()) throw std::invalid_argument("cpu_rasterize: no meshes");
+  for (const Mesh& mesh : meshes) validate(mesh);
+  for (size_t i = 0; i < hypotheses.size(); ++i)
+    if (hypotheses[i].mesh < 0 || size_t(hypotheses[i].mesh) >= meshes.size())
+      throw std::invalid_argument("cpu_rasterize: hypothesis " + std::to_string(i) + " names mesh " +
+                                  std::to_string(hypotheses[i].mesh) + " of " +
+                                  std::to_string(meshes.size()));
+}
+
 }  // namespace
 
 CpuRasterOutput cpu_rasterize(const Mesh& mesh, std::span<const Hypothesis> hypotheses, int width,
                               int height, const CpuRasterOptions& options) {
-  validate(mesh, width, height, options);
+  return cpu_rasterize(std::span<const Mesh>(&mesh, 1), hypotheses, width, height, options);
+}
+
+CpuRasterOutput cpu_rasterize(std::span<const Mesh> meshes, std::span<const Hypothesis> hypotheses,
+                              int width, int height, const CpuRasterOptions& options) {
+  validate(meshes, hypotheses, width, height, options);
   CpuRasterOutput out;
   out.width = width;
   out.height = height;
@@ -296,11 +313,14 @@ CpuRasterOutput cpu_rasterize(const Mesh& mesh, std::span<const Hypothesis> hypo
   const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
 #pragma omp parallel num_threads(threads)
   {
-    Scratch scratch(mesh.positions.size());
+    size_t vertices = 0;
+    for (const Mesh& mesh : meshes) vertices = std::max(vertices, mesh.positions.size());
+    Scratch scratch(vertices);
 #pragma omp for schedule(dynamic)
     for (int i = 0; i < out.count; ++i) {
       const Raster r{width, height, out.mask.data() + size_t(i) * pixels,
                      options.depth ? out.depth.data() + size_t(i) * pixels : nullptr};
+      const Mesh& mesh = meshes[size_t(hypotheses[i].mesh)];
       if (options.depth) {
         rasterize_one<true>(mesh, hypotheses[i], near, scratch, r);
         depth_to_camera_z(r.depth, pixels, near);

@@ -43,8 +43,14 @@ struct CpuRasterOutput {
   }
 };
 
-// Rasterises `mesh` once per hypothesis (each with its own pose and intrinsics) into
-// width x height images, in parallel over hypotheses.
+// Rasterises each hypothesis' mesh (meshes[hypothesis.mesh]) once per hypothesis, each with its
+// own pose and intrinsics, into width x height images, in parallel over hypotheses: the reference
+// for a batch drawn from a GPU mesh table (engine/gpu_mesh_table.h). Throws std::invalid_argument
+// for an empty mesh list, a bad mesh, or a hypothesis naming no mesh of the list.
+CpuRasterOutput cpu_rasterize(std::span<const Mesh> meshes, std::span<const Hypothesis> hypotheses,
+                              int width, int height, const CpuRasterOptions& options = {});
+
+// The same with one mesh (every hypothesis' mesh index must be 0).
 CpuRasterOutput cpu_rasterize(const Mesh& mesh, std::span<const Hypothesis> hypotheses, int width,
                               int height, const CpuRasterOptions& options = {});
 

@@ -67,11 +67,13 @@ glm::dvec2 project(const Intrinsics& K, const glm::dvec3& p_cam);
 inline constexpr float kDefaultNearMm = 10.0f;
 
 // One pose hypothesis as the renderers consume it: the pose and the intrinsics of the raster
-// it is drawn into (already including any crop window).
+// it is drawn into (already including any crop window), and which mesh of the renderer's mesh
+// table (engine/gpu_mesh_table.h) or of the CPU reference's mesh list it poses.
 struct Hypothesis {
   Pose pose;
   Intrinsics K;
   int target = -1;  // index of the target mask this hypothesis is compared against; -1: none
+  int mesh = 0;     // index of its mesh in the table; 0 for a one-mesh table
 };
 
 }  // namespace posefree

@@ -21,7 +21,7 @@ vulkan::Buffer output_buffer(vulkan::Context& ctx, vk::DeviceSize bytes, const s
 // Bindings of shaders/export_images.comp.
 enum Binding : uint32_t {
   kVisibility, kHypotheses, kMaskOut, kDepthOut, kColorOut,
-  kPositions, kNormals, kColors, kTexcoords, kIndices, kTexture, kBindingCount
+  kPositions, kNormals, kColors, kTexcoords, kIndices, kTexture, kMeshEntries, kBindingCount
 };
 
 vulkan::ComputeKernel make_kernel(vulkan::Context& ctx) {
@@ -73,26 +73,38 @@ void ImageExporter::bind_common(vulkan::Context& ctx) {
   d.write_buffer(kHypotheses, renderer_.hypotheses());
 }
 
-void ImageExporter::record(const vk::raii::CommandBuffer& cmd, int first_slot) {
-  const GpuMesh* mesh = renderer_.last_mesh();
-  if (!mesh) throw std::logic_error("image export: nothing has been rendered yet");
+void ImageExporter::record(const vk::raii::CommandBuffer& cmd, int first_slot,
+                           const ExportLighting& lighting) {
+  record_range(cmd, 0, renderer_.batch_size(), lighting, first_slot);
+}
+
+void ImageExporter::record_range(const vk::raii::CommandBuffer& cmd, int first, int count,
+                                 const ExportLighting& lighting, int first_slot) {
+  const GpuMeshTable* meshes = renderer_.last_mesh();
+  if (!meshes) throw std::logic_error("image export: nothing has been rendered yet");
   // Safe to rebind: every submission is waited for before the next is recorded.
-  if (bound_mesh_id_ != mesh->id()) {
+  if (bound_mesh_id_ != meshes->id()) {
     auto& d = kernel_.descriptors();
-    d.write_buffer(kPositions, mesh->positions());
-    d.write_buffer(kNormals, mesh->normals());
-    d.write_buffer(kColors, mesh->colors());
-    d.write_buffer(kTexcoords, mesh->texcoords());
-    d.write_buffer(kIndices, mesh->indices());
-    d.write_image(kTexture, mesh->texture().view(), *sampler_, vk::ImageLayout::eShaderReadOnlyOptimal);
-    bound_mesh_id_ = mesh->id();
+    d.write_buffer(kPositions, meshes->positions());
+    d.write_buffer(kNormals, meshes->normals());
+    d.write_buffer(kColors, meshes->colors());
+    d.write_buffer(kTexcoords, meshes->texcoords());
+    d.write_buffer(kIndices, meshes->indices());
+    d.write_image(kTexture, meshes->texture().view(), *sampler_, vk::ImageLayout::eShaderReadOnlyOptimal);
+    d.write_buffer(kMeshEntries, meshes->mesh_entries());
+    bound_mesh_id_ = meshes->id();
   }
-  const auto& opt = renderer_.options();
   count_ = renderer_.batch_size();
-  const gpu::ExportPush push{glm::ivec4(opt.width, opt.height, count_, first_slot),
-                             glm::ivec4(what_.mask, what_.depth, what_.color, mesh->textured()),
-                             glm::vec4(opt.near_mm, 0, 0, 0)};
-  kernel_.dispatch(cmd, &push, (opt.width + 7) / 8, (opt.height + 7) / 8, count_);
+  if (first < 0 || count < 1 || first + count > count_)
+    throw std::out_of_range("image export: hypotheses " + std::to_string(first) + ".." +
+                            std::to_string(first + count - 1) + " are not in the last batch (" +
+                            std::to_string(count_) + " rendered)");
+  const auto& opt = renderer_.options();
+  const gpu::ExportPush push{glm::ivec4(opt.width, opt.height, count, first_slot),
+                             glm::ivec4(what_.mask, what_.depth, what_.color, first),
+                             glm::vec4(opt.near_mm, lighting.ambient, lighting.diffuse, 0),
+                             glm::vec4(lighting.to_light, 0)};
+  kernel_.dispatch(cmd, &push, (opt.width + 7) / 8, (opt.height + 7) / 8, count);
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader | S::eHost,
                          A::eShaderStorageRead | A::eHostRead);
 }

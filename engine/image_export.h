@@ -14,7 +14,20 @@ namespace posefree {
 struct ExportSelection {
   bool mask = true;    // [N][H][W] bytes, 255 inside, 0 outside
   bool depth = false;  // [N][H][W] float camera Z in mm, 0 outside the mask
-  bool color = false;  // [N][H][W][3] RGB bytes: vertex colour x texture, headlight shading
+  bool color = false;  // [N][H][W][3] RGB bytes: vertex colour x texture, shaded under an
+                       // ExportLighting (each hypothesis its own mesh's attributes and texture
+                       // layer)
+};
+
+// The light of the colour channel: colour = albedo x (ambient + diffuse x lambert), clamped to 1.
+// The default is the headlight every render has always had: a light at the camera, lambert =
+// |n . v| with v from the surface towards the camera (two-sided). A non-zero `to_light` makes it
+// a directional light instead: lambert = max(n . to_light, 0) with n the normal of the side the
+// camera sees, so that surfaces turned away from the light keep the ambient term alone.
+struct ExportLighting {
+  glm::vec3 to_light{0.0f};  // unit direction towards the light, camera frame; zero: headlight
+  float ambient = 0.35f;
+  float diffuse = 0.65f;
 };
 
 // Views of the last exported batch; valid until the next export.
@@ -49,8 +62,15 @@ class ImageExporter {
                 const vulkan::Buffer& destination);
 
   // Records the export of the renderer's last batch (after its record(), same submission),
-  // into slots first_slot + i of the output.
-  void record(const vk::raii::CommandBuffer& cmd, int first_slot = 0);
+  // into slots first_slot + i of the output, its colour shaded under `lighting`.
+  void record(const vk::raii::CommandBuffer& cmd, int first_slot = 0,
+              const ExportLighting& lighting = {});
+  // The same for hypotheses first .. first + count - 1 of the batch alone (into slots
+  // first_slot + first ...), so that each range of one batch can have its own light: record
+  // every range of the batch, in one submission, before reading images(). Throws
+  // std::out_of_range for a range outside the batch.
+  void record_range(const vk::raii::CommandBuffer& cmd, int first, int count,
+                    const ExportLighting& lighting, int first_slot = 0);
   // The exported images; call after the submission has completed.
   ImageBatchView images() const;
   vk::DeviceSize memory_bytes() const;
@@ -68,7 +88,7 @@ class ImageExporter {
   vulkan::Buffer mask_, depth_, color_, unused_;
   vulkan::ComputeKernel kernel_;
   vk::raii::Sampler sampler_{nullptr};
-  uint64_t bound_mesh_id_ = 0;  // GpuMesh::id() the descriptors point at
+  uint64_t bound_mesh_id_ = 0;  // GpuMeshTable::id() the descriptors point at
 };
 
 }  // namespace posefree

@@ -17,7 +17,7 @@ LodFidelity measure_lod_fidelity(vulkan::Context& ctx, const Mesh& full, const M
                                  std::span<const Hypothesis> hypotheses, int width, int height) {
   const int n = int(hypotheses.size());
   const int chunk = std::max(1, std::min(n, BatchRenderer::max_batch_for(ctx, width, height)));
-  GpuMesh gpu_full(ctx, full), gpu_lod(ctx, lod);
+  GpuMeshTable gpu_full(ctx, full), gpu_lod(ctx, lod);
   BatchRenderer renderer(ctx, {.width = width, .height = height, .max_batch = chunk});
   TargetMasks targets(ctx, width, height, chunk);
   MaskReducer reducer(ctx, renderer, &targets);

@@ -1,5 +1,6 @@
 #include "envs/batch_env.h"
 
+#include <algorithm>
 #include <chrono>
 #include <map>
 #include <stdexcept>
@@ -41,20 +42,62 @@ BoxSource parse_box_source(const std::string& name) {
 
 std::string to_string(BoxSource source) { return source == BoxSource::kTarget ? "target" : "initial"; }
 
+ActionScores parse_action_scores(const std::string& name) {
+  if (name == "none") return ActionScores::kNone;
+  if (name == "single") return ActionScores::kSingle;
+  if (name == "joint") return ActionScores::kJoint;
+  throw std::invalid_argument("unknown action scores '" + name + "' (use none, single or joint)");
+}
+
+std::string to_string(ActionScores scores) {
+  switch (scores) {
+    case ActionScores::kNone: return "none";
+    case ActionScores::kSingle: return "single";
+    case ActionScores::kJoint: return "joint";
+  }
+  return "?";
+}
+
+int action_score_count(ActionScores scores) {
+  switch (scores) {
+    case ActionScores::kNone: return 0;
+    case ActionScores::kSingle: return 2 * kNumDiscreteActions;
+    case ActionScores::kJoint: return kNumDiscreteActions * kNumDiscreteActions;
+  }
+  return 0;
+}
+
 struct BatchEnv::Episode {
   std::mt19937_64 rng;
   std::optional<EpisodeStart> start;  // empty: the slot idles
   const BopImage* image = nullptr;
+  int mesh = 0;      // mesh table entry of its object
   Pose pose;
   MaskStats stats;   // of the current pose in the reward frame (centroid, box in full-image px)
   BoundingBox box;   // the state's box channel
-  std::vector<Pose> single_op;  // this step's pose with only the rotation op, only the translation op
   int steps = 0;
   bool ended = false;  // terminated or truncated by the last step: reset by the next
   uint64_t count = 0;  // episodes started in this slot
 };
 
+namespace {
+
+std::vector<Mesh> values_of(const ObjectMeshes& meshes) {
+  if (meshes.empty()) throw std::invalid_argument("environment: no meshes to draw");
+  std::vector<Mesh> out;
+  for (const auto& [id, mesh] : meshes) out.push_back(mesh);
+  return out;
+}
+
+}  // namespace
+
 BatchEnv::BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Mesh& mesh,
+                   EpisodeSource source, const EnvConfig& config)
+    : BatchEnv(ctx, dataset, ObjectMeshes{{0, mesh}}, std::move(source), config) {
+  mesh_of_object_.clear();  // every object draws entry 0
+}
+
+BatchEnv::BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const ObjectMeshes& meshes,
                    EpisodeSource source, const EnvConfig& config)
     : ctx_(ctx), dataset_(dataset), config_(config), source_(std::move(source)) {
   if (config.num_envs <= 0 || config.max_steps <= 0)
@@ -63,9 +106,14 @@ BatchEnv::BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Mesh& 
   if (dataset.images().empty()) throw std::invalid_argument("environment: the dataset has no images");
   image_width_ = dataset.images().front().width;
   image_height_ = dataset.images().front().height;
-  bounds_ = mesh_bounds(mesh);
-  mesh_ = std::make_unique<GpuMesh>(ctx, mesh);
-  scorer_ = std::make_unique<MaskScorer>(ctx, *mesh_, bounds_, config.frame, config.num_envs);
+  const std::vector<Mesh> table = values_of(meshes);
+  std::vector<Bounds> bounds;
+  for (const auto& [id, mesh] : meshes) {
+    mesh_of_object_[id] = int(bounds.size());
+    bounds.push_back(mesh_bounds(mesh));
+  }
+  meshes_ = std::make_unique<GpuMeshTable>(ctx, std::span<const Mesh>(table));
+  scorer_ = std::make_unique<MaskScorer>(ctx, *meshes_, std::move(bounds), config.frame, config.num_envs);
   observation_ = std::make_unique<ObservationRenderer>(ctx, config.observation, config.num_envs,
                                                        image_width_, image_height_,
                                                        &scorer_->target_masks());
@@ -75,7 +123,13 @@ BatchEnv::BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Mesh& 
   terminated_.assign(config.num_envs, 0);
   truncated_.assign(config.num_envs, 0);
   infos_.assign(config.num_envs, {});
-  if (config.single_op_rewards) single_op_rewards_.assign(config.num_envs, {});
+  set_action_scores(config.action_scores);
+}
+
+void BatchEnv::set_action_scores(ActionScores scores) {
+  config_.action_scores = scores;
+  action_scores_.assign(size_t(config_.num_envs) * action_score_count(scores), 0.f);
+  action_scores_valid_.assign(scores == ActionScores::kNone ? 0 : config_.num_envs, 0);
 }
 
 BatchEnv::~BatchEnv() = default;
@@ -118,7 +172,6 @@ void BatchEnv::begin_episodes(std::span<const int> slots) {
     e.start = source_.next(e.rng);
     e.steps = 0;
     e.ended = false;
-    e.single_op.clear();
     if (!e.start) continue;
     const BopAnnotation& a = *e.start->annotation;
     e.image = dataset_.find_image(a.scene_id, a.im_id);
@@ -127,8 +180,17 @@ void BatchEnv::begin_episodes(std::span<const int> slots) {
                                               a.scene_id, a.im_id));
     e.pose = e.start->initial;
     ++e.count;
+    if (mesh_of_object_.empty()) {
+      e.mesh = 0;
+    } else {
+      const auto m = mesh_of_object_.find(a.obj_id);
+      if (m == mesh_of_object_.end())
+        throw std::invalid_argument(fmt::format("environment: scene {} image {}: object {} has no mesh in "
+                                                "this environment", a.scene_id, a.im_id, a.obj_id));
+      e.mesh = m->second;
+    }
     if (config_.target == TargetSource::kRender) {
-      targets.push_back({.slot = i, .K = e.image->K, .pose = a.pose});
+      targets.push_back({.slot = i, .mesh = e.mesh, .K = e.image->K, .pose = a.pose});
     } else {
       const auto& path = config_.target == TargetSource::kMaskVisib ? a.mask_visib : a.mask;
       if (path.empty())
@@ -136,7 +198,7 @@ void BatchEnv::begin_episodes(std::span<const int> slots) {
             "environment: scene {} image {} object {} has no {} file; use the render target source "
             "(masks from the ground-truth poses)", a.scene_id, a.im_id, a.obj_id, to_string(config_.target)));
       masks.push_back(images_.get(path, 1));
-      targets.push_back({.slot = i, .K = e.image->K,
+      targets.push_back({.slot = i, .mesh = e.mesh, .K = e.image->K,
                          .mask = {masks.back()->pixels, masks.back()->width, masks.back()->height}});
     }
     const auto rgb = images_.get(e.image->rgb, 3);
@@ -178,19 +240,12 @@ void BatchEnv::step_impl(std::span<const Action> actions, Update&& update) {
 
 void BatchEnv::step(std::span<const DiscreteAction> actions) {
   step_impl(actions, [&](const DiscreteAction& a, Episode& e) {
-    const Intrinsics& K = e.image->K;
-    const auto delta = [&](int rotation, int translation) {
-      return discrete_delta(rotation, translation, config_.discrete, K.fx, K.fy);
-    };
-    if (config_.single_op_rewards)
-      e.single_op = {apply_delta(e.pose, delta(a.rotation, 0)), apply_delta(e.pose, delta(0, a.translation))};
-    return apply_delta(e.pose, delta(a.rotation, a.translation));
+    return apply_delta(e.pose, discrete_delta(a.rotation, a.translation, config_.discrete,
+                                              e.image->K.fx, e.image->K.fy));
   });
 }
 
 void BatchEnv::step(std::span<const ContinuousAction> actions) {
-  if (config_.single_op_rewards)
-    throw std::invalid_argument("environment: single_op_rewards needs discrete actions");
   step_impl(actions, [](const ContinuousAction& a, Episode& e) {
     return apply_delta(e.pose, continuous_delta(a.quaternion, a.translation, e.image->K.fx, e.image->K.fy));
   });
@@ -209,29 +264,25 @@ void BatchEnv::finish_step(std::span<const int> started) {
       slots.push_back(i);
     }
   }
-  // The single-op poses follow, two per episode that stepped (set by step(), cleared when an
-  // episode begins), in slot order.
-  for (SingleOpRewards& r : single_op_rewards_) r = {};
-  std::vector<int> single_op_slots;
+  // The scored actions' poses follow, for every episode that can take another step (one that
+  // this call truncates cannot; one that reaches the goal is only known after scoring).
+  const auto candidates = config_.action_scores == ActionScores::kNone
+                              ? std::vector<std::pair<int, int>>{}
+                              : discrete_candidates(config_.action_scores == ActionScores::kJoint);
+  std::vector<int> scored;
   for (int i : slots) {
-    if (episodes_[i].single_op.empty()) continue;
-    for (const Pose& p : episodes_[i].single_op) requests.push_back({i, p});
-    single_op_slots.push_back(i);
+    const Episode& e = episodes_[i];
+    if (candidates.empty() || e.steps >= config_.max_steps) continue;
+    for (auto [r, t] : candidates)
+      requests.push_back({i, apply_delta(e.pose, discrete_delta(r, t, config_.discrete, e.image->K.fx,
+                                                                e.image->K.fy))});
+    scored.push_back(i);
   }
   const double render0 = scorer_->render_seconds(), reduce0 = scorer_->reduce_seconds();
   const auto scores = scorer_->score(requests);
   timings_.render += scorer_->render_seconds() - render0;
   timings_.reductions += scorer_->reduce_seconds() - reduce0;
 
-  for (size_t k = 0; k < single_op_slots.size(); ++k) {  // against the stats before the step
-    const int i = single_op_slots[k];
-    const auto pay = [&](const FrameScore& s) {
-      return float(compute_reward(episodes_[i].stats, s.stats, scorer_->target(i).centroid, config_.reward).total);
-    };
-    single_op_rewards_[i] = {.rotation_only = pay(scores[slots.size() + 2 * k]),
-                             .translation_only = pay(scores[slots.size() + 2 * k + 1])};
-    episodes_[i].single_op.clear();
-  }
   std::vector<uint8_t> is_started(config_.num_envs, 0);
   for (int i : started) is_started[i] = 1;
   for (size_t k = 0; k < slots.size(); ++k) {
@@ -258,7 +309,35 @@ void BatchEnv::finish_step(std::span<const int> started) {
     }
     e.stats = s.stats;
   }
+  fill_action_scores(scored, candidates, std::span(scores).subspan(slots.size()));
   render_states(slots);
+}
+
+void BatchEnv::fill_action_scores(std::span<const int> scored,
+                                  std::span<const std::pair<int, int>> candidates,
+                                  std::span<const FrameScore> scores) {
+  std::fill(action_scores_.begin(), action_scores_.end(), 0.f);
+  std::fill(action_scores_valid_.begin(), action_scores_valid_.end(), 0);
+  const int count = action_score_count(config_.action_scores);
+  const bool joint = config_.action_scores == ActionScores::kJoint;
+  // Where the reward of {r, t} goes in an episode's row (envs/batch_env.h).
+  const auto index = [&](int r, int t) { return joint ? kNumDiscreteActions * r + t : r ? r : kNumDiscreteActions + t; };
+  for (size_t k = 0; k < scored.size(); ++k) {
+    const int i = scored[k];
+    const Episode& e = episodes_[i];
+    if (e.ended) continue;  // the next step resets it
+    const auto& centroid = scorer_->target(i).centroid;
+    const auto pay = [&](const MaskStats& after) {
+      return float(compute_reward(e.stats, after, centroid, config_.reward).total);
+    };
+    float* row = action_scores_.data() + size_t(i) * count;
+    // The no-op leaves the pose, and so its render, unchanged.
+    row[0] = pay(e.stats);
+    if (!joint) row[kNumDiscreteActions] = row[0];
+    for (size_t c = 0; c < candidates.size(); ++c)
+      row[index(candidates[c].first, candidates[c].second)] = pay(scores[k * candidates.size() + c].stats);
+    action_scores_valid_[i] = 1;
+  }
 }
 
 void BatchEnv::render_states(std::span<const int> slots) {
@@ -266,11 +345,11 @@ void BatchEnv::render_states(std::span<const int> slots) {
   requests.reserve(slots.size());
   for (int i : slots) {
     const Episode& e = episodes_[i];
-    requests.push_back({.slot = i, .pose = e.pose,
+    requests.push_back({.slot = i, .mesh = e.mesh, .pose = e.pose,
                         .window = zoom_window(e.pose, e.image->K, e.box, e.stats.bbox, config_.zoom),
                         .box = e.box, .frame = scorer_->target(i).window});
   }
-  observation_->render(*mesh_, requests);
+  observation_->render(*meshes_, requests);
   timings_.observation += observation_->last_render_seconds();
 }
 

@@ -16,6 +16,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <optional>
 #include <random>
@@ -27,6 +28,7 @@
 #include "envs/episode_source.h"
 #include "envs/image_cache.h"
 #include "envs/mask_scorer.h"
+#include "envs/object_meshes.h"
 #include "envs/observation.h"
 #include "envs/pose_update.h"
 #include "envs/reward.h"
@@ -51,6 +53,20 @@ enum class BoxSource {
 BoxSource parse_box_source(const std::string& name);  // "target" | "initial"
 std::string to_string(BoxSource source);
 
+// Which discrete actions the environment scores from every episode's current state, beside the
+// step (the action values of a mask-search teacher: BatchEnv::action_scores()).
+enum class ActionScores {
+  kNone,
+  kSingle,  // 13 + 13: each rotation op with the translation no-op, each translation op alone
+  kJoint,   // 13 x 13: every (rotation, translation) pair
+};
+ActionScores parse_action_scores(const std::string& name);  // "none" | "single" | "joint"
+std::string to_string(ActionScores scores);
+// Scores per episode: 0, 26 or 169. Row layout (BatchEnv::action_scores()):
+//   kSingle: [r] = reward of {r, 0} for r in [0, 13), [13 + t] = reward of {0, t};
+//   kJoint:  [13 r + t] = reward of {r, t}.
+int action_score_count(ActionScores scores);
+
 struct EnvConfig {
   int num_envs = 64;   // B: episodes stepped together
   int max_steps = 50;  // truncation: steps per episode (paper: 50 in training)
@@ -62,10 +78,11 @@ struct EnvConfig {
   RewardConfig reward;
   TargetSource target = TargetSource::kRender;
   BoxSource box = BoxSource::kTarget;  // with TargetChannel::kBox
-  // Discrete steps also score each episode's rotation op alone and its translation op alone
-  // (single_op_rewards()), in the same submission: the per-head baselines of training
-  // (train/config.h, ppo.head_baselines). Twice the reward-frame hypotheses per step.
-  bool single_op_rewards = false;
+  // After every reset() and step(), also score these discrete actions from each episode's
+  // current state (action_scores()), in the same submission as the step's own scoring: 24 or
+  // 168 more reward-frame hypotheses per episode (the no-op needs no render). The teacher of
+  // renderer-labelled training and the per-head baselines of PPO (train/config.h).
+  ActionScores action_scores = ActionScores::kNone;
 };
 
 struct DiscreteAction {
@@ -76,13 +93,6 @@ struct DiscreteAction {
 struct ContinuousAction {
   glm::dvec4 quaternion{1, 0, 0, 0};  // (w, x, y, z), normalised by the update
   glm::dvec3 translation{0.0};        // (du px, dv px, v_z), envs/pose_update.h
-};
-
-// What one episode's last discrete step would have paid with only one of its two ops taken (the
-// other replaced by the no-op), scored against the same pose before the step.
-struct SingleOpRewards {
-  float rotation_only = 0;     // the rotation op alone
-  float translation_only = 0;  // the translation op alone
 };
 
 // What happened to one episode in the last reset() or step().
@@ -110,8 +120,13 @@ struct EnvTimings {
 
 class BatchEnv {
  public:
-  // `mesh`: the mesh to draw (e.g. a LOD of the object's model); all episodes are of one object.
-  // Every image the source can name must have the dataset's first image's size.
+  // `meshes`: what to draw for each object the source's episodes can be of (e.g. LODs of the
+  // dataset's models, load_object_meshes()); episodes of different objects share every batch and
+  // every submission. Every image the source can name must have the dataset's first image's
+  // size. An episode of an object without a mesh throws std::invalid_argument naming it.
+  BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const ObjectMeshes& meshes,
+           EpisodeSource source, const EnvConfig& config);
+  // One mesh drawn for every episode, whatever its object.
   BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Mesh& mesh, EpisodeSource source,
            const EnvConfig& config);
   ~BatchEnv();
@@ -131,9 +146,16 @@ class BatchEnv {
   std::span<const uint8_t> terminated() const { return terminated_; }
   std::span<const uint8_t> truncated() const { return truncated_; }
   std::span<const StepInfo> infos() const { return infos_; }
-  // With config.single_op_rewards, after a discrete step: for every episode that stepped (zero
-  // for those that reset). Otherwise empty.
-  std::span<const SingleOpRewards> single_op_rewards() const { return single_op_rewards_; }
+  // With config.action_scores: [B][action_score_count()] rewards, row i what each discrete
+  // action would pay if the next step() took it in episode i (its reward, goal term included,
+  // from the current state: the one observations() shows), exactly as step() would compute it.
+  // Rows of episodes that will not take the next action (ended by this call, or idle) are zero
+  // and not valid. Empty with ActionScores::kNone.
+  std::span<const float> action_scores() const { return action_scores_; }
+  std::span<const uint8_t> action_scores_valid() const { return action_scores_valid_; }
+  // Changes which actions are scored from the next reset() or step() on (e.g. off for a
+  // training phase that does not need them).
+  void set_action_scores(ActionScores scores);
   // The current pose of episode i (object-to-camera, mm), its start and its target annotation.
   const Pose& pose(int i) const;
   const EpisodeStart& start(int i) const;
@@ -150,14 +172,17 @@ class BatchEnv {
   // and renders every active episode's state.
   void finish_step(std::span<const int> started);
   void render_states(std::span<const int> slots);
+  // Rows of action_scores() for the `scored` episodes from their candidates' scores (in order).
+  void fill_action_scores(std::span<const int> scored, std::span<const std::pair<int, int>> candidates,
+                          std::span<const FrameScore> scores);
 
   vulkan::Context& ctx_;
   const BopDataset& dataset_;
   EnvConfig config_;
   EpisodeSource source_;
   int image_width_ = 0, image_height_ = 0;
-  Bounds bounds_;
-  std::unique_ptr<GpuMesh> mesh_;
+  std::map<int, int> mesh_of_object_;  // obj_id -> mesh table entry; empty: entry 0 for all
+  std::unique_ptr<GpuMeshTable> meshes_;
   std::unique_ptr<MaskScorer> scorer_;
   std::unique_ptr<ObservationRenderer> observation_;
   ImageCache images_;
@@ -165,7 +190,8 @@ class BatchEnv {
   std::vector<float> rewards_;
   std::vector<uint8_t> terminated_, truncated_;
   std::vector<StepInfo> infos_;
-  std::vector<SingleOpRewards> single_op_rewards_;
+  std::vector<float> action_scores_;
+  std::vector<uint8_t> action_scores_valid_;
   EnvTimings timings_;
 };
 

@@ -1,11 +1,12 @@
 #include "envs/bop_results.h"
 
+#include "engine/atomic_file.h"
+
 #include <algorithm>
 #include <array>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
-#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <istream>
@@ -167,20 +168,6 @@ std::string format_result(const BopResult& r) {
 }
 
 // Writes `data` to `tmp`; on failure removes it again so no partial file is left behind.
-void write_temporary(const fs::path& tmp, std::string_view data, const std::string& source) {
-  std::FILE* file = std::fopen(tmp.c_str(), "wb");
-  if (!file)
-    throw BopResultsError(source + ": cannot open '" + tmp.string() + "' for writing: " + std::strerror(errno));
-  int error = 0;
-  if (std::fwrite(data.data(), 1, data.size(), file) != data.size()) error = errno;
-  // Closing flushes the buffer, so a full disk may only show here.
-  if (std::fclose(file) != 0 && error == 0) error = errno;
-  if (error == 0) return;
-  std::error_code ignored;
-  fs::remove(tmp, ignored);
-  throw BopResultsError(source + ": writing '" + tmp.string() + "' failed: " + std::strerror(error));
-}
-
 }  // namespace
 
 std::vector<BopResult> read_bop_results(std::istream& in, const std::string& source) {
@@ -227,16 +214,11 @@ void write_bop_results(const fs::path& path, std::span<const BopResult> results)
   const fs::path folder = path.parent_path();
   if (!folder.empty() && !fs::is_directory(folder))
     throw BopResultsError(source + ": '" + folder.string() + "' is not an existing folder");
-  fs::path tmp = path;
-  tmp += ".tmp";
-  write_temporary(tmp, text.view(), source);
-  // rename replaces `path` atomically (POSIX): readers see the old file or the new, never a mix.
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (!ec) return;
-  std::error_code ignored;
-  fs::remove(tmp, ignored);
-  throw BopResultsError(source + ": cannot replace it with '" + tmp.string() + "': " + ec.message());
+  try {
+    write_file_atomically(path, text.view());
+  } catch (const AtomicWriteError& e) {
+    throw BopResultsError(source + ": " + e.what());
+  }
 }
 
 void check_objects(std::span<const BopResult> results, const std::set<int>& known, const std::string& source) {

@@ -54,15 +54,17 @@ Window frame_around(const BoundingBox& box, double scale) {
   return {cx - 0.5 * w, cy - 0.5 * h, w, h};
 }
 
-MaskScorer::MaskScorer(vulkan::Context& ctx, const GpuMesh& mesh, const Bounds& bounds,
+MaskScorer::MaskScorer(vulkan::Context& ctx, const GpuMeshTable& meshes, std::vector<Bounds> bounds,
                        const ScorerConfig& config, int capacity)
-    : ctx_(ctx), mesh_(mesh), bounds_(bounds), config_(config), capacity_(capacity),
+    : ctx_(ctx), meshes_(meshes), bounds_(std::move(bounds)), config_(config), capacity_(capacity),
       renderer_(ctx, renderer_options(ctx, config)),
       targets_(ctx, config.width, config.height, std::max(capacity, 1)),
       reducer_(ctx, renderer_, &targets_), timer_(ctx, {"render", "reductions"}),
       frames_(size_t(std::max(capacity, 0))) {
   if (capacity <= 0)
     throw std::invalid_argument("mask scorer: capacity must be positive, not " + std::to_string(capacity));
+  if (bounds_.size() != meshes.size())
+    throw std::invalid_argument(fmt::format("mask scorer: {} bounds for {} meshes", bounds_.size(), meshes.size()));
 }
 
 void MaskScorer::check_slot(int slot) const {
@@ -79,7 +81,7 @@ const TargetFrame& MaskScorer::target(int slot) const {
 std::vector<MaskStats> MaskScorer::run(std::span<const Hypothesis> hyps, int store_first_slot) {
   ctx_.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
     timer_.begin(cmd);
-    renderer_.record(cmd, mesh_, hyps);
+    renderer_.record(cmd, meshes_, hyps);
     timer_.mark(cmd, kRender);
     if (store_first_slot >= 0) targets_.record_store(cmd, renderer_, store_first_slot);
     reducer_.record(cmd);
@@ -111,6 +113,9 @@ void MaskScorer::set_targets(std::span<const TargetRequest> requests) {
   std::vector<TargetRequest> rendered;
   for (const TargetRequest& r : requests) {
     check_slot(r.slot);
+    if (r.mesh < 0 || r.mesh >= int(meshes_.size()))
+      throw std::invalid_argument(fmt::format("mask scorer: slot {} names mesh {} of a table of {}", r.slot,
+                                              r.mesh, meshes_.size()));
     if (r.pose) {
       if (!is_valid_pose(*r.pose))
         throw std::invalid_argument(fmt::format("mask scorer: the target pose of slot {} is not a "
@@ -137,9 +142,10 @@ void MaskScorer::set_rendered_targets(std::span<const TargetRequest> requests) {
     std::vector<TargetFrame> coarse(n);
     for (size_t i = 0; i < n; ++i) {
       const TargetRequest& r = sorted[first + i];
-      coarse[i].window = frame_around(projected_bounds_box(bounds_, *r.pose, r.K), kCoarseScale);
+      coarse[i].window = frame_around(projected_bounds_box(bounds_[r.mesh], *r.pose, r.K), kCoarseScale);
       coarse[i].K_full = r.K;
-      hyps[i] = {*r.pose, crop_intrinsics(r.K, coarse[i].window, config_.width, config_.height)};
+      hyps[i] = {.pose = *r.pose, .K = crop_intrinsics(r.K, coarse[i].window, config_.width, config_.height),
+                 .mesh = r.mesh};
     }
     const auto stats = run(hyps);
     for (size_t i = 0; i < n; ++i) {
@@ -149,6 +155,7 @@ void MaskScorer::set_rendered_targets(std::span<const TargetRequest> requests) {
         throw std::invalid_argument(fmt::format(
             "mask scorer: the target of slot {} renders empty (object out of view?)", r.slot));
       TargetFrame& f = frames[first + i];
+      f.mesh = r.mesh;
       f.window = frame_around(*s.stats.bbox, config_.scale);
       f.K_full = r.K;
       f.K_frame = crop_intrinsics(r.K, f.window, config_.width, config_.height);
@@ -159,7 +166,8 @@ void MaskScorer::set_rendered_targets(std::span<const TargetRequest> requests) {
     size_t n = 1;
     while (first + n < sorted.size() && int(n) < max_batch && sorted[first + n].slot == sorted[first].slot + int(n)) ++n;
     std::vector<Hypothesis> hyps(n);
-    for (size_t i = 0; i < n; ++i) hyps[i] = {*sorted[first + i].pose, frames[first + i].K_frame};
+    for (size_t i = 0; i < n; ++i)
+      hyps[i] = {.pose = *sorted[first + i].pose, .K = frames[first + i].K_frame, .mesh = frames[first + i].mesh};
     const auto stats = run(hyps, sorted[first].slot);
     for (size_t i = 0; i < n; ++i) {
       TargetFrame& f = frames[first + i];
@@ -189,6 +197,7 @@ void MaskScorer::set_given_target(const TargetRequest& r) {
     throw std::invalid_argument(fmt::format("mask scorer: the target mask of slot {} is empty; an "
                                             "episode needs a target with at least one pixel", r.slot));
   TargetFrame f;
+  f.mesh = r.mesh;
   f.window = frame_around({x0, y0, x1 - x0 + 1, y1 - y0 + 1}, config_.scale);
   f.K_full = r.K;
   f.K_frame = crop_intrinsics(r.K, f.window, config_.width, config_.height);
@@ -229,7 +238,7 @@ std::vector<FrameScore> MaskScorer::score(std::span<const ScoreRequest> requests
       if (!is_valid_pose(r.pose))
         throw std::invalid_argument(fmt::format("mask scorer: hypothesis {} (slot {}) is not a finite "
                                                 "rigid transform", first + i, r.slot));
-      hyps[i] = {r.pose, f.K_frame, r.slot};
+      hyps[i] = {.pose = r.pose, .K = f.K_frame, .target = r.slot, .mesh = f.mesh};
     }
     const auto stats = run(hyps);
     for (size_t i = 0; i < n; ++i) out.push_back(to_full_image(stats[i], target(requests[first + i].slot)));

@@ -41,6 +41,7 @@ struct MaskView {
 // The target of one episode slot: rendered from a pose (masks from ground truth) or given.
 struct TargetRequest {
   int slot = 0;
+  int mesh = 0;              // the slot's object: its entry in the scorer's mesh table
   Intrinsics K;              // of the full image
   std::optional<Pose> pose;  // render the target at this pose ...
   MaskView mask;             // ... or use this mask (when pose is empty)
@@ -48,6 +49,7 @@ struct TargetRequest {
 
 // The reward frame of a slot and its target's statistics.
 struct TargetFrame {
+  int mesh = 0;                // mesh table entry the slot's hypotheses (and a rendered target) draw
   Window window;               // the frame in the full image (edge coordinates)
   Intrinsics K_full;           // camera of the full image
   Intrinsics K_frame;          // crop_intrinsics(K_full, window, width, height)
@@ -57,7 +59,7 @@ struct TargetFrame {
 };
 
 struct ScoreRequest {
-  int slot = 0;
+  int slot = 0;  // whose target the pose is scored against, and so which mesh draws it
   Pose pose;
 };
 
@@ -69,12 +71,14 @@ struct FrameScore {
 
 class MaskScorer {
  public:
-  // One mesh (its bounds place the first, coarse frame of a rendered target), `capacity` slots.
-  MaskScorer(vulkan::Context& ctx, const GpuMesh& mesh, const Bounds& bounds,
+  // `capacity` slots over the meshes of `meshes` (one Bounds per entry: they place the first,
+  // coarse frame of a rendered target). Each slot's hypotheses draw the mesh its target names,
+  // and a batch of any mix goes to the device as one submission.
+  MaskScorer(vulkan::Context& ctx, const GpuMeshTable& meshes, std::vector<Bounds> bounds,
              const ScorerConfig& config, int capacity);
 
-  // Sets the targets of the given slots. Throws std::invalid_argument for a bad slot, an invalid
-  // pose, a mask of the wrong size, and for a target that is empty (object out of view, empty
+  // Sets the targets of the given slots. Throws std::invalid_argument for a bad slot or mesh
+  // index, an invalid pose, a mask of the wrong size, and for a target that is empty (object out of view, empty
   // segmentation), naming the slot.
   void set_targets(std::span<const TargetRequest> requests);
   const TargetFrame& target(int slot) const;
@@ -104,8 +108,8 @@ class MaskScorer {
   std::vector<MaskStats> run(std::span<const Hypothesis> hyps, int store_first_slot = -1);
 
   vulkan::Context& ctx_;
-  const GpuMesh& mesh_;
-  Bounds bounds_;
+  const GpuMeshTable& meshes_;
+  std::vector<Bounds> bounds_;  // per mesh table entry
   ScorerConfig config_;
   int capacity_;
   BatchRenderer renderer_;

@@ -198,7 +198,7 @@ void ObservationRenderer::upload_image(int slot, std::span<const uint8_t> rgb, c
   uploaded_[slot] = true;
 }
 
-void ObservationRenderer::validate(std::span<const StateRequest> requests) const {
+void ObservationRenderer::validate(std::span<const StateRequest> requests, const GpuMeshTable& meshes) const {
   std::vector<bool> seen(capacity_, false);
   for (size_t k = 0; k < requests.size(); ++k) {
     const StateRequest& r = requests[k];
@@ -209,6 +209,8 @@ void ObservationRenderer::validate(std::span<const StateRequest> requests) const
     if (!uploaded_[r.slot])
       throw std::invalid_argument(which + ": no image has been uploaded for this slot");
     if (seen[r.slot]) throw std::invalid_argument(which + ": repeated slot in one render");
+    if (r.mesh < 0 || r.mesh >= int(meshes.size()))
+      throw std::invalid_argument(fmt::format("{}: mesh {} is not in the table of {}", which, r.mesh, meshes.size()));
     seen[r.slot] = true;
     if (!is_valid_pose(r.pose))
       throw std::invalid_argument(which + ": invalid pose (non-finite values or R not a rotation)");
@@ -221,22 +223,23 @@ void ObservationRenderer::validate(std::span<const StateRequest> requests) const
   }
 }
 
-void ObservationRenderer::record_batch(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh,
+void ObservationRenderer::record_batch(const vk::raii::CommandBuffer& cmd, const GpuMeshTable& meshes,
                                        std::span<const StateRequest> batch) {
   std::vector<Hypothesis> hypotheses;
   hypotheses.reserve(batch.size());
   const auto gpu_requests = requests_.mapped<ComposeRequestGpu>();
   for (size_t n = 0; n < batch.size(); ++n) {
     const StateRequest& r = batch[n];
-    hypotheses.push_back(
-        {r.pose, crop_intrinsics(intrinsics_[r.slot], r.window, config_.width, config_.height), -1});
+    hypotheses.push_back({.pose = r.pose,
+                          .K = crop_intrinsics(intrinsics_[r.slot], r.window, config_.width, config_.height),
+                          .mesh = r.mesh});
     gpu_requests[n] = {glm::vec4(r.window.x, r.window.y, r.window.width, r.window.height),
                        glm::ivec4(r.box.x, r.box.y, r.box.width, r.box.height),
                        glm::vec4(r.frame.x, r.frame.y, r.frame.width, r.frame.height),
                        glm::ivec4(r.slot, 0, 0, 0)};
   }
   requests_.flush();
-  renderer_.record(cmd, mesh, hypotheses);
+  renderer_.record(cmd, meshes, hypotheses);
   exporter_.record(cmd);
   // The exported images before the composer reads them, and the previous batch's state writes
   // before this batch's (the dispatch counts as writing the whole state buffer). The exporter's
@@ -253,15 +256,15 @@ void ObservationRenderer::record_batch(const vk::raii::CommandBuffer& cmd, const
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eHost, A::eHostRead);
 }
 
-void ObservationRenderer::render(const GpuMesh& mesh, std::span<const StateRequest> requests) {
+void ObservationRenderer::render(const GpuMeshTable& meshes, std::span<const StateRequest> requests) {
   const auto start = std::chrono::steady_clock::now();
-  validate(requests);
+  validate(requests, meshes);
   // One renderer record() per submission: a batch larger than the renderer's takes several.
   const size_t per_submission = size_t(renderer_.options().max_batch);
   for (size_t first = 0; first < requests.size(); first += per_submission) {
     const auto batch = requests.subspan(first, std::min(per_submission, requests.size() - first));
     ctx_.submit_and_wait(
-        [&](const vk::raii::CommandBuffer& cmd) { record_batch(cmd, mesh, batch); });
+        [&](const vk::raii::CommandBuffer& cmd) { record_batch(cmd, meshes, batch); });
   }
   states_.invalidate();
   last_render_seconds_ =

@@ -45,6 +45,7 @@ struct ObservationConfig {
 // What the state of one episode is made from, this step.
 struct StateRequest {
   int slot = 0;    // episode slot: which uploaded image, and which row of the output batch
+  int mesh = 0;    // the episode's object: its entry in the mesh table rendered
   Pose pose;       // current pose (object-to-camera, mm)
   Window window;   // zoom window in the full image, edge coordinates (engine/geometry.h)
   BoundingBox box; // box drawn into the box channel, full-image pixels ([x, x + w) convention)
@@ -85,7 +86,7 @@ class ObservationRenderer {
   // without an uploaded image, a repeated slot, an invalid pose (is_valid_pose), a window that
   // is not finite and positive, a box of negative size, or (kMask) a frame that is not finite
   // and positive.
-  void render(const GpuMesh& mesh, std::span<const StateRequest> requests);
+  void render(const GpuMeshTable& meshes, std::span<const StateRequest> requests);
 
   // The whole batch: [capacity][height][width][kStateChannels] bytes (NHWC), in host-visible
   // device memory, valid until the next render(). Rows never rendered are zero.
@@ -100,8 +101,8 @@ class ObservationRenderer {
   double last_render_seconds() const { return last_render_seconds_; }  // all submissions of it
 
  private:
-  void validate(std::span<const StateRequest> requests) const;
-  void record_batch(const vk::raii::CommandBuffer& cmd, const GpuMesh& mesh,
+  void validate(std::span<const StateRequest> requests, const GpuMeshTable& meshes) const;
+  void record_batch(const vk::raii::CommandBuffer& cmd, const GpuMeshTable& meshes,
                     std::span<const StateRequest> batch);
 
   vulkan::Context& ctx_;

@@ -119,6 +119,14 @@ PoseDelta discrete_delta(int rotation_action, int translation_action,
   return d;
 }
 
+std::vector<std::pair<int, int>> discrete_candidates(bool joint) {
+  std::vector<std::pair<int, int>> out;
+  for (int r = 0; r < kNumDiscreteActions; ++r)
+    for (int t = 0; t < kNumDiscreteActions; ++t)
+      if ((r || t) && (joint || r == 0 || t == 0)) out.push_back({r, t});
+  return out;
+}
+
 int inverse_rotation_action(int action) {
   require_action(action, "inverse_rotation_action");
   return inverse_action(action);

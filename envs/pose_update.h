@@ -13,6 +13,9 @@
 //     of the object scales by exp(v_z) (v_z > 0 brings it closer).
 #pragma once
 
+#include <utility>
+#include <vector>
+
 #include "engine/geometry.h"
 
 #include <glm/glm.hpp>
@@ -98,6 +101,10 @@ struct DiscreteActionConfig {
 // config step that is not finite and > 0.
 PoseDelta discrete_delta(int rotation_action, int translation_action,
                          const DiscreteActionConfig& config, double fx, double fy);
+
+// Candidate moves of a step: every (rotation, translation) pair (168), or with `joint` false only
+// pairs where one op is the no-op (24); the no-op pair (0, 0) itself excluded. Rotation-major.
+std::vector<std::pair<int, int>> discrete_candidates(bool joint);
 
 // The op of the same axis and size with the opposite sign (0 -> 0):
 // apply_delta(apply_delta(p, a), inverse(a)) == p to rounding. Throws for an index outside [0, 13).

@@ -4,23 +4,17 @@
 
 namespace posefree {
 
-std::vector<std::pair<int, int>> search_candidates(bool joint) {
-  std::vector<std::pair<int, int>> out;
-  for (int r = 0; r < kNumDiscreteActions; ++r)
-    for (int t = 0; t < kNumDiscreteActions; ++t)
-      if ((r || t) && (joint || r == 0 || t == 0)) out.push_back({r, t});
-  return out;
-}
-
-std::vector<SearchResult> refine_by_search(vulkan::Context& ctx, const Mesh& mesh,
+std::vector<SearchResult> refine_by_search(vulkan::Context& ctx, std::span<const Mesh> meshes,
                                            std::span<const SearchEpisode> episodes,
                                            const SearchConfig& config,
                                            const SearchProgress& progress) {
   if (config.steps < 0) throw std::invalid_argument("search refiner: steps must be >= 0");
   std::vector<SearchResult> results(episodes.size());
   if (episodes.empty()) return results;
-  const GpuMesh gpu_mesh(ctx, mesh);
-  MaskScorer scorer(ctx, gpu_mesh, mesh_bounds(mesh), config.frame, int(episodes.size()));
+  const GpuMeshTable table(ctx, meshes);
+  std::vector<Bounds> bounds;
+  for (const Mesh& m : meshes) bounds.push_back(mesh_bounds(m));
+  MaskScorer scorer(ctx, table, std::move(bounds), config.frame, int(episodes.size()));
 
   std::vector<TargetRequest> targets;
   std::vector<ScoreRequest> initial;
@@ -34,12 +28,13 @@ std::vector<SearchResult> refine_by_search(vulkan::Context& ctx, const Mesh& mes
   std::vector<MaskStats> current;
   for (const FrameScore& s : scorer.score(initial)) current.push_back(s.stats);
   for (size_t i = 0; i < episodes.size(); ++i) {
+    results[i].renders = 1;
     results[i].pose = episodes[i].initial;
     results[i].iou_initial = current[i].iou();
     results[i].trajectory.push_back(episodes[i].initial);
   }
 
-  const auto candidates = search_candidates(config.joint);
+  const auto candidates = discrete_candidates(config.joint);
   std::vector<int> moving(episodes.size());
   for (size_t i = 0; i < moving.size(); ++i) moving[i] = int(i);
   std::vector<ScoreRequest> requests;
@@ -48,6 +43,7 @@ std::vector<SearchResult> refine_by_search(vulkan::Context& ctx, const Mesh& mes
     requests.clear();
     for (int i : moving) {
       const Intrinsics& K = scorer.target(i).K_full;
+      results[i].renders += int64_t(candidates.size());
       for (auto [r, t] : candidates)
         requests.push_back({i, apply_delta(results[i].pose, discrete_delta(r, t, config.actions, K.fx, K.fy))});
     }

@@ -26,8 +26,9 @@ struct SearchConfig {
   ScorerConfig frame;
 };
 
-// One pose to refine: its target (as for the environment: rendered from a pose or a mask; the
-// slot is assigned by the refiner) and its starting pose.
+// One pose to refine: its target (as for the environment: rendered from a pose or a mask, drawn
+// with mesh `target.mesh` of the refiner's meshes; the slot is assigned by the refiner) and its
+// starting pose.
 struct SearchEpisode {
   TargetRequest target;
   Pose initial;
@@ -38,19 +39,18 @@ struct SearchResult {
   double iou_initial = 0, iou = 0;  // in the reward frame
   int steps = 0;                 // steps that moved the pose
   std::vector<Pose> trajectory;  // pose after step 0 (the initial), 1, ... config.steps
+  int64_t renders = 0;           // poses of this episode rendered (its test-time cost)
 };
 
 // Progress callback: (step, steps, episodes still moving).
 using SearchProgress = std::function<void(int, int, int)>;
 
-// Refines all episodes (one mesh) together. Throws like MaskScorer for bad targets or poses.
-std::vector<SearchResult> refine_by_search(vulkan::Context& ctx, const Mesh& mesh,
+// Refines all episodes together, whatever their objects: every step's candidates of every
+// episode go to the device as one batch over one mesh table (`meshes`). Throws like MaskScorer
+// for bad targets, poses or mesh indices.
+std::vector<SearchResult> refine_by_search(vulkan::Context& ctx, std::span<const Mesh> meshes,
                                            std::span<const SearchEpisode> episodes,
                                            const SearchConfig& config,
                                            const SearchProgress& progress = {});
-
-// The candidate actions of one step: every (rotation, translation) pair, or only pairs with at
-// least one no-op; the no-op pair (0, 0) itself excluded.
-std::vector<std::pair<int, int>> search_candidates(bool joint);
 
 }  // namespace posefree

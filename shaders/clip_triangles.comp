@@ -18,8 +18,9 @@ layout(std430, set = 0, binding = 3) buffer Visibility { uint64_t visibility[]; 
 layout(std430, set = 0, binding = 4) readonly buffer ClipList {
   uint dispatch_x, dispatch_y, dispatch_z;
   uint count;
-  uvec2 entries[];
+  uvec2 entries[];  // (hypothesis, triangle within its mesh)
 } clip_list;
+layout(std430, set = 0, binding = 5) readonly buffer Meshes { MeshEntryGpu meshes[]; };
 layout(push_constant) uniform Push { RasterPush pc; };
 
 #include "raster_fill.glsl"
@@ -37,6 +38,7 @@ void main() {
   const uint hyp = clip_list.entries[entry].x;
   const uint tri = clip_list.entries[entry].y;
   const HypothesisGpu h = hyps[hyp];
+  const MeshEntryGpu mesh = meshes[h.tile.z];
   const float near_z = pc.params.x;
   W = pc.sizes.x;
   H = pc.sizes.y;
@@ -46,7 +48,7 @@ void main() {
   vec3 next[kMaxPolygon];
   uint planes = 0u;
   for (int k = 0; k < 3; ++k) {
-    const uint v = indices[3u * tri + uint(k)];
+    const uint v = mesh.first_vertex + indices[mesh.first_index + 3u * tri + uint(k)];
     poly[k] = to_camera(h, vec3(positions[3u * v], positions[3u * v + 1u], positions[3u * v + 2u]));
     planes |= outcode(h.intrinsics, near_z, poly[k]);
   }

@@ -17,7 +17,9 @@ using uint = uint32_t;
 
 // The visibility buffer, [N][H][W] 64-bit words, is what both rasterisers write and every later
 // pass reads: high word = float bits of the reversed depth d = near / Z (larger is nearer, so an
-// atomic max keeps the nearest surface), low word = triangle index + 1. 0 means empty.
+// atomic max keeps the nearest surface), low word = triangle index + 1, the index counted within
+// the hypothesis' own mesh (the export pass finds the mesh through HypothesisGpu::tile.z). 0 means
+// empty.
 
 // One pose hypothesis: where and how it is drawn, and what it is compared against.
 POSEFREE_STRUCT HypothesisGpu {
@@ -25,7 +27,22 @@ POSEFREE_STRUCT HypothesisGpu {
   vec4 pose_row1;   // row 1
   vec4 pose_row2;   // row 2
   vec4 intrinsics;  // fx, fy, cx, cy of the hypothesis' raster (OpenCV convention)
-  ivec4 tile;       // x, y: tile origin in the pipeline rasteriser's atlas; z unused; w: target or -1
+  ivec4 tile;       // x, y: tile origin in the pipeline rasteriser's atlas; z: mesh (index into
+                    // the mesh table's MeshEntryGpu); w: target or -1
+};
+
+// One mesh of a mesh table (engine/gpu_mesh_table.h): where its vertices and triangles sit in the
+// table's concatenated buffers. Indices are local to the mesh, so corner k of its triangle t is
+// vertex first_vertex + indices[first_index + 3 t + k] of the table.
+POSEFREE_STRUCT MeshEntryGpu {
+  uint first_vertex;
+  uint vertex_count;
+  uint first_index;     // in indices (3 per triangle)
+  uint triangle_count;
+  uint textured;        // 1: colour is vertex colour x layer texture_layer of the table's texture
+  uint texture_layer;
+  uint pad0;
+  uint pad1;
 };
 
 // Per-hypothesis result of the mask reduction. Boxes are inclusive pixel bounds; an empty mask
@@ -49,7 +66,10 @@ POSEFREE_STRUCT MaskStatsGpu {
 // raster_pipeline.vert/.frag).
 POSEFREE_STRUCT RasterPush {
   ivec4 sizes;   // raster width, raster height, atlas width, atlas height (pipeline only)
-  ivec4 counts;  // triangles, hypotheses in this pass, first hypothesis of the pass, vertices
+  ivec4 counts;  // triangles, hypotheses in this pass, first hypothesis of the pass, vertices;
+                 // the counts are the largest among the meshes the batch draws (each invocation
+                 // checks its own mesh's), the vertex count also the per-hypothesis stride of the
+                 // projected vertices
   vec4 params;   // near plane (mm), unused x3
 };
 
@@ -70,13 +90,18 @@ POSEFREE_STRUCT ReducePush {
 
 // Push constants of export_images.comp.
 POSEFREE_STRUCT ExportPush {
-  ivec4 sizes;  // tile width, tile height, hypothesis count, first destination slot
-  ivec4 what;   // x: write mask, y: write depth, z: write colour; w: mesh has a texture
-  vec4 params;  // near plane (mm), unused x3
+  ivec4 sizes;  // tile width, tile height, hypotheses in this dispatch, first destination slot
+  ivec4 what;   // x: write mask, y: write depth, z: write colour; w: first hypothesis of the
+                // dispatch (MeshEntryGpu says which meshes are textured)
+  vec4 params;  // near plane (mm), ambient term, diffuse intensity, unused
+  vec4 light;   // xyz: unit direction towards a directional light (camera frame), or zero for
+                // the headlight (engine/image_export.h's ExportLighting); w unused
 };
 
 #ifdef __cplusplus
 static_assert(sizeof(HypothesisGpu) == 80);
+static_assert(sizeof(MeshEntryGpu) == 32);
+static_assert(sizeof(ExportPush) == 64);
 static_assert(sizeof(MaskStatsGpu) == 48);
 static_assert(sizeof(ScreenVertexGpu) == 16);
 }  // namespace posefree::gpu

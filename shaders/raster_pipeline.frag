@@ -1,5 +1,7 @@
 #version 460
-// Writes the visibility word of each covered pixel (depth = gl_FragCoord.z = near / Z).
+// Writes the visibility word of each covered pixel (depth = gl_FragCoord.z = near / Z). The
+// triangle is gl_PrimitiveID, which counts from 0 in every instance of the draw (and ignores
+// firstIndex): the index within the hypothesis' own mesh, as the compute rasteriser writes.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
 #extension GL_EXT_shader_atomic_int64 : require

@@ -2,7 +2,9 @@
 // baseline): instanced, each instance drawn into its own tile of an attachment-less atlas
 // (raster_pipeline.vert) or its own framebuffer layer (raster_pipeline_layers.vert, LAYERED
 // defined, tiles at the origin), the two layouts docs/engine.md compares; the fragment shader
-// writes the visibility buffer.
+// writes the visibility buffer. A batch is drawn as one instanced draw per run of consecutive
+// hypotheses of the same mesh, with firstInstance the run's first hypothesis, so that
+// gl_InstanceIndex is the hypothesis' index in the batch whatever the mix of meshes.
 //
 // In homogeneous form (everything times camera Z) the mapping stays linear, so clipping and
 // interpolation are exact: x_tile * Z = fx X + (cx + 0.5) Z. Four clip distances keep each

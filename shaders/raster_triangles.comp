@@ -1,5 +1,6 @@
 #version 460
-// Second pass of the compute rasteriser: one invocation per (triangle, hypothesis). Triangles
+// Second pass of the compute rasteriser: one invocation per (triangle, hypothesis), over the
+// largest mesh of the batch (invocations beyond their hypothesis' own mesh return). Triangles
 // wholly inside the near plane and the guard band are filled here (raster_fill.glsl); the few
 // that cross a plane are appended to a list that clip_triangles.comp handles. Keeping the
 // clipping code out of this shader matters: on llvmpipe the SIMD lanes pay for every path any
@@ -17,8 +18,10 @@ layout(std430, set = 0, binding = 2) readonly buffer Screen { ScreenVertexGpu sc
 layout(std430, set = 0, binding = 3) buffer ClipList {
   uint dispatch_x, dispatch_y, dispatch_z;  // indirect dispatch of clip_triangles.comp
   uint count;
-  uvec2 entries[];                          // (hypothesis, triangle)
+  uvec2 entries[];                          // (hypothesis, triangle within its mesh)
 } clip_list;
+layout(std430, set = 0, binding = 4) readonly buffer Hypotheses { HypothesisGpu hyps[]; };
+layout(std430, set = 0, binding = 5) readonly buffer Meshes { MeshEntryGpu meshes[]; };
 layout(push_constant) uniform Push { RasterPush pc; };
 
 #include "raster_fill.glsl"
@@ -28,14 +31,17 @@ ScreenVertex unpack(ScreenVertexGpu v) {
 }
 
 void main() {
-  const uint tri = gl_GlobalInvocationID.x;
-  if (tri >= uint(pc.counts.x)) return;
-  const uint local = gl_WorkGroupID.y;  // hypothesis within this pass
+  const uint tri = gl_GlobalInvocationID.x;  // triangle within the hypothesis' mesh
+  const uint local = gl_WorkGroupID.y;       // hypothesis within this pass
   const uint hyp = uint(pc.counts.z) + local;
+  const MeshEntryGpu mesh = meshes[hyps[hyp].tile.z];
+  if (tri >= mesh.triangle_count) return;
+  // Indices are local to the mesh, as are the slots of its projected vertices.
+  const uint first = mesh.first_index + 3u * tri;
   const uint base = local * uint(pc.counts.w);
-  const ScreenVertexGpu v0 = screen[base + indices[3u * tri]];
-  const ScreenVertexGpu v1 = screen[base + indices[3u * tri + 1u]];
-  const ScreenVertexGpu v2 = screen[base + indices[3u * tri + 2u]];
+  const ScreenVertexGpu v0 = screen[base + indices[first]];
+  const ScreenVertexGpu v1 = screen[base + indices[first + 1u]];
+  const ScreenVertexGpu v2 = screen[base + indices[first + 2u]];
   if ((v0.outcode & v1.outcode & v2.outcode) != 0u) return;  // wholly beyond one plane
   if ((v0.outcode | v1.outcode | v2.outcode) != 0u) {
     const uint slot = atomicAdd(clip_list.count, 1u);

@@ -1,7 +1,8 @@
 #version 460
 // First pass of the compute rasteriser: every vertex of every hypothesis transformed, classified
 // against the clip planes and projected once (a mesh has about half as many vertices as
-// triangles, so this is 6x fewer transforms than doing it per triangle corner).
+// triangles, so this is 6x fewer transforms than doing it per triangle corner). The dispatch
+// covers the largest mesh of the batch; invocations beyond their hypothesis' own mesh return.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
 #include "gpu_layouts.h"
@@ -12,15 +13,17 @@ layout(local_size_x = 256) in;
 layout(std430, set = 0, binding = 0) readonly buffer Hypotheses { HypothesisGpu hyps[]; };
 layout(std430, set = 0, binding = 1) readonly buffer Positions { float positions[]; };
 layout(std430, set = 0, binding = 2) writeonly buffer Screen { ScreenVertexGpu screen[]; };
+layout(std430, set = 0, binding = 3) readonly buffer Meshes { MeshEntryGpu meshes[]; };
 layout(push_constant) uniform Push { RasterPush pc; };
 
 void main() {
-  const uint v = gl_GlobalInvocationID.x;
-  const uint vertices = uint(pc.counts.w);
-  if (v >= vertices) return;
-  const uint local = gl_WorkGroupID.y;  // hypothesis within this pass
+  const uint v = gl_GlobalInvocationID.x;  // vertex within the hypothesis' mesh
+  const uint local = gl_WorkGroupID.y;     // hypothesis within this pass
   const HypothesisGpu h = hyps[uint(pc.counts.z) + local];
-  const vec3 p = to_camera(h, vec3(positions[3u * v], positions[3u * v + 1u], positions[3u * v + 2u]));
+  const MeshEntryGpu mesh = meshes[h.tile.z];
+  if (v >= mesh.vertex_count) return;
+  const uint k = mesh.first_vertex + v;
+  const vec3 p = to_camera(h, vec3(positions[3u * k], positions[3u * k + 1u], positions[3u * k + 2u]));
   ScreenVertexGpu s;
   s.outcode = outcode(h.intrinsics, pc.params.x, p);
   s.x = 0;
@@ -32,5 +35,5 @@ void main() {
     s.y = xy.y;
     s.d_bits = floatBitsToUint(pc.params.x / p.z);
   }
-  screen[local * vertices + v] = s;
+  screen[local * uint(pc.counts.w) + v] = s;
 }

@@ -27,16 +27,20 @@ foreach(name test_bop_dataset test_bop_results test_pose_noise test_pose_update 
 endforeach()
 
 # The trainer: the torch-free maths (fast to build) and the LibTorch parts.
-foreach(name test_returns test_replay test_train_config)
+foreach(name test_returns test_replay test_train_config test_teacher)
   posefree_unit_test(${name} posefree_rl)
 endforeach()
-# The learning smoke test runs as its own entry: minutes of real training, without validation
-# layers (they would slow its rendering down; every other Vulkan test runs with them).
+# The learning smoke tests run as their own entries: minutes of real training each, without
+# validation layers (they would slow its rendering down; every other Vulkan test runs with them).
 set(POSEFREE_LEARNING_TEST "TrainerTest.ShortRunBeatsTheNoOpPolicyOnHeldOutPoses")
-posefree_unit_test(test_train posefree_train --gtest_filter=-${POSEFREE_LEARNING_TEST})
+set(POSEFREE_LEARNING_OBJECTS_TEST "TrainerTest.ClassAgnosticImitationBeatsTheNoOpPolicyOnHeldOutPoses")
+posefree_unit_test(test_train posefree_train
+                   --gtest_filter=-${POSEFREE_LEARNING_TEST}:${POSEFREE_LEARNING_OBJECTS_TEST})
 target_link_libraries(test_train PRIVATE ${TORCH_LIBRARIES})
 add_test(NAME test_train_learns COMMAND test_train --gtest_filter=${POSEFREE_LEARNING_TEST})
-set_tests_properties(test_train_learns PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=0" TIMEOUT 900)
+add_test(NAME test_train_learns_objects COMMAND test_train --gtest_filter=${POSEFREE_LEARNING_OBJECTS_TEST})
+set_tests_properties(test_train_learns test_train_learns_objects PROPERTIES
+                     ENVIRONMENT "POSEFREE_VALIDATION=0" TIMEOUT 900)
 
 # The command-line tools, end to end.
 add_test(NAME test_cli_render

@@ -8,6 +8,7 @@
 #include "engine/cpu_raster.h"
 #include "engine/image_export.h"
 #include "engine/views.h"
+#include "tests/vk_test_env.h"
 
 namespace posefree::testing {
 
@@ -18,10 +19,11 @@ struct GpuImages {
   std::vector<uint8_t> color;
 };
 
-inline GpuImages render_on_gpu(vulkan::Context& ctx, const Mesh& mesh,
+// One submission of `hyps`, each drawing its own mesh of a table of `meshes`.
+inline GpuImages render_on_gpu(vulkan::Context& ctx, std::span<const Mesh> meshes,
                                const std::vector<Hypothesis>& hyps, int width, int height,
                                Rasterizer rasterizer = Rasterizer::kCompute, bool color = false) {
-  GpuMesh gpu_mesh(ctx, mesh);
+  GpuMeshTable gpu_mesh(ctx, meshes);
   BatchRenderer renderer(ctx, {.width = width, .height = height, .max_batch = int(hyps.size()),
                                .rasterizer = rasterizer});
   ImageExporter exporter(ctx, renderer, {.mask = true, .depth = true, .color = color});
@@ -32,6 +34,22 @@ inline GpuImages render_on_gpu(vulkan::Context& ctx, const Mesh& mesh,
   const ImageBatchView v = exporter.images();
   return {width, height, v.count, {v.mask.begin(), v.mask.end()}, {v.depth.begin(), v.depth.end()},
           {v.color.begin(), v.color.end()}};
+}
+
+inline GpuImages render_on_gpu(vulkan::Context& ctx, const Mesh& mesh,
+                               const std::vector<Hypothesis>& hyps, int width, int height,
+                               Rasterizer rasterizer = Rasterizer::kCompute, bool color = false) {
+  return render_on_gpu(ctx, std::span<const Mesh>(&mesh, 1), hyps, width, height, rasterizer, color);
+}
+
+// The camera-facing square (tests/vk_test_env.h) with a 2x1 texture: red on the left half,
+// green on the right.
+inline Mesh textured_square() {
+  Mesh quad = camera_facing_square();
+  quad.name = "textured square";
+  quad.texcoords = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+  quad.texture = Texture{2, 1, {255, 0, 0, 255, 0, 255, 0, 255}};
+  return quad;
 }
 
 struct MaskAgreement {

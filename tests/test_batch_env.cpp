@@ -171,36 +171,73 @@ TEST_F(BatchEnvTest, RewardsFollowTheReportedTerms) {
   }
 }
 
-TEST_F(BatchEnvTest, SingleOpRewardsAreWhatEachOpAlonePays) {
-  // The rewards of the rotation op alone and of the translation op alone, scored beside the step,
-  // equal those of stepping other environments from the same starts with only that op.
-  const auto starts = noisy_starts(lmo().annotations(), {}, 21);
-  auto rewards_of = [&](const std::vector<DiscreteAction>& a, bool single_op) {
-    EnvConfig config = small_config(3);
-    config.single_op_rewards = single_op;
-    auto env = std::make_unique<BatchEnv>(ctx(), lmo(), mesh(), EpisodeSource::fixed(starts), config);
-    env->reset();
-    env->step(a);
-    return env;
-  };
-  const std::vector<DiscreteAction> joint{{2, 5}, {10, 0}, {6, 11}};
-  const auto both = rewards_of(joint, true);
-  const auto rotation = rewards_of({{2, 0}, {10, 0}, {6, 0}}, false);
-  const auto translation = rewards_of({{0, 5}, {0, 0}, {0, 11}}, false);
-  const auto plain = rewards_of(joint, false);
-  ASSERT_EQ(both->single_op_rewards().size(), 3u);
-  EXPECT_TRUE(plain->single_op_rewards().empty());
-  for (int i = 0; i < 3; ++i) {
-    EXPECT_FLOAT_EQ(both->single_op_rewards()[i].rotation_only, rotation->rewards()[i]) << i;
-    EXPECT_FLOAT_EQ(both->single_op_rewards()[i].translation_only, translation->rewards()[i]) << i;
-    EXPECT_EQ(both->rewards()[i], plain->rewards()[i]) << i;  // the step itself is unchanged
+TEST_F(BatchEnvTest, ActionScoresAreWhatEachActionPaysWhenStepped) {
+  // Every discrete action's score from each episode's state equals the reward of stepping another
+  // environment from that same state with that action: after the reset and after a step. The
+  // probe environment replays the same two starts on every reset.
+  const auto anns = lmo().annotations();
+  const auto two = noisy_starts(std::span(anns).first(2), {}, 21);
+  const int n = kNumDiscreteActions * kNumDiscreteActions;
+  std::vector<EpisodeStart> replayed;
+  for (int k = 0; k < 2 * n + 4; ++k) replayed.insert(replayed.end(), two.begin(), two.end());
+  EnvConfig config = small_config(2);
+  config.action_scores = ActionScores::kJoint;
+  BatchEnv scored(ctx(), lmo(), mesh(), EpisodeSource::fixed(replayed), config);
+  scored.reset();
+  ASSERT_EQ(scored.action_scores().size(), size_t(2 * n));
+  EXPECT_EQ(scored.action_scores_valid()[0], 1);
+  EXPECT_EQ(scored.action_scores_valid()[1], 1);
+  const std::vector<float> at_reset(scored.action_scores().begin(), scored.action_scores().end());
+  const std::vector<DiscreteAction> first{{2, 5}, {10, 0}};
+  scored.step(first);
+  const std::vector<float> after_step(scored.action_scores().begin(), scored.action_scores().end());
+
+  BatchEnv probe(ctx(), lmo(), mesh(), EpisodeSource::fixed(replayed), small_config(2));
+  for (int r = 0; r < kNumDiscreteActions; ++r)
+    for (int t = 0; t < kNumDiscreteActions; ++t) {
+      const std::vector<DiscreteAction> a(2, {r, t});
+      probe.reset();
+      probe.step(a);
+      for (int i = 0; i < 2; ++i)
+        EXPECT_EQ(at_reset[size_t(i) * n + kNumDiscreteActions * r + t], probe.rewards()[i]) << r << " " << t << " " << i;
+      if ((kNumDiscreteActions * r + t) % 5 != 0) continue;  // after a step: every fifth action
+      probe.reset();
+      probe.step(first);
+      probe.step(a);
+      for (int i = 0; i < 2; ++i)
+        EXPECT_EQ(after_step[size_t(i) * n + kNumDiscreteActions * r + t], probe.rewards()[i]) << r << " " << t << " " << i;
+    }
+  // The single-op scores are the joint ones with a no-op.
+  config.action_scores = ActionScores::kSingle;
+  BatchEnv single(ctx(), lmo(), mesh(), EpisodeSource::fixed(two), config);
+  single.reset();
+  ASSERT_EQ(single.action_scores().size(), size_t(2 * 2 * kNumDiscreteActions));
+  for (int i = 0; i < 2; ++i)
+    for (int a = 0; a < kNumDiscreteActions; ++a) {
+      EXPECT_EQ(single.action_scores()[size_t(i) * 26 + a], at_reset[size_t(i) * n + kNumDiscreteActions * a]);
+      EXPECT_EQ(single.action_scores()[size_t(i) * 26 + 13 + a], at_reset[size_t(i) * n + a]);
+    }
+  // Scores of different actions differ (the test would pass vacuously on a constant row).
+  EXPECT_NE(at_reset[2], at_reset[kNumDiscreteActions * 9]);
+}
+
+TEST_F(BatchEnvTest, ActionScoresOfEpisodesThatEndAreNotValid) {
+  const auto anns = lmo().annotations();
+  const auto starts = noisy_starts(std::span(anns).first(2), {}, 3);
+  EnvConfig config = small_config(2);
+  config.max_steps = 1;
+  config.action_scores = ActionScores::kSingle;
+  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::fixed(starts), config);
+  env.reset();
+  env.step(noops(2));  // truncated: the next step resets them, so no action is taken from here
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_TRUE(env.truncated()[i]);
+    EXPECT_EQ(env.action_scores_valid()[i], 0);
+    EXPECT_EQ(env.action_scores()[size_t(i) * 26 + 3], 0.0f);
   }
-  EXPECT_NE(both->single_op_rewards()[0].rotation_only, both->single_op_rewards()[0].translation_only);
-  // Episode 1's translation op is the no-op: alone it pays what no step pays.
-  const auto still = rewards_of({{0, 0}, {0, 0}, {0, 0}}, false);
-  EXPECT_FLOAT_EQ(both->single_op_rewards()[1].translation_only, still->rewards()[1]);
-  EXPECT_NE(testing::invalid_argument_message([&] { both->step(std::vector<ContinuousAction>(3)); })
-                .find("discrete"), std::string::npos);
+  env.set_action_scores(ActionScores::kNone);
+  env.step(noops(2));
+  EXPECT_TRUE(env.action_scores().empty());
 }
 
 TEST_F(BatchEnvTest, ObservationBatchHasOneRowPerEpisode) {

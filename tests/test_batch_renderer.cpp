@@ -1,6 +1,7 @@
 // GPU masks and depth against the CPU reference rasteriser, on the LINEMOD meshes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <random>
@@ -268,7 +269,7 @@ TEST_P(BatchRendererTest, ColourFollowsVertexColours) {
 }
 
 TEST_P(BatchRendererTest, BadInputIsRejectedWithAMessage) {
-  GpuMesh mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), ape());
   BatchRenderer renderer(ctx(), {.width = 64, .height = 64, .max_batch = 4, .rasterizer = GetParam()});
   auto hyps = random_views(ape(), 5, 64, 64, 0.8, 11);
   auto record = [&](std::span<const Hypothesis> batch) {
@@ -296,7 +297,128 @@ TEST_P(BatchRendererTest, BadInputIsRejectedWithAMessage) {
   broken.indices.push_back(uint32_t(broken.vertex_count()) + 5);
   broken.indices.push_back(0);
   broken.indices.push_back(1);
-  EXPECT_THROW(GpuMesh(ctx(), broken), MeshError);
+  EXPECT_THROW(GpuMeshTable(ctx(), broken), MeshError);
+}
+
+// A mixed table: three object meshes of different vertex and triangle counts and a
+// two-triangle square, so that every dispatch covers meshes smaller than its largest.
+const std::vector<Mesh>& mixed_meshes() {
+  static const std::vector<Mesh> meshes{
+      testing::ape(), load_mesh(testing::lmo_model(5)),
+      load_mesh(std::string(POSEFREE_ASSETS_DIR) + "/toy_figure.ply"), testing::camera_facing_square()};
+  return meshes;
+}
+
+// `count` hypotheses, each a random view of a randomly drawn mesh: runs of every length, in no
+// sorted order.
+std::vector<Hypothesis> mixed_hypotheses(std::span<const Mesh> meshes, int count, int w, int h,
+                                         uint32_t seed) {
+  std::vector<std::vector<Hypothesis>> views;
+  for (const Mesh& m : meshes) views.push_back(random_views(m, count, w, h, 0.8, seed + uint32_t(views.size())));
+  std::mt19937 rng(seed);
+  std::vector<Hypothesis> hyps;
+  for (int i = 0; i < count; ++i) {
+    const int m = int(rng() % meshes.size());
+    hyps.push_back(views[m][i]);
+    hyps.back().mesh = m;
+  }
+  return hyps;
+}
+
+template <typename T>
+size_t differences(std::span<const T> a, std::span<const T> b) {
+  size_t n = 0;
+  for (size_t k = 0; k < a.size(); ++k) n += a[k] != b[k];
+  return n;
+}
+
+// One submission of hypotheses of four meshes in mixed order is, pixel for pixel, what one
+// submission per mesh gives (mask, depth and colour), and its masks are the CPU reference's.
+// Every seventh hypothesis is cut by the near plane, so the clip pass sees the mix too.
+TEST_P(BatchRendererTest, MixedTableEqualsOneSubmissionPerMesh) {
+  const auto& meshes = mixed_meshes();
+  const int w = 96, h = 80;
+  auto hyps = mixed_hypotheses(meshes, 48, w, h, 21);
+  for (size_t i = 3; i < hyps.size(); i += 7) {
+    hyps[i].pose.t += glm::dvec3(0, 0, 30.0 - hyps[i].pose.t.z);
+    hyps[i].K = {20, 20, 47.5, 39.5};
+  }
+  const GpuImages mixed = render_on_gpu(ctx(), meshes, hyps, w, h, GetParam(), true);
+  const size_t pixels = size_t(w) * h;
+  for (size_t m = 0; m < meshes.size(); ++m) {
+    // The whole batch drawn with this mesh alone, so that every hypothesis keeps its atlas tile.
+    auto alone = hyps;
+    for (Hypothesis& a : alone) a.mesh = 0;
+    const GpuImages single = render(meshes[m], alone, w, h, true);
+    int drawn = 0;
+    for (size_t i = 0; i < hyps.size(); ++i) {
+      if (hyps[i].mesh != int(m)) continue;
+      SCOPED_TRACE("hypothesis " + std::to_string(i) + ", mesh '" + meshes[m].name + "'");
+      const auto image = [&](const auto& all, size_t channels) {
+        return std::span(all).subspan(i * pixels * channels, pixels * channels);
+      };
+      EXPECT_EQ(differences(image(mixed.mask, 1), image(single.mask, 1)), 0u);
+      EXPECT_EQ(differences(image(mixed.depth, 1), image(single.depth, 1)), 0u);
+      EXPECT_EQ(differences(image(mixed.color, 3), image(single.color, 3)), 0u);
+      drawn += std::count(image(mixed.mask, 1).begin(), image(mixed.mask, 1).end(), 255) > 0;
+    }
+    EXPECT_GT(drawn, 0) << "no visible hypothesis of mesh '" << meshes[m].name << "'";
+  }
+  const auto cpu = cpu_rasterize(meshes, hyps, w, h, {.depth = false});
+  const auto agreement = compare_masks(mixed.mask, cpu.mask);
+  std::printf("  mixed batch of %zu: %zu of %zu mask pixels differ from the CPU reference\n",
+              hyps.size(), agreement.differing, agreement.union_pixels);
+  // The compute rasteriser applies the reference's rules exactly. llvmpipe's fixed-function
+  // rasteriser rounds its own way on a few edge pixels in a million, mixed or not (here 1 pixel
+  // of a square, the same in its one-mesh render, which the mixed one equals above).
+  if (GetParam() == Rasterizer::kCompute)
+    EXPECT_EQ(agreement.differing, 0u);
+  else
+    EXPECT_LE(agreement.differing, 2 + agreement.union_pixels / 100000);
+}
+
+// A table's bookkeeping, and the errors: a hypothesis naming no mesh of the table, an empty
+// table, a bad mesh among good ones.
+TEST_P(BatchRendererTest, BadMeshIndexIsRejectedWithAMessage) {
+  const std::vector<Mesh> meshes{ape(), testing::camera_facing_square()};
+  GpuMeshTable table(ctx(), meshes);
+  EXPECT_EQ(table.size(), 2u);
+  EXPECT_EQ(table.name(1), "square");
+  EXPECT_EQ(table.vertex_count(1), 4u);
+  EXPECT_EQ(table.triangle_count(1), 2u);
+  EXPECT_EQ(table.max_triangle_count(), ape().triangle_count());
+  EXPECT_EQ(table.triangle_count(), ape().triangle_count() + 2);
+  EXPECT_FALSE(table.textured());
+  BatchRenderer renderer(ctx(), {.width = 64, .height = 64, .max_batch = 4, .rasterizer = GetParam()});
+  auto hyps = random_views(ape(), 3, 64, 64, 0.8, 12);
+  hyps[1].mesh = 1;
+  for (int bad : {2, -1}) {
+    hyps[2].mesh = bad;
+    try {
+      ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) { renderer.record(cmd, table, hyps); });
+      FAIL() << "mesh index " << bad << " accepted";
+    } catch (const std::invalid_argument& e) {
+      const std::string message = e.what();
+      EXPECT_NE(message.find("hypothesis 2"), std::string::npos) << message;
+      EXPECT_NE(message.find("mesh " + std::to_string(bad)), std::string::npos) << message;
+      EXPECT_NE(message.find("2 meshes"), std::string::npos) << message;
+    }
+  }
+  EXPECT_THROW(cpu_rasterize(meshes, hyps, 64, 64), std::invalid_argument);
+  EXPECT_THROW(GpuMeshTable(ctx(), std::span<const Mesh>()), std::invalid_argument);
+  std::vector<Mesh> with_broken = meshes;
+  with_broken[1].name = "broken";
+  with_broken[1].indices.push_back(99);
+  with_broken[1].indices.push_back(0);
+  with_broken[1].indices.push_back(1);
+  try {
+    GpuMeshTable broken(ctx(), with_broken);
+    FAIL() << "bad mesh accepted";
+  } catch (const MeshError& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("entry 1"), std::string::npos) << message;
+    EXPECT_NE(message.find("broken"), std::string::npos) << message;
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Rasterizers, BatchRendererTest,

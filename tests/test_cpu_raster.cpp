@@ -593,6 +593,34 @@ TEST(CpuRaster, BatchMatchesSingleCalls) {
   EXPECT_GT(drawn, 1000u);
 }
 
+// A list of meshes: each hypothesis draws its own (the larger mesh first and last, so that the
+// per-thread scratch must hold the largest), exactly as a one-mesh call of that mesh would.
+TEST(CpuRaster, MeshListDrawsEachHypothesisOwnMesh) {
+  const std::vector<Mesh> meshes{quad({-30, -30, 0}, {30, -30, 0}, {30, 30, 0}, {-30, 30, 0}),
+                                 test_object(), uv_sphere(20, 8, 16)};
+  std::vector<Hypothesis> hyps = random_hypotheses(12, 5);
+  for (size_t i = 0; i < hyps.size(); ++i) hyps[i].mesh = int((i * 7 + i / 4) % meshes.size());
+  const CpuRasterOutput mixed = cpu_rasterize(meshes, hyps, 64, 64, {.threads = 2});
+  ASSERT_EQ(mixed.count, 12);
+  for (size_t i = 0; i < hyps.size(); ++i) {
+    Hypothesis alone = hyps[i];
+    alone.mesh = 0;
+    const CpuRasterOutput one = render(meshes[size_t(hyps[i].mesh)], alone, 64, 64);
+    const auto m = mixed.mask_of(int(i));
+    const auto d = mixed.depth_of(int(i));
+    EXPECT_TRUE(std::equal(m.begin(), m.end(), one.mask.begin())) << i;
+    EXPECT_TRUE(std::equal(d.begin(), d.end(), one.depth.begin())) << i;
+  }
+  hyps[4].mesh = 3;
+  EXPECT_THROW(cpu_rasterize(meshes, hyps, 64, 64), std::invalid_argument);
+  hyps[4].mesh = -1;
+  EXPECT_THROW(cpu_rasterize(meshes, hyps, 64, 64), std::invalid_argument);
+  for (Hypothesis& h : hyps) h.mesh = 0;
+  hyps[4].mesh = 1;  // the one-mesh call knows only mesh 0
+  EXPECT_THROW(cpu_rasterize(meshes[0], hyps, 64, 64), std::invalid_argument);
+  EXPECT_THROW(cpu_rasterize(std::span<const Mesh>(), {}, 64, 64), std::invalid_argument);
+}
+
 TEST(CpuRaster, ThreadCountDoesNotChangeResults) {
   const Mesh mesh = test_object();
   const std::vector<Hypothesis> hyps = random_hypotheses(17, 7);

@@ -20,7 +20,7 @@ class MaskReducerTest : public testing::VulkanTest {
   // compute_mask_stats on the exported mask and the host copy of the target.
   void check(const std::vector<Hypothesis>& hyps, int width, int height,
              const std::vector<std::vector<uint8_t>>& host_targets, TargetMasks* targets) {
-    GpuMesh mesh(ctx(), ape());
+    GpuMeshTable mesh(ctx(), ape());
     BatchRenderer renderer(ctx(), {.width = width, .height = height, .max_batch = int(hyps.size())});
     MaskReducer reducer(ctx(), renderer, targets);
     ImageExporter exporter(ctx(), renderer, {.mask = true});
@@ -95,7 +95,7 @@ TEST_F(MaskReducerTest, UploadedTargetsN1024) { check_uploaded(1024, 64, 64, 4);
 TEST_F(MaskReducerTest, TargetsRenderedFromPoses) {
   const int w = 96, h = 72;
   auto target_poses = random_views(ape(), 3, w, h, 0.8, 5);
-  GpuMesh mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), ape());
   BatchRenderer renderer(ctx(), {.width = w, .height = h, .max_batch = 3});
   ImageExporter exporter(ctx(), renderer, {.mask = true});
   TargetMasks targets(ctx(), w, h, 4);
@@ -136,7 +136,7 @@ TEST_F(MaskReducerTest, EmptyMaskHasNoCentroidAndZeroIou) {
   const auto host = random_targets(1, 64, 64, 8);
   TargetMasks targets(ctx(), 64, 64, 1);
   targets.upload(0, host[0]);
-  GpuMesh mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), ape());
   BatchRenderer renderer(ctx(), {.width = 64, .height = 64, .max_batch = 2});
   MaskReducer reducer(ctx(), renderer, &targets);
   ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
@@ -154,7 +154,7 @@ TEST_F(MaskReducerTest, EmptyMaskHasNoCentroidAndZeroIou) {
 }
 
 TEST_F(MaskReducerTest, UnknownTargetIsRejected) {
-  GpuMesh mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), ape());
   BatchRenderer renderer(ctx(), {.width = 32, .height = 32, .max_batch = 2});
   TargetMasks targets(ctx(), 32, 32, 2);
   MaskReducer reducer(ctx(), renderer, &targets);

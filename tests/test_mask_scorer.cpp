@@ -34,9 +34,9 @@ class MaskScorerTest : public testing::VulkanTest {
 TEST_F(MaskScorerTest, StatsEqualTheCpuReferenceInTheFrame) {
   const auto anns = lmo().annotations();
   ASSERT_GE(anns.size(), 3u);
-  GpuMesh mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), ape());
   const ScorerConfig config;
-  MaskScorer scorer(ctx(), mesh, mesh_bounds(ape()), config, 3);
+  MaskScorer scorer(ctx(), mesh, {mesh_bounds(ape())}, config, 3);
   std::vector<TargetRequest> targets;
   for (int i = 0; i < 3; ++i) targets.push_back({.slot = i, .K = image(*anns[i]).K, .pose = anns[i]->pose});
   scorer.set_targets(targets);
@@ -72,8 +72,8 @@ TEST_F(MaskScorerTest, StatsEqualTheCpuReferenceInTheFrame) {
 
 TEST_F(MaskScorerTest, FrameSitsOnTheTargetBoxAndAPoseScoresTheSameInAnyBatch) {
   const auto anns = lmo().annotations();
-  GpuMesh mesh(ctx(), ape());
-  MaskScorer scorer(ctx(), mesh, mesh_bounds(ape()), {}, 2);
+  GpuMeshTable mesh(ctx(), ape());
+  MaskScorer scorer(ctx(), mesh, {mesh_bounds(ape())}, {}, 2);
   scorer.set_targets(std::vector<TargetRequest>{{.slot = 1, .K = image(*anns[0]).K, .pose = anns[0]->pose}});
   const TargetFrame& f = scorer.target(1);
   // BOP's bbox_obj is the box of the same silhouette at full resolution; the frame's box is
@@ -102,8 +102,8 @@ TEST_F(MaskScorerTest, GivenMaskTargetsAreResampledIntoTheirFrame) {
   // A full-image mask of the ground truth, as a mask file would hold it.
   const auto full = cpu_rasterize(ape(), std::vector<Hypothesis>{{anns[0]->pose, im.K}}, im.width,
                                   im.height, {.depth = false});
-  GpuMesh mesh(ctx(), ape());
-  MaskScorer scorer(ctx(), mesh, mesh_bounds(ape()), {}, 1);
+  GpuMeshTable mesh(ctx(), ape());
+  MaskScorer scorer(ctx(), mesh, {mesh_bounds(ape())}, {}, 1);
   scorer.set_targets(std::vector<TargetRequest>{
       {.slot = 0, .K = im.K, .mask = {full.mask_of(0), im.width, im.height}}});
   const MaskStats direct = compute_mask_stats(full.mask_of(0), {}, im.width, im.height);
@@ -118,8 +118,8 @@ TEST_F(MaskScorerTest, GivenMaskTargetsAreResampledIntoTheirFrame) {
 
 TEST_F(MaskScorerTest, ClippedWhenTheRenderLeavesTheFrame) {
   const auto anns = lmo().annotations();
-  GpuMesh mesh(ctx(), ape());
-  MaskScorer scorer(ctx(), mesh, mesh_bounds(ape()), {}, 1);
+  GpuMeshTable mesh(ctx(), ape());
+  MaskScorer scorer(ctx(), mesh, {mesh_bounds(ape())}, {}, 1);
   scorer.set_targets(std::vector<TargetRequest>{{.slot = 0, .K = image(*anns[0]).K, .pose = anns[0]->pose}});
   Pose far = anns[0]->pose;
   far.t.x += 0.1 * far.t.z;  // about 57 px to the right: the frame is about 2 object widths wide
@@ -131,8 +131,8 @@ TEST_F(MaskScorerTest, ClippedWhenTheRenderLeavesTheFrame) {
 TEST_F(MaskScorerTest, BadInputGetsAClearError) {
   const auto anns = lmo().annotations();
   const Intrinsics K = image(*anns[0]).K;
-  GpuMesh mesh(ctx(), ape());
-  MaskScorer scorer(ctx(), mesh, mesh_bounds(ape()), {}, 2);
+  GpuMeshTable mesh(ctx(), ape());
+  MaskScorer scorer(ctx(), mesh, {mesh_bounds(ape())}, {}, 2);
   auto message = [](auto&& f) { return testing::invalid_argument_message(f); };
   std::vector<uint8_t> empty(640 * 480, 0);
   EXPECT_NE(message([&] { scorer.set_targets(std::vector<TargetRequest>{{.slot = 0, .K = K, .mask = {empty, 640, 480}}}); })

@@ -105,7 +105,8 @@ class ObservationTest : public testing::VulkanTest {
   static StateRequest request(int slot, double scale = 1.4) {
     const Episode& e = episodes()[slot % 4];
     const Pose pose = perturbed(e.gt, 3.0 + slot % 7, {2.0 * (slot % 5) - 4, 3.0 - slot % 3, 10.0});
-    return {slot, pose, zoom_window(pose, e.K, e.box, std::nullopt, {.scale = scale}), e.box};
+    return {.slot = slot, .pose = pose, .window = zoom_window(pose, e.K, e.box, std::nullopt, {.scale = scale}),
+            .box = e.box};
   }
 };
 
@@ -120,7 +121,7 @@ TEST_F(ObservationTest, ChannelsMatchCpuReferenceCrop) {
 
   const auto owner = make(4);
   ObservationRenderer& obs = *owner;
-  GpuMesh mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), ape());
   obs.render(mesh, requests);
 
   std::vector<Hypothesis> hyps;
@@ -208,7 +209,7 @@ TEST_F(ObservationTest, MaskTargetChannelIsTheTargetMaskSampledBilinearly) {
       kImageH, &targets);
   for (int s = 0; s < 4; ++s) obs.upload_image(s, episodes()[s].image.pixels, episodes()[s].K);
   const auto box_owner = make(4);
-  GpuMesh mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), ape());
   obs.render(mesh, requests);
   box_owner->render(mesh, requests);
 
@@ -246,7 +247,7 @@ TEST_F(ObservationTest, MaskTargetChannelIsTheTargetMaskSampledBilinearly) {
 TEST_F(ObservationTest, RowsArePlacedBySlot) {
   const auto owner = make(4);
   ObservationRenderer& obs = *owner;
-  GpuMesh mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), ape());
   EXPECT_TRUE(all_zero(obs.states()));
   const std::vector<StateRequest> requests{request(3), request(0)};
   obs.render(mesh, requests);
@@ -279,7 +280,7 @@ TEST_F(ObservationTest, BatchesLargerThanTheRendererAreSplit) {
   EXPECT_EQ(split.max_batch(), 2);
   EXPECT_EQ(whole.max_batch(), 5);
   const std::vector<StateRequest> requests{request(4), request(1), request(3), request(0), request(2)};
-  GpuMesh mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), ape());
   split.render(mesh, requests);  // three submissions
   whole.render(mesh, requests);  // one
   const auto a = split.states(), b = whole.states();
@@ -307,7 +308,7 @@ TEST_F(ObservationTest, BadInputIsRejected) {
   expect_invalid([&] { obs.upload_image(0, e.image.pixels, Intrinsics{}); }, "intrinsics");
   obs.upload_image(0, e.image.pixels, e.K);
   obs.upload_image(1, e.image.pixels, e.K);
-  GpuMesh mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), ape());
   auto render = [&](std::vector<StateRequest> requests) { obs.render(mesh, requests); };
   StateRequest ok = request(0);
   StateRequest unknown = ok, nan_pose = ok, bad_window = ok, out_of_range = ok;

@@ -14,8 +14,8 @@ namespace {
 class SearchRefinerTest : public testing::VulkanTest {};
 
 TEST(SearchCandidates, JointAndSingleSets) {
-  EXPECT_EQ(search_candidates(true).size(), 168u);   // 13 x 13 minus the no-op pair
-  EXPECT_EQ(search_candidates(false).size(), 24u);   // 12 rotation ops + 12 translation ops
+  EXPECT_EQ(discrete_candidates(true).size(), 168u);   // 13 x 13 minus the no-op pair
+  EXPECT_EQ(discrete_candidates(false).size(), 24u);   // 12 rotation ops + 12 translation ops
 }
 
 TEST_F(SearchRefinerTest, RaisesIouAndReducesProjectionError) {
@@ -31,7 +31,7 @@ TEST_F(SearchRefinerTest, RaisesIouAndReducesProjectionError) {
   config.frame = {.width = 96, .height = 72};
   const Mesh mesh = simplify_mesh(testing::ape(), 2048);
   int calls = 0;
-  const auto results = refine_by_search(ctx(), mesh, episodes, config, [&](int, int, int) { ++calls; });
+  const auto results = refine_by_search(ctx(), std::span(&mesh, 1), episodes, config, [&](int, int, int) { ++calls; });
   EXPECT_GT(calls, 1);
 
   const auto model = ModelPoints::of(lmo.objects().at(1));

@@ -80,9 +80,35 @@ TEST(Losses, PerHeadSurrogatesEachClipTheirOwnRatio) {
   EXPECT_NEAR(translation.grad().item<float>(), -2.2, 1e-5);
 }
 
+TEST(Losses, ImitationLossMatchesHandComputedValues) {
+  // Two heads of 2 ops (the loss does not care how many), two states.
+  // Rotation logits (0, ln 3): pi = (1/4, 3/4); teacher (1/2, 1/2) and (1, 0):
+  //   CE = -(1/2 ln 1/4 + 1/2 ln 3/4) = 0.836988 and -ln 1/4 = 1.386294; mean 1.111641
+  //   KL = CE - H(teacher) = 0.836988 - ln 2 = 0.143841 and 1.386294 - 0; mean 0.765068
+  //   argmax pi = op 1: teacher rates it best in state 0 (a tie), not in state 1: agreement 1/2
+  // Translation logits (0, 0): pi = (1/2, 1/2); teacher (0, 1) twice: CE = KL = ln 2, argmax pi =
+  //   op 0 (ties go to the first), which the teacher does not rate best: agreement 0.
+  const auto rot = torch::tensor({0.0f, std::log(3.0f), 0.0f, std::log(3.0f)}).reshape({2, 2});
+  const auto trans = torch::zeros({2, 2});
+  const auto teacher_rot = torch::tensor({0.5f, 0.5f, 1.0f, 0.0f}).reshape({2, 2});
+  const auto teacher_trans = torch::tensor({0.0f, 1.0f, 0.0f, 1.0f}).reshape({2, 2});
+  const ImitationLoss l = imitation_loss(rot, trans, teacher_rot, teacher_trans);
+  EXPECT_NEAR(l.total.item<float>(), 1.111641 + std::log(2.0), 1e-5);
+  EXPECT_NEAR(l.kl_rotation, 0.765068, 1e-5);
+  EXPECT_NEAR(l.kl_translation, std::log(2.0), 1e-5);
+  EXPECT_DOUBLE_EQ(l.agreement_rotation, 0.5);
+  EXPECT_DOUBLE_EQ(l.agreement_translation, 0.0);
+  // The gradient of a head's cross-entropy is (pi - p) / N per logit.
+  auto live = torch::zeros({1, 2}).requires_grad_(true);
+  imitation_loss(live, torch::zeros({1, 2}), torch::tensor({1.0f, 0.0f}).reshape({1, 2}),
+                 torch::tensor({0.5f, 0.5f}).reshape({1, 2})).total.backward();
+  EXPECT_NEAR(live.grad()[0][0].item<float>(), 0.5 - 1.0, 1e-6);
+  EXPECT_NEAR(live.grad()[0][1].item<float>(), 0.5 - 0.0, 1e-6);
+}
+
 TEST(Network, HeadsHaveTheDocumentedShapes) {
   const auto states = torch::randint(0, 255, {3, 48, 64, 8}).to(torch::kUInt8);
-  for (const char* backbone : {"light", "flownet"}) {
+  for (const char* backbone : {"light", "medium", "flownet"}) {
     PolicyNet discrete(NetworkConfig{.backbone = backbone}, 64, 48);
     const PolicyOutput d = discrete->forward(states);
     EXPECT_EQ(d.rotation.sizes(), (std::vector<int64_t>{3, 13})) << backbone;
@@ -117,7 +143,7 @@ class TrainerTest : public testing::VulkanTest {
     return d;
   }
   static TrainConfig tiny() {
-    TrainConfig c = default_train_config();
+    TrainConfig c;
     c.env.num_envs = 4;
     c.env.max_steps = 8;
     c.env.observation = {.width = 32, .height = 24};
@@ -202,7 +228,7 @@ TEST_F(TrainerTest, HeadBaselinesChangeTheUpdateNotTheRollout) {
 // validation layers). Measured: 0.700 against the no-op policy's 0.391.
 TEST_F(TrainerTest, ShortRunBeatsTheNoOpPolicyOnHeldOutPoses) {
   const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {1}, .min_visib_fract = 0.5});
-  TrainConfig c = default_train_config();  // 16 environments, 50-step episodes, the light network
+  TrainConfig c;  // 16 environments, 50-step episodes, the light network
   c.run.iterations = 20;
   c.run.eval_episodes = 33;
   c.run.eval_steps = 20;
@@ -217,12 +243,43 @@ TEST_F(TrainerTest, ShortRunBeatsTheNoOpPolicyOnHeldOutPoses) {
   IterationMetrics after;
   trainer.evaluate(after);
   std::printf("held-out final IoU: no-op %.3f, untrained %.3f, trained %.3f; training episodes %.3f -> %.3f\n",
-              after.heldout_iou_initial, before.heldout_iou, after.heldout_iou, first_iou, last_iou);
-  EXPECT_EQ(after.heldout_iou_initial, before.heldout_iou_initial);  // the same held-out starts
+              after.heldout.iou_initial, before.heldout.iou, after.heldout.iou, first_iou, last_iou);
+  EXPECT_EQ(after.heldout.iou_initial, before.heldout.iou_initial);  // the same held-out starts
   const double kMargin = 0.05;  // IoU; the no-op policy's is about 0.39 here
-  EXPECT_GT(after.heldout_iou, after.heldout_iou_initial + kMargin);
-  EXPECT_GT(after.heldout_iou, before.heldout_iou + kMargin);
+  EXPECT_GT(after.heldout.iou, after.heldout.iou_initial + kMargin);
+  EXPECT_GT(after.heldout.iou, before.heldout.iou + kMargin);
   EXPECT_GT(last_iou, first_iou + kMargin);
+}
+
+// Renderer-labelled training of one class-agnostic policy: all six LM-O objects share every batch
+// (one mesh table), the policy imitates the mask-search teacher for a few iterations, and the
+// greedy policy must beat the no-op policy on the held-out frames of every object together.
+// Registered as its own ctest entry (test_train_learns_objects, without validation layers).
+TEST_F(TrainerTest, ClassAgnosticImitationBeatsTheNoOpPolicyOnHeldOutPoses) {
+  const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .min_visib_fract = 0.5});
+  ASSERT_EQ(lmo.objects().size(), 6u);
+  TrainConfig c;
+  c.run.iterations = 12;
+  c.run.eval_episodes = 8;  // per object: 48 held-out episodes
+  c.imitation = {.iterations = 12, .teacher_start = 0.5, .teacher_end = 0.0, .teacher_iterations = 8,
+                 .epochs = 8};
+  testing::ScratchDir dir("posefree_learns_objects");
+  Trainer trainer(ctx(), lmo, c, dir.path());
+  IterationMetrics before;
+  trainer.evaluate(before);
+  IterationMetrics last;
+  for (int i = 0; i < c.run.iterations; ++i) last = trainer.iterate();
+  IterationMetrics after;
+  trainer.evaluate(after);
+  std::printf("held-out final IoU: no-op %.3f, untrained %.3f, trained %.3f (%zu objects); agreement %.2f / %.2f\n",
+              after.heldout.iou_initial, before.heldout.iou, after.heldout.iou, after.heldout_objects.size(),
+              last.agreement_rotation, last.agreement_translation);
+  EXPECT_EQ(last.phase, "imitation");
+  EXPECT_EQ(after.heldout_objects.size(), 6u);  // every object was evaluated
+  EXPECT_EQ(after.heldout.n, 48);
+  const double kMargin = 0.05;  // IoU
+  EXPECT_GT(after.heldout.iou, after.heldout.iou_initial + kMargin);
+  EXPECT_GT(after.heldout.iou, before.heldout.iou + kMargin);
 }
 
 }  // namespace

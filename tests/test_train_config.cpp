@@ -18,10 +18,10 @@ std::string error_of(const std::string& text) {
   return "no error";
 }
 
-TEST(TrainConfig, DefaultsAreThePapersWhereItGivesThem) {
+TEST(TrainConfig, DefaultsAreThePapersWhereTheyWorkOnTheCpu) {
   const TrainConfig c = parse_train_config("", "empty.toml");
-  EXPECT_DOUBLE_EQ(PpoConfig{}.lr, 1e-4);  // the paper's; the CPU default is higher (config.cpp)
-  EXPECT_DOUBLE_EQ(c.ppo.lr, 3e-4);
+  EXPECT_EQ(to_toml(c), to_toml(TrainConfig{}));  // one set of defaults: the structs'
+  EXPECT_DOUBLE_EQ(c.ppo.lr, 3e-4);  // the paper's 1e-4 did not learn within the hour (config.h)
   EXPECT_DOUBLE_EQ(c.ppo.gamma, 0.9);
   EXPECT_EQ(c.run.eval_box, BoxSource::kTarget);
   EXPECT_EQ(c.env.observation.target_channel, TargetChannel::kBox);  // the paper's state
@@ -36,13 +36,27 @@ TEST(TrainConfig, DefaultsAreThePapersWhereItGivesThem) {
   EXPECT_TRUE(c.env.reward.continuous_f);  // the training defaults, for the reasons in config.cpp
   EXPECT_TRUE(c.env.reward.centre_difference);
   EXPECT_FALSE(RewardConfig{}.centre_difference);  // the environment's own default is the paper's
+  EXPECT_EQ(c.imitation.iterations, 0);  // the paper's PPO unless a run asks for the teacher
+  EXPECT_TRUE(c.run.objects.empty());    // every object of the dataset
+}
+
+TEST(TrainConfig, TeacherShareFallsLinearly) {
+  ImitationConfig c{.teacher_start = 0.8, .teacher_end = 0.2, .teacher_iterations = 4};
+  EXPECT_DOUBLE_EQ(teacher_share(c, 1), 0.8);
+  EXPECT_DOUBLE_EQ(teacher_share(c, 2), 0.6);
+  EXPECT_DOUBLE_EQ(teacher_share(c, 3), 0.4);
+  EXPECT_DOUBLE_EQ(teacher_share(c, 4), 0.2);
+  EXPECT_DOUBLE_EQ(teacher_share(c, 10), 0.2);
+  c.teacher_iterations = 0;
+  EXPECT_DOUBLE_EQ(teacher_share(c, 1), 0.2);
 }
 
 TEST(TrainConfig, FileOverridesAndRoundTrips) {
   const TrainConfig c = parse_train_config(
       "[ppo]\nlr = 5e-4\nepochs = 2\nhead_baselines = true\n[network]\nbackbone = \"flownet\"\n[env]\ntarget = \"mask_visib\"\n"
       "target_channel = \"mask\"\n"
-      "[run]\nseed = 12\neval_box = \"initial\"\n",
+      "[run]\nseed = 12\neval_box = \"initial\"\nobjects = [1, 5, 6]\n"
+      "[imitation]\niterations = 30\nteacher = \"joint\"\ntemperature = 0.01\n",
       "run.toml");
   EXPECT_DOUBLE_EQ(c.ppo.lr, 5e-4);
   EXPECT_EQ(c.ppo.epochs, 2);
@@ -51,6 +65,10 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   EXPECT_EQ(c.network.backbone, "flownet");
   EXPECT_EQ(c.env.target, TargetSource::kMaskVisib);
   EXPECT_EQ(c.env.observation.target_channel, TargetChannel::kMask);
+  EXPECT_EQ(c.run.objects, (std::vector<int>{1, 5, 6}));
+  EXPECT_EQ(c.imitation.iterations, 30);
+  EXPECT_EQ(c.imitation.teacher, ActionScores::kJoint);
+  EXPECT_DOUBLE_EQ(c.imitation.temperature, 0.01);
   EXPECT_EQ(c.ppo.batch, 256);  // untouched keys keep their defaults
   const TrainConfig back = parse_train_config(to_toml(c), "written.toml");
   EXPECT_EQ(to_toml(back), to_toml(c));
@@ -59,13 +77,15 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   EXPECT_EQ(back.run.eval_box, BoxSource::kInitial);
   EXPECT_TRUE(back.ppo.head_baselines);
   EXPECT_EQ(back.env.observation.target_channel, TargetChannel::kMask);
+  EXPECT_EQ(back.run.objects, c.run.objects);
+  EXPECT_EQ(back.imitation.teacher, ActionScores::kJoint);
 }
 
 TEST(TrainConfig, ShippedConfigurationsParse) {
   // The README's commands use these; a renamed key must not break them silently.
   const std::filesystem::path assets = POSEFREE_ASSETS_DIR;
   const TrainConfig ape = load_train_config(assets / "train_lmo_ape.toml");
-  EXPECT_EQ(ape.run.object, 1);
+  EXPECT_EQ(ape.run.objects, std::vector<int>{1});
   EXPECT_EQ(ape.env.observation.target_channel, TargetChannel::kBox);
   const TrainConfig mask = load_train_config(assets / "train_lmo_ape_mask.toml");
   EXPECT_EQ(mask.env.observation.target_channel, TargetChannel::kMask);
@@ -89,6 +109,15 @@ TEST(TrainConfig, ErrorsNameTheKey) {
   EXPECT_NE(error_of("[noise]\ntrain_min_scale = 0\n").find("noise.train_min_scale"), std::string::npos);
   const std::string heads = error_of("[network]\ndiscrete = false\n[ppo]\nhead_baselines = true\n");
   EXPECT_NE(heads.find("ppo.head_baselines needs discrete actions"), std::string::npos) << heads;
+  EXPECT_NE(error_of("[run]\nobjects = 1\n").find("run.objects must be an array of integers"), std::string::npos);
+  EXPECT_NE(error_of("[run]\nobjects = [0]\n").find("run.objects"), std::string::npos);
+  const std::string teacher = error_of("[imitation]\nteacher = \"all\"\n");
+  EXPECT_NE(teacher.find("imitation.teacher"), std::string::npos) << teacher;
+  EXPECT_NE(teacher.find("none, single or joint"), std::string::npos) << teacher;
+  EXPECT_NE(error_of("[imitation]\nteacher = \"none\"\n").find("imitation.teacher"), std::string::npos);
+  EXPECT_NE(error_of("[imitation]\ntemperature = -1\n").find("imitation.temperature"), std::string::npos);
+  EXPECT_NE(error_of("[network]\ndiscrete = false\n[imitation]\niterations = 5\n").find("discrete"),
+            std::string::npos);
   EXPECT_THROW(load_train_config("/nonexistent/run.toml"), std::invalid_argument);
 }
 

@@ -1,6 +1,8 @@
 // posefree bench env: environment steps per second of the batched environment, with the time of
 // a step split into the reward frame's render and reductions (device timestamps), the state
-// (render at the zoom, export, composition: wall time) and everything else.
+// (render at the zoom, export, composition: wall time) and everything else; optionally with the
+// teacher's action scores on (--action-scores) and with episodes of several objects in every
+// batch (--objects).
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -10,7 +12,6 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
-#include "engine/lod_fidelity.h"
 #include "envs/batch_env.h"
 #include "envs/synth.h"
 #include "tools/commands.h"
@@ -22,8 +23,9 @@ namespace {
 struct BenchEnvOptions {
   std::filesystem::path dataset;  // empty: a synthetic dataset of the shipped mesh
   std::string split = "test";
-  int obj_id = 0;                 // 0: the dataset's first object
+  std::vector<int> objects;       // empty: the dataset's first object; several: mixed batches
   std::vector<int> envs{64, 256};
+  std::vector<std::string> action_scores{"none"};
   int steps = 20;
   int warmup = 3;
   std::string lod = "auto";
@@ -34,14 +36,16 @@ struct BenchEnvOptions {
 
 struct Row {
   int envs = 0;
+  std::string scores;
   double steps_per_s = 0, ms_per_step = 0, render = 0, reductions = 0, observation = 0, other = 0;
 };
 
-Row measure(vulkan::Context& ctx, const BopDataset& data, const Mesh& mesh, int envs,
-            const BenchEnvOptions& o) {
+Row measure(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& meshes, int envs,
+            ActionScores scores, const BenchEnvOptions& o) {
   EnvConfig config = o.env;
   config.num_envs = envs;
-  BatchEnv env(ctx, data, mesh, EpisodeSource::noisy_ground_truth(data.annotations()), config);
+  config.action_scores = scores;
+  BatchEnv env(ctx, data, meshes, EpisodeSource::noisy_ground_truth(data.annotations()), config);
   env.reset(config.seed);
   std::mt19937 rng(1);
   std::uniform_int_distribution<int> pick(0, kNumDiscreteActions - 1);
@@ -52,7 +56,7 @@ Row measure(vulkan::Context& ctx, const BopDataset& data, const Mesh& mesh, int 
   };
   for (int i = 0; i < o.warmup; ++i) step();
   const EnvTimings before = env.timings();
-  Progress bar(fmt::format("B = {}", envs), size_t(o.steps));
+  Progress bar(fmt::format("B = {}, action scores {}", envs, to_string(scores)), size_t(o.steps));
   for (int i = 0; i < o.steps; ++i) {
     step();
     bar.advance();
@@ -60,7 +64,7 @@ Row measure(vulkan::Context& ctx, const BopDataset& data, const Mesh& mesh, int 
   bar.finish();
   const EnvTimings& t = env.timings();
   const double total = t.total - before.total;
-  Row r{.envs = envs};
+  Row r{.envs = envs, .scores = to_string(scores)};
   r.ms_per_step = 1000 * total / o.steps;
   r.steps_per_s = double(envs) * o.steps / total;
   r.render = (t.render - before.render) / total;
@@ -81,30 +85,31 @@ void run_bench_env(BenchEnvOptions o) {
       write_synthetic_dataset(ctx, {.mesh = default_mesh_path(), .out = o.dataset, .overwrite = true, .images = 32});
     }
   }
-  const BopDataset data = BopDataset::open({.root = o.dataset, .split = o.split,
-                                            .objects = o.obj_id ? std::vector<int>{o.obj_id} : std::vector<int>{},
+  const BopDataset all = BopDataset::open({.root = o.dataset, .split = o.split, .min_visib_fract = 0.5});
+  if (all.objects().empty()) throw std::invalid_argument("bench env: the dataset has no object with a mesh");
+  const std::vector<int> objects = o.objects.empty() ? std::vector<int>{all.objects().begin()->first} : o.objects;
+  const BopDataset data = BopDataset::open({.root = o.dataset, .split = o.split, .objects = objects,
                                             .min_visib_fract = 0.5});
-  if (data.objects().empty()) throw std::invalid_argument("bench env: the dataset has no object with a mesh");
-  const BopObjectInfo& object = data.objects().begin()->second;
-  const BopDataset one = o.obj_id ? data : BopDataset::open({.root = o.dataset, .split = o.split,
-                                                            .objects = {object.obj_id}, .min_visib_fract = 0.5});
-  const Mesh full = load_mesh(object.model);
-  const LodChoice lod = make_lod(ctx, full, o.lod, std::max(o.env.frame.width, o.env.frame.height));
-  spdlog::info("object {}: {} triangles drawn ({} in the model); state {}x{}, reward frame {}x{}",
-               object.obj_id, lod.mesh.triangle_count(), full.triangle_count(), o.env.observation.width,
-               o.env.observation.height, o.env.frame.width, o.env.frame.height);
+  const ObjectMeshes meshes = load_object_meshes(ctx, data, objects, o.lod,
+                                                 std::max(o.env.frame.width, o.env.frame.height));
+  size_t triangles = 0;
+  for (const auto& [id, mesh] : meshes) triangles += mesh.triangle_count();
+  spdlog::info("objects {} ({} triangles drawn in all); state {}x{}, reward frame {}x{}", fmt::join(objects, ", "),
+               triangles, o.env.observation.width, o.env.observation.height, o.env.frame.width, o.env.frame.height);
 
   std::vector<Row> rows;
-  for (int b : o.envs) rows.push_back(measure(ctx, one, lod.mesh, b, o));
+  for (const std::string& scores : o.action_scores)
+    for (int b : o.envs) rows.push_back(measure(ctx, data, meshes, b, parse_action_scores(scores), o));
 
-  fmt::print("\n{:>5} {:>12} {:>10} {:>9} {:>11} {:>12} {:>7}\n", "B", "env steps/s", "ms/step",
+  fmt::print("\n{:>5} {:>8} {:>12} {:>10} {:>9} {:>11} {:>12} {:>7}\n", "B", "scores", "env steps/s", "ms/step",
              "render", "reductions", "observation", "other");
-  nlohmann::json json{{"device", ctx.info().name}, {"object", object.obj_id},
-                      {"triangles", lod.mesh.triangle_count()}, {"steps", o.steps}, {"rows", nlohmann::json::array()}};
+  nlohmann::json json{{"device", ctx.info().name}, {"objects", objects},
+                      {"triangles", triangles}, {"steps", o.steps}, {"rows", nlohmann::json::array()}};
   for (const Row& r : rows) {
-    fmt::print("{:>5} {:>12.0f} {:>10.1f} {:>8.1f}% {:>10.1f}% {:>11.1f}% {:>6.1f}%\n", r.envs, r.steps_per_s,
-               r.ms_per_step, 100 * r.render, 100 * r.reductions, 100 * r.observation, 100 * r.other);
-    json["rows"].push_back({{"envs", r.envs}, {"env_steps_per_s", r.steps_per_s}, {"ms_per_step", r.ms_per_step},
+    fmt::print("{:>5} {:>8} {:>12.0f} {:>10.1f} {:>8.1f}% {:>10.1f}% {:>11.1f}% {:>6.1f}%\n", r.envs, r.scores,
+               r.steps_per_s, r.ms_per_step, 100 * r.render, 100 * r.reductions, 100 * r.observation, 100 * r.other);
+    json["rows"].push_back({{"envs", r.envs}, {"action_scores", r.scores}, {"env_steps_per_s", r.steps_per_s},
+                            {"ms_per_step", r.ms_per_step},
                             {"render_fraction", r.render}, {"reductions_fraction", r.reductions},
                             {"observation_fraction", r.observation}, {"other_fraction", r.other}});
   }
@@ -122,8 +127,13 @@ void add_bench_env_command(CLI::App& bench) {
   cmd->add_option("--dataset", o->dataset,
                   "BOP dataset (default: a synthetic dataset of the shipped mesh, written to OUT/dataset)");
   cmd->add_option("--split", o->split, "Split folder of --dataset")->capture_default_str();
-  cmd->add_option("--object", o->obj_id, "Object id (default: the dataset's first)");
+  cmd->add_option("--object,--objects", o->objects,
+                  "Object id(s) (default: the dataset's first); several fill every batch with a mix")
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--envs", o->envs, "Batch sizes B (list)")->capture_default_str();
+  cmd->add_option("--action-scores", o->action_scores,
+                  "Teacher action scores per step (list of none, single, joint): a row for each")
+      ->capture_default_str()->check(CLI::IsMember({"none", "single", "joint"}));
   cmd->add_option("--steps", o->steps, "Timed steps per batch size")->capture_default_str();
   cmd->add_option("--lod", o->lod, "Mesh to draw: none, auto or a triangle count")->capture_default_str();
   cmd->add_option("--out", o->out, "Output folder (bench_env.json)")->capture_default_str();

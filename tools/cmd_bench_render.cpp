@@ -2,14 +2,19 @@
 // reductions, scalars read back) with either rasteriser, the CPU reference rasteriser, and the
 // conventional path (full mesh through the fixed-function pipeline, one hypothesis per
 // submission, whole mask read back, statistics on the CPU), over batch sizes, resolutions and
-// full mesh vs LOD.
+// full mesh vs LOD. With several meshes, every mesh gets its rows and a mixed batch (hypotheses
+// assigned round-robin over the meshes, one mesh table, one submission) gets rows beside them,
+// compared with the same hypotheses rendered as one-mesh batches.
 //
 // Backends: vulkan (batched, compute rasteriser), pipeline (batched, fixed-function
 // rasteriser, atlas of tiles), layers (the same with one framebuffer layer per hypothesis),
 // cpu (CPU reference, all cores), conventional.
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <span>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -33,7 +38,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 struct BenchRenderConfig {
-  std::filesystem::path mesh;              // default: the shipped toy figure
+  std::vector<std::filesystem::path> meshes;  // default: the shipped toy figure
   std::filesystem::path poses;             // optional POSES.json: exactly those hypotheses
   std::vector<int> batches{1, 4, 16, 64, 256, 1024};
   std::vector<int> resolutions{64, 128, 256};
@@ -77,6 +82,43 @@ std::vector<Hypothesis> take(const Workload& w, int count) {
   return out;
 }
 
+// What a row renders: hypotheses, each naming its mesh of the row's mesh table and its target,
+// and the target poses, target i a pose of full mesh targets[i].mesh (every row's targets are
+// rendered from the table of all full meshes).
+struct Job {
+  Workload poses;                    // the hypotheses (mesh and target set) and the raster size
+  std::vector<Hypothesis> targets;
+};
+
+// One mesh (number `mesh` of the full meshes): its workload as it is, against its one target.
+Job one_mesh_job(const Workload& w, int mesh) {
+  Job job{w, {w.target}};
+  for (Hypothesis& h : job.poses.hypotheses) {
+    h.mesh = 0;
+    h.target = 0;
+  }
+  job.targets[0].mesh = mesh;
+  return job;
+}
+
+// Every mesh: hypothesis i is one of mesh i % M's own, compared with that mesh's target.
+Job mixed_job(std::span<const Workload> per_mesh) {
+  Job job{{per_mesh[0].width, per_mesh[0].height, {}, {}}, {}};
+  const int meshes = int(per_mesh.size());
+  for (size_t k = 0; k < per_mesh[0].hypotheses.size(); ++k)
+    for (int m = 0; m < meshes; ++m) {
+      Hypothesis h = per_mesh[m].hypotheses[k % per_mesh[m].hypotheses.size()];
+      h.mesh = m;
+      h.target = m;
+      job.poses.hypotheses.push_back(h);
+    }
+  for (int m = 0; m < meshes; ++m) {
+    job.targets.push_back(per_mesh[m].target);
+    job.targets.back().mesh = m;
+  }
+  return job;
+}
+
 // Repeats `step` (one submission of `per_step` hypotheses) for at least min_seconds after one
 // warm-up, and returns hypotheses per second.
 template <typename Step>
@@ -95,6 +137,7 @@ double rate_of(Step&& step, int per_step, double min_seconds) {
 
 struct Row {
   std::string backend, mesh_kind;
+  std::string object;  // the mesh's name, or "mixed"
   int batch = 0, width = 0, height = 0;
   size_t triangles = 0;
   double hypotheses_per_s = 0, fidelity_iou = 1.0;
@@ -103,51 +146,66 @@ struct Row {
 };
 
 nlohmann::json to_json(const Row& r) {
-  return {{"backend", r.backend},     {"mesh", r.mesh_kind},
+  return {{"backend", r.backend},     {"mesh", r.mesh_kind},     {"object", r.object},
           {"batch", r.batch},         {"width", r.width},
           {"height", r.height},       {"triangles", r.triangles},
           {"hypotheses_per_s", r.hypotheses_per_s}, {"fidelity_iou", r.fidelity_iou},
           {"device_memory_bytes", r.device_memory_bytes}, {"area_checksum", r.checksum}};
 }
 
-// Batched path: one submission renders `batch` hypotheses, reduces them against the target on
+// The job's target masks, rendered from the full meshes `batch` at a time.
+void store_targets(vulkan::Context& ctx, BatchRenderer& renderer, const GpuMeshTable& full_meshes,
+                   const Job& job, TargetMasks& targets) {
+  const std::span<const Hypothesis> poses(job.targets);
+  for (size_t first = 0; first < poses.size(); first += size_t(renderer.options().max_batch)) {
+    const auto chunk = poses.subspan(first, std::min(poses.size() - first, size_t(renderer.options().max_batch)));
+    ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+      renderer.record(cmd, full_meshes, chunk);
+      targets.record_store(cmd, renderer, int(first));
+    });
+  }
+}
+
+// Batched path: one submission renders `batch` hypotheses, reduces them against their targets on
 // the GPU, and reads back only the statistics.
-Row bench_batched(vulkan::Context& ctx, const GpuMesh& target_mesh, const GpuMesh& mesh,
-                  const Workload& w, int batch, Rasterizer rasterizer, double min_seconds) {
+Row bench_batched(vulkan::Context& ctx, const GpuMeshTable& full_meshes, const GpuMeshTable& meshes,
+                  const Job& job, int batch, Rasterizer rasterizer, double min_seconds) {
+  const Workload& w = job.poses;
   BatchRenderer renderer(ctx, {.width = w.width, .height = w.height, .max_batch = batch,
                                .rasterizer = rasterizer});
-  TargetMasks targets(ctx, w.width, w.height, 1);
+  TargetMasks targets(ctx, w.width, w.height, int(job.targets.size()));
   MaskReducer reducer(ctx, renderer, &targets);
-  ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
-    renderer.record(cmd, target_mesh, std::span(&w.target, 1));
-    targets.record_store(cmd, renderer, 0);
-  });
+  store_targets(ctx, renderer, full_meshes, job, targets);
   const auto hyps = take(w, batch);
   Row row;
   row.hypotheses_per_s = rate_of(
       [&] {
         ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
-          renderer.record(cmd, mesh, hyps);
+          renderer.record(cmd, meshes, hyps);
           reducer.record(cmd);
         });
         row.checksum = 0;
         for (const MaskStats& s : reducer.results()) row.checksum += s.area;
       },
       batch, min_seconds);
-  row.device_memory_bytes = double(renderer.memory_bytes() + mesh.memory_bytes() +
-                                   sizeof(gpu::MaskStatsGpu) * batch + w.width * w.height);
+  row.device_memory_bytes = double(renderer.memory_bytes() + meshes.memory_bytes() +
+                                   sizeof(gpu::MaskStatsGpu) * batch +
+                                   double(w.width) * w.height * job.targets.size());
   return row;
 }
 
 // Conventional path: full mesh through the fixed-function pipeline, one hypothesis per
 // submission, whole mask read back, statistics computed on the CPU.
-Row bench_conventional(vulkan::Context& ctx, const GpuMesh& mesh, const Workload& w,
+Row bench_conventional(vulkan::Context& ctx, const GpuMeshTable& mesh, const Job& job,
                        double min_seconds) {
+  const Workload& w = job.poses;
   BatchRenderer renderer(ctx, {.width = w.width, .height = w.height, .max_batch = 1,
                                .rasterizer = Rasterizer::kPipeline});
   MaskReadback readback(ctx, renderer);
+  Hypothesis target_pose = job.targets[0];
+  target_pose.mesh = 0;  // the full mesh is this row's one-mesh table
   ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
-    renderer.record(cmd, mesh, std::span(&w.target, 1));
+    renderer.record(cmd, mesh, std::span(&target_pose, 1));
     readback.record(cmd);
   });
   const std::vector<uint8_t> target = readback.mask(0);
@@ -168,18 +226,19 @@ Row bench_conventional(vulkan::Context& ctx, const GpuMesh& mesh, const Workload
 }
 
 // CPU reference rasteriser (all cores) plus CPU statistics.
-Row bench_cpu(const Mesh& mesh, const Mesh& target_mesh, const Workload& w, int batch,
-              double min_seconds) {
-  const auto target = cpu_rasterize(target_mesh, std::span(&w.target, 1), w.width, w.height,
-                                    {.depth = false});
+Row bench_cpu(std::span<const Mesh> meshes, std::span<const Mesh> full_meshes, const Job& job,
+              int batch, double min_seconds) {
+  const Workload& w = job.poses;
+  const auto targets = cpu_rasterize(full_meshes, job.targets, w.width, w.height, {.depth = false});
   const auto hyps = take(w, batch);
   Row row;
   row.hypotheses_per_s = rate_of(
       [&] {
-        const auto out = cpu_rasterize(mesh, hyps, w.width, w.height, {.depth = false});
+        const auto out = cpu_rasterize(meshes, hyps, w.width, w.height, {.depth = false});
         row.checksum = 0;
         for (int i = 0; i < batch; ++i)
-          row.checksum += compute_mask_stats(out.mask_of(i), target.mask_of(0), w.width, w.height).area;
+          row.checksum += compute_mask_stats(out.mask_of(i), targets.mask_of(hyps[i].target), w.width,
+                                             w.height).area;
       },
       batch, min_seconds);
   return row;
@@ -188,10 +247,12 @@ Row bench_cpu(const Mesh& mesh, const Mesh& target_mesh, const Workload& w, int 
 // Where the time of one batched submission (compute rasteriser) goes, by subtraction of runs
 // that do less: submission alone; clear + vertex work (every hypothesis far off-screen, so each
 // triangle is transformed and rejected); render; render + reductions.
-void print_breakdown(vulkan::Context& ctx, const GpuMesh& mesh, const Workload& w, int batch,
+// A mixed table is dispatched over its largest mesh, so its triangle count is that mesh's.
+void print_breakdown(vulkan::Context& ctx, const GpuMeshTable& mesh, const Job& job, int batch,
                      const std::string& label, nlohmann::json& out) {
+  const Workload& w = job.poses;
   BatchRenderer renderer(ctx, {.width = w.width, .height = w.height, .max_batch = batch});
-  TargetMasks targets(ctx, w.width, w.height, 1);
+  TargetMasks targets(ctx, w.width, w.height, int(job.targets.size()));
   MaskReducer reducer(ctx, renderer, &targets);
   auto hyps = take(w, batch);
   auto offscreen = hyps;
@@ -214,8 +275,9 @@ void print_breakdown(vulkan::Context& ctx, const GpuMesh& mesh, const Workload& 
   const double vertex_only = std::max(0.0, vertex - submit);
   const double raster = std::max(0.0, render - vertex);
   const double reduce = std::max(0.0, total - render);
-  fmt::print("\nTime per submission, {} ({} hypotheses at {}x{}, {} triangles): {:.2f} ms\n",
-             label, batch, w.width, w.height, mesh.triangle_count(), total);
+  fmt::print("\nTime per submission, {} ({} hypotheses at {}x{}, {} triangles{}): {:.2f} ms\n",
+             label, batch, w.width, w.height, mesh.max_triangle_count(),
+             mesh.size() > 1 ? " in the largest mesh" : "", total);
   fmt::print("  {:<40} {:>8.2f} ms {:>5.1f}%\n", "submission + sync", submit, 100 * submit / total);
   fmt::print("  {:<40} {:>8.2f} ms {:>5.1f}%\n", "clear + vertex transform + rejection", vertex_only,
              100 * vertex_only / total);
@@ -223,17 +285,47 @@ void print_breakdown(vulkan::Context& ctx, const GpuMesh& mesh, const Workload& 
              100 * raster / total);
   fmt::print("  {:<40} {:>8.2f} ms {:>5.1f}%\n", "GPU reductions + read-back", reduce, 100 * reduce / total);
   out.push_back({{"label", label}, {"batch", batch}, {"width", w.width}, {"height", w.height},
-                 {"triangles", mesh.triangle_count()}, {"total_ms", total}, {"submit_ms", submit},
+                 {"triangles", mesh.max_triangle_count()}, {"total_ms", total}, {"submit_ms", submit},
                  {"vertex_ms", vertex_only}, {"raster_ms", raster}, {"reduce_ms", reduce}});
 }
 
 void print_table(const std::vector<Row>& rows) {
-  fmt::print("\n{:<13} {:<5} {:>6} {:>9} {:>10} {:>14} {:>9} {:>11}\n", "backend", "mesh", "batch",
-             "size", "triangles", "hypotheses/s", "fidelity", "memory MiB");
+  fmt::print("\n{:<13} {:<12} {:<5} {:>6} {:>9} {:>10} {:>14} {:>9} {:>11}\n", "backend", "object",
+             "mesh", "batch", "size", "triangles", "hypotheses/s", "fidelity", "memory MiB");
   for (const Row& r : rows)
-    fmt::print("{:<13} {:<5} {:>6} {:>9} {:>10} {:>14.0f} {:>9.4f} {:>11.1f}\n", r.backend,
-               r.mesh_kind, r.batch, fmt::format("{}x{}", r.width, r.height), r.triangles,
+    fmt::print("{:<13} {:<12} {:<5} {:>6} {:>9} {:>10} {:>14.0f} {:>9.4f} {:>11.1f}\n", r.backend,
+               r.object, r.mesh_kind, r.batch, fmt::format("{}x{}", r.width, r.height), r.triangles,
                r.hypotheses_per_s, r.fidelity_iou, r.device_memory_bytes / 1048576.0);
+}
+
+// A mixed row against the same hypotheses rendered as one-mesh batches of the same size: those
+// take the mean of 1 / rate over the meshes per hypothesis (round-robin: equal shares), so
+// their rate is the harmonic mean of the one-mesh rows.
+void print_mixed_summary(const std::vector<Row>& rows) {
+  bool header = false;
+  for (const Row& mixed : rows) {
+    if (mixed.object != "mixed") continue;
+    double inverse_sum = 0;
+    std::string parts;
+    int meshes = 0;
+    for (const Row& r : rows)
+      if (r.object != "mixed" && r.backend == mixed.backend && r.mesh_kind == mixed.mesh_kind &&
+          r.batch == mixed.batch && r.width == mixed.width && r.height == mixed.height &&
+          r.hypotheses_per_s > 0) {
+        inverse_sum += 1.0 / r.hypotheses_per_s;
+        parts += fmt::format("{}{} {:.0f}", meshes++ ? ", " : "", r.object, r.hypotheses_per_s);
+      }
+    if (meshes == 0) continue;
+    if (!header)
+      fmt::print("\nMixed batches (round-robin over the meshes, one submission) vs the same "
+                 "hypotheses as one-mesh batches:\n");
+    header = true;
+    const double separate = meshes / inverse_sum;
+    fmt::print("  {:<12} {:<4} {:>4}x{:<4} batch {:>5}: mixed {:>7.0f}/s, one-mesh {:>7.0f}/s "
+               "(harmonic mean of {}): {:.2f}x\n",
+               mixed.backend, mixed.mesh_kind, mixed.width, mixed.height, mixed.batch,
+               mixed.hypotheses_per_s, separate, parts, mixed.hypotheses_per_s / separate);
+  }
 }
 
 void write_charts(const BenchRenderConfig& cfg, const std::vector<Row>& rows,
@@ -241,10 +333,15 @@ void write_charts(const BenchRenderConfig& cfg, const std::vector<Row>& rows,
   for (int res : resolutions) {
     plot::LineChart chart{fmt::format("Mask + IoU + centroid throughput at {}x{}", res, res),
                           "hypotheses per submission", "hypotheses / s", true, true, {}};
-    auto series_for = [&](const std::string& backend, const std::string& kind) {
-      plot::Series s{fmt::format("{} ({})", backend, kind), {}, {}};
+    std::vector<std::string> objects;
+    for (const Row& r : rows)
+      if (std::find(objects.begin(), objects.end(), r.object) == objects.end()) objects.push_back(r.object);
+    auto series_for = [&](const std::string& backend, const std::string& kind, const std::string& object) {
+      plot::Series s{objects.size() > 1 ? fmt::format("{} ({}, {})", backend, kind, object)
+                                        : fmt::format("{} ({})", backend, kind),
+                     {}, {}};
       for (const Row& r : rows)
-        if (r.width == res && r.backend == backend && r.mesh_kind == kind) {
+        if (r.width == res && r.backend == backend && r.mesh_kind == kind && r.object == object) {
           s.x.push_back(r.batch);
           s.y.push_back(r.hypotheses_per_s);
         }
@@ -257,7 +354,8 @@ void write_charts(const BenchRenderConfig& cfg, const std::vector<Row>& rows,
       if (!s.x.empty()) chart.series.push_back(std::move(s));
     };
     for (const char* backend : {"vulkan", "pipeline", "layers", "cpu", "conventional"})
-      for (const char* kind : {"lod", "full"}) series_for(backend, kind);
+      for (const char* kind : {"lod", "full"})
+        for (const std::string& object : objects) series_for(backend, kind, object);
     if (chart.series.empty()) continue;
     auto path = cfg.chart;
     if (resolutions.size() > 1)
@@ -272,101 +370,150 @@ bool wants(const BenchRenderConfig& cfg, const std::string& backend) {
   return std::find(cfg.backends.begin(), cfg.backends.end(), backend) != cfg.backends.end();
 }
 
+// The meshes one set of rows draws: one mesh (its full mesh or LOD) or the mix of all of them.
+struct RowSet {
+  std::string object, kind;            // mesh name or "mixed"; "full" or "lod"
+  std::vector<Mesh> meshes;            // the row's mesh table
+  Job job;
+  double fidelity = 1.0;               // silhouette fidelity at the benchmarked poses (mean)
+};
+
+// The full mesh and (unless --lod none) its LOD, with the LOD's fidelity at the benchmarked poses.
+std::vector<std::pair<Mesh, double>> variants_of(vulkan::Context& ctx, const Mesh& full,
+                                                 const BenchRenderConfig& cfg, const Workload& w) {
+  std::vector<std::pair<Mesh, double>> variants{{full, 1.0}};
+  if (cfg.lod != "none") {
+    LodChoice lod = make_lod(ctx, full, cfg.lod, std::max(w.width, w.height));
+    const auto probe = take(w, std::min<int>(256, int(w.hypotheses.size())));
+    const double f = measure_lod_fidelity(ctx, full, lod.mesh, probe, w.width, w.height).mean_iou;
+    variants.emplace_back(std::move(lod.mesh), f);
+  }
+  return variants;
+}
+
+// Every backend's rows of one set: batched rows per batch size, the CPU reference, and (one full
+// mesh only) the conventional path.
+void bench_rows(vulkan::Context& ctx, const BenchRenderConfig& cfg, const GpuMeshTable& full_table,
+                std::span<const Mesh> fulls, const RowSet& set, std::vector<Row>& rows) {
+  const GpuMeshTable table(ctx, set.meshes);
+  const Workload& w = set.job.poses;
+  double triangles = 0;  // per hypothesis, over the round-robin mix
+  for (const Mesh& m : set.meshes) triangles += double(m.triangle_count()) / double(set.meshes.size());
+  auto finish = [&](Row row, const std::string& backend, int batch) {
+    row.backend = backend;
+    row.mesh_kind = set.kind;
+    row.object = set.object;
+    row.batch = batch;
+    row.width = w.width;
+    row.height = w.height;
+    row.triangles = size_t(std::lround(triangles));
+    row.fidelity_iou = set.fidelity;
+    fmt::print("  {:<12} {:<12} {:<4} {:>4}x{:<4} batch {:>5}: {:>10.0f} hypotheses/s\n", backend,
+               set.object, set.kind, w.width, w.height, batch, row.hypotheses_per_s);
+    std::fflush(stdout);
+    rows.push_back(row);
+  };
+  for (const auto& [backend, rasterizer] :
+       {std::pair{"vulkan", Rasterizer::kCompute}, std::pair{"pipeline", Rasterizer::kPipeline},
+        std::pair{"layers", Rasterizer::kPipelineLayers}}) {
+    if (!wants(cfg, backend)) continue;
+    for (int batch : cfg.batches) {
+      try {
+        finish(bench_batched(ctx, full_table, table, set.job, batch, rasterizer, cfg.min_seconds),
+               backend, batch);
+      } catch (const vulkan::VulkanError& e) {  // e.g. 1024 at 256x256 exceeds a buffer limit
+        fmt::print("  {:<12} {:<12} {:<4} {:>4}x{:<4} batch {:>5}: skipped: {}\n", backend,
+                   set.object, set.kind, w.width, w.height, batch, e.what());
+      }
+    }
+  }
+  if (wants(cfg, "cpu"))
+    finish(bench_cpu(set.meshes, fulls, set.job, cfg.cpu_batch, cfg.min_seconds), "cpu", cfg.cpu_batch);
+  if (wants(cfg, "conventional") && set.kind == "full" && set.meshes.size() == 1)
+    finish(bench_conventional(ctx, table, set.job, cfg.min_seconds), "conventional", 1);
+}
+
 void run_bench_render(BenchRenderConfig cfg) {
-  if (cfg.mesh.empty()) cfg.mesh = default_mesh_path();
+  if (cfg.meshes.empty()) cfg.meshes = {default_mesh_path()};
   for (const auto& b : cfg.backends)
     if (b != "vulkan" && b != "pipeline" && b != "layers" && b != "cpu" && b != "conventional")
       throw std::invalid_argument("--backends: unknown backend '" + b +
                                   "' (use vulkan, pipeline, layers, cpu, conventional)");
   vulkan::Context ctx({.device = cfg.device});
-  const Mesh full = load_mesh(cfg.mesh);
-  spdlog::info("mesh {}: {} vertices, {} triangles, diameter {:.1f} mm", cfg.mesh.string(),
-               full.vertex_count(), full.triangle_count(), mesh_diameter(full));
-  std::vector<Workload> workloads;
-  if (!cfg.poses.empty()) {
-    workloads.push_back(workload_from_file(cfg.poses));
-    if (cfg.batches == BenchRenderConfig{}.batches)
-      cfg.batches = {int(workloads[0].hypotheses.size())};
-  } else {
-    for (int res : cfg.resolutions) workloads.push_back(make_workload(full, res, cfg.seed));
+  std::vector<Mesh> fulls;
+  for (const auto& path : cfg.meshes) {
+    fulls.push_back(load_mesh(path));
+    spdlog::info("mesh {}: {} vertices, {} triangles, diameter {:.1f} mm", path.string(),
+                 fulls.back().vertex_count(), fulls.back().triangle_count(), mesh_diameter(fulls.back()));
   }
-  GpuMesh gpu_full(ctx, full);
+  const int mesh_count = int(fulls.size());
+  // Per resolution, one workload per mesh (or the poses file's, the same for every mesh).
+  std::vector<std::vector<Workload>> workloads;
+  if (!cfg.poses.empty()) {
+    workloads.emplace_back(size_t(mesh_count), workload_from_file(cfg.poses));
+    if (cfg.batches == BenchRenderConfig{}.batches)
+      cfg.batches = {int(workloads[0][0].hypotheses.size())};
+  } else {
+    for (int res : cfg.resolutions) {
+      workloads.emplace_back();
+      for (const Mesh& full : fulls) workloads.back().push_back(make_workload(full, res, cfg.seed));
+    }
+  }
+  const GpuMeshTable full_table(ctx, fulls);  // every row's targets are drawn from it
   std::vector<Row> rows;
   nlohmann::json breakdowns = nlohmann::json::array();
   std::vector<int> resolutions;
-  for (const Workload& w : workloads) {
-    resolutions.push_back(w.width);
-    struct Variant {
-      std::string kind;
-      Mesh mesh;
-      double fidelity;
-    };
-    std::vector<Variant> variants{{"full", full, 1.0}};
-    if (cfg.lod != "none") {
-      LodChoice lod = make_lod(ctx, full, cfg.lod, std::max(w.width, w.height));
-      // Fidelity at exactly the benchmarked poses.
-      const auto probe = take(w, std::min<int>(256, int(w.hypotheses.size())));
-      const double f = measure_lod_fidelity(ctx, full, lod.mesh, probe, w.width, w.height).mean_iou;
-      variants.push_back({"lod", std::move(lod.mesh), f});
-    }
-    for (const Variant& v : variants) {
-      GpuMesh gpu_mesh(ctx, v.mesh);
-      auto finish = [&](Row row, const std::string& backend, int batch) {
-        row.backend = backend;
-        row.mesh_kind = v.kind;
-        row.batch = batch;
-        row.width = w.width;
-        row.height = w.height;
-        row.triangles = v.mesh.triangle_count();
-        row.fidelity_iou = v.fidelity;
-        fmt::print("  {:<12} {:<4} {:>4}x{:<4} batch {:>5}: {:>10.0f} hypotheses/s\n", backend,
-                   v.kind, w.width, w.height, batch, row.hypotheses_per_s);
-        std::fflush(stdout);
-        rows.push_back(row);
-      };
-      for (const auto& [backend, rasterizer] :
-           {std::pair{"vulkan", Rasterizer::kCompute}, std::pair{"pipeline", Rasterizer::kPipeline},
-            std::pair{"layers", Rasterizer::kPipelineLayers}}) {
-        if (!wants(cfg, backend)) continue;
-        for (int batch : cfg.batches) {
-          try {
-            finish(bench_batched(ctx, gpu_full, gpu_mesh, w, batch, rasterizer, cfg.min_seconds),
-                   backend, batch);
-          } catch (const vulkan::VulkanError& e) {  // e.g. 1024 at 256x256 exceeds a buffer limit
-            fmt::print("  {:<12} {:<4} {:>4}x{:<4} batch {:>5}: skipped: {}\n", backend, v.kind,
-                       w.width, w.height, batch, e.what());
-          }
+  for (const std::vector<Workload>& per_mesh : workloads) {
+    resolutions.push_back(per_mesh[0].width);
+    std::vector<std::vector<std::pair<Mesh, double>>> variants;  // [mesh][full, lod]
+    for (int m = 0; m < mesh_count; ++m) variants.push_back(variants_of(ctx, fulls[m], cfg, per_mesh[m]));
+    std::vector<RowSet> sets;
+    for (int m = 0; m < mesh_count; ++m)
+      for (size_t k = 0; k < variants[m].size(); ++k)
+        sets.push_back({fulls[m].name, k ? "lod" : "full", {variants[m][k].first},
+                        one_mesh_job(per_mesh[m], m), variants[m][k].second});
+    if (mesh_count > 1)
+      for (size_t k = 0; k < variants[0].size(); ++k) {
+        RowSet mixed{"mixed", k ? "lod" : "full", {}, mixed_job(per_mesh), 0.0};
+        for (int m = 0; m < mesh_count; ++m) {
+          mixed.meshes.push_back(variants[m][k].first);
+          mixed.fidelity += variants[m][k].second / mesh_count;
         }
+        sets.push_back(std::move(mixed));
       }
-      if (wants(cfg, "cpu"))
-        finish(bench_cpu(v.mesh, full, w, cfg.cpu_batch, cfg.min_seconds), "cpu", cfg.cpu_batch);
-      if (wants(cfg, "conventional") && v.kind == "full")
-        finish(bench_conventional(ctx, gpu_mesh, w, cfg.min_seconds), "conventional", 1);
-    }
-    // Breakdown at the headline setting: 256 per submission (or the largest batch asked for).
+    for (const RowSet& set : sets) bench_rows(ctx, cfg, full_table, fulls, set, rows);
+    // Breakdown at the headline setting: 256 per submission (or the largest batch asked for), for
+    // the first mesh and the mix.
     if (wants(cfg, "vulkan")) {
       const int batch = std::find(cfg.batches.begin(), cfg.batches.end(), 256) != cfg.batches.end()
                             ? 256 : cfg.batches.back();
-      for (const Variant& v : variants)
-        print_breakdown(ctx, GpuMesh(ctx, v.mesh), w, batch, v.kind + " mesh", breakdowns);
+      for (const RowSet& set : sets)
+        if (set.object == fulls[0].name || set.object == "mixed")
+          print_breakdown(ctx, GpuMeshTable(ctx, set.meshes), set.job, batch,
+                          (set.object == "mixed" ? "mixed " : "") + set.kind + " mesh", breakdowns);
     }
   }
   print_table(rows);
-  // Speed-ups against the conventional path, measured in this run.
-  for (int res : resolutions) {
-    double conventional = 0, best_full = 0, best_lod = 0;
-    for (const Row& r : rows) {
-      if (r.width != res) continue;
-      if (r.backend == "conventional") conventional = r.hypotheses_per_s;
-      if (r.backend == "vulkan" && r.mesh_kind == "full") best_full = std::max(best_full, r.hypotheses_per_s);
-      if (r.backend == "vulkan" && r.mesh_kind == "lod") best_lod = std::max(best_lod, r.hypotheses_per_s);
+  print_mixed_summary(rows);
+  // Speed-ups against the conventional path, measured in this run, per mesh.
+  for (int res : resolutions)
+    for (const Mesh& full : fulls) {
+      double conventional = 0, best_full = 0, best_lod = 0;
+      for (const Row& r : rows) {
+        if (r.width != res || r.object != full.name) continue;
+        if (r.backend == "conventional") conventional = r.hypotheses_per_s;
+        if (r.backend == "vulkan" && r.mesh_kind == "full") best_full = std::max(best_full, r.hypotheses_per_s);
+        if (r.backend == "vulkan" && r.mesh_kind == "lod") best_lod = std::max(best_lod, r.hypotheses_per_s);
+      }
+      if (conventional > 0)
+        fmt::print("{}x{}{}: best batched full mesh {:.1f}x, best batched LOD {:.1f}x the conventional path\n",
+                   res, res, mesh_count > 1 ? ", " + full.name : "", best_full / conventional,
+                   best_lod / conventional);
     }
-    if (conventional > 0)
-      fmt::print("{}x{}: best batched full mesh {:.1f}x, best batched LOD {:.1f}x the conventional path\n",
-                 res, res, best_full / conventional, best_lod / conventional);
-  }
-  nlohmann::json j{{"device", ctx.info().name}, {"mesh", cfg.mesh.string()},
-                   {"rows", nlohmann::json::array()}, {"breakdown", breakdowns}};
+  nlohmann::json j{{"device", ctx.info().name}, {"mesh", cfg.meshes[0].string()},
+                   {"meshes", nlohmann::json::array()}, {"rows", nlohmann::json::array()},
+                   {"breakdown", breakdowns}};
+  for (const auto& path : cfg.meshes) j["meshes"].push_back(path.string());
   for (const Row& r : rows) j["rows"].push_back(to_json(r));
   std::ofstream(cfg.json_out) << j.dump(1) << "\n";
   spdlog::info("results: {}", cfg.json_out.string());
@@ -381,7 +528,10 @@ void add_bench_render_command(CLI::App& bench) {
       "render",
       "Hypotheses/s of the batched Vulkan path vs the CPU reference and the conventional "
       "one-pose-per-submission path; prints a table, writes JSON and charts");
-  cmd->add_option("--mesh", cfg->mesh, "Mesh file (default: the shipped assets/toy_figure.ply)")
+  cmd->add_option("--mesh", cfg->meshes,
+                  "Mesh file(s) (default: the shipped assets/toy_figure.ply); with several (--mesh A B "
+                  "C, or repeated), each gets its rows and a mixed batch, round-robin over them, gets "
+                  "its own")
       ->check(CLI::ExistingFile);
   cmd->add_option("--poses", cfg->poses, "POSES.json: benchmark exactly these hypotheses, camera and size")
       ->check(CLI::ExistingFile);

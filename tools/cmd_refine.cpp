@@ -2,20 +2,22 @@
 //   --method search: the batched search refiner (envs/search_refiner.h), which needs target
 //   masks: rendered from the ground truth (--target render) or the dataset's mask files.
 #include <chrono>
+#include <fstream>
 #include <filesystem>
 #include <map>
 #include <optional>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
-#include "engine/lod_fidelity.h"
 #include "envs/batch_env.h"
 #include "envs/bop_results.h"
 #include "envs/episode_source.h"
+#include "envs/object_meshes.h"
 #include "envs/pose_metrics.h"
 #include "envs/search_refiner.h"
-#include "train/trainer.h"
+#include "train/policy_refiner.h"
 #include "tools/commands.h"
 #include "tools/progress.h"
 
@@ -34,6 +36,7 @@ struct RefineOptions {
   std::filesystem::path out;
   size_t max_poses = 0;  // 0: all
   std::filesystem::path trajectory_dir;  // step_XXX.csv per step when set
+  std::filesystem::path summary;         // the printed table as JSON, when set
   std::string target = "render";
   std::string box = "target";  // --method policy: the state's box channel
   std::string candidates = "joint";
@@ -45,8 +48,17 @@ struct RefineOptions {
 // Per-object accumulators of the printed summary.
 struct Summary {
   int n = 0;
-  double iou0 = 0, iou = 0, proj0 = 0, proj = 0, steps = 0, seconds = 0;
+  double iou0 = 0, iou = 0, proj0 = 0, proj = 0, steps = 0, seconds = 0, renders = 0;
 };
+
+// Means per pose; the cost per pose and per step asked for (the test-time budget of a method).
+nlohmann::json to_json(const Summary& s, int steps) {
+  const double per_step = double(std::max(1, steps)) * s.n;
+  return {{"poses", s.n}, {"iou_initial", s.iou0 / s.n}, {"iou", s.iou / s.n},
+          {"proj2d_5px_initial", 100 * s.proj0 / s.n}, {"proj2d_5px", 100 * s.proj / s.n},
+          {"mean_steps", s.steps / s.n}, {"ms_per_pose_per_step", 1000 * s.seconds / per_step},
+          {"renders_per_pose_per_step", s.renders / per_step}};
+}
 
 std::vector<BopResult> results_at(const std::vector<EpisodeStart>& starts,
                                   const std::vector<SearchResult>& refined, size_t step,
@@ -86,88 +98,94 @@ void run_refine(const RefineOptions& o) {
     throw std::invalid_argument("refine: --candidates is joint or single, not " + o.candidates);
   cfg.joint = o.candidates == "joint";
 
-  std::map<int, std::vector<size_t>> by_object;
-  for (size_t i = 0; i < starts.size(); ++i) by_object[starts[i].annotation->obj_id].push_back(i);
+  std::vector<int> objects;
+  for (const EpisodeStart& st : starts) objects.push_back(st.annotation->obj_id);
 
   vulkan::Context ctx({.device = o.device});
-  std::vector<SearchResult> refined(starts.size());
-  std::vector<double> seconds_of(starts.size());
-  std::map<int, Summary> summary;
-  for (const auto& [obj_id, indices] : by_object) {
-    const BopObjectInfo& object = dataset.objects().at(obj_id);
-    const Mesh full = load_mesh(object.model);
-    const LodChoice lod = make_lod(ctx, full, o.lod, std::max(cfg.frame.width, cfg.frame.height));
+  // Every object of every image together: one batch over one mesh table per step.
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<SearchResult> refined;
+  if (o.method == "search") {
+    const ObjectMeshes meshes = load_object_meshes(ctx, dataset, objects, o.lod,
+                                                   std::max(cfg.frame.width, cfg.frame.height));
+    std::vector<Mesh> table;
+    std::map<int, int> entry;
+    for (const auto& [id, mesh] : meshes) entry[id] = int(table.size()), table.push_back(mesh);
     std::vector<std::shared_ptr<const Image8>> masks;
     std::vector<SearchEpisode> episodes;
-    for (size_t i : indices) {
-      const BopAnnotation& a = *starts[i].annotation;
-      SearchEpisode e{.target = {.K = dataset.image_of(a).K}, .initial = starts[i].initial};
+    for (const EpisodeStart& st : starts) {
+      const BopAnnotation& a = *st.annotation;
+      SearchEpisode e{.target = {.mesh = entry.at(a.obj_id), .K = dataset.image_of(a).K}, .initial = st.initial};
       if (target == TargetSource::kRender) {
         e.target.pose = a.pose;
       } else {
         const auto& path = target == TargetSource::kMaskVisib ? a.mask_visib : a.mask;
         if (path.empty())
           throw std::invalid_argument(fmt::format("refine: scene {} image {} object {} has no {} file; "
-                                                  "use --target render", a.scene_id, a.im_id, obj_id, o.target));
+                                                  "use --target render", a.scene_id, a.im_id, a.obj_id, o.target));
         masks.push_back(std::make_shared<const Image8>(read_image(path, 1)));
         e.target.mask = {masks.back()->pixels, masks.back()->width, masks.back()->height};
       }
       episodes.push_back(e);
     }
     std::optional<Progress> bar;
-    const auto t0 = std::chrono::steady_clock::now();
-    std::vector<SearchResult> results;
-    if (o.method == "search") {
-      results = refine_by_search(ctx, lod.mesh, episodes, cfg, [&](int step, int steps, int) {
-        if (!bar) bar.emplace(fmt::format("object {} ({} poses)", obj_id, episodes.size()), size_t(steps));
-        bar->advance(step == 0 ? 0 : 1);
-      });
-    } else {
-      std::vector<EpisodeStart> group;
-      for (size_t i : indices) group.push_back(starts[i]);
-      size_t reported = 0;
-      bar.emplace(fmt::format("object {} ({} poses)", obj_id, group.size()), group.size());
-      results = refine_with_policy(ctx, dataset, group, o.checkpoint, cfg.steps, target,
-                                   parse_box_source(o.box), [&](int done, int) {
-        bar->advance(size_t(done) - reported);
-        reported = size_t(done);
-      });
-    }
+    refined = refine_by_search(ctx, table, episodes, cfg, [&](int step, int steps, int) {
+      if (!bar) bar.emplace(fmt::format("search ({} poses)", episodes.size()), size_t(steps));
+      bar->advance(step == 0 ? 0 : 1);
+    });
     if (bar) bar->finish();
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  } else {
+    size_t reported = 0;
+    Progress bar(fmt::format("policy ({} poses)", starts.size()), starts.size());
+    refined = refine_with_policy(ctx, dataset, starts, o.checkpoint,
+                                 {.steps = cfg.steps, .target = target, .box = parse_box_source(o.box), .lod = o.lod},
+                                 [&](int done, int) {
+                                   bar.advance(size_t(done) - reported);
+                                   reported = size_t(done);
+                                 });
+    bar.finish();
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-    const auto model = ModelPoints::of(object);
-    const auto points = model.points();
-    Summary& s = summary[obj_id];
-    s.seconds = seconds;
-    for (size_t k = 0; k < indices.size(); ++k) {
-      const size_t i = indices[k];
-      refined[i] = results[k];
-      seconds_of[i] = seconds / double(indices.size());
-      const BopAnnotation& a = *starts[i].annotation;
-      const Intrinsics& K = dataset.image_of(a).K;
-      ++s.n;
-      s.iou0 += results[k].iou_initial;
-      s.iou += results[k].iou;
-      s.proj0 += proj2d_error(points, starts[i].initial, a.pose, K) < 5.0;
-      s.proj += proj2d_error(points, results[k].pose, a.pose, K) < 5.0;
-      s.steps += results[k].steps;
-    }
+  // One batch did all poses: each gets an equal share of the time.
+  const std::vector<double> seconds_of(starts.size(), seconds / double(starts.size()));
+  std::map<int, Summary> summary;
+  std::map<int, ModelPoints> models;
+  for (size_t i = 0; i < starts.size(); ++i) {
+    const BopAnnotation& a = *starts[i].annotation;
+    if (!models.count(a.obj_id)) models.emplace(a.obj_id, ModelPoints::of(dataset.objects().at(a.obj_id)));
+    const auto points = models.at(a.obj_id).points();
+    const Intrinsics& K = dataset.image_of(a).K;
+    Summary& s = summary[a.obj_id];
+    ++s.n;
+    s.seconds += seconds_of[i];
+    s.iou0 += refined[i].iou_initial;
+    s.iou += refined[i].iou;
+    s.proj0 += proj2d_error(points, starts[i].initial, a.pose, K) < 5.0;
+    s.proj += proj2d_error(points, refined[i].pose, a.pose, K) < 5.0;
+    s.steps += refined[i].steps;
+    s.renders += double(refined[i].renders);
   }
 
-  fmt::print("\n{:>6} {:>6} {:>17} {:>22} {:>10} {:>14}\n", "object", "poses", "mean IoU",
-             "Proj.2D@5px (%)", "mean steps", "ms/image/step");
+  fmt::print("\n{:>6} {:>6} {:>17} {:>22} {:>10} {:>13} {:>14}\n", "object", "poses", "mean IoU",
+             "Proj.2D@5px (%)", "mean steps", "ms/pose/step", "renders/pose/step");
   Summary all;
-  for (const auto& [obj_id, s] : summary) {
-    fmt::print("{:>6} {:>6} {:>7.3f} -> {:>6.3f} {:>9.1f} -> {:>9.1f} {:>10.1f} {:>14.2f}\n", obj_id, s.n,
+  const auto row = [&](const std::string& name, const Summary& s) {
+    const double per_step = double(std::max(1, cfg.steps)) * s.n;
+    fmt::print("{:>6} {:>6} {:>7.3f} -> {:>6.3f} {:>9.1f} -> {:>9.1f} {:>10.1f} {:>13.2f} {:>14.1f}\n", name, s.n,
                s.iou0 / s.n, s.iou / s.n, 100 * s.proj0 / s.n, 100 * s.proj / s.n, s.steps / s.n,
-               1000 * s.seconds / s.n / std::max(1, cfg.steps));
+               1000 * s.seconds / per_step, s.renders / per_step);
+  };
+  nlohmann::json json{{"method", o.method}, {"steps", cfg.steps}, {"objects", nlohmann::json::object()}};
+  for (const auto& [obj_id, s] : summary) {
+    row(std::to_string(obj_id), s);
+    json["objects"][std::to_string(obj_id)] = to_json(s, cfg.steps);
     all.n += s.n, all.iou0 += s.iou0, all.iou += s.iou, all.proj0 += s.proj0, all.proj += s.proj,
-        all.steps += s.steps, all.seconds += s.seconds;
+        all.steps += s.steps, all.seconds += s.seconds, all.renders += s.renders;
   }
-  fmt::print("{:>6} {:>6} {:>7.3f} -> {:>6.3f} {:>9.1f} -> {:>9.1f} {:>10.1f} {:>14.2f}\n", "all", all.n,
-             all.iou0 / all.n, all.iou / all.n, 100 * all.proj0 / all.n, 100 * all.proj / all.n,
-             all.steps / all.n, 1000 * all.seconds / all.n / std::max(1, cfg.steps));
+  row("all", all);
+  json["all"] = to_json(all, cfg.steps);
+  if (!o.summary.empty()) std::ofstream(o.summary) << json.dump(2) << '\n';
   // BOP's time is per image, the same for all its estimates.
   std::map<std::pair<int, int>, double> image_seconds;
   for (size_t i = 0; i < starts.size(); ++i)
@@ -213,6 +231,9 @@ void add_refine_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--trajectory-dir", o->trajectory_dir,
                   "Also write the poses after each step as DIR/step_000.csv, step_001.csv, ...");
+  cmd->add_option("--summary", o->summary,
+                  "Also write the printed table as JSON (per object and all: IoU, Proj.2D@5px, steps, "
+                  "ms and renders per pose per step)");
   cmd->add_option("--target", o->target,
                   "Target masks: render (from the ground-truth poses), mask_visib or mask (files)")->capture_default_str();
   cmd->add_option("--box", o->box,

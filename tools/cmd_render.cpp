@@ -69,8 +69,8 @@ void run_render(const RenderConfig& cfg) {
     spdlog::info("LOD: {} of {} triangles, silhouette fidelity {:.4f} (worst view {:.4f})",
                  lod.mesh.triangle_count(), full.triangle_count(), lod.fidelity.mean_iou,
                  lod.fidelity.min_iou);
-  GpuMesh gpu_full(ctx, full);
-  GpuMesh gpu_lod(ctx, lod.mesh);
+  GpuMeshTable gpu_full(ctx, full);
+  GpuMeshTable gpu_lod(ctx, lod.mesh);
 
   const int n = int(poses.hypotheses.size());
   const bool has_target = poses.target || !cfg.target_mask.empty();

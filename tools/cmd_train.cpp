@@ -26,7 +26,7 @@ struct TrainOptions {
 };
 
 TrainConfig config_of(const TrainOptions& o) {
-  TrainConfig c = o.config.empty() ? default_train_config() : load_train_config(o.config);
+  TrainConfig c = o.config.empty() ? TrainConfig{} : load_train_config(o.config);
   if (!o.split.empty()) c.run.split = o.split;
   if (o.iterations > 0) c.run.iterations = o.iterations;
   validate(c);
@@ -34,8 +34,7 @@ TrainConfig config_of(const TrainOptions& o) {
 }
 
 BopDataset open_dataset(const TrainOptions& o, const TrainConfig& c) {
-  return BopDataset::open({.root = o.dataset, .split = c.run.split,
-                           .objects = c.run.object ? std::vector<int>{c.run.object} : std::vector<int>{},
+  return BopDataset::open({.root = o.dataset, .split = c.run.split, .objects = c.run.objects,
                            .min_visib_fract = c.run.min_visib});
 }
 
@@ -84,12 +83,15 @@ void run_train(const TrainOptions& o) {
                   size_t(config.run.iterations - m.iteration));
     if (m.evaluated || m.iteration == config.run.iterations) {
       std::fputc('\n', stderr);
-      spdlog::info("iteration {}: episode return {:.2f}, final IoU {:.3f}, goal {:.0f}%, {:.0f} samples/s{}",
-                   m.iteration, m.episode_return, m.final_iou, 100 * m.goal_rate, m.samples_per_s,
+      const HeldOut& h = m.heldout;
+      spdlog::info("iteration {} ({}): episode return {:.2f}, final IoU {:.3f}, goal {:.0f}%, {:.0f} samples/s{}{}",
+                   m.iteration, m.phase, m.episode_return, m.final_iou, 100 * m.goal_rate, m.samples_per_s,
+                   m.phase == "imitation" ? fmt::format(", teacher agreement {:.0f}% / {:.0f}%",
+                                                        100 * m.agreement_rotation, 100 * m.agreement_translation)
+                                          : "",
                    m.evaluated ? fmt::format("; held-out IoU {:.3f} (initial {:.3f}), Proj.2D@5px {:.1f}% ({:.1f}%), "
-                                             "ADD@0.1d {:.1f}% ({:.1f}%)", m.heldout_iou, m.heldout_iou_initial,
-                                             m.heldout_proj2d_5px, m.heldout_proj2d_5px_initial, m.heldout_add_01d,
-                                             m.heldout_add_01d_initial)
+                                             "ADD@0.1d {:.1f}% ({:.1f}%)", h.iou, h.iou_initial, h.proj2d_5px,
+                                             h.proj2d_5px_initial, h.add_01d, h.add_01d_initial)
                                : "");
     }
     if (m.iteration % config.run.checkpoint_every == 0 || m.iteration == config.run.iterations)
@@ -117,24 +119,31 @@ void run_bench_train(const TrainOptions& o) {
   bar.finish();
   const auto& t = trainer.timings();
   const double env = t.env - before.env, inf = t.inference - before.inference, ppo = t.ppo - before.ppo,
-               vt = t.vtrace - before.vtrace, total = env + inf + ppo + vt;
+               im = t.imitation - before.imitation, vt = t.vtrace - before.vtrace, total = env + inf + ppo + im + vt;
   const double rollout_samples = double(t.rollout_samples - before.rollout_samples);
   const double update_samples = double(t.update_samples - before.update_samples);
-  fmt::print("\n{} network, state {}x{}, {} environments, {} threads\n", config.network.backbone,
-             config.env.observation.width, config.env.observation.height, config.env.num_envs, config.run.threads);
+  const bool imitation = config.imitation.iterations > 0;
+  fmt::print("\n{} network, state {}x{}, {} environments, {} threads, {}\n", config.network.backbone,
+             config.env.observation.width, config.env.observation.height, config.env.num_envs, config.run.threads,
+             imitation ? fmt::format("imitation ({} teacher action scores)", to_string(config.imitation.teacher))
+                       : std::string("PPO"));
   fmt::print("  rollout: {:.0f} samples/s (environment + inference)\n", rollout_samples / (env + inf));
-  fmt::print("  PPO update: {:.0f} samples/s (forward + backward, {} epochs)\n", update_samples / ppo, config.ppo.epochs);
+  fmt::print("  {} update: {:.0f} samples/s (forward + backward)\n", imitation ? "imitation" : "PPO",
+             update_samples / (ppo + im));
   fmt::print("  overall: {:.0f} environment samples/s\n", rollout_samples / total);
-  fmt::print("  time: environment {:.1f}%, policy inference {:.1f}%, PPO updates {:.1f}%, V-trace updates {:.1f}%\n",
-             100 * env / total, 100 * inf / total, 100 * ppo / total, 100 * vt / total);
+  fmt::print("  time: environment {:.1f}%, policy inference {:.1f}%, PPO updates {:.1f}%, imitation updates {:.1f}%, "
+             "V-trace updates {:.1f}%\n", 100 * env / total, 100 * inf / total, 100 * ppo / total, 100 * im / total,
+             100 * vt / total);
   std::filesystem::create_directories(o.out);
   std::ofstream(o.out / "bench_train.json")
       << nlohmann::json{{"backbone", config.network.backbone}, {"envs", config.env.num_envs},
+                        {"phase", imitation ? "imitation" : "ppo"},
                         {"rollout_samples_per_s", rollout_samples / (env + inf)},
-                        {"update_samples_per_s", update_samples / ppo},
+                        {"update_samples_per_s", update_samples / (ppo + im)},
                         {"overall_samples_per_s", rollout_samples / total},
                         {"env_fraction", env / total}, {"inference_fraction", inf / total},
-                        {"ppo_fraction", ppo / total}, {"vtrace_fraction", vt / total}}.dump(2)
+                        {"ppo_fraction", ppo / total}, {"imitation_fraction", im / total},
+                        {"vtrace_fraction", vt / total}}.dump(2)
       << '\n';
 }
 
@@ -152,7 +161,8 @@ void add_common(CLI::App* cmd, TrainOptions& o) {
 void add_train_command(CLI::App& app) {
   auto o = std::make_shared<TrainOptions>();
   auto* cmd = app.add_subcommand(
-      "train", "Train a refinement policy (PPO + V-trace value updates) on one object of a BOP dataset; "
+      "train", "Train a refinement policy on the objects of a BOP dataset (one policy for all of run.objects): "
+               "optionally imitation of the mask-search teacher first, then PPO + V-trace value updates; "
                "held-out images are evaluated every run.eval_every iterations");
   add_common(cmd, *o);
   cmd->add_option("--iterations", o->iterations, "Overrides run.iterations")->check(CLI::PositiveNumber);

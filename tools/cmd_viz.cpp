@@ -112,13 +112,13 @@ void render_masks(const VizOptions& o, const BopDataset& dataset, std::vector<Fr
                                               height, ctx.info().name));
     // The renderer and the exporter rebind a mesh's buffers only when its address changes, so
     // every mesh lives as long as they do: a freed one's successor could take its address.
-    std::vector<std::unique_ptr<GpuMesh>> meshes;
+    std::vector<std::unique_ptr<GpuMeshTable>> meshes;
     BatchRenderer renderer(ctx, {.width = width, .height = height, .max_batch = batch});
     ImageExporter exporter(ctx, renderer, {.mask = true});
     std::vector<Hypothesis> chunk;
     for (const auto& [obj_id, list] : by_object) {
-      const GpuMesh& mesh = *meshes.emplace_back(
-          std::make_unique<GpuMesh>(ctx, load_mesh(dataset.objects().at(obj_id).model)));
+      const GpuMeshTable& mesh = *meshes.emplace_back(
+          std::make_unique<GpuMeshTable>(ctx, load_mesh(dataset.objects().at(obj_id).model)));
       for (size_t first = 0; first < list.size(); first += size_t(batch)) {
         const size_t n = std::min(size_t(batch), list.size() - first);
         chunk.clear();

@@ -3,15 +3,25 @@
 # that includes LibTorch (about 30 s and 1 GB of compiler memory per file: keep them few).
 add_library(posefree_rl
   config.cpp
+  metrics_log.cpp
   returns.cpp
   replay.cpp
+  teacher.cpp
 )
 target_include_directories(posefree_rl PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(posefree_rl PUBLIC posefree_envs PRIVATE tomlplusplus::tomlplusplus)
+target_link_libraries(posefree_rl PUBLIC posefree_envs nlohmann_json::nlohmann_json
+                      PRIVATE tomlplusplus::tomlplusplus)
 
 add_library(posefree_train
   policy.cpp
   losses.cpp
+  rollout.cpp
+  rollout_store.cpp
+  ppo_update.cpp
+  vtrace_update.cpp
+  imitation_update.cpp
+  checkpoint.cpp
+  greedy.cpp
   trainer.cpp
 )
 target_include_directories(posefree_train PUBLIC ${CMAKE_SOURCE_DIR})

@@ -1,5 +1,6 @@
 #include "train/config.h"
 
+#include <algorithm>
 #include <fstream>
 #include <map>
 #include <set>
@@ -70,6 +71,15 @@ void for_each_field(Config& c, F&& f) {
   f("vtrace", "replay_rollouts", c.vtrace.replay_rollouts);
   f("vtrace", "batch", c.vtrace.batch);
   f("vtrace", "priority_alpha", c.vtrace.priority_alpha);
+  f("imitation", "iterations", c.imitation.iterations);
+  f("imitation", "teacher", c.imitation.teacher);
+  f("imitation", "temperature", c.imitation.temperature);
+  f("imitation", "teacher_start", c.imitation.teacher_start);
+  f("imitation", "teacher_end", c.imitation.teacher_end);
+  f("imitation", "teacher_iterations", c.imitation.teacher_iterations);
+  f("imitation", "epochs", c.imitation.epochs);
+  f("imitation", "batch", c.imitation.batch);
+  f("imitation", "ppo_coef", c.imitation.ppo_coef);
   f("run", "iterations", c.run.iterations);
   f("run", "checkpoint_every", c.run.checkpoint_every);
   f("run", "threads", c.run.threads);
@@ -79,7 +89,7 @@ void for_each_field(Config& c, F&& f) {
   f("run", "eval_episodes", c.run.eval_episodes);
   f("run", "eval_steps", c.run.eval_steps);
   f("run", "eval_box", c.run.eval_box);
-  f("run", "object", c.run.object);
+  f("run", "objects", c.run.objects);
   f("run", "split", c.run.split);
   f("run", "min_visib", c.run.min_visib);
   f("run", "seed", c.run.seed);
@@ -91,37 +101,11 @@ void require(bool ok, const char* key, const std::string& what) {
 
 }  // namespace
 
-TrainConfig default_train_config() {
-  TrainConfig c;
-  c.env.num_envs = 16;
-  c.env.observation = {.width = 64, .height = 48};
-  c.env.frame = {.width = 128, .height = 96};
-  // The printed f pays +0.42 for a step from IoU 0.51 down to 0.49 and charges as much for the
-  // step back up, and the paper's initial noise starts most episodes near IoU 0.4-0.5: a policy
-  // learns to stay below 0.5. Training therefore uses the continuous variant (envs/reward.h).
-  c.env.reward.continuous_f = true;
-  // The paper prints neither gamma nor lambda. With 0.99 / 0.95 and the paper's lr of 1e-4 the
-  // LM-O ape run did not learn in 50 minutes (training episodes' final IoU stayed at the initial
-  // poses' 0.4); with 0.9 / 0.9 and 3e-4 it passed 0.6 within 30 iterations (docs/training.md).
-  // Refinement is nearly greedy (r_I telescopes, and so does r_C as a difference, below), so a
-  // short horizon costs little and cuts the variance of the advantages.
-  c.ppo.lr = 3e-4;
-  c.ppo.gamma = 0.9;
-  c.ppo.gae_lambda = 0.9;
-  // The printed r_C pays up to 1 a step, so reaching the goal (which ends the episode) forgoes
-  // more centring reward than sigma_G pays, and the return is mostly r_C: on LM-O the held-out
-  // accuracy peaked at iteration 120 and fell back to the initial poses' by 170. Paying the
-  // change of r_C (potential-based shaping, envs/reward.h) learned faster and kept its accuracy
-  // to the end of a 400-iteration run (docs/training.md).
-  c.env.reward.centre_difference = true;
-  return c;
-}
-
 void validate(const TrainConfig& c) {
   require(c.env.num_envs > 0, "env.num_envs", "must be positive");
   require(c.env.max_steps > 0, "env.max_steps", "must be positive");
-  require(c.network.backbone == "light" || c.network.backbone == "flownet", "network.backbone",
-          "must be \"light\" or \"flownet\"");
+  require(c.network.backbone == "light" || c.network.backbone == "medium" || c.network.backbone == "flownet",
+          "network.backbone", "must be \"light\", \"medium\" or \"flownet\"");
   require(c.network.hidden > 0, "network.hidden", "must be positive");
   require(c.ppo.lr > 0, "ppo.lr", "must be positive");
   require(c.ppo.gamma > 0 && c.ppo.gamma <= 1, "ppo.gamma", "must be in (0, 1]");
@@ -143,6 +127,24 @@ void validate(const TrainConfig& c) {
   require(c.run.threads > 0, "run.threads", "must be positive");
   require(c.train_noise_min_scale > 0 && c.train_noise_min_scale <= 1, "noise.train_min_scale", "must be in (0, 1]");
   require(c.run.test_fraction >= 0 && c.run.test_fraction < 1, "run.test_fraction", "must be in [0, 1)");
+  for (int id : c.run.objects) require(id > 0, "run.objects", "must hold positive object ids");
+  const ImitationConfig& im = c.imitation;
+  require(im.iterations >= 0, "imitation.iterations", "must be >= 0 (0: PPO from the start)");
+  require(im.iterations == 0 || c.network.discrete, "imitation.iterations",
+          "needs discrete actions (network.discrete = true): the teacher scores the discrete ops");
+  require(im.teacher != ActionScores::kNone, "imitation.teacher", "must be \"single\" or \"joint\"");
+  require(im.temperature >= 0, "imitation.temperature", "must be >= 0 (0: the teacher's argmax)");
+  require(im.teacher_start >= 0 && im.teacher_start <= 1 && im.teacher_end >= 0 && im.teacher_end <= 1,
+          "imitation.teacher_start/teacher_end", "must be in [0, 1]");
+  require(im.teacher_iterations >= 0, "imitation.teacher_iterations", "must be >= 0");
+  require(im.epochs > 0 && im.batch > 0, "imitation.epochs/batch", "must be positive");
+  require(im.ppo_coef >= 0, "imitation.ppo_coef", "must be >= 0");
+}
+
+double teacher_share(const ImitationConfig& c, int iteration) {
+  if (c.teacher_iterations <= 0 || iteration >= c.teacher_iterations) return c.teacher_end;
+  const double u = double(std::max(iteration - 1, 0)) / double(std::max(c.teacher_iterations - 1, 1));
+  return c.teacher_start + (c.teacher_end - c.teacher_start) * u;
 }
 
 TrainConfig load_train_config(const std::filesystem::path& path) {
@@ -162,7 +164,7 @@ TrainConfig parse_train_config(const std::string& text, const std::string& sourc
     throw std::invalid_argument(fmt::format("{}:{}: {}", source, e.source().begin.line,
                                             std::string(e.description())));
   }
-  TrainConfig c = default_train_config();
+  TrainConfig c;
   std::set<std::string> known;
   for_each_field(c, [&](const char* table, const char* key, auto& field) {
     known.insert(std::string(table) + "." + key);
@@ -184,12 +186,21 @@ TrainConfig parse_train_config(const std::string& text, const std::string& sourc
     } else if constexpr (std::is_same_v<T, std::string>) {
       if (!node->is_string()) throw bad("a string");
       field = node->as_string()->get();
-    } else {  // TargetSource, TargetChannel or BoxSource: their parsers name the accepted values
+    } else if constexpr (std::is_same_v<T, std::vector<int>>) {
+      const toml::array* list = node->as_array();
+      if (!list) throw bad("an array of integers");
+      field.clear();
+      for (const toml::node& item : *list) {
+        if (!item.is_integer()) throw bad("an array of integers");
+        field.push_back(int(item.as_integer()->get()));
+      }
+    } else {  // an enum: its parser names the accepted values
       if (!node->is_string()) throw bad("a string");
       try {
         const std::string& name = node->as_string()->get();
         if constexpr (std::is_same_v<T, BoxSource>) field = parse_box_source(name);
         else if constexpr (std::is_same_v<T, TargetChannel>) field = parse_target_channel(name);
+        else if constexpr (std::is_same_v<T, ActionScores>) field = parse_action_scores(name);
         else field = parse_target_source(name);
       } catch (const std::invalid_argument& e) {
         throw std::invalid_argument(fmt::format("{}: {}.{}: {}", path.string(), table, key, e.what()));
@@ -220,6 +231,11 @@ std::string to_toml(const TrainConfig& config) {
     using T = std::decay_t<decltype(field)>;
     if constexpr (std::is_enum_v<T>)
       tables[table].insert(key, to_string(field));
+    else if constexpr (std::is_same_v<T, std::vector<int>>) {
+      toml::array list;
+      for (int v : field) list.push_back(int64_t(v));
+      tables[table].insert(key, list);
+    }
     else if constexpr (std::is_same_v<T, uint64_t>) tables[table].insert(key, int64_t(field));
     else if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) tables[table].insert(key, int64_t(field));
     else tables[table].insert(key, field);

@@ -1,11 +1,14 @@
-// Every hyperparameter of a training run, with the paper's values as defaults where the paper
-// gives one (REFERENCE.md section 1). A run's configuration is a TOML file with the same names
-// in the same tables; anything not in the file keeps its default, an unknown key is an error.
+// Every hyperparameter of a training run, in one place: each field's default is the shipped
+// 2-core CPU configuration, and its comment gives the paper's value where the paper prints one
+// and why a default differs from it (docs/training.md, "Decisions"). A run's
+// configuration is a TOML file with the same names in the same tables; anything not in the file
+// keeps its default, an unknown key is an error.
 #pragma once
 
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "envs/batch_env.h"
 #include "envs/pose_noise.h"
@@ -13,15 +16,20 @@
 namespace posefree {
 
 struct NetworkConfig {
-  std::string backbone = "light";  // "flownet": the paper's (FlowNet-S's first 10 convs); "light": for CPUs
+  // "flownet": the paper's (FlowNet-S's first 10 convolutions); "light" (4 convolutions) and
+  // "medium" (7, full-resolution first layers): for CPUs (train/policy.cpp)
+  std::string backbone = "light";
   int hidden = 256;                // paper: 2 FC layers of 256 per branch
   bool discrete = true;            // paper's better mode: 13 + 13 categorical; false: Gaussian
 };
 
 struct PpoConfig {
-  double lr = 1e-4;            // paper: 1e-4 (Adam); default_train_config(): 3e-4
-  double gamma = 0.99;         // discount (paper: not printed; default_train_config(): 0.9)
-  double gae_lambda = 0.95;    // GAE lambda for the advantages (not printed; there: 0.9)
+  // The paper prints lr 1e-4 and neither gamma nor lambda. With 0.99 / 0.95 and 1e-4 the LM-O
+  // ape run did not learn in 50 minutes; with 0.9 / 0.9 and 3e-4 it passed IoU 0.6 within 30
+  // iterations: refinement is nearly greedy, so a short horizon costs little and cuts variance.
+  double lr = 3e-4;            // Adam (paper: 1e-4)
+  double gamma = 0.9;          // discount (paper: not printed)
+  double gae_lambda = 0.9;     // GAE lambda for the advantages (paper: not printed)
   double clip = 0.2;           // PPO ratio clip epsilon (not printed; PPO's default)
   double value_coef = 0.5;     // paper: lambda_v 0.5
   double entropy_coef = 0.001; // paper: lambda_e 0.001
@@ -37,9 +45,10 @@ struct PpoConfig {
   bool normalize_advantages = true;
   // Discrete actions: one clipped surrogate per head, each with its own advantage. The rotation
   // head's is the step's advantage minus what the translation op alone would have paid (and vice
-  // versa), scored by the environment beside the step (EnvConfig::single_op_rewards): a baseline
-  // that does not depend on the head's own action, so the gradient stays unbiased while the other
-  // head's share of the reward stops being noise to it. false: the paper's one joint surrogate.
+  // versa), read from the environment's single-op action scores of the state before the step: a
+  // baseline that does not depend on the head's own action, so the gradient stays unbiased while
+  // the other head's share of the reward stops being noise to it. false: the paper's one joint
+  // surrogate.
   bool head_baselines = false;
 };
 
@@ -48,9 +57,33 @@ struct VtraceConfig {
   double rho_bar = 1.0;       // importance-weight truncation of the TD terms (rho_bar >= c_bar)
   double c_bar = 1.0;         // truncation of the trace coefficients
   int on_off_ratio = 4;       // paper: 4 on-policy updates to 1 off-policy value update
-  int replay_rollouts = 8;    // rollouts kept in the replay buffer
+  int replay_rollouts = 8;    // rollouts kept (the replay of V-trace and the aggregate of imitation)
   int batch = 64;             // segments per off-policy update (n + 1 states each: 64 x 5 targets)
   double priority_alpha = 0.6;  // sampling probability ~ (priority + eps)^alpha
+};
+
+// Renderer-labelled training (docs/training.md, "Renderer-labelled training"): for the first
+// `iterations` iterations the policy imitates the mask-search teacher on the states it visits
+// (DAgger): the environment scores the teacher's actions from every visited state against the
+// target mask (BatchEnv::action_scores(), no pose label), and each head is trained towards the
+// teacher's distribution. Then PPO + V-trace fine-tune that policy, as in the paper.
+struct ImitationConfig {
+  int iterations = 0;  // imitation iterations before PPO; 0: the paper's PPO from the start
+  // Which actions the teacher scores per state: "single" (12 + 12 renders; each head's values
+  // with the other head's no-op) or "joint" (168 renders; each head's value of an op is the
+  // best it reaches with any op of the other head).
+  ActionScores teacher = ActionScores::kSingle;
+  double temperature = 0;  // teacher distribution softmax(q / temperature); 0: uniform over its argmax
+  // DAgger's mixing: the share of steps on which the teacher's own action is taken instead of
+  // the student's sample, from teacher_start at iteration 1 linearly to teacher_end at
+  // teacher_iterations (and teacher_end after). Early steps led by the teacher reach the states
+  // near the optimum that the student must learn to be precise in.
+  double teacher_start = 0.5;
+  double teacher_end = 0.0;
+  int teacher_iterations = 0;  // 0: teacher_end from the start
+  int epochs = 2;     // minibatch samples per iteration, in multiples of the new rollout's
+  int batch = 256;    // samples per minibatch, drawn from all stored rollouts (DAgger's aggregate)
+  double ppo_coef = 0;  // weight of the imitation loss kept in PPO's loss after the phase (0: none)
 };
 
 struct RunConfig {
@@ -60,18 +93,32 @@ struct RunConfig {
   double test_fraction = 0.3;  // images held out (split by image, deterministic)
   uint64_t split_seed = 0;
   int eval_every = 10;         // iterations between held-out evaluations (0: never)
-  int eval_episodes = 32;      // held-out episodes per evaluation
+  int eval_episodes = 32;      // held-out episodes per evaluation (per object)
   int eval_steps = 20;         // steps per held-out episode (paper: saturates after 15-20)
   BoxSource eval_box = BoxSource::kTarget;  // held-out box channel: the target mask's box (a 2D
                                // detection), or "initial": the initial pose's (docs/training.md)
-  int object = 0;              // object id to train on; 0: the dataset's first
+  std::vector<int> objects;    // object ids trained together (one class-agnostic policy); empty: all
   std::string split = "train"; // dataset split folder
   double min_visib = 0.5;
   uint64_t seed = 0;           // network init, environment and exploration
 };
 
+// The environment of training: 16 episodes at a 64x48 state and a 128x96 reward frame (the light
+// network's CPU budget), with the reward's continuous f and r_C as a difference (docs/training.md:
+// the printed f pays a step from IoU 0.51 down to 0.49 and the paper's noise starts most episodes
+// there; the printed r_C pays up to 1 a step, more than the goal is worth).
+inline EnvConfig default_training_env() {
+  EnvConfig e;
+  e.num_envs = 16;
+  e.observation = {.width = 64, .height = 48};
+  e.frame = {.width = 128, .height = 96};
+  e.reward.continuous_f = true;
+  e.reward.centre_difference = true;
+  return e;
+}
+
 struct TrainConfig {
-  EnvConfig env;  // num_envs, max_steps (paper: 50), state size, reward constants, actions
+  EnvConfig env = default_training_env();  // num_envs, max_steps (paper: 50), state, reward, actions
   InitNoiseConfig noise;  // initial poses = ground truth + this noise (paper: 15 deg, (20, 20, 50) mm)
   // Training episodes only: each scales the noise's sds by u ~ U[train_noise_min_scale, 1]
   // (EpisodeSource::noisy_ground_truth). 1: the paper's noise throughout. Held-out episodes
@@ -80,13 +127,10 @@ struct TrainConfig {
   NetworkConfig network;
   PpoConfig ppo;
   VtraceConfig vtrace;
+  ImitationConfig imitation;
   RunConfig run;
 };
 
-// The defaults for a 2-core CPU: the light network at a 64x48 state, 16 environments, the
-// reward's continuous f and r_C as a difference, lr 3e-4 and gamma = lambda = 0.9 (config.cpp
-// says why).
-TrainConfig default_train_config();
 // Reads a TOML file over the defaults. Throws std::invalid_argument naming the file, the key and
 // the problem (unknown key, wrong type, out-of-range value).
 TrainConfig load_train_config(const std::filesystem::path& path);
@@ -96,5 +140,7 @@ TrainConfig parse_train_config(const std::string& text, const std::string& sourc
 std::string to_toml(const TrainConfig& config);
 // Checks ranges; throws std::invalid_argument naming the key.
 void validate(const TrainConfig& config);
+// The share of rollout steps the teacher acts in at iteration `iteration` (1-based).
+double teacher_share(const ImitationConfig& config, int iteration);
 
 }  // namespace posefree

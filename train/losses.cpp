@@ -39,6 +39,35 @@ torch::Tensor normalize_advantages(const torch::Tensor& a) {
   return (a - a.mean()) / (sd + 1e-8);
 }
 
+namespace {
+
+struct HeadImitation {
+  torch::Tensor cross_entropy;  // mean over rows
+  double kl = 0, agreement = 0;
+};
+
+HeadImitation head_imitation(const torch::Tensor& logits, const torch::Tensor& teacher) {
+  const auto log_pi = torch::log_softmax(logits, -1);
+  HeadImitation h;
+  h.cross_entropy = -(teacher * log_pi).sum(-1).mean();
+  torch::NoGradGuard no_grad;
+  // sum p log p with 0 log 0 = 0
+  const auto teacher_entropy = -(teacher * torch::log(teacher.clamp_min(1e-30))).sum(-1).mean();
+  h.kl = (h.cross_entropy - teacher_entropy).item<double>();
+  const auto picked = teacher.gather(-1, logits.argmax(-1, true)).squeeze(-1);
+  h.agreement = (picked >= std::get<0>(teacher.max(-1)) - 1e-6).to(torch::kFloat32).mean().item<double>();
+  return h;
+}
+
+}  // namespace
+
+ImitationLoss imitation_loss(const torch::Tensor& rotation_logits, const torch::Tensor& translation_logits,
+                             const torch::Tensor& teacher_rotation, const torch::Tensor& teacher_translation) {
+  const HeadImitation r = head_imitation(rotation_logits, teacher_rotation);
+  const HeadImitation t = head_imitation(translation_logits, teacher_translation);
+  return {r.cross_entropy + t.cross_entropy, r.kl, t.kl, r.agreement, t.agreement};
+}
+
 torch::Tensor vtrace_value_loss(const torch::Tensor& values, const torch::Tensor& targets, double value_coef) {
   return value_coef * 0.5 * (values - targets).pow(2).mean();
 }

@@ -38,6 +38,20 @@ PpoLoss ppo_loss(const torch::Tensor& new_log_prob, const torch::Tensor& old_log
 // Zero mean, unit standard deviation (unchanged when N < 2 or the deviation vanishes).
 torch::Tensor normalize_advantages(const torch::Tensor& advantages);
 
+// Renderer-labelled training's loss: per head, the cross-entropy of the policy to the teacher's
+// distribution (train/teacher.h), summed over the two heads and averaged over the N states:
+//   L = mean_n [ -sum_a p_R(a | s_n) log pi_R(a | s_n) - sum_a p_T(a | s_n) log pi_T(a | s_n) ]
+// It differs from KL(p_R || pi_R) + KL(p_T || pi_T) only by the teacher's entropy, which has no
+// gradient; the KLs are reported. Logits and teacher distributions [N][13].
+struct ImitationLoss {
+  torch::Tensor total;                    // L
+  double kl_rotation = 0, kl_translation = 0;  // mean KL(p || pi) per head
+  // Share of states whose most likely op under the policy is one the teacher rates best.
+  double agreement_rotation = 0, agreement_translation = 0;
+};
+ImitationLoss imitation_loss(const torch::Tensor& rotation_logits, const torch::Tensor& translation_logits,
+                             const torch::Tensor& teacher_rotation, const torch::Tensor& teacher_translation);
+
 // The off-policy update's loss: value_coef * 0.5 mean((V - v_s)^2) over the V-trace targets.
 torch::Tensor vtrace_value_loss(const torch::Tensor& values, const torch::Tensor& targets, double value_coef);
 

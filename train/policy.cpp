@@ -34,6 +34,22 @@ nn::Sequential light_backbone() {
   return s;
 }
 
+// Seven 3x3 convolutions (32-64-64-128-128-128-256 channels, four of them strided: 1/16 of the
+// state's size, as light): full-resolution first layers keep the one-pixel offsets between the
+// observed and the rendered channels that precise steps depend on. About ten times light's
+// multiply-adds, a twentieth of FlowNet-S's at the same input.
+nn::Sequential medium_backbone() {
+  nn::Sequential s;
+  conv(s, 8, 32, 3, 1);
+  conv(s, 32, 64, 3, 2);
+  conv(s, 64, 64, 3, 1);
+  conv(s, 64, 128, 3, 2);
+  conv(s, 128, 128, 3, 1);
+  conv(s, 128, 128, 3, 2);
+  conv(s, 128, 256, 3, 2);
+  return s;
+}
+
 nn::Sequential mlp(int in, int hidden) {
   nn::Sequential s;
   s->push_back(nn::Linear(in, hidden));
@@ -55,7 +71,8 @@ PolicyNetImpl::PolicyNetImpl(const NetworkConfig& config, int state_width, int s
     : config_(config) {
   if (config.backbone == "flownet") backbone = flownet_backbone();
   else if (config.backbone == "light") backbone = light_backbone();
-  else throw std::invalid_argument("network: unknown backbone '" + config.backbone + "' (light or flownet)");
+  else if (config.backbone == "medium") backbone = medium_backbone();
+  else throw std::invalid_argument("network: unknown backbone '" + config.backbone + "' (light, medium or flownet)");
   register_module("backbone", backbone);
   int64_t features = 0;
   {

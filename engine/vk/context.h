@@ -60,6 +60,10 @@ class Context {
   // that also has `preferred`. Throws VulkanError if none.
   uint32_t find_memory_type(uint32_t type_bits, vk::MemoryPropertyFlags required,
                             vk::MemoryPropertyFlags preferred = {}) const;
+  // The property flags of memory type `type` (an index find_memory_type returned).
+  vk::MemoryPropertyFlags memory_type_flags(uint32_t type) const {
+    return memory_properties_.memoryTypes.at(type).propertyFlags;
+  }
   // Size of the heap behind a memory type, for clear "too large for the device" errors.
   vk::DeviceSize heap_size_of(uint32_t memory_type) const;
 

@@ -67,7 +67,8 @@ Buffer::Buffer(const Context& ctx, vk::DeviceSize size, vk::BufferUsageFlags usa
   if (memory != Memory::kDevice) {
     mapped_ = memory_.mapMemory(0, VK_WHOLE_SIZE);
     // Without HOST_COHERENT, flush/invalidate make writes visible across host and device.
-    coherent_ = ctx.find_memory_type(1u << type, P::eHostCoherent) == type;
+    // (Asking find_memory_type would throw for a host-visible type that is not coherent.)
+    coherent_ = bool(ctx.memory_type_flags(type) & P::eHostCoherent);
   }
 }
 
@@ -84,7 +85,7 @@ void Buffer::flush() const {
 }
 
 Image::Image(const Context& ctx, vk::Format format, uint32_t width, uint32_t height,
-             vk::ImageUsageFlags usage, const std::string& what, uint32_t layers)
+             vk::ImageUsageFlags usage, const std::string& what, uint32_t layers, bool array_view)
     : width_(width), height_(height), layers_(layers) {
   const auto& limits = ctx.limits();
   if (width == 0 || height == 0) throw VulkanError(what + ": image size must be positive");
@@ -114,7 +115,7 @@ Image::Image(const Context& ctx, vk::Format format, uint32_t width, uint32_t hei
   view_ = vk::raii::ImageView(
       ctx.device(),
       vk::ImageViewCreateInfo{.image = *image_,
-                              .viewType = layers > 1 ? vk::ImageViewType::e2DArray
+                              .viewType = layers > 1 || array_view ? vk::ImageViewType::e2DArray
                                                      : vk::ImageViewType::e2D,
                               .format = format,
                               .subresourceRange = {.aspectMask = vk::ImageAspectFlagBits::eColor,

@@ -44,13 +44,14 @@ class Buffer {
   const vk::raii::Device* device_ = nullptr;
 };
 
-// A sampled 2D image (textures) with its view; with layers > 1 a 2D array image whose view
-// covers every layer.
+// A sampled 2D image (textures) with its view; with layers > 1 (or array_view) a 2D array image
+// whose view covers every layer (a sampler2DArray needs an array view even of one layer).
 class Image {
  public:
   Image() = default;
   Image(const Context& ctx, vk::Format format, uint32_t width, uint32_t height,
-        vk::ImageUsageFlags usage, const std::string& what, uint32_t layers = 1);
+        vk::ImageUsageFlags usage, const std::string& what, uint32_t layers = 1,
+        bool array_view = false);
 
   vk::Image handle() const { return *image_; }
   vk::ImageView view() const { return *view_; }

@@ -1,0 +1,184 @@
+#include "engine/gpu_mesh_table.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+namespace posefree {
+namespace {
+
+template <typename T>
+std::span<const std::byte> bytes_of(const std::vector<T>& v) {
+  return std::as_bytes(std::span<const T>(v));
+}
+
+template <typename T>
+void append(std::vector<T>& to, const std::vector<T>& from) {
+  to.insert(to.end(), from.begin(), from.end());
+}
+
+uint64_t next_mesh_id() {
+  static std::atomic<uint64_t> next{1};
+  return next++;
+}
+
+// Texel c of an axis of `from` texels sampled at the centre of texel i of `to`: source coordinate
+// (i + 0.5) from / to - 0.5 = ((2i + 1) from - to) / (2 to), kept exact as a fraction so that
+// equal sizes copy texels unchanged. Returns the lower texel (wrapped) and the weight of the next.
+struct Tap {
+  int lower, upper;
+  float weight;
+};
+Tap tap(int i, int from, int to) {
+  const int64_t numerator = int64_t(2 * i + 1) * from - to, denominator = 2 * int64_t(to);
+  const int64_t floor = numerator >= 0 ? numerator / denominator
+                                       : -((-numerator + denominator - 1) / denominator);
+  const auto wrap = [from](int64_t c) { return int(((c % from) + from) % from); };
+  return {wrap(floor), wrap(floor + 1), float(numerator - floor * denominator) / float(denominator)};
+}
+
+// `texture` resampled to width x height as the renderer's sampler (bilinear, repeat) reads it at
+// each new texel's centre; an unchanged copy at its own size.
+Texture resample(const Texture& texture, int width, int height) {
+  Texture out{width, height, std::vector<uint8_t>(size_t(width) * height * 4)};
+  for (int y = 0; y < height; ++y) {
+    const Tap ty = tap(y, texture.height, height);
+    for (int x = 0; x < width; ++x) {
+      const Tap tx = tap(x, texture.width, width);
+      const auto at = [&](int row, int column, int c) {
+        return float(texture.rgba[(size_t(row) * texture.width + column) * 4 + c]);
+      };
+      for (int c = 0; c < 4; ++c) {
+        const float top = at(ty.lower, tx.lower, c) * (1 - tx.weight) + at(ty.lower, tx.upper, c) * tx.weight;
+        const float bottom = at(ty.upper, tx.lower, c) * (1 - tx.weight) + at(ty.upper, tx.upper, c) * tx.weight;
+        out.rgba[(size_t(y) * width + x) * 4 + c] =
+            uint8_t(std::lround(top * (1 - ty.weight) + bottom * ty.weight));
+      }
+    }
+  }
+  return out;
+}
+
+// The layers of the table's texture array (see the header for the rule).
+std::vector<Texture> texture_layers(std::span<const Mesh> meshes) {
+  int width = 0, height = 0;
+  for (const Mesh& m : meshes)
+    if (m.has_texture()) {
+      width = std::max(width, m.texture.width);
+      height = std::max(height, m.texture.height);
+    }
+  std::vector<Texture> layers;
+  for (const Mesh& m : meshes)
+    if (m.has_texture()) layers.push_back(resample(m.texture, width, height));
+  if (layers.empty()) layers.push_back(Texture{1, 1, {255, 255, 255, 255}});  // never sampled
+  return layers;
+}
+
+void check_range(const vulkan::Context& ctx, size_t bytes, const std::string& what) {
+  const vk::DeviceSize limit = ctx.limits().maxStorageBufferRange;
+  if (bytes > limit)
+    throw vulkan::VulkanError(what + " need " + vulkan::format_bytes(double(bytes)) +
+                              " but the device allows storage buffers of " +
+                              vulkan::format_bytes(double(limit)) + ": use fewer or smaller meshes");
+}
+
+}  // namespace
+
+vulkan::Image upload_texture_layers(vulkan::Context& ctx, std::span<const Texture> layers,
+                                    const std::string& what) {
+  using vulkan::Buffer;
+  const Texture& first = layers.front();
+  const size_t layer_bytes = size_t(first.width) * first.height * 4;
+  vulkan::Image image(ctx, vk::Format::eR8G8B8A8Unorm, uint32_t(first.width), uint32_t(first.height),
+                      vk::ImageUsageFlagBits::eSampled | vk::ImageUsageFlagBits::eTransferDst, what,
+                      uint32_t(layers.size()), true);
+  Buffer staging(ctx, layer_bytes * layers.size(), vk::BufferUsageFlagBits::eTransferSrc,
+                 Buffer::Memory::kHostWrite, what + " staging");
+  for (size_t i = 0; i < layers.size(); ++i)
+    std::memcpy(staging.mapped<uint8_t>().data() + i * layer_bytes, layers[i].rgba.data(), layer_bytes);
+  staging.flush();
+  ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    using S = vk::PipelineStageFlagBits2;
+    using A = vk::AccessFlagBits2;
+    vulkan::image_barrier(cmd, image, vk::ImageLayout::eUndefined,
+                          vk::ImageLayout::eTransferDstOptimal, S::eNone, A::eNone, S::eCopy,
+                          A::eTransferWrite);
+    cmd.copyBufferToImage(
+        staging.handle(), image.handle(), vk::ImageLayout::eTransferDstOptimal,
+        vk::BufferImageCopy{.imageSubresource = {.aspectMask = vk::ImageAspectFlagBits::eColor,
+                                                 .mipLevel = 0, .baseArrayLayer = 0,
+                                                 .layerCount = uint32_t(layers.size())},
+                            .imageExtent = {uint32_t(first.width), uint32_t(first.height), 1}});
+    vulkan::image_barrier(cmd, image, vk::ImageLayout::eTransferDstOptimal,
+                          vk::ImageLayout::eShaderReadOnlyOptimal, S::eCopy, A::eTransferWrite,
+                          S::eComputeShader, A::eShaderSampledRead);
+  });
+  return image;
+}
+
+GpuMeshTable::GpuMeshTable(vulkan::Context& ctx, const Mesh& mesh)
+    : GpuMeshTable(ctx, std::span<const Mesh>(&mesh, 1)) {}
+
+GpuMeshTable::GpuMeshTable(vulkan::Context& ctx, std::span<const Mesh> meshes) : id_(next_mesh_id()) {
+  if (meshes.empty()) throw std::invalid_argument("mesh table: no meshes (a table holds at least one)");
+  std::vector<glm::vec3> positions, normals, colors;
+  std::vector<glm::vec2> texcoords;
+  std::vector<uint32_t> indices;
+  for (size_t i = 0; i < meshes.size(); ++i) {
+    const Mesh& mesh = meshes[i];
+    try {
+      validate_mesh(mesh);
+    } catch (const MeshError& e) {
+      throw MeshError(fmt::format("mesh table entry {} of {}: {}", i, meshes.size(), e.what()));
+    }
+    if (positions.size() + mesh.vertex_count() > UINT32_MAX || indices.size() + mesh.indices.size() > UINT32_MAX)
+      throw std::invalid_argument("mesh table: more than 2^32 vertices or indices at mesh '" + mesh.name + "'");
+    entries_.push_back({.first_vertex = uint32_t(positions.size()),
+                        .vertex_count = uint32_t(mesh.vertex_count()),
+                        .first_index = uint32_t(indices.size()),
+                        .triangle_count = uint32_t(mesh.triangle_count()),
+                        .textured = mesh.has_texture() ? 1u : 0u,
+                        .texture_layer = mesh.has_texture() ? uint32_t(texture_layers_++) : 0u});
+    names_.push_back(mesh.name);
+    name_ += (i ? "+" : "") + mesh.name;
+    max_vertex_count_ = std::max(max_vertex_count_, mesh.vertex_count());
+    max_triangle_count_ = std::max(max_triangle_count_, mesh.triangle_count());
+    append(positions, mesh.positions);
+    append(normals, mesh.normals);
+    append(colors, mesh.colors);
+    if (mesh.has_texture())
+      append(texcoords, mesh.texcoords);
+    else
+      texcoords.resize(positions.size(), glm::vec2(0));
+    append(indices, mesh.indices);
+  }
+  vertex_count_ = positions.size();
+  index_count_ = uint32_t(indices.size());
+  const std::string what = "mesh table '" + name_ + "'";
+  check_range(ctx, positions.size() * sizeof(glm::vec3), what + " positions");
+  check_range(ctx, indices.size() * sizeof(uint32_t), what + " indices");
+
+  using U = vk::BufferUsageFlagBits;
+  // Storage for the compute passes, vertex/index for the fixed-function rasteriser.
+  const auto vertex = U::eVertexBuffer | U::eStorageBuffer;
+  positions_ = vulkan::upload_buffer(ctx, bytes_of(positions), vertex, what + " positions");
+  normals_ = vulkan::upload_buffer(ctx, bytes_of(normals), vertex, what + " normals");
+  colors_ = vulkan::upload_buffer(ctx, bytes_of(colors), vertex, what + " colours");
+  texcoords_ = vulkan::upload_buffer(ctx, bytes_of(texcoords), vertex, what + " texcoords");
+  indices_ = vulkan::upload_buffer(ctx, bytes_of(indices), U::eIndexBuffer | U::eStorageBuffer,
+                                   what + " indices");
+  mesh_entries_ = vulkan::upload_buffer(ctx, bytes_of(entries_), U::eStorageBuffer, what + " entries");
+  texture_ = upload_texture_layers(ctx, texture_layers(meshes), what + " texture");
+}
+
+vk::DeviceSize GpuMeshTable::memory_bytes() const {
+  return positions_.size() + normals_.size() + colors_.size() + texcoords_.size() +
+         indices_.size() + mesh_entries_.size() + texture_.memory_size();
+}
+
+}  // namespace posefree

@@ -1,0 +1,93 @@
+// A table of meshes in device memory that one batch draws together: every hypothesis names its
+// mesh by index (Hypothesis::mesh), and one submission with one set of dispatches renders any mix
+// (engine/batch_renderer.h). A table of one mesh is the common case and costs nothing extra.
+//
+// Layout: the meshes' vertex attributes (positions, normals, colours, texcoords) and triangle
+// indices are concatenated in table order, one buffer each, and a small device buffer of
+// MeshEntryGpu (shaders/gpu_layouts.h) says where each mesh's vertices and indices start. Indices
+// stay local to their mesh (0 .. vertex_count(i) - 1): the fixed-function rasteriser passes the
+// mesh's first vertex as drawIndexed's vertexOffset, the compute passes add it themselves.
+// Untextured meshes get zero texcoords.
+//
+// Textures: lavapipe has no descriptor indexing, so the table holds one 2D array texture with one
+// layer per textured mesh (untextured meshes take no layer and are never sampled). The layers
+// share one size, the largest width by the largest height among the textured meshes. A texture of
+// that size is uploaded as it is (so a mesh renders exactly as in a table of its own when its
+// texture is the largest, or the only one); a smaller one is resampled up to it, each new texel
+// being what the renderer's bilinear, repeating sampler reads from the original at that texel's
+// centre. Memory: textured meshes x largest width x largest height x 4 bytes (a table without
+// textures holds one 1x1 white layer), so textures of very different shapes cost more than their
+// sum.
+//
+// The accessors without a mesh index describe the table as a whole: vertex_count(),
+// triangle_count() and index_count() are sums over the meshes (the sizes of the concatenated
+// buffers), textured() is whether any mesh is, name() the names joined by '+'. For a one-mesh
+// table, what every caller before the table had, they are that mesh's own.
+#pragma once
+
+#include <span>
+#include <string>
+#include <vector>
+
+#include "engine/mesh.h"
+#include "engine/vk/resources.h"
+#include "shaders/gpu_layouts.h"
+
+namespace posefree {
+
+class GpuMeshTable {
+ public:
+  // One or more meshes, each checked by validate_mesh: throws MeshError naming the mesh and its
+  // place in the table, std::invalid_argument for an empty span, vulkan::VulkanError when the
+  // concatenated buffers exceed the device's storage-buffer range.
+  GpuMeshTable(vulkan::Context& ctx, std::span<const Mesh> meshes);
+  // The table of one mesh.
+  GpuMeshTable(vulkan::Context& ctx, const Mesh& mesh);
+
+  size_t size() const { return entries_.size(); }  // meshes
+  // Mesh i (0 <= i < size(); std::out_of_range otherwise).
+  const std::string& name(int i) const { return names_.at(size_t(i)); }
+  size_t vertex_count(int i) const { return entry(i).vertex_count; }
+  size_t triangle_count(int i) const { return entry(i).triangle_count; }
+  bool textured(int i) const { return entry(i).textured != 0; }
+  const gpu::MeshEntryGpu& entry(int i) const { return entries_.at(size_t(i)); }
+  // Maxima over the meshes.
+  size_t max_vertex_count() const { return max_vertex_count_; }
+  size_t max_triangle_count() const { return max_triangle_count_; }
+  // The whole table (see above).
+  const std::string& name() const { return name_; }
+  size_t vertex_count() const { return vertex_count_; }
+  size_t triangle_count() const { return index_count_ / 3; }
+  uint32_t index_count() const { return index_count_; }
+  bool textured() const { return texture_layers_ > 0; }
+
+  const vulkan::Buffer& positions() const { return positions_; }
+  const vulkan::Buffer& normals() const { return normals_; }
+  const vulkan::Buffer& colors() const { return colors_; }
+  const vulkan::Buffer& texcoords() const { return texcoords_; }
+  const vulkan::Buffer& indices() const { return indices_; }
+  const vulkan::Buffer& mesh_entries() const { return mesh_entries_; }  // [size()] MeshEntryGpu
+  const vulkan::Image& texture() const { return texture_; }  // 2D array view, layers above
+  vk::DeviceSize memory_bytes() const;
+  // Unique for the process lifetime: renderers remember which table their descriptors point at
+  // by this, not by address, since a new table can be allocated where a destroyed one was.
+  uint64_t id() const { return id_; }
+
+ private:
+  std::string name_;
+  uint64_t id_ = 0;
+  std::vector<std::string> names_;
+  std::vector<gpu::MeshEntryGpu> entries_;
+  size_t vertex_count_ = 0, max_vertex_count_ = 0, max_triangle_count_ = 0;
+  uint32_t index_count_ = 0;
+  int texture_layers_ = 0;  // textured meshes
+  vulkan::Buffer positions_, normals_, colors_, texcoords_, indices_, mesh_entries_;
+  vulkan::Image texture_;
+};
+
+// Uploads RGBA8 textures of one size as the layers of a 2D array image with an array view
+// (sampled, left in SHADER_READ_ONLY_OPTIMAL layout).
+vulkan::Image upload_texture_layers(vulkan::Context& ctx, std::span<const Texture> layers,
+                                    const std::string& what);
+
+}  // namespace posefree

@@ -1,0 +1,67 @@
+// The mask-search teacher's per-head targets (train/teacher.h) against hand-computed values.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numeric>
+#include <vector>
+
+#include "train/teacher.h"
+
+namespace posefree {
+namespace {
+
+constexpr int kN = kNumDiscreteActions;
+
+TEST(Teacher, SingleOpScoresGiveEachHeadItsOwnValues) {
+  std::vector<float> row(2 * kN, -0.01f);
+  row[0] = row[kN] = 0.0f;  // the no-op, in both halves
+  row[3] = 0.02f;           // rotation op 3 alone is the best rotation
+  row[kN + 9] = 0.04f;      // translation op 9 alone the best translation
+  const TeacherTargets hard = teacher_targets(row, ActionScores::kSingle, 0.0);
+  EXPECT_EQ(hard.best_rotation, 3);
+  EXPECT_EQ(hard.best_translation, 9);
+  EXPECT_FLOAT_EQ(hard.rotation[3], 1.0f);
+  EXPECT_FLOAT_EQ(hard.translation[9], 1.0f);
+  EXPECT_FLOAT_EQ(std::accumulate(hard.rotation.begin(), hard.rotation.end(), 0.0f), 1.0f);
+  // Temperature 0.01: p ~ exp(q / 0.01) = e^2 (op 3), e^0 (no-op), e^-1 (the 11 others);
+  // sum = 7.389056 + 1 + 11 x 0.367879 = 12.435882.
+  const TeacherTargets soft = teacher_targets(row, ActionScores::kSingle, 0.01);
+  EXPECT_NEAR(soft.rotation[3], 7.389056 / 12.435882, 1e-5);
+  EXPECT_NEAR(soft.rotation[0], 1.0 / 12.435882, 1e-5);
+  EXPECT_NEAR(soft.rotation[12], 0.367879 / 12.435882, 1e-5);
+  EXPECT_EQ(soft.best_rotation, 3);
+  EXPECT_FLOAT_EQ(action_score(row, ActionScores::kSingle, 3, 0), 0.02f);
+  EXPECT_FLOAT_EQ(action_score(row, ActionScores::kSingle, 0, 9), 0.04f);
+  EXPECT_THROW(action_score(row, ActionScores::kSingle, 3, 9), std::invalid_argument);
+}
+
+TEST(Teacher, JointScoresRateAnOpByTheBestStepItTakesPartIn) {
+  std::vector<float> row(kN * kN, -0.01f);
+  row[0] = 0.0f;                // the no-op pair
+  row[kN * 2 + 5] = 0.05f;      // {2, 5}: the best step
+  row[kN * 7 + 0] = 0.03f;      // {7, 0}: rotation 7 with the translation no-op
+  const TeacherTargets t = teacher_targets(row, ActionScores::kJoint, 0.0);
+  EXPECT_EQ(t.best_rotation, 2);     // q_R(2) = 0.05 > q_R(7) = 0.03 > q_R(0) = 0
+  EXPECT_EQ(t.best_translation, 5);  // q_T(5) = 0.05 > q_T(0) = max(0, 0.03) = 0.03
+  EXPECT_FLOAT_EQ(t.rotation[2], 1.0f);
+  EXPECT_FLOAT_EQ(t.translation[5], 1.0f);
+  // With a temperature the runner-up ops keep weight: q_T(0) = 0.03 against q_T(5) = 0.05.
+  const TeacherTargets soft = teacher_targets(row, ActionScores::kJoint, 0.01);
+  EXPECT_NEAR(soft.translation[0] / soft.translation[5], std::exp(-2.0), 1e-5);
+}
+
+TEST(Teacher, TiesShareTheTargetAndBadRowsAreRefused) {
+  const std::vector<float> flat(2 * kN, 0.0f);  // e.g. an object far from its target: no op helps
+  const TeacherTargets t = teacher_targets(flat, ActionScores::kSingle, 0.0);
+  for (int a = 0; a < kN; ++a) EXPECT_FLOAT_EQ(t.rotation[a], 1.0f / kN);
+  EXPECT_EQ(t.best_rotation, 0);  // the lowest index: the no-op
+  EXPECT_THROW(teacher_targets(flat, ActionScores::kJoint, 0.0), std::invalid_argument);  // 26 != 169
+  EXPECT_THROW(teacher_targets(flat, ActionScores::kNone, 0.0), std::invalid_argument);
+  EXPECT_THROW(teacher_targets(flat, ActionScores::kSingle, -1.0), std::invalid_argument);
+  std::vector<float> nan = flat;
+  nan[4] = std::nanf("");
+  EXPECT_THROW(teacher_targets(nan, ActionScores::kSingle, 0.0), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace posefree

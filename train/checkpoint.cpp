@@ -1,0 +1,100 @@
+#include "train/checkpoint.h"
+
+#include <sstream>
+#include <stdexcept>
+
+#include "engine/atomic_file.h"
+
+namespace posefree {
+namespace {
+
+torch::serialize::InputArchive open_archive(const std::filesystem::path& path) {
+  if (!std::filesystem::is_regular_file(path))
+    throw std::invalid_argument("checkpoint " + path.string() + " does not exist (train with posefree train)");
+  torch::serialize::InputArchive archive;
+  try {
+    archive.load_from(path.string());
+  } catch (const c10::Error& e) {
+    throw std::invalid_argument("checkpoint " + path.string() + " cannot be read: " + e.what_without_backtrace());
+  }
+  return archive;
+}
+
+// Reads one entry, turning LibTorch's error for a missing or mismatched one into ours.
+template <typename F>
+void read_entry(const std::filesystem::path& path, const char* what, F&& read) {
+  try {
+    read();
+  } catch (const c10::Error& e) {
+    throw std::invalid_argument("checkpoint " + path.string() + ": its " + what +
+                                " does not fit (" + e.what_without_backtrace() + ")");
+  }
+}
+
+}  // namespace
+
+void write_checkpoint(const std::filesystem::path& path, const PolicyNet& net,
+                      const torch::optim::Optimizer& optimizer, const TrainConfig& config,
+                      const CheckpointInfo& info) {
+  torch::serialize::OutputArchive archive, model, optim;
+  net->save(model);
+  optimizer.save(optim);
+  archive.write("model", model);
+  archive.write("optimizer", optim);
+  archive.write("iteration", torch::tensor(int64_t(info.iteration)));
+  archive.write("samples", torch::tensor(info.samples));
+  archive.write("config", c10::IValue(to_toml(config)));
+  archive.write("replay_rng", c10::IValue(info.replay_rng));
+  std::ostringstream bytes;
+  archive.save_to(bytes);
+  write_file_atomically(path, bytes.view());
+}
+
+CheckpointInfo read_checkpoint(const std::filesystem::path& path, PolicyNet& net,
+                               torch::optim::Optimizer& optimizer) {
+  auto archive = open_archive(path);
+  CheckpointInfo info;
+  read_entry(path, "network", [&] {
+    torch::serialize::InputArchive model;
+    archive.read("model", model);
+    net->load(model);
+  });
+  read_entry(path, "optimiser state", [&] {
+    torch::serialize::InputArchive optim;
+    archive.read("optimizer", optim);
+    optimizer.load(optim);
+  });
+  read_entry(path, "progress", [&] {
+    torch::Tensor it, samples;
+    archive.read("iteration", it);
+    archive.read("samples", samples);
+    info.iteration = int(it.item<int64_t>());
+    info.samples = samples.item<int64_t>();
+    c10::IValue rng;
+    archive.read("replay_rng", rng);
+    info.replay_rng = rng.toStringRef();
+  });
+  return info;
+}
+
+TrainConfig checkpoint_config(const std::filesystem::path& path) {
+  auto archive = open_archive(path);
+  c10::IValue text;
+  read_entry(path, "configuration", [&] { archive.read("config", text); });
+  return parse_train_config(text.toStringRef(), path.string() + " (its config)");
+}
+
+TrainedPolicy load_policy(const std::filesystem::path& path) {
+  TrainedPolicy p{checkpoint_config(path)};
+  p.net = PolicyNet(p.config.network, p.config.env.observation.width, p.config.env.observation.height);
+  auto archive = open_archive(path);
+  read_entry(path, "network", [&] {
+    torch::serialize::InputArchive model;
+    archive.read("model", model);
+    p.net->load(model);
+  });
+  p.net->eval();
+  return p;
+}
+
+}  // namespace posefree

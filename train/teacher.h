@@ -1,0 +1,33 @@
+// The mask-search teacher of renderer-labelled training (docs/training.md): what each policy head
+// should do in a state, from the environment's action scores of that state
+// (BatchEnv::action_scores()): the reward every discrete action would pay, measured against the
+// target mask by rendering it. No pose label enters, so training stays pose-free. Plain C++.
+#pragma once
+
+#include <array>
+#include <span>
+
+#include "envs/batch_env.h"
+
+namespace posefree {
+
+// The teacher's view of one state, per head.
+struct TeacherTargets {
+  std::array<float, kNumDiscreteActions> rotation{}, translation{};  // distributions (sum 1)
+  int best_rotation = 0, best_translation = 0;  // the teacher's own action: argmax, lowest on ties
+};
+
+// The values of each head's ops in one row of action scores (layout: envs/batch_env.h),
+//   kSingle: q_R(r) = score(r, 0),            q_T(t) = score(0, t)
+//   kJoint:  q_R(r) = max_t score(r, t),      q_T(t) = max_r score(r, t)
+// (with joint scores an op is worth the best the step reaches with it), and the distributions
+//   p(a) = softmax(q / temperature)(a),  or with temperature 0: uniform over argmax q
+// (values within 1e-6 of the maximum count as ties). Throws std::invalid_argument for a row of
+// the wrong length, a non-finite score, kNone or a negative temperature.
+TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layout, double temperature);
+
+// The score of action {rotation, translation} in a row. kSingle rows hold only pairs with at
+// least one no-op; throws std::invalid_argument for another pair.
+float action_score(std::span<const float> scores, ActionScores layout, int rotation, int translation);
+
+}  // namespace posefree
