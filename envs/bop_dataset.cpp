@@ -447,6 +447,18 @@ std::vector<const BopAnnotation*> BopDataset::annotations() const {
   return out;
 }
 
+void BopDataset::merge(const BopDataset& other) {
+  for (const BopImage& image : other.images_)
+    if (find_image(image.scene_id, image.im_id))
+      throw BopError(fmt::format("cannot merge datasets: both hold scene {} image {} (give one of them other "
+                                 "scene ids)", image.scene_id, image.im_id));
+  images_.insert(images_.end(), other.images_.begin(), other.images_.end());
+  std::sort(images_.begin(), images_.end(), [](const BopImage& a, const BopImage& b) {
+    return std::pair{a.scene_id, a.im_id} < std::pair{b.scene_id, b.im_id};
+  });
+  objects_.insert(other.objects_.begin(), other.objects_.end());  // keeps existing ids
+}
+
 Split split_annotations(const std::vector<const BopAnnotation*>& annotations, double test_fraction,
                         uint64_t seed) {
   if (!(test_fraction >= 0 && test_fraction <= 1))

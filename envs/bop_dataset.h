@@ -78,8 +78,14 @@ class BopDataset {
   // The kept objects (with a mesh, and in options.objects when that is given), by id.
   const std::map<int, BopObjectInfo>& objects() const { return objects_; }
   // Every kept annotation, ordered by (scene_id, im_id, gt_index). The pointers stay valid for
-  // the life of this dataset, moves included.
+  // the life of this dataset, moves included, until merge().
   std::vector<const BopAnnotation*> annotations() const;
+
+  // Adds the images and objects of `other` (training on several datasets at once, e.g. real
+  // frames and synthetic ones of the same objects). An object both hold keeps this dataset's
+  // model. Throws BopError naming the first image (scene_id, im_id) that both hold. Invalidates
+  // the pointers annotations() gave before.
+  void merge(const BopDataset& other);
 
  private:
   std::vector<BopImage> images_;

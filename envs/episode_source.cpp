@@ -18,15 +18,20 @@ uint64_t mix_seed(uint64_t seed, uint64_t index) {
 }
 
 EpisodeSource EpisodeSource::noisy_ground_truth(std::vector<const BopAnnotation*> annotations,
-                                                const InitNoiseConfig& noise, double min_scale) {
+                                                const InitNoiseConfig& noise, double min_scale,
+                                                std::vector<const BopAnnotation*> extra, double extra_share) {
   if (annotations.empty())
     throw std::invalid_argument("episode source: no annotations to draw episodes from (check the "
                                 "dataset's objects and the visibility filter)");
   if (!(min_scale > 0 && min_scale <= 1))
     throw std::invalid_argument(fmt::format("episode source: noise min_scale {} is not in (0, 1]", min_scale));
+  if (!(extra_share >= 0 && extra_share <= 1))
+    throw std::invalid_argument(fmt::format("episode source: extra share {} is not in [0, 1]", extra_share));
   EpisodeSource s;
   s.random_ = true;
   s.annotations_ = std::move(annotations);
+  s.extra_ = std::move(extra);
+  s.extra_share_ = s.extra_.empty() ? 0.0 : extra_share;
   s.noise_ = noise;
   s.min_scale_ = min_scale;
   return s;
@@ -48,8 +53,10 @@ std::optional<EpisodeStart> EpisodeSource::next(std::mt19937_64& rng) {
     if (position_ == starts_.size()) return std::nullopt;
     return starts_[position_++];
   }
-  std::uniform_int_distribution<size_t> pick(0, annotations_.size() - 1);
-  const BopAnnotation* a = annotations_[pick(rng)];
+  const bool from_extra = !extra_.empty() && std::bernoulli_distribution(extra_share_)(rng);
+  const auto& pool = from_extra ? extra_ : annotations_;
+  std::uniform_int_distribution<size_t> pick(0, pool.size() - 1);
+  const BopAnnotation* a = pool[pick(rng)];
   if (min_scale_ == 1.0) return EpisodeStart{a, perturb_pose(a->pose, noise_, rng)};
   const double u = std::uniform_real_distribution<double>(min_scale_, 1.0)(rng);
   InitNoiseConfig scaled = noise_;

@@ -29,10 +29,15 @@ class EpisodeSource {
   // Training: each episode an annotation drawn uniformly, starting at ground truth + noise.
   // With min_scale < 1 each episode first draws u ~ U[min_scale, 1] and scales every sd of
   // `noise` by u, so that some episodes start close to the ground truth (a curriculum; the
-  // default 1 is the paper's noise for every episode, and draws nothing extra).
-  // Throws std::invalid_argument when `annotations` is empty or min_scale is not in (0, 1].
+  // default 1 is the paper's noise for every episode, and draws nothing extra). With `extra`
+  // annotations (e.g. synthetic images beside real ones), each episode comes from `extra` with
+  // probability extra_share and from `annotations` otherwise, uniformly within each (no extra:
+  // the same draws as without). Throws std::invalid_argument when `annotations` is empty,
+  // min_scale is not in (0, 1] or extra_share not in [0, 1].
   static EpisodeSource noisy_ground_truth(std::vector<const BopAnnotation*> annotations,
-                                          const InitNoiseConfig& noise = {}, double min_scale = 1.0);
+                                          const InitNoiseConfig& noise = {}, double min_scale = 1.0,
+                                          std::vector<const BopAnnotation*> extra = {},
+                                          double extra_share = 0.0);
   // Evaluation: the given starts, in order, each once; then none (the environment idles).
   static EpisodeSource fixed(std::vector<EpisodeStart> starts);
 
@@ -45,7 +50,8 @@ class EpisodeSource {
 
  private:
   bool random_ = false;
-  std::vector<const BopAnnotation*> annotations_;
+  std::vector<const BopAnnotation*> annotations_, extra_;
+  double extra_share_ = 0;
   InitNoiseConfig noise_;
   double min_scale_ = 1.0;
   std::vector<EpisodeStart> starts_;

@@ -2,6 +2,8 @@
 # fail on any validation message (tests/vk_test_env.h). The LINEMOD meshes come from
 # ../shared/data/lmo (POSEFREE_LMO_DIR overrides).
 set(POSEFREE_LMO_DIR "${CMAKE_SOURCE_DIR}/../shared/data/lmo" CACHE PATH "LM-O sample in BOP format")
+# Trained checkpoints of assets/policies (not in the repository: see assets/policies/README.md).
+set(POSEFREE_POLICY_DIR "${CMAKE_SOURCE_DIR}/../shared/policies" CACHE PATH "Checkpoints of assets/policies")
 
 # posefree_unit_test(NAME LIBRARY [ARGS...]): NAME.cpp linked with LIBRARY, GoogleTest and the JSON
 # and glTF libraries some tests use to write their own inputs; ARGS go to the test's command line.
@@ -49,7 +51,7 @@ add_test(NAME test_cli_render
 set_tests_properties(test_cli_render PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 300)
 add_test(NAME test_cli_refine
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_refine.sh $<TARGET_FILE:posefree>
-                 ${POSEFREE_LMO_DIR})
+                 ${POSEFREE_LMO_DIR} ${POSEFREE_POLICY_DIR})
 set_tests_properties(test_cli_refine PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 600)
 add_test(NAME test_cli_train
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_train.sh $<TARGET_FILE:posefree>)

@@ -361,5 +361,24 @@ TEST_F(BopDatasetErrors, MissingRgbImage) {
   expect_error({"test/000001/rgb/000000.png (or .jpg) not found", "scene 1 image 0"});
 }
 
+TEST_F(BopDatasetErrors, MergeAddsAnotherDatasetsImagesAndRefusesSharedOnes) {
+  // Training on real frames and synthetic ones at once: LM-O's scene 2 plus this scene 1.
+  BopDataset merged = BopDataset::open({.root = kLmo});
+  const size_t images = merged.images().size(), annotations = merged.annotations().size();
+  const BopDataset fake = BopDataset::open({.root = root_});
+  merged.merge(fake);
+  EXPECT_EQ(merged.images().size(), images + 1);
+  EXPECT_EQ(merged.annotations().size(), annotations + 1);
+  EXPECT_EQ(merged.annotations()[0]->scene_id, 1);  // still ordered by (scene, image)
+  EXPECT_TRUE(merged.find_image(1, 0));
+  EXPECT_EQ(merged.objects().at(1).diameter_mm, lmo().objects().at(1).diameter_mm);  // this dataset's model kept
+  try {
+    merged.merge(fake);
+    ADD_FAILURE() << "no error";
+  } catch (const BopError& e) {
+    EXPECT_NE(std::string(e.what()).find("scene 1 image 0"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace posefree

@@ -2,10 +2,11 @@
 # End to end on the LM-O sample: `posefree refine` (search) writes BOP results and one results
 # file per step, `posefree eval` reports them beside the initial poses and per step, `posefree viz`
 # draws the contours; bad input fails with a message naming the problem.
-# Usage: test_cli_refine.sh POSEFREE_BINARY LMO_DIR
+# Usage: test_cli_refine.sh POSEFREE_BINARY LMO_DIR POLICY_DIR
 set -euo pipefail
 bin=$1
 lmo=$2
+policies=$3
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
@@ -56,4 +57,23 @@ expect_error "unknown.csv:2" "$bin" eval --dataset "$lmo" --results "$out/unknow
 expect_error "no mask_visib file" "$bin" refine --dataset "$lmo" --objects 1 --max-poses 1 \
   --target mask_visib --out "$out/x.csv"
 expect_error "lmo/nope not found" "$bin" refine --dataset "$lmo" --split nope --out "$out/x.csv"
+
+# The trained policies of assets/policies improve poses of frames they never trained on: the
+# first 8 held-out instances of each, 10 steps, mean IoU up by a clear margin (measured over all
+# held-out instances at 20 steps: ape_box 0.415 -> 0.826, ape_mask 0.415 -> 0.902, lmo_box
+# 0.439 -> 0.670). The checkpoints are not in the repository (assets/policies/README.md).
+for policy in ape_box ape_mask lmo_box; do
+  if [ ! -f "$policies/$policy.pt" ]; then
+    echo "SKIP: $policies/$policy.pt not found (train it with assets/policies/$policy.toml, or configure -DPOSEFREE_POLICY_DIR=...)"
+    continue
+  fi
+  run "$bin" refine --method policy --checkpoint "$policies/$policy.pt" \
+    --heldout-of "$policies/$policy.pt" --dataset "$lmo" --max-poses 8 --steps 10 --seed 1 \
+    --out "$out/$policy.csv" --summary "$out/$policy.json"
+  python3 - "$out/$policy.json" <<'PY' || fail "policy $policy should raise the held-out IoU"
+import json, sys
+s = json.load(open(sys.argv[1]))["all"]
+assert s["poses"] == 8 and s["iou"] > s["iou_initial"] + 0.1, s
+PY
+done
 echo "refine, eval and viz: OK"

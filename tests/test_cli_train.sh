@@ -61,6 +61,24 @@ if "$bin" refine --method policy --box gt --checkpoint "$out/run/checkpoint.pt" 
   fail "an unknown --box should be refused"
 fi
 grep -q "box" "$out/log" || { cat "$out/log"; fail "the message should name --box"; }
+# --heldout-of: exactly the instances the run held out (its split of the dataset), none it trained on.
+run "$bin" refine --method policy --checkpoint "$out/run/checkpoint.pt" --heldout-of "$out/run/checkpoint.pt" \
+  --dataset "$out/data" --steps 2 --out "$out/heldout.csv"
+python3 - "$out/heldout.csv" "$out/run/heldout_initial.csv" <<'PY' || fail "--heldout-of should refine the held-out images only"
+import csv, sys
+images = lambda path: {(r["scene_id"], r["im_id"]) for r in csv.DictReader(open(path))}
+refined, evaluated = images(sys.argv[1]), images(sys.argv[2])
+assert evaluated <= refined, (evaluated, refined)   # the run's held-out evaluation used these frames
+assert 0 < len(refined) < 24, len(refined)          # 30% of the 24 images, not all of them
+PY
+# --keep best-iou: the highest-IoU pose of each trajectory, never below the start's IoU.
+run "$bin" refine --method policy --keep best-iou --checkpoint "$out/run/checkpoint.pt" --dataset "$out/data" \
+  --split train --max-poses 3 --steps 3 --out "$out/best.csv" --summary "$out/best.json"
+python3 - "$out/best.json" <<'PY' || fail "--keep best-iou should never end below the initial IoU"
+import json, sys
+s = json.load(open(sys.argv[1]))["all"]
+assert s["iou"] >= s["iou_initial"], s
+PY
 # The held-out poses as BOP results: posefree eval reads them.
 run "$bin" eval --dataset "$out/data" --split train --results "$out/run/heldout_refined.csv" \
   --init "$out/run/heldout_initial.csv" --out "$out/heldout_eval"

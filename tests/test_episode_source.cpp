@@ -1,6 +1,7 @@
 // Episode sources: random draws (with the noise curriculum), fixed lists, and initial poses from a BOP results file.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <utility>
@@ -58,6 +59,28 @@ TEST(EpisodeSource, MinScaleBringsSomeStartsCloseToTheGroundTruth) {
   for (int i = 0; i < 5; ++i) EXPECT_EQ(one.next(a)->initial.t, full.next(b)->initial.t);
   for (double bad : {0.0, -0.5, 1.5, std::nan("")})
     EXPECT_THROW(EpisodeSource::noisy_ground_truth(anns, {}, bad), std::invalid_argument) << bad;
+}
+
+TEST(EpisodeSource, ExtraAnnotationsAreDrawnWithTheirShare) {
+  const auto anns = lmo().annotations();
+  const std::vector<const BopAnnotation*> real(anns.begin(), anns.begin() + 10), extra(anns.begin() + 10, anns.end());
+  const auto extra_rate = [&](double share) {
+    auto source = EpisodeSource::noisy_ground_truth(real, {}, 1.0, extra, share);
+    std::mt19937_64 rng(5);
+    int from_extra = 0, n = 4000;
+    for (int i = 0; i < n; ++i)
+      from_extra += std::find(extra.begin(), extra.end(), source.next(rng)->annotation) != extra.end();
+    return double(from_extra) / n;
+  };
+  EXPECT_NEAR(extra_rate(0.5), 0.5, 0.03);
+  EXPECT_NEAR(extra_rate(0.2), 0.2, 0.03);
+  EXPECT_EQ(extra_rate(0.0), 0.0);
+  EXPECT_EQ(extra_rate(1.0), 1.0);
+  // No extra annotations: the same draws as a source without them, whatever the share.
+  auto plain = EpisodeSource::noisy_ground_truth(real), none = EpisodeSource::noisy_ground_truth(real, {}, 1.0, {}, 0.7);
+  std::mt19937_64 a(3), b(3);
+  for (int i = 0; i < 5; ++i) EXPECT_EQ(plain.next(a)->initial.t, none.next(b)->initial.t);
+  EXPECT_THROW(EpisodeSource::noisy_ground_truth(real, {}, 1.0, extra, 1.5), std::invalid_argument);
 }
 
 TEST(EpisodeSource, FixedListsRunOutInOrder) {

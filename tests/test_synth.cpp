@@ -46,8 +46,33 @@ std::string read_bytes(const fs::path& path) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
+const fs::path kLmo = POSEFREE_LMO_DIR;
+bool have_lmo() { return fs::exists(kLmo / "models" / "models_info.json"); }
+
 class SynthTest : public testing::VulkanTest {
  protected:
+  // A configuration change that write_synthetic_dataset must refuse before writing anything,
+  // with a message containing `message`.
+  struct BadConfig {
+    const char* what;
+    std::function<void(SynthConfig&)> change;
+    const char* message;
+    bool needs_lmo = false;
+  };
+  void expect_refused(const std::vector<BadConfig>& cases) {
+    for (const BadConfig& test : cases) {
+      if (test.needs_lmo && !have_lmo()) continue;
+      SynthConfig c = small("out");
+      test.change(c);
+      try {
+        write_synthetic_dataset(ctx(), c);
+        ADD_FAILURE() << test.what << ": no error";
+      } catch (const std::invalid_argument& e) {
+        EXPECT_NE(std::string(e.what()).find(test.message), std::string::npos) << test.what << ": " << e.what();
+      }
+      EXPECT_FALSE(fs::exists(c.out)) << test.what;
+    }
+  }
 
   // 12 small images in batches of 5 (the last one partial), the object near enough to be
   // some 30-60 px across and, with the default margin, sometimes cut by the border.
@@ -181,12 +206,7 @@ TEST_F(SynthTest, SeedDecidesTheDatasetWhateverTheBatch) {
 TEST_F(SynthTest, BadConfigIsRefusedBeforeWriting) {
   const fs::path obj = dir_ / "figure.obj";
   std::ofstream(obj) << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
-  struct Case {
-    const char* what;
-    std::function<void(SynthConfig&)> change;
-    const char* message;
-  };
-  const std::vector<Case> cases = {
+  expect_refused({
       {"no images", [](SynthConfig& c) { c.images = 0; }, "images must be"},
       {"zero width", [](SynthConfig& c) { c.width = 0; }, "image size must be positive"},
       {"huge image", [](SynthConfig& c) { c.width = c.height = 1000; }, "too large"},
@@ -200,19 +220,7 @@ TEST_F(SynthTest, BadConfigIsRefusedBeforeWriting) {
       {"not a PLY", [&](SynthConfig& c) { c.mesh = obj; }, "only PLY"},
       {"object too near", [](SynthConfig& c) { c.min_distance_mm = c.max_distance_mm = 40; },
        "too large for a 160x120 image"},
-  };
-  for (const Case& test : cases) {
-    SynthConfig c = small("out");
-    test.change(c);
-    try {
-      write_synthetic_dataset(ctx(), c);
-      ADD_FAILURE() << test.what << ": no error";
-    } catch (const std::invalid_argument& e) {
-      EXPECT_NE(std::string(e.what()).find(test.message), std::string::npos)
-          << test.what << ": " << e.what();
-    }
-    EXPECT_FALSE(fs::exists(c.out)) << test.what;
-  }
+  });
 
   // A camera so long that the object, over 400 px across, never fits the 320 px padded raster.
   SynthConfig zoomed = small("out");
@@ -255,9 +263,7 @@ TEST_F(SynthTest, ExistingOutputNeedsOverwrite) {
 
 // ---- scenes of several objects ----
 
-const fs::path kLmo = POSEFREE_LMO_DIR;
 
-bool have_lmo() { return fs::exists(kLmo / "models" / "models_info.json"); }
 
 #define SKIP_WITHOUT_LMO() \
   if (!have_lmo()) GTEST_SKIP() << "LM-O sample not found at " << kLmo << " (set POSEFREE_LMO_DIR)"
@@ -654,13 +660,7 @@ TEST_F(SynthTest, BadSceneConfigIsRefusedBeforeWriting) {
   const fs::path camera = dir_ / "camera.json";
   std::ofstream(camera) << R"({"width": 160, "height": 120, "fx": 200, "fy": 200, "cx": 80})";
   const std::string lmo_models = (kLmo / "models").string();
-  struct Case {
-    const char* what;
-    std::function<void(SynthConfig&)> change;
-    const char* message;
-    bool needs_lmo = false;
-  };
-  const std::vector<Case> cases = {
+  expect_refused({
       {"no instances", [](SynthConfig& c) { c.per_image = 0; }, "per_image must be"},
       {"overlap", [](SynthConfig& c) { c.max_overlap = 1.5; }, "max_overlap"},
       {"spread", [](SynthConfig& c) { c.rotation_spread_deg = -1; }, "rotation_spread_deg"},
@@ -680,20 +680,7 @@ TEST_F(SynthTest, BadSceneConfigIsRefusedBeforeWriting) {
        "no ground truth of object 2", true},
       {"missing rotations split", [](SynthConfig& c) { c.rotations = kLmo; c.rotations_split = "val"; },
        "rotations dataset", true},
-  };
-  for (const Case& test : cases) {
-    if (test.needs_lmo && !have_lmo()) continue;
-    SynthConfig c = small("out");
-    test.change(c);
-    try {
-      write_synthetic_dataset(ctx(), c);
-      ADD_FAILURE() << test.what << ": no error";
-    } catch (const std::invalid_argument& e) {
-      EXPECT_NE(std::string(e.what()).find(test.message), std::string::npos)
-          << test.what << ": " << e.what();
-    }
-    EXPECT_FALSE(fs::exists(c.out)) << test.what;
-  }
+  });
 
   // Instances that cannot be placed without overlapping too much (five boxes over 90 px across
   // whose centres are in a 160x120 image): a runtime error that says so.

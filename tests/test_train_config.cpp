@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <string>
 
 #include "train/config.h"
 
@@ -55,7 +56,8 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   const TrainConfig c = parse_train_config(
       "[ppo]\nlr = 5e-4\nepochs = 2\nhead_baselines = true\n[network]\nbackbone = \"flownet\"\n[env]\ntarget = \"mask_visib\"\n"
       "target_channel = \"mask\"\n"
-      "[run]\nseed = 12\neval_box = \"initial\"\nobjects = [1, 5, 6]\n"
+      "[run]\nseed = 12\neval_box = \"initial\"\nobjects = [1, 5, 6]\neval_repeats = 3\n"
+      "extra_datasets = [\"synth\", \"more:test\"]\nextra_share = 0.25\n"
       "[imitation]\niterations = 30\nteacher = \"joint\"\ntemperature = 0.01\n",
       "run.toml");
   EXPECT_DOUBLE_EQ(c.ppo.lr, 5e-4);
@@ -79,6 +81,9 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   EXPECT_EQ(back.env.observation.target_channel, TargetChannel::kMask);
   EXPECT_EQ(back.run.objects, c.run.objects);
   EXPECT_EQ(back.imitation.teacher, ActionScores::kJoint);
+  EXPECT_EQ(back.run.eval_repeats, 3);
+  EXPECT_EQ(back.run.extra_datasets, (std::vector<std::string>{"synth", "more:test"}));
+  EXPECT_DOUBLE_EQ(back.run.extra_share, 0.25);
 }
 
 TEST(TrainConfig, ShippedConfigurationsParse) {
@@ -91,7 +96,15 @@ TEST(TrainConfig, ShippedConfigurationsParse) {
   EXPECT_EQ(mask.env.observation.target_channel, TargetChannel::kMask);
   EXPECT_DOUBLE_EQ(mask.ppo.target_kl, 0.02);
   EXPECT_TRUE(mask.ppo.head_baselines);
-  EXPECT_NO_THROW(load_train_config(assets / "demo_train.toml"));
+  const TrainConfig demo = load_train_config(assets / "demo_train.toml");
+  EXPECT_EQ(demo.imitation.iterations, demo.run.iterations);  // the demo imitates throughout
+  // The shipped policies' configurations (assets/policies/README.md) imitate throughout too.
+  for (const char* name : {"ape_box", "ape_mask", "lmo_box"}) {
+    const TrainConfig p = load_train_config(assets / "policies" / (std::string(name) + ".toml"));
+    EXPECT_EQ(p.imitation.iterations, p.run.iterations) << name;
+    EXPECT_EQ(p.imitation.teacher, ActionScores::kSingle) << name;
+    EXPECT_EQ(p.run.objects.empty(), std::string(name) == "lmo_box") << name;
+  }
 }
 
 TEST(TrainConfig, ErrorsNameTheKey) {
@@ -111,6 +124,10 @@ TEST(TrainConfig, ErrorsNameTheKey) {
   EXPECT_NE(heads.find("ppo.head_baselines needs discrete actions"), std::string::npos) << heads;
   EXPECT_NE(error_of("[run]\nobjects = 1\n").find("run.objects must be an array of integers"), std::string::npos);
   EXPECT_NE(error_of("[run]\nobjects = [0]\n").find("run.objects"), std::string::npos);
+  EXPECT_NE(error_of("[run]\nextra_datasets = \"synth\"\n").find("run.extra_datasets must be an array of strings"),
+            std::string::npos);
+  EXPECT_NE(error_of("[run]\nextra_share = 2\n").find("run.extra_share"), std::string::npos);
+  EXPECT_NE(error_of("[run]\neval_repeats = 0\n").find("run.eval_repeats"), std::string::npos);
   const std::string teacher = error_of("[imitation]\nteacher = \"all\"\n");
   EXPECT_NE(teacher.find("imitation.teacher"), std::string::npos) << teacher;
   EXPECT_NE(teacher.find("none, single or joint"), std::string::npos) << teacher;

@@ -17,6 +17,7 @@
 #include "envs/object_meshes.h"
 #include "envs/pose_metrics.h"
 #include "envs/search_refiner.h"
+#include "train/data_split.h"
 #include "train/policy_refiner.h"
 #include "tools/commands.h"
 #include "tools/progress.h"
@@ -37,8 +38,10 @@ struct RefineOptions {
   size_t max_poses = 0;  // 0: all
   std::filesystem::path trajectory_dir;  // step_XXX.csv per step when set
   std::filesystem::path summary;         // the printed table as JSON, when set
+  std::filesystem::path heldout_of;      // a checkpoint: refine only the frames its run held out
   std::string target = "render";
   std::string box = "target";  // --method policy: the state's box channel
+  std::string keep = "last";    // --method policy: last or best-iou pose of the trajectory
   std::string candidates = "joint";
   std::string lod = "auto";
   std::string device;
@@ -78,14 +81,26 @@ std::vector<BopResult> results_at(const std::vector<EpisodeStart>& starts,
 void run_refine(const RefineOptions& o) {
   if (o.method != "search" && o.method != "policy")
     throw std::invalid_argument("refine: --method is search or policy, not '" + o.method + "'");
+  if (o.method == "search" && o.keep != "last")
+    throw std::invalid_argument("refine: --keep applies to --method policy (the search refiner's poses only ever "
+                                "improve the IoU, so its last is its best)");
   if (o.method == "policy" && o.checkpoint.empty())
     throw std::invalid_argument("refine: --method policy needs --checkpoint RUN/checkpoint.pt (from posefree train)");
-  const BopDataset dataset = BopDataset::open(
-      {.root = o.dataset, .split = o.split, .objects = o.objects, .min_visib_fract = o.min_visib});
-  const auto annotations = dataset.annotations();
+  // --heldout-of: the frames a training run held out, opened as the run opened its dataset.
+  std::optional<TrainConfig> run;
+  if (!o.heldout_of.empty()) {
+    run = checkpoint_training_config(o.heldout_of);
+    if (!o.objects.empty()) run->run.objects = o.objects;
+  }
+  const BopDataset dataset = run ? open_training_dataset(o.dataset, *run)
+                                 : BopDataset::open({.root = o.dataset, .split = o.split, .objects = o.objects,
+                                                     .min_visib_fract = o.min_visib});
+  const auto annotations = run ? training_split(dataset, *run).test : dataset.annotations();
   if (annotations.empty())
-    throw std::invalid_argument(fmt::format("refine: no annotations in {} split '{}' after the "
-                                            "filters (objects, --min-visib {})", o.dataset.string(), o.split, o.min_visib));
+    throw std::invalid_argument(
+        run ? fmt::format("refine: the run of {} held out no annotation of {}", o.heldout_of.string(), o.dataset.string())
+            : fmt::format("refine: no annotations in {} split '{}' after the filters (objects, --min-visib {})",
+                          o.dataset.string(), o.split, o.min_visib));
   std::vector<EpisodeStart> starts =
       o.init == "noise" ? noisy_starts(annotations, InitNoiseConfig{}, o.seed)
                         : starts_from_results(annotations, read_bop_results(o.init));
@@ -138,7 +153,8 @@ void run_refine(const RefineOptions& o) {
     size_t reported = 0;
     Progress bar(fmt::format("policy ({} poses)", starts.size()), starts.size());
     refined = refine_with_policy(ctx, dataset, starts, o.checkpoint,
-                                 {.steps = cfg.steps, .target = target, .box = parse_box_source(o.box), .lod = o.lod},
+                                 {.steps = cfg.steps, .target = target, .box = parse_box_source(o.box), .lod = o.lod,
+                                  .keep = o.keep == "best-iou" ? PolicyKeep::kBestIou : PolicyKeep::kLast},
                                  [&](int done, int) {
                                    bar.advance(size_t(done) - reported);
                                    reported = size_t(done);
@@ -218,6 +234,10 @@ void add_refine_command(CLI::App& app) {
       ->check(CLI::ExistingFile);
   cmd->add_option("--dataset", o->dataset, "BOP dataset folder (models/, SPLIT/)")->required()->check(CLI::ExistingDirectory);
   cmd->add_option("--split", o->split, "Split folder under the dataset")->capture_default_str();
+  cmd->add_option("--heldout-of", o->heldout_of,
+                  "A checkpoint of posefree train: refine only the instances its run held out (its split, "
+                  "min visib and objects; --split and --min-visib are then the run's)")
+      ->check(CLI::ExistingFile);
   cmd->add_option("--objects", o->objects, "Object ids to refine (default: all with a mesh)")->delimiter(',');
   cmd->add_option("--min-visib", o->min_visib, "Keep instances with visib_fract at least this")
       ->capture_default_str()->check(CLI::Range(0.0, 1.0));
@@ -236,6 +256,10 @@ void add_refine_command(CLI::App& app) {
                   "ms and renders per pose per step)");
   cmd->add_option("--target", o->target,
                   "Target masks: render (from the ground-truth poses), mask_visib or mask (files)")->capture_default_str();
+  cmd->add_option("--keep", o->keep,
+                  "--method policy: the pose returned: last (the policy's last step) or best-iou (the step whose "
+                  "render best overlaps the target mask; for users who have the mask, at no extra cost)")
+      ->capture_default_str()->check(CLI::IsMember({"last", "best-iou"}));
   cmd->add_option("--box", o->box,
                   "--method policy: the state's box channel: target (the target mask's box, i.e. a 2D "
                   "detection; as in training) or initial (the initial pose's box, the paper's test time)")

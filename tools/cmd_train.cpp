@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include "train/data_split.h"
 #include "train/trainer.h"
 #include "tools/commands.h"
 #include "tools/plot.h"
@@ -33,10 +34,7 @@ TrainConfig config_of(const TrainOptions& o) {
   return c;
 }
 
-BopDataset open_dataset(const TrainOptions& o, const TrainConfig& c) {
-  return BopDataset::open({.root = o.dataset, .split = c.run.split, .objects = c.run.objects,
-                           .min_visib_fract = c.run.min_visib});
-}
+BopDataset open_dataset(const TrainOptions& o, const TrainConfig& c) { return open_training_dataset(o.dataset, c); }
 
 // Curves from RUN/metrics.jsonl: training (final IoU, goal rate, return) and held-out accuracy.
 void write_curves(const std::filesystem::path& run) {

@@ -15,13 +15,15 @@ bin=build/tools/posefree
 mkdir -p out/demo
 $bin bench render --json out/bench_render.json --chart out/bench_render.png --res 128 --batch 1 256 \
   --min-time 0.5
-$bin synth --out out/demo/data --images 60 --overwrite
+$bin synth --out out/demo/data --images 80 --overwrite
 $bin train --config assets/demo_train.toml --dataset out/demo/data --out out/demo/run
 for method in policy search; do
   extra=()
   [ "$method" = policy ] && extra=(--checkpoint out/demo/run/checkpoint.pt)
-  $bin refine --method $method "${extra[@]}" --dataset out/demo/data --split train --init noise \
-    --seed 7 --steps 20 --out out/demo/$method.csv --trajectory-dir out/demo/steps_$method
+  # --heldout-of: only the images the training run held out, for both methods.
+  $bin refine --method $method "${extra[@]}" --dataset out/demo/data --heldout-of out/demo/run/checkpoint.pt \
+    --init noise --seed 7 --steps 20 --out out/demo/$method.csv --trajectory-dir out/demo/steps_$method \
+    --summary out/demo/summary_$method.json
   $bin eval --dataset out/demo/data --split train --results out/demo/$method.csv \
     --init out/demo/steps_$method/step_000.csv --steps-dir out/demo/steps_$method --out out/demo/eval_$method
 done
@@ -30,17 +32,23 @@ $bin viz --dataset out/demo/data --split train --results out/demo/search.csv \
 python3 - <<'PY'
 import json
 lines = ["# posefree demo report", "",
-         "Synthetic BOP dataset of the toy figure (out/demo/data), initial poses = ground truth + the "
-         "paper's noise (seed 7), 20 refinement steps. Accuracies in percent.", "",
-         "| poses | n | ADD(-S)@0.1d | Proj.2D@5px | Proj.2D@10px | rotation error (deg) | translation error (mm) |",
-         "|---|---|---|---|---|---|---|"]
+         "Synthetic BOP dataset of the toy figure (out/demo/data); the images the training run held out "
+         "(none of them trained on); initial poses = ground truth + the paper's noise (seed 7), 20 "
+         "refinement steps. Accuracies in percent; cost per pose per refinement step on this machine.", "",
+         "| poses | n | ADD(-S)@0.1d | Proj.2D@5px | Proj.2D@10px | rotation error (deg) | translation error (mm) "
+         "| renders / pose / step | ms / pose / step |",
+         "|---|---|---|---|---|---|---|---|---|"]
 for method in ("policy", "search"):
     m = json.load(open(f"out/demo/eval_{method}/metrics.json"))
+    cost = json.load(open(f"out/demo/summary_{method}.json"))["all"]
     for name, part in ((f"initial", m["initial"]["all"]), (f"{method} refined", m["all"])):
         if name == "initial" and method == "search":
             continue
+        spent = (f"{cost['renders_per_pose_per_step']:.1f} | {cost['ms_per_pose_per_step']:.2f}"
+                 if name != "initial" else "- | -")
         lines.append(f"| {name} | {part['n']} | {part['add_0.1d']:.1f} | {part['proj2d_5px']:.1f} | "
-                     f"{part['proj2d_10px']:.1f} | {part['rotation_error_deg']:.1f} | {part['translation_error_mm']:.1f} |")
+                     f"{part['proj2d_10px']:.1f} | {part['rotation_error_deg']:.1f} | {part['translation_error_mm']:.1f} "
+                     f"| {spent} |")
 lines += ["", "Pictures: out/demo/run/curves.png (training), out/demo/run/heldout.png (held-out accuracy), "
           "out/demo/eval_*/accuracy_vs_steps.png, out/demo/viz/contours_grid.png (green refined, red initial).", ""]
 open("out/demo/REPORT.md", "w").write("\n".join(lines))

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <string>
 
@@ -34,10 +35,23 @@ class Progress {
     const double eta = rate > 0 ? (total_ - done_) / rate : 0.0;
     const int width = 30;
     const int filled = total_ ? int(width * double(done_) / total_) : width;
-    std::fprintf(stderr, "\r%s [%s%s] %zu/%zu  %.1f/s  ETA %.0fs ", label_.c_str(),
+    // Slow work (a training iteration takes tens of seconds) reads better as seconds per item.
+    char speed[32];
+    if (rate >= 1.0 || rate == 0.0) std::snprintf(speed, sizeof speed, "%.1f/s", rate);
+    else std::snprintf(speed, sizeof speed, "%.1f s each", 1.0 / rate);
+    std::fprintf(stderr, "\r%s [%s%s] %zu/%zu  %s  ETA %s ", label_.c_str(),
                  std::string(filled, '#').c_str(), std::string(width - filled, '.').c_str(), done_,
-                 total_, rate, eta);
+                 total_, speed, format_duration(eta).c_str());
     std::fflush(stderr);
+  }
+
+  static std::string format_duration(double seconds) {
+    const long s = std::lround(seconds);
+    char out[32];
+    if (s < 60) std::snprintf(out, sizeof out, "%lds", s);
+    else if (s < 3600) std::snprintf(out, sizeof out, "%ldm%02lds", s / 60, s % 60);
+    else std::snprintf(out, sizeof out, "%ldh%02ldm", s / 3600, (s % 3600) / 60);
+    return out;
   }
 
   std::string label_;

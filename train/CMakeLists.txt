@@ -3,6 +3,7 @@
 # that includes LibTorch (about 30 s and 1 GB of compiler memory per file: keep them few).
 add_library(posefree_rl
   config.cpp
+  data_split.cpp
   metrics_log.cpp
   returns.cpp
   replay.cpp

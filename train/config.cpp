@@ -87,9 +87,12 @@ void for_each_field(Config& c, F&& f) {
   f("run", "split_seed", c.run.split_seed);
   f("run", "eval_every", c.run.eval_every);
   f("run", "eval_episodes", c.run.eval_episodes);
+  f("run", "eval_repeats", c.run.eval_repeats);
   f("run", "eval_steps", c.run.eval_steps);
   f("run", "eval_box", c.run.eval_box);
   f("run", "objects", c.run.objects);
+  f("run", "extra_datasets", c.run.extra_datasets);
+  f("run", "extra_share", c.run.extra_share);
   f("run", "split", c.run.split);
   f("run", "min_visib", c.run.min_visib);
   f("run", "seed", c.run.seed);
@@ -128,6 +131,9 @@ void validate(const TrainConfig& c) {
   require(c.train_noise_min_scale > 0 && c.train_noise_min_scale <= 1, "noise.train_min_scale", "must be in (0, 1]");
   require(c.run.test_fraction >= 0 && c.run.test_fraction < 1, "run.test_fraction", "must be in [0, 1)");
   for (int id : c.run.objects) require(id > 0, "run.objects", "must hold positive object ids");
+  require(c.run.extra_share >= 0 && c.run.extra_share <= 1, "run.extra_share", "must be in [0, 1]");
+  require(c.run.eval_repeats > 0 && c.run.eval_episodes >= 0 && c.run.eval_steps >= 0,
+          "run.eval_repeats/eval_episodes/eval_steps", "must be positive / not negative");
   const ImitationConfig& im = c.imitation;
   require(im.iterations >= 0, "imitation.iterations", "must be >= 0 (0: PPO from the start)");
   require(im.iterations == 0 || c.network.discrete, "imitation.iterations",
@@ -194,6 +200,14 @@ TrainConfig parse_train_config(const std::string& text, const std::string& sourc
         if (!item.is_integer()) throw bad("an array of integers");
         field.push_back(int(item.as_integer()->get()));
       }
+    } else if constexpr (std::is_same_v<T, std::vector<std::string>>) {
+      const toml::array* list = node->as_array();
+      if (!list) throw bad("an array of strings");
+      field.clear();
+      for (const toml::node& item : *list) {
+        if (!item.is_string()) throw bad("an array of strings");
+        field.push_back(item.as_string()->get());
+      }
     } else {  // an enum: its parser names the accepted values
       if (!node->is_string()) throw bad("a string");
       try {
@@ -234,6 +248,10 @@ std::string to_toml(const TrainConfig& config) {
     else if constexpr (std::is_same_v<T, std::vector<int>>) {
       toml::array list;
       for (int v : field) list.push_back(int64_t(v));
+      tables[table].insert(key, list);
+    } else if constexpr (std::is_same_v<T, std::vector<std::string>>) {
+      toml::array list;
+      for (const std::string& v : field) list.push_back(v);
       tables[table].insert(key, list);
     }
     else if constexpr (std::is_same_v<T, uint64_t>) tables[table].insert(key, int64_t(field));

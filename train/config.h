@@ -93,11 +93,18 @@ struct RunConfig {
   double test_fraction = 0.3;  // images held out (split by image, deterministic)
   uint64_t split_seed = 0;
   int eval_every = 10;         // iterations between held-out evaluations (0: never)
-  int eval_episodes = 32;      // held-out episodes per evaluation (per object)
+  int eval_episodes = 32;      // held-out instances per evaluation (per object)
+  int eval_repeats = 1;        // noisy starts per held-out instance (seeds 99, 100, ...): more, steadier figures
   int eval_steps = 20;         // steps per held-out episode (paper: saturates after 15-20)
   BoxSource eval_box = BoxSource::kTarget;  // held-out box channel: the target mask's box (a 2D
                                // detection), or "initial": the initial pose's (docs/training.md)
   std::vector<int> objects;    // object ids trained together (one class-agnostic policy); empty: all
+  // More training data beside the dataset's own training frames: BOP datasets as "DIR" or
+  // "DIR:SPLIT" (split "train" when not given), e.g. posefree synth's images of the same
+  // objects; all their images are for training (none is held out). Their scene ids must differ
+  // from the dataset's. Each training episode comes from them with probability extra_share.
+  std::vector<std::string> extra_datasets;
+  double extra_share = 0.5;
   std::string split = "train"; // dataset split folder
   double min_visib = 0.5;
   uint64_t seed = 0;           // network init, environment and exploration

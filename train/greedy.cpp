@@ -17,6 +17,7 @@ GreedyRun run_greedy(vulkan::Context& ctx, const BopDataset& dataset, const Obje
   run.iou_initial.resize(n);
   run.iou_final.resize(n);
   run.trajectory.resize(n);
+  run.iou_trajectory.resize(n);
   run.steps.assign(n, 0);
   if (n == 0) return run;
   // The environment hands out the fixed starts in order; which start a slot holds is found by
@@ -38,6 +39,7 @@ GreedyRun run_greedy(vulkan::Context& ctx, const BopDataset& dataset, const Obje
     slot_start[i] = int(list[used[env.start(i).annotation]++]);
     run.iou_initial[slot_start[i]] = env.infos()[i].iou;
     run.trajectory[slot_start[i]].push_back(env.pose(i));
+    run.iou_trajectory[slot_start[i]].push_back(env.infos()[i].iou);
   };
   for (int i = 0; i < env.num_envs(); ++i)
     if (env.infos()[i].active) bind(i);
@@ -75,11 +77,15 @@ GreedyRun run_greedy(vulkan::Context& ctx, const BopDataset& dataset, const Obje
       }
       const int s = slot_start[i];
       run.trajectory[s].push_back(env.pose(i));
+      run.iou_trajectory[s].push_back(info.iou);
       ++run.steps[s];
       if (env.terminated()[i] || env.truncated()[i]) {
         run.final_pose[s] = env.pose(i);
         run.iou_final[s] = info.iou;
-        while (int(run.trajectory[s].size()) <= steps) run.trajectory[s].push_back(env.pose(i));
+        while (int(run.trajectory[s].size()) <= steps) {
+          run.trajectory[s].push_back(env.pose(i));
+          run.iou_trajectory[s].push_back(info.iou);
+        }
         ++finished;
         if (progress) progress(int(finished), int(n));
       }
@@ -87,6 +93,10 @@ GreedyRun run_greedy(vulkan::Context& ctx, const BopDataset& dataset, const Obje
     if (step_calls > (steps + 2) * int(n)) throw std::logic_error("policy refinement did not finish");
   }
   return run;
+}
+
+TrainConfig checkpoint_training_config(const std::filesystem::path& checkpoint) {
+  return checkpoint_config(checkpoint);
 }
 
 std::vector<SearchResult> refine_with_policy(vulkan::Context& ctx, const BopDataset& dataset,
@@ -116,6 +126,17 @@ std::vector<SearchResult> refine_with_policy(vulkan::Context& ctx, const BopData
     results[i].iou = run.iou_final[i];
     results[i].trajectory = run.trajectory[i];
     results[i].steps = run.steps[i];
+    if (refine.keep == PolicyKeep::kBestIou) {
+      // Step k's result is the highest-IoU pose of steps 0..k (the first of equals): what the
+      // refiner would return if stopped after k steps.
+      size_t best = 0;
+      for (size_t k = 0; k < results[i].trajectory.size(); ++k) {
+        if (run.iou_trajectory[i][k] > run.iou_trajectory[i][best]) best = k;
+        results[i].trajectory[k] = run.trajectory[i][best];
+      }
+      results[i].pose = run.trajectory[i][best];
+      results[i].iou = run.iou_trajectory[i][best];
+    }
     // Each step renders the pose twice: in the reward frame (its IoU) and at the zoom (the state).
     results[i].renders = 2 * (int64_t(run.steps[i]) + 1);
   }

@@ -17,6 +17,7 @@ struct GreedyRun {
   std::vector<Pose> final_pose;
   std::vector<double> iou_initial, iou_final;
   std::vector<std::vector<Pose>> trajectory;  // steps + 1 poses each (the last repeated after the end)
+  std::vector<std::vector<double>> iou_trajectory;  // the reward frame's IoU of each of those poses
   std::vector<int> steps;                     // steps taken (fewer than asked once IoU_thr is reached)
 };
 

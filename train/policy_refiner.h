@@ -10,8 +10,14 @@
 
 #include "envs/batch_env.h"
 #include "envs/search_refiner.h"
+#include "train/config.h"
 
 namespace posefree {
+
+// Which pose of its trajectory the policy refiner returns: the last (the policy's own answer), or
+// the one whose render best overlaps the target mask (a test-time choice that needs the target
+// mask, e.g. from a segmentation; it costs nothing: every step's IoU is computed anyway).
+enum class PolicyKeep { kLast, kBestIou };
 
 struct PolicyRefineConfig {
   int steps = 20;                             // at most this many (fewer when IoU_thr is reached)
@@ -21,6 +27,7 @@ struct PolicyRefineConfig {
   // state has no box).
   BoxSource box = BoxSource::kTarget;
   std::string lod = "auto";                   // meshes drawn: engine/lod_fidelity.h's make_lod
+  PolicyKeep keep = PolicyKeep::kLast;
 };
 
 // The same result shape as the search refiner (iou = final IoU in the reward frame; trajectory
@@ -31,5 +38,9 @@ std::vector<SearchResult> refine_with_policy(vulkan::Context& ctx, const BopData
                                              const std::filesystem::path& checkpoint,
                                              const PolicyRefineConfig& config,
                                              const std::function<void(int, int)>& progress = {});
+
+// The training configuration stored in a checkpoint (its objects, split, state, network).
+// Throws std::invalid_argument for a missing or unreadable checkpoint.
+TrainConfig checkpoint_training_config(const std::filesystem::path& checkpoint);
 
 }  // namespace posefree

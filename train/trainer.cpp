@@ -12,6 +12,7 @@
 #include "envs/evaluation.h"
 #include "envs/pose_metrics.h"
 #include "train/checkpoint.h"
+#include "train/data_split.h"
 #include "train/greedy.h"
 #include "train/metrics_log.h"
 #include "train/policy.h"
@@ -25,27 +26,15 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// The objects a run trains on: those asked for, or every object of the dataset with a mesh.
-std::vector<int> run_objects(const BopDataset& dataset, const TrainConfig& config) {
-  if (dataset.objects().empty()) throw std::invalid_argument("trainer: the dataset has no object with a mesh");
-  std::vector<int> ids = config.run.objects;
-  if (ids.empty())
-    for (const auto& [id, info] : dataset.objects()) ids.push_back(id);
-  for (int id : ids)
-    if (!dataset.objects().count(id))
-      throw std::invalid_argument(fmt::format("trainer: object {} is not in the dataset", id));
-  return ids;
-}
-
 }  // namespace
 
 struct Trainer::Impl {
   vulkan::Context& ctx;
-  const BopDataset& dataset;
+  BopDataset dataset;  // with run.extra_datasets merged in
   TrainConfig config;
   std::filesystem::path run_dir;
   ObjectMeshes meshes;
-  std::vector<const BopAnnotation*> train_set, test_set;
+  std::vector<const BopAnnotation*> train_set, extra_set, test_set;
   std::map<int, ModelPoints> models;  // logging of pose errors only
   std::unique_ptr<BatchEnv> env;
   PolicyNet net{nullptr};
@@ -56,8 +45,8 @@ struct Trainer::Impl {
   int64_t samples = 0;
   Timings timings;
 
-  Impl(vulkan::Context& c, const BopDataset& d, const TrainConfig& cfg, std::filesystem::path dir)
-      : ctx(c), dataset(d), config(cfg), run_dir(std::move(dir)), store(cfg, mix_seed(cfg.run.seed, 7)) {}
+  Impl(vulkan::Context& c, const TrainConfig& cfg, std::filesystem::path dir)
+      : ctx(c), config(cfg), run_dir(std::move(dir)), store(cfg, mix_seed(cfg.run.seed, 7)) {}
 
   bool imitating() const { return iteration < config.imitation.iterations; }
   // Which action scores this iteration's rollout needs from the environment.
@@ -148,13 +137,17 @@ IterationMetrics Trainer::Impl::iterate() {
 }
 
 void Trainer::Impl::evaluate(IterationMetrics& m) {
-  // The first eval_episodes held-out instances of every object, from one seed's noise.
+  // The first eval_episodes held-out instances of every object, each from eval_repeats seeds' noise.
   std::map<int, std::vector<const BopAnnotation*>> by_object;
   for (const BopAnnotation* a : test_set)
     if (int(by_object[a->obj_id].size()) < config.run.eval_episodes) by_object[a->obj_id].push_back(a);
   std::vector<const BopAnnotation*> chosen;
   for (const auto& [id, list] : by_object) chosen.insert(chosen.end(), list.begin(), list.end());
-  const auto starts = noisy_starts(chosen, config.noise, mix_seed(config.run.seed, 99));
+  std::vector<EpisodeStart> starts;
+  for (int k = 0; k < config.run.eval_repeats; ++k) {
+    const auto draw = noisy_starts(chosen, config.noise, mix_seed(config.run.seed, 99 + uint64_t(k)));
+    starts.insert(starts.end(), draw.begin(), draw.end());
+  }
   if (starts.empty()) return;
   const GreedyRun run = run_greedy(ctx, dataset, meshes, config, net, starts, config.run.eval_steps,
                                    config.run.eval_box);
@@ -192,33 +185,37 @@ void Trainer::Impl::evaluate(IterationMetrics& m) {
 
 Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainConfig& config,
                  const std::filesystem::path& run_dir)
-    : impl_(std::make_unique<Impl>(ctx, dataset, config, run_dir)) {
+    : impl_(std::make_unique<Impl>(ctx, config, run_dir)) {
   validate(config);
   Impl& s = *impl_;
   torch::set_num_threads(config.run.threads);
   torch::manual_seed(config.run.seed);
-  const std::vector<int> objects = run_objects(dataset, config);
-  const std::set<int> wanted(objects.begin(), objects.end());
-  std::vector<const BopAnnotation*> annotations;
-  for (const BopAnnotation* a : dataset.annotations())
-    if (wanted.count(a->obj_id)) annotations.push_back(a);
-  const Split split = split_annotations(annotations, config.run.test_fraction, config.run.split_seed);
-  s.train_set = split.train;
-  s.test_set = split.test;
+  const std::vector<int> objects = training_objects(dataset, config);
+  TrainingData data = training_data(dataset, config);
+  s.dataset = std::move(data.merged);  // the pointers stay valid: moves keep the images' storage
+  s.train_set = std::move(data.train);
+  s.extra_set = std::move(data.extra);
+  s.test_set = std::move(data.test);
   if (s.train_set.empty())
     throw std::invalid_argument(fmt::format("trainer: no training annotations of objects {}", fmt::join(objects, ", ")));
-  s.meshes = load_object_meshes(ctx, dataset, objects, "auto",
+  s.meshes = load_object_meshes(ctx, s.dataset, objects, "auto",
                                 std::max(config.env.frame.width, config.env.frame.height));
-  for (int id : objects) s.models.emplace(id, ModelPoints::of(dataset.objects().at(id)));
+  for (int id : objects) s.models.emplace(id, ModelPoints::of(s.dataset.objects().at(id)));
   EnvConfig env_config = config.env;
   env_config.action_scores = s.scores_needed();
   s.env = std::make_unique<BatchEnv>(
-      ctx, dataset, s.meshes,
-      EpisodeSource::noisy_ground_truth(s.train_set, config.noise, config.train_noise_min_scale), env_config);
+      ctx, s.dataset, s.meshes,
+      EpisodeSource::noisy_ground_truth(s.train_set, config.noise, config.train_noise_min_scale, s.extra_set,
+                                        config.run.extra_share),
+      env_config);
   s.net = PolicyNet(config.network, config.env.observation.width, config.env.observation.height);
   s.optimizer = std::make_unique<torch::optim::Adam>(s.net->parameters(), torch::optim::AdamOptions(config.ppo.lr));
-  spdlog::info("training objects {}: {} training and {} held-out instances, {} network, {} environments{}",
-               fmt::join(objects, ", "), s.train_set.size(), s.test_set.size(), config.network.backbone,
+  spdlog::info("training objects {}: {} training{} and {} held-out instances, {} network, {} environments{}",
+               fmt::join(objects, ", "), s.train_set.size(),
+               s.extra_set.empty() ? std::string()
+                                   : fmt::format(" (and {} from extra datasets, {:.0f}% of episodes)",
+                                                 s.extra_set.size(), 100 * config.run.extra_share),
+               s.test_set.size(), config.network.backbone,
                config.env.num_envs,
                config.imitation.iterations > 0
                    ? fmt::format(", {} imitation iterations ({} teacher) before PPO", config.imitation.iterations,

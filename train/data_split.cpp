@@ -1,0 +1,64 @@
+#include "train/data_split.h"
+
+#include <set>
+#include <tuple>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+namespace posefree {
+
+BopDataset open_training_dataset(const std::filesystem::path& root, const TrainConfig& config) {
+  return BopDataset::open({.root = root, .split = config.run.split, .objects = config.run.objects,
+                           .min_visib_fract = config.run.min_visib});
+}
+
+std::vector<int> training_objects(const BopDataset& dataset, const TrainConfig& config) {
+  if (dataset.objects().empty()) throw std::invalid_argument("the dataset has no object with a mesh");
+  std::vector<int> ids = config.run.objects;
+  if (ids.empty())
+    for (const auto& [id, info] : dataset.objects()) ids.push_back(id);
+  for (int id : ids)
+    if (!dataset.objects().count(id))
+      throw std::invalid_argument(fmt::format("object {} of run.objects is not in the dataset", id));
+  return ids;
+}
+
+// `dataset` must be opened as open_training_dataset does (its min visib filter included).
+Split training_split(const BopDataset& dataset, const TrainConfig& config) {
+  const std::vector<int> objects = training_objects(dataset, config);
+  const std::set<int> wanted(objects.begin(), objects.end());
+  std::vector<const BopAnnotation*> annotations;
+  for (const BopAnnotation* a : dataset.annotations())
+    if (wanted.count(a->obj_id)) annotations.push_back(a);
+  return split_annotations(annotations, config.run.test_fraction, config.run.split_seed);
+}
+
+TrainingData training_data(const BopDataset& dataset, const TrainConfig& config) {
+  // The split is made on the dataset alone, then found again in the merged copy by identity.
+  using Key = std::tuple<int, int, int>;  // scene_id, im_id, gt_index
+  const auto key = [](const BopAnnotation* a) { return Key{a->scene_id, a->im_id, a->gt_index}; };
+  const Split split = training_split(dataset, config);
+  std::set<Key> train, test;
+  for (const BopAnnotation* a : split.train) train.insert(key(a));
+  for (const BopAnnotation* a : split.test) test.insert(key(a));
+  TrainingData data{dataset, {}, {}, {}};
+  const std::vector<int> objects = training_objects(dataset, config);
+  for (const std::string& spec : config.run.extra_datasets) {
+    const size_t colon = spec.rfind(':');
+    const bool has_split = colon != std::string::npos && colon > 0 && spec.find('/', colon) == std::string::npos;
+    BopDataset extra = BopDataset::open({.root = has_split ? spec.substr(0, colon) : spec,
+                                         .split = has_split ? spec.substr(colon + 1) : "train",
+                                         .objects = objects, .min_visib_fract = config.run.min_visib});
+    data.merged.merge(extra);
+  }
+  const std::set<int> wanted(objects.begin(), objects.end());
+  for (const BopAnnotation* a : data.merged.annotations()) {
+    if (test.count(key(a))) data.test.push_back(a);
+    else if (train.count(key(a))) data.train.push_back(a);
+    else if (!dataset.find_image(a->scene_id, a->im_id) && wanted.count(a->obj_id)) data.extra.push_back(a);
+  }
+  return data;
+}
+
+}  // namespace posefree

@@ -1,0 +1,34 @@
+// Which annotations a training run learns from and which it holds out: its objects (run.objects,
+// all with a mesh when empty) of the dataset opened with run.split and run.min_visib, split by
+// image (envs/bop_dataset.h's split_annotations with run.test_fraction and run.split_seed).
+// The trainer and `posefree refine --heldout-of` both use it, so a policy is evaluated on
+// exactly the frames it never saw.
+#pragma once
+
+#include <vector>
+
+#include "envs/bop_dataset.h"
+#include "train/config.h"
+
+namespace posefree {
+
+// The dataset as a run opens it (objects, split folder, min visib).
+BopDataset open_training_dataset(const std::filesystem::path& root, const TrainConfig& config);
+
+// The run's objects: run.objects, or every object of the dataset with a mesh. Throws
+// std::invalid_argument for an object the dataset does not have.
+std::vector<int> training_objects(const BopDataset& dataset, const TrainConfig& config);
+
+// Training and held-out annotations of those objects.
+Split training_split(const BopDataset& dataset, const TrainConfig& config);
+
+// What a run trains and evaluates on: `dataset` with every run.extra_datasets merged in, its
+// own training and held-out annotations (training_split) and the extra datasets' annotations of
+// the run's objects (all for training). The pointers point into `merged`.
+struct TrainingData {
+  BopDataset merged;
+  std::vector<const BopAnnotation*> train, extra, test;
+};
+TrainingData training_data(const BopDataset& dataset, const TrainConfig& config);
+
+}  // namespace posefree
