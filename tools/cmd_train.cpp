@@ -34,8 +34,6 @@ TrainConfig config_of(const TrainOptions& o) {
   return c;
 }
 
-BopDataset open_dataset(const TrainOptions& o, const TrainConfig& c) { return open_training_dataset(o.dataset, c); }
-
 // Curves from RUN/metrics.jsonl: training (final IoU, goal rate, return) and held-out accuracy.
 void write_curves(const std::filesystem::path& run) {
   plot::Series iou{"final IoU of episodes", {}, {}}, goal{"goal rate", {}, {}}, ret{"episode return", {}, {}};
@@ -67,7 +65,7 @@ void write_curves(const std::filesystem::path& run) {
 
 void run_train(const TrainOptions& o) {
   const TrainConfig config = config_of(o);
-  const BopDataset dataset = open_dataset(o, config);
+  const BopDataset dataset = open_training_dataset(o.dataset, config);
   vulkan::Context ctx({.device = o.device});
   Trainer trainer(ctx, dataset, config, o.out);
   std::optional<Progress> bar;
@@ -103,7 +101,7 @@ void run_train(const TrainOptions& o) {
 void run_bench_train(const TrainOptions& o) {
   TrainConfig config = config_of(o);
   config.run.eval_every = 0;
-  const BopDataset dataset = open_dataset(o, config);
+  const BopDataset dataset = open_training_dataset(o.dataset, config);
   vulkan::Context ctx({.device = o.device});
   Trainer trainer(ctx, dataset, config, o.out);
   trainer.iterate();  // warm-up: allocations, first LOD and pipeline use

@@ -1,7 +1,6 @@
 #include "train/data_split.h"
 
 #include <set>
-#include <tuple>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -35,29 +34,25 @@ Split training_split(const BopDataset& dataset, const TrainConfig& config) {
 }
 
 TrainingData training_data(const BopDataset& dataset, const TrainConfig& config) {
-  // The split is made on the dataset alone, then found again in the merged copy by identity.
-  using Key = std::tuple<int, int, int>;  // scene_id, im_id, gt_index
-  const auto key = [](const BopAnnotation* a) { return Key{a->scene_id, a->im_id, a->gt_index}; };
-  const Split split = training_split(dataset, config);
-  std::set<Key> train, test;
-  for (const BopAnnotation* a : split.train) train.insert(key(a));
-  for (const BopAnnotation* a : split.test) test.insert(key(a));
-  TrainingData data{dataset, {}, {}, {}};
-  const std::vector<int> objects = training_objects(dataset, config);
+  TrainingData data{dataset, training_objects(dataset, config), {}, {}, {}};
   for (const std::string& spec : config.run.extra_datasets) {
     const size_t colon = spec.rfind(':');
     const bool has_split = colon != std::string::npos && colon > 0 && spec.find('/', colon) == std::string::npos;
-    BopDataset extra = BopDataset::open({.root = has_split ? spec.substr(0, colon) : spec,
-                                         .split = has_split ? spec.substr(colon + 1) : "train",
-                                         .objects = objects, .min_visib_fract = config.run.min_visib});
-    data.merged.merge(extra);
+    data.merged.merge(BopDataset::open({.root = has_split ? spec.substr(0, colon) : spec,
+                                        .split = has_split ? spec.substr(colon + 1) : "train",
+                                        .objects = data.objects, .min_visib_fract = config.run.min_visib}));
   }
-  const std::set<int> wanted(objects.begin(), objects.end());
+  // The dataset's own annotations are split exactly as training_split splits them (the split
+  // depends on the set of annotations, not on where they are stored); the rest are extra.
+  const std::set<int> wanted(data.objects.begin(), data.objects.end());
+  std::vector<const BopAnnotation*> own;
   for (const BopAnnotation* a : data.merged.annotations()) {
-    if (test.count(key(a))) data.test.push_back(a);
-    else if (train.count(key(a))) data.train.push_back(a);
-    else if (!dataset.find_image(a->scene_id, a->im_id) && wanted.count(a->obj_id)) data.extra.push_back(a);
+    if (!wanted.count(a->obj_id)) continue;
+    (dataset.find_image(a->scene_id, a->im_id) ? own : data.extra).push_back(a);
   }
+  Split split = split_annotations(own, config.run.test_fraction, config.run.split_seed);
+  data.train = std::move(split.train);
+  data.test = std::move(split.test);
   return data;
 }
 

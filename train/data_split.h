@@ -27,6 +27,7 @@ Split training_split(const BopDataset& dataset, const TrainConfig& config);
 // the run's objects (all for training). The pointers point into `merged`.
 struct TrainingData {
   BopDataset merged;
+  std::vector<int> objects;  // training_objects()
   std::vector<const BopAnnotation*> train, extra, test;
 };
 TrainingData training_data(const BopDataset& dataset, const TrainConfig& config);

@@ -190,8 +190,8 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
   Impl& s = *impl_;
   torch::set_num_threads(config.run.threads);
   torch::manual_seed(config.run.seed);
-  const std::vector<int> objects = training_objects(dataset, config);
   TrainingData data = training_data(dataset, config);
+  const std::vector<int> objects = data.objects;
   s.dataset = std::move(data.merged);  // the pointers stay valid: moves keep the images' storage
   s.train_set = std::move(data.train);
   s.extra_set = std::move(data.extra);
