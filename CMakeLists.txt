@@ -24,6 +24,8 @@ find_package(OpenMP REQUIRED)
 find_package(Threads REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(Torch REQUIRED)  # Debian's libtorch-dev (CPU)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)  # libplplot-dev: the tools' charts
 
 add_compile_options(-Wall -Wextra -Wno-missing-field-initializers)
 # GCC 12 warns falsely on "literal" + std::string at -O2 (GCC bug 105651).

@@ -10,6 +10,7 @@
 #include <fmt/format.h>
 
 #include "engine/shader_library.h"
+#include "shaders/gpu_layouts.h"
 
 namespace posefree {
 namespace {
@@ -18,21 +19,8 @@ using S = vk::PipelineStageFlagBits2;
 using A = vk::AccessFlagBits2;
 using DT = vk::DescriptorType;
 
-// Layouts of shaders/compose_state.comp, declared on both sides (gpu_layouts.h is shared with
-// other work): keep them in step with the shader, std430, padded to 16 bytes by hand.
-struct alignas(16) ComposeRequestGpu {
-  glm::vec4 window;  // x, y, width, height in full-image edge coordinates
-  glm::ivec4 box;    // x, y, width, height in full-image pixels
-  glm::vec4 frame;   // reward frame of the slot's target mask, full-image edge coordinates
-  glm::ivec4 slot;   // x: output row, observed image layer and target mask slot; y, z, w unused
-};
-static_assert(sizeof(ComposeRequestGpu) == 64);
-
-struct alignas(16) ComposePush {
-  glm::ivec4 sizes;  // state width, state height, requests in this batch, target channel
-  glm::vec4 image;   // observed image width, height; target mask width, height (pixels)
-};
-static_assert(sizeof(ComposePush) == 32);
+using gpu::ComposePush;
+using gpu::ComposeRequestGpu;
 
 // Bindings of shaders/compose_state.comp.
 enum Binding : uint32_t {

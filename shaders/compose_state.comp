@@ -6,16 +6,9 @@
 // (i, j) of request n samples the full-image edge point
 //   (window.x + (i + 0.5) * window.width / W, window.y + (j + 0.5) * window.height / H)
 // and its 8 bytes go to row `slot` of the [capacity][H][W][8] output, as one uvec2 store.
+#extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_shader_8bit_storage : require
-
-// One request. Declared here and in envs/observation.cpp (ComposeRequestGpu), which
-// static_asserts its size: keep the two in step.
-struct ComposeRequestGpu {
-  vec4 window;  // x, y, width, height in full-image edge coordinates
-  ivec4 box;    // x, y, width, height in full-image pixels: [x, x + width) x [y, y + height)
-  vec4 frame;   // the reward frame holding the slot's target mask (full-image edge coordinates)
-  ivec4 slot;   // x: output row, layer of the observed image and target mask slot; y, z, w unused
-};
+#include "gpu_layouts.h"  // ComposeRequestGpu, ComposePush
 
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(std430, set = 0, binding = 0) readonly buffer Requests { ComposeRequestGpu requests[]; };
@@ -24,10 +17,7 @@ layout(std430, set = 0, binding = 2) readonly buffer Colors { uint8_t rendered_c
 layout(set = 0, binding = 3) uniform sampler2DArray observed;
 layout(std430, set = 0, binding = 4) writeonly buffer States { uvec2 states[]; };
 layout(std430, set = 0, binding = 5) readonly buffer Targets { uint8_t target_mask[]; };
-layout(push_constant) uniform Push {
-  ivec4 sizes;  // state width, state height, requests in this batch, target channel (0 box, 1 mask)
-  vec4 image;   // observed image width, height; target mask (reward frame) width, height (pixels)
-} pc;
+layout(push_constant) uniform Push { ComposePush pc; };
 
 // Target mask texel (x, y) of slot s as 0 or 1; 0 outside the frame (the frame holds the whole
 // target).

@@ -98,7 +98,24 @@ POSEFREE_STRUCT ExportPush {
                 // the headlight (engine/image_export.h's ExportLighting); w unused
 };
 
+// One state request of compose_state.comp (envs/observation.cpp): where the zoom window and the
+// reward frame sit in the full image, and which output row, observed image and target it uses.
+POSEFREE_STRUCT ComposeRequestGpu {
+  vec4 window;  // x, y, width, height in full-image edge coordinates
+  ivec4 box;    // x, y, width, height in full-image pixels: [x, x + width) x [y, y + height)
+  vec4 frame;   // the reward frame holding the slot's target mask (full-image edge coordinates)
+  ivec4 slot;   // x: output row, layer of the observed image and target mask slot; y, z, w unused
+};
+
+// Push constants of compose_state.comp.
+POSEFREE_STRUCT ComposePush {
+  ivec4 sizes;  // state width, state height, requests in this batch, target channel (0 box, 1 mask)
+  vec4 image;   // observed image width, height; target mask (reward frame) width, height (pixels)
+};
+
 #ifdef __cplusplus
+static_assert(sizeof(ComposeRequestGpu) == 64);
+static_assert(sizeof(ComposePush) == 32);
 static_assert(sizeof(HypothesisGpu) == 80);
 static_assert(sizeof(MeshEntryGpu) == 32);
 static_assert(sizeof(ExportPush) == 64);

@@ -33,7 +33,9 @@ foreach(name test_returns test_replay test_train_config test_teacher)
   posefree_unit_test(${name} posefree_rl)
 endforeach()
 # The learning smoke tests run as their own entries: minutes of real training each, without
-# validation layers (they would slow its rendering down; every other Vulkan test runs with them).
+# validation layers (they would slow its rendering down; every other Vulkan test runs with them),
+# one LibTorch and one lavapipe thread each: ctest -j2 runs them side by side, and two threads of
+# each on 2 cores made them 3x slower than alone.
 set(POSEFREE_LEARNING_TEST "TrainerTest.ShortRunBeatsTheNoOpPolicyOnHeldOutPoses")
 set(POSEFREE_LEARNING_OBJECTS_TEST "TrainerTest.ClassAgnosticImitationBeatsTheNoOpPolicyOnHeldOutPoses")
 posefree_unit_test(test_train posefree_train
@@ -42,7 +44,7 @@ target_link_libraries(test_train PRIVATE ${TORCH_LIBRARIES})
 add_test(NAME test_train_learns COMMAND test_train --gtest_filter=${POSEFREE_LEARNING_TEST})
 add_test(NAME test_train_learns_objects COMMAND test_train --gtest_filter=${POSEFREE_LEARNING_OBJECTS_TEST})
 set_tests_properties(test_train_learns test_train_learns_objects PROPERTIES
-                     ENVIRONMENT "POSEFREE_VALIDATION=0" TIMEOUT 900)
+                     ENVIRONMENT "POSEFREE_VALIDATION=0;LP_NUM_THREADS=1" TIMEOUT 900)
 
 # The command-line tools, end to end.
 add_test(NAME test_cli_render
@@ -62,3 +64,9 @@ add_executable(test_overlay test_overlay.cpp ${CMAKE_SOURCE_DIR}/tools/overlay.c
 target_link_libraries(test_overlay PRIVATE posefree_engine GTest::gtest GTest::gtest_main)
 target_include_directories(test_overlay PRIVATE ${CMAKE_SOURCE_DIR})
 add_test(NAME test_overlay COMMAND test_overlay)
+
+# The charts (tools/plot.cpp, on PLplot).
+add_executable(test_plot test_plot.cpp ${CMAKE_SOURCE_DIR}/tools/plot.cpp)
+target_link_libraries(test_plot PRIVATE posefree_engine PkgConfig::PLPLOT GTest::gtest GTest::gtest_main)
+target_include_directories(test_plot PRIVATE ${CMAKE_SOURCE_DIR})
+add_test(NAME test_plot COMMAND test_plot)

@@ -45,10 +45,24 @@ PY
   --lod auto --target-mask "$out/r/target_mask.png" >"$out/log2" 2>&1 || { cat "$out/log2"; fail "render with --target-mask"; }
 cmp -s "$out/r/stats.json" "$out/m/stats.json" || fail "stats against the mask file differ from stats against the pose"
 
-# Bad input: each must fail with a message naming the problem.
-expect_error() {  # expect_error "pattern" args...
-  local pattern=$1; shift
-  if "$bin" "$@" >"$out/err" 2>&1; then fail "accepted: $*"; fi
+# The benchmark writes only into its --out folder (nothing into the current one), and prints its
+# table on stdout while its log goes to stderr.
+mkdir "$out/cwd"
+(cd "$out/cwd" && "$bin" bench render --mesh "$assets/toy_figure.ply" --res 64 --batch 4 --backends cpu \
+   --lod none --min-time 0.01 --cpu-batch 4 --out "$out/bench" >"$out/bench.stdout" 2>"$out/bench.stderr") ||
+  { cat "$out/bench.stderr"; fail "bench render"; }
+[ -z "$(ls -A "$out/cwd")" ] || fail "bench render wrote into the current folder: $(ls -A "$out/cwd")"
+[ -s "$out/bench/bench_render.json" ] && [ -s "$out/bench/bench_render_64px.png" ] || fail "bench render --out files"
+grep -q "hypotheses/s" "$out/bench.stdout" || { cat "$out/bench.stdout"; fail "bench render table on stdout"; }
+grep -q "results: " "$out/bench.stderr" || fail "bench render log on stderr"
+! grep -q "results: " "$out/bench.stdout" || fail "log lines on stdout"
+
+# Bad input: each must fail with the documented exit status (1 runtime, 2 usage) and a message on
+# stderr naming the problem.
+expect_error() {  # expect_error STATUS "pattern" args...
+  local status=$1 pattern=$2 rc=0; shift 2
+  "$bin" "$@" >"$out/stdout" 2>"$out/err" || rc=$?
+  [ "$rc" = "$status" ] || { cat "$out/err"; fail "exit status $rc, expected $status: $*"; }
   grep -q -- "$pattern" "$out/err" || { cat "$out/err"; fail "message lacks '$pattern'"; }
 }
 python3 - "$assets/example_poses.json" "$out/bad_rotation.json" <<'PY'
@@ -65,16 +79,18 @@ doc = json.load(open(sys.argv[1]))
 doc["width"] = doc["height"] = 64
 json.dump(doc, open(sys.argv[2], "w"))
 PY
-expect_error "hypotheses\[3\].cam_R_m2c is not a rotation" render --mesh "$assets/toy_figure.ply" \
+expect_error 1 "hypotheses\[3\].cam_R_m2c is not a rotation" render --mesh "$assets/toy_figure.ply" \
   --poses "$out/bad_rotation.json" --out "$out/x"
-expect_error "cam_K must be an array of 9 numbers" render --mesh "$assets/toy_figure.ply" \
+expect_error 1 "cam_K must be an array of 9 numbers" render --mesh "$assets/toy_figure.ply" \
   --poses "$out/bad_k.json" --out "$out/x"
-expect_error "broken.stl" render --mesh "$out/broken.stl" --poses "$assets/example_poses.json" \
+expect_error 1 "broken.stl" render --mesh "$out/broken.stl" --poses "$assets/example_poses.json" \
   --out "$out/x"
-expect_error "does not exist" render --mesh "$out/missing.ply" --poses "$assets/example_poses.json" \
+expect_error 2 "does not exist" render --mesh "$out/missing.ply" --poses "$assets/example_poses.json" \
   --out "$out/x"
-expect_error "not none, auto or a positive triangle count" render --mesh "$assets/toy_figure.ply" \
+expect_error 1 "not none, auto or a positive triangle count" render --mesh "$assets/toy_figure.ply" \
   --poses "$assets/example_poses.json" --out "$out/x" --lod many
-expect_error "is 640x480 but the poses file renders 64x64" render --mesh "$assets/toy_figure.ply" \
+expect_error 1 "is 640x480 but the poses file renders 64x64" render --mesh "$assets/toy_figure.ply" \
   --poses "$out/small.json" --out "$out/x" --target-mask "$out/r/target_mask.png"
+expect_error 2 "no-such-option" render --mesh "$assets/toy_figure.ply" --poses "$assets/example_poses.json" \
+  --out "$out/x" --no-such-option
 echo "test_cli_render: all checks passed"

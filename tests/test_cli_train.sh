@@ -51,6 +51,17 @@ for key in ("episode_return", "final_iou", "goal_rate", "policy_loss", "value_lo
     assert key in lines[-1], key
 assert "heldout" in lines[1], lines[1]
 PY
+# A wall-time budget: the run stops after the iteration that reaches it, evaluated and checkpointed.
+run "$bin" train --config "$out/tiny.toml" --dataset "$out/data" --out "$out/timed" --iterations 50 --minutes 0.001
+grep -q "stopped at iteration 1 of 50" "$out/log" || { cat "$out/log"; fail "the time limit should stop the run"; }
+python3 - "$out/timed/metrics.jsonl" <<'PY' || fail "the timed run's log"
+import json, sys
+lines = [json.loads(l) for l in open(sys.argv[1])]
+assert [l["iteration"] for l in lines] == [1] and "heldout" in lines[0], lines
+PY
+[ -s "$out/timed/checkpoint.pt" ] || fail "the timed run's checkpoint"
+rc=0; "$bin" train --dataset "$out/data" --minutes -1 >"$out/log" 2>&1 || rc=$?
+[ "$rc" = 2 ] || { cat "$out/log"; fail "a bad option should exit with status 2, not $rc"; }
 run "$bin" refine --method policy --checkpoint "$out/run/checkpoint.pt" --dataset "$out/data" \
   --split train --max-poses 3 --steps 3 --out "$out/policy.csv"
 [ "$(wc -l <"$out/policy.csv")" = 4 ] || fail "policy refinement should write 3 estimates"

@@ -230,6 +230,7 @@ TEST_F(TrainerTest, ShortRunBeatsTheNoOpPolicyOnHeldOutPoses) {
   const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {1}, .min_visib_fract = 0.5});
   TrainConfig c;  // 16 environments, 50-step episodes, the light network
   c.run.iterations = 20;
+  c.run.threads = 1;  // ctest runs the two learning tests side by side on 2 cores (LP_NUM_THREADS=1 too)
   c.run.eval_episodes = 33;
   c.run.eval_steps = 20;
   testing::ScratchDir dir("posefree_learns");
@@ -260,6 +261,7 @@ TEST_F(TrainerTest, ClassAgnosticImitationBeatsTheNoOpPolicyOnHeldOutPoses) {
   ASSERT_EQ(lmo.objects().size(), 6u);
   TrainConfig c;
   c.run.iterations = 12;
+  c.run.threads = 1;  // as above: one core each
   c.run.eval_episodes = 8;  // per object: 48 held-out episodes
   c.imitation = {.iterations = 12, .teacher_start = 0.5, .teacher_end = 0.0, .teacher_iterations = 8,
                  .epochs = 8};

@@ -56,7 +56,7 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   const TrainConfig c = parse_train_config(
       "[ppo]\nlr = 5e-4\nepochs = 2\nhead_baselines = true\n[network]\nbackbone = \"flownet\"\n[env]\ntarget = \"mask_visib\"\n"
       "target_channel = \"mask\"\n"
-      "[run]\nseed = 12\neval_box = \"initial\"\nobjects = [1, 5, 6]\neval_repeats = 3\n"
+      "[run]\nseed = 12\neval_box = \"initial\"\nobjects = [1, 5, 6]\neval_repeats = 3\nminutes = 60\n"
       "extra_datasets = [\"synth\", \"more:test\"]\nextra_share = 0.25\n"
       "[imitation]\niterations = 30\nteacher = \"joint\"\ntemperature = 0.01\n",
       "run.toml");
@@ -82,6 +82,7 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   EXPECT_EQ(back.run.objects, c.run.objects);
   EXPECT_EQ(back.imitation.teacher, ActionScores::kJoint);
   EXPECT_EQ(back.run.eval_repeats, 3);
+  EXPECT_DOUBLE_EQ(back.run.minutes, 60);
   EXPECT_EQ(back.run.extra_datasets, (std::vector<std::string>{"synth", "more:test"}));
   EXPECT_DOUBLE_EQ(back.run.extra_share, 0.25);
 }
@@ -128,6 +129,7 @@ TEST(TrainConfig, ErrorsNameTheKey) {
             std::string::npos);
   EXPECT_NE(error_of("[run]\nextra_share = 2\n").find("run.extra_share"), std::string::npos);
   EXPECT_NE(error_of("[run]\neval_repeats = 0\n").find("run.eval_repeats"), std::string::npos);
+  EXPECT_NE(error_of("[run]\nminutes = -1\n").find("run.minutes"), std::string::npos);
   const std::string teacher = error_of("[imitation]\nteacher = \"all\"\n");
   EXPECT_NE(teacher.find("imitation.teacher"), std::string::npos) << teacher;
   EXPECT_NE(teacher.find("none, single or joint"), std::string::npos) << teacher;

@@ -13,4 +13,5 @@ add_executable(posefree
   cmd_viz.cpp
 )
 target_compile_definitions(posefree PRIVATE POSEFREE_ASSETS_DIR="${CMAKE_SOURCE_DIR}/assets")
-target_link_libraries(posefree PRIVATE posefree_train posefree_envs posefree_engine nlohmann_json::nlohmann_json CLI11::CLI11 PNG::PNG)
+target_link_libraries(posefree PRIVATE posefree_train posefree_envs posefree_engine nlohmann_json::nlohmann_json CLI11::CLI11 PNG::PNG
+                      PkgConfig::PLPLOT)

@@ -46,8 +46,7 @@ struct BenchRenderConfig {
   std::vector<std::string> backends{"vulkan", "pipeline", "layers", "cpu", "conventional"};
   double min_seconds = 0.4;                // timing window per row
   int cpu_batch = 256;                     // hypotheses per CPU-reference row
-  std::filesystem::path json_out = "bench_render.json";
-  std::filesystem::path chart = "bench_render.png";
+  std::filesystem::path out = "out/bench_render";  // bench_render.json and bench_render_<res>px.png
   std::string device;
   uint32_t seed = 1;
 };
@@ -357,10 +356,7 @@ void write_charts(const BenchRenderConfig& cfg, const std::vector<Row>& rows,
       for (const char* kind : {"lod", "full"})
         for (const std::string& object : objects) series_for(backend, kind, object);
     if (chart.series.empty()) continue;
-    auto path = cfg.chart;
-    if (resolutions.size() > 1)
-      path.replace_filename(fmt::format("{}_{}px{}", cfg.chart.stem().string(), res,
-                                        cfg.chart.extension().string()));
+    const auto path = cfg.out / fmt::format("bench_render_{}px.png", res);
     plot::write_chart(chart, path);
     spdlog::info("chart: {}", path.string());
   }
@@ -515,8 +511,10 @@ void run_bench_render(BenchRenderConfig cfg) {
                    {"breakdown", breakdowns}};
   for (const auto& path : cfg.meshes) j["meshes"].push_back(path.string());
   for (const Row& r : rows) j["rows"].push_back(to_json(r));
-  std::ofstream(cfg.json_out) << j.dump(1) << "\n";
-  spdlog::info("results: {}", cfg.json_out.string());
+  std::filesystem::create_directories(cfg.out);
+  const auto json_path = cfg.out / "bench_render.json";
+  std::ofstream(json_path) << j.dump(1) << "\n";
+  spdlog::info("results: {}", json_path.string());
   write_charts(cfg, rows, resolutions);
 }
 
@@ -542,8 +540,8 @@ void add_bench_render_command(CLI::App& bench) {
       ->capture_default_str();
   cmd->add_option("--min-time", cfg->min_seconds, "Seconds of timing per row")->capture_default_str();
   cmd->add_option("--cpu-batch", cfg->cpu_batch, "Hypotheses per CPU-reference row")->capture_default_str();
-  cmd->add_option("--json", cfg->json_out, "JSON output")->capture_default_str();
-  cmd->add_option("--chart", cfg->chart, "Chart image (one per resolution: _<res>px suffix)")
+  cmd->add_option("--out", cfg->out,
+                  "Folder of the results: bench_render.json and a chart per resolution (bench_render_<res>px.png)")
       ->capture_default_str();
   cmd->add_option("--device", cfg->device, "Vulkan device index or name");
   cmd->add_option("--seed", cfg->seed, "Seed of the random poses")->capture_default_str();

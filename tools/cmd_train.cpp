@@ -22,6 +22,7 @@ struct TrainOptions {
   std::filesystem::path config, dataset, out = "out/train";
   std::string split;  // overrides the config's run.split when set
   int iterations = 0;  // overrides run.iterations when given (positive: CLI::PositiveNumber)
+  double minutes = 0;  // overrides run.minutes when given
   bool resume = false;
   std::string device;
 };
@@ -30,6 +31,7 @@ TrainConfig config_of(const TrainOptions& o) {
   TrainConfig c = o.config.empty() ? TrainConfig{} : load_train_config(o.config);
   if (!o.split.empty()) c.run.split = o.split;
   if (o.iterations > 0) c.run.iterations = o.iterations;
+  if (o.minutes > 0) c.run.minutes = o.minutes;
   validate(c);
   return c;
 }
@@ -74,10 +76,12 @@ void run_train(const TrainOptions& o) {
     // (not its set-up); the label says which iterations the bar counts.
     // A resumed run whose first iteration is its last gets no bar.
     if (bar) bar->advance();
-    else if (m.iteration < config.run.iterations)
-      bar.emplace(fmt::format("train (iterations {}-{})", m.iteration + 1, config.run.iterations),
-                  size_t(config.run.iterations - m.iteration));
-    if (m.evaluated || m.iteration == config.run.iterations) {
+    else if (!m.last)
+      bar.emplace(fmt::format("train (iterations {}-{}{})", m.iteration + 1, config.run.iterations,
+                              config.run.minutes > 0 ? fmt::format(", or {} min", config.run.minutes) : ""),
+                  size_t(config.run.iterations - m.iteration),
+                  config.run.minutes > 0 ? 60 * config.run.minutes - m.elapsed_s : 0.0);
+    if (m.evaluated || m.last) {
       std::fputc('\n', stderr);
       const HeldOut& h = m.heldout;
       spdlog::info("iteration {} ({}): episode return {:.2f}, final IoU {:.3f}, goal {:.0f}%, {:.0f} samples/s{}{}",
@@ -90,8 +94,7 @@ void run_train(const TrainOptions& o) {
                                              h.proj2d_5px_initial, h.add_01d, h.add_01d_initial)
                                : "");
     }
-    if (m.iteration % config.run.checkpoint_every == 0 || m.iteration == config.run.iterations)
-      write_curves(o.out);
+    if (m.iteration % config.run.checkpoint_every == 0 || m.last) write_curves(o.out);
   });
   if (bar) bar->finish();
   write_curves(o.out);
@@ -162,6 +165,10 @@ void add_train_command(CLI::App& app) {
                "held-out images are evaluated every run.eval_every iterations");
   add_common(cmd, *o);
   cmd->add_option("--iterations", o->iterations, "Overrides run.iterations")->check(CLI::PositiveNumber);
+  cmd->add_option("--minutes", o->minutes,
+                  "Overrides run.minutes: stop after the iteration that reaches this wall time (resumed time "
+                  "included), evaluated and checkpointed")
+      ->check(CLI::PositiveNumber);
   cmd->add_flag("--resume", o->resume, "Continue from OUT/checkpoint.pt");
   cmd->callback([o] { run_train(*o); });
 }

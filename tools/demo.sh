@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job on a fresh Debian 12 machine, end to end (set-up included):
 #   1. install the dependencies and build;
-#   2. profile the batched renderer on the built-in toy figure (out/bench_render*.{json,png});
+#   2. profile the batched renderer on the built-in toy figure (out/bench_render/);
 #   3. make a synthetic BOP dataset of the toy figure (out/demo/data);
 #   4. train a refinement policy on it (out/demo/run: checkpoint, metrics.jsonl, curves);
 #   5. refine noisy initial poses with the policy and with the search refiner, evaluate both
@@ -13,7 +13,7 @@ tools/setup.sh
 tools/build.sh
 bin=build/tools/posefree
 mkdir -p out/demo
-$bin bench render --json out/bench_render.json --chart out/bench_render.png --res 128 --batch 1 256 \
+$bin bench render --out out/bench_render --res 128 --batch 1 256 \
   --min-time 0.5
 $bin synth --out out/demo/data --images 80 --overwrite
 $bin train --config assets/demo_train.toml --dataset out/demo/data --out out/demo/run

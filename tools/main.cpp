@@ -1,4 +1,5 @@
 // posefree: 6D pose refinement with reinforcement learning from 2D masks.
+#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
 #include <cstdlib>
@@ -20,7 +21,11 @@ std::string default_mesh_path() {
 
 }  // namespace posefree::cli
 
+// Exit status (README): 0 success, 1 a runtime error (bad input file, device error), 2 a usage
+// error (the command line). Log lines, warnings and errors go to stderr; results that a command
+// prints (tables, figures) go to stdout, so they can be piped.
 int main(int argc, char** argv) {
+  spdlog::set_default_logger(spdlog::stderr_color_mt("posefree"));
   CLI::App app{
       "posefree: batched Vulkan rendering and reinforcement-learning pose refinement from masks.\n"
       "Poses are object-to-camera (R, t in mm), OpenCV camera, BOP file conventions."};
@@ -44,7 +49,7 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    return app.exit(e) == 0 ? 0 : 2;  // --help and --version are successes
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 1;

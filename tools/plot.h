@@ -1,5 +1,5 @@
-// Small charts written as PNG (and SVG) without external plotting tools: line charts with
-// labelled axes, log-scale option and a legend, enough for benchmark and training-curve figures.
+// Line charts as PNG or SVG, drawn by PLplot (tools/plot.cpp): labelled axes, log scales and a
+// legend, for the benchmark, evaluation and training-curve figures.
 #pragma once
 
 #include <filesystem>

@@ -1,6 +1,7 @@
 // A one-line progress bar with rate and ETA on stderr, redrawn at most a few times a second.
 #pragma once
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -10,7 +11,10 @@ namespace posefree {
 
 class Progress {
  public:
-  Progress(std::string label, size_t total) : label_(std::move(label)), total_(total) {}
+  // time_limit_s > 0: the work stops by then whatever is left (a training run's minutes), so the
+  // ETA is the sooner of the two.
+  Progress(std::string label, size_t total, double time_limit_s = 0)
+      : label_(std::move(label)), total_(total), time_limit_s_(time_limit_s) {}
   ~Progress() { finish(); }
 
   void advance(size_t n = 1) {
@@ -32,7 +36,8 @@ class Progress {
   void draw(Clock::time_point now) const {
     const double elapsed = std::chrono::duration<double>(now - start_).count();
     const double rate = elapsed > 0 ? done_ / elapsed : 0.0;
-    const double eta = rate > 0 ? (total_ - done_) / rate : 0.0;
+    double eta = rate > 0 ? (total_ - done_) / rate : 0.0;
+    if (time_limit_s_ > 0) eta = std::max(0.0, std::min(eta, time_limit_s_ - elapsed));
     const int width = 30;
     const int filled = total_ ? int(width * double(done_) / total_) : width;
     // Slow work (a training iteration takes tens of seconds) reads better as seconds per item.
@@ -56,6 +61,7 @@ class Progress {
 
   std::string label_;
   size_t total_, done_ = 0;
+  double time_limit_s_ = 0;
   bool finished_ = false;
   Clock::time_point start_ = Clock::now(), last_draw_{};
 };

@@ -10,6 +10,7 @@ packages=(
   libglm-dev libtinygltf-dev libassimp-dev libmeshoptimizer-dev libnanoflann-dev libeigen3-dev
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev libstb-dev libpng-dev
   libtomlplusplus-dev libgtest-dev libbenchmark-dev libtorch-dev libopenblas0-openmp
+  libplplot-dev plplot-driver-cairo fonts-dejavu-core
 )
 
 missing=()

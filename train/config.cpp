@@ -1,6 +1,7 @@
 #include "train/config.h"
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <map>
 #include <set>
@@ -82,6 +83,7 @@ void for_each_field(Config& c, F&& f) {
   f("imitation", "ppo_coef", c.imitation.ppo_coef);
   f("run", "iterations", c.run.iterations);
   f("run", "checkpoint_every", c.run.checkpoint_every);
+  f("run", "minutes", c.run.minutes);
   f("run", "threads", c.run.threads);
   f("run", "test_fraction", c.run.test_fraction);
   f("run", "split_seed", c.run.split_seed);
@@ -128,6 +130,7 @@ void validate(const TrainConfig& c) {
   require(c.run.iterations >= 0 && c.run.checkpoint_every > 0, "run.iterations/checkpoint_every",
           "must be >= 0 and > 0");
   require(c.run.threads > 0, "run.threads", "must be positive");
+  require(c.run.minutes >= 0 && std::isfinite(c.run.minutes), "run.minutes", "must be >= 0 (0: no time limit)");
   require(c.train_noise_min_scale > 0 && c.train_noise_min_scale <= 1, "noise.train_min_scale", "must be in (0, 1]");
   require(c.run.test_fraction >= 0 && c.run.test_fraction < 1, "run.test_fraction", "must be in [0, 1)");
   for (int id : c.run.objects) require(id > 0, "run.objects", "must hold positive object ids");

@@ -88,6 +88,8 @@ struct ImitationConfig {
 
 struct RunConfig {
   int iterations = 200;        // rollout + update cycles
+  double minutes = 0;          // wall-time budget of the run (resumed time included): it stops after
+                               // the iteration that reaches it, evaluated and checkpointed; 0: none
   int checkpoint_every = 10;   // iterations between checkpoints (atomic; resume with --resume)
   int threads = 2;             // LibTorch intra-op threads (set explicitly: Debian's default is 1)
   double test_fraction = 0.3;  // images held out (split by image, deterministic)

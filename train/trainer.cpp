@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "engine/atomic_file.h"
 #include "envs/batch_env.h"
 #include "envs/bop_results.h"
 #include "envs/evaluation.h"
@@ -261,9 +262,13 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
   const auto checkpoint = s.run_dir / "checkpoint.pt";
   const auto log_path = s.run_dir / "metrics.jsonl";
   double elapsed = 0;  // of the run before this process
+  // A run stopped before its first checkpoint has nothing to resume: it starts again, so a job
+  // that is always launched with --resume (a preemptible queue) needs no special first launch.
+  if (resume && !std::filesystem::exists(checkpoint)) {
+    spdlog::warn("--resume: no checkpoint at {} yet; starting the run from iteration 0", checkpoint.string());
+    resume = false;
+  }
   if (resume) {
-    if (!std::filesystem::exists(checkpoint))
-      throw std::invalid_argument("--resume: no checkpoint at " + checkpoint.string());
     load_checkpoint(checkpoint);
     const nlohmann::json last = trim_metrics_log(log_path, s.iteration);  // the log matches the checkpoint
     if (last.is_object()) elapsed = last.value("elapsed_s", 0.0);
@@ -271,17 +276,30 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
   } else {
     std::ofstream(log_path, std::ios::trunc);
   }
-  std::ofstream(s.run_dir / "config.toml") << to_toml(s.config);
+  write_file_atomically(s.run_dir / "config.toml", to_toml(s.config));
   std::ofstream log(log_path, std::ios::app);
   const auto start = Clock::now();
+  const double budget_s = 60 * s.config.run.minutes;
+  if (budget_s > 0 && elapsed >= budget_s) {
+    spdlog::info("run.minutes = {}: the run has spent them ({:.1f} min); nothing to do", s.config.run.minutes,
+                 elapsed / 60);
+    return;
+  }
   while (s.iteration < s.config.run.iterations) {
     IterationMetrics m = s.iterate();
     m.elapsed_s = elapsed + since(start);
+    // Out of time: this iteration is the run's last, so it is evaluated and checkpointed as the
+    // last of run.iterations would be.
+    m.last = s.iteration == s.config.run.iterations || (budget_s > 0 && m.elapsed_s >= budget_s);
+    if (m.last && !m.evaluated && s.config.run.eval_every > 0) s.evaluate(m);
     log << to_json(m).dump() << '\n' << std::flush;
-    if (s.iteration % s.config.run.checkpoint_every == 0 || s.iteration == s.config.run.iterations)
-      save_checkpoint(checkpoint);
+    if (s.iteration % s.config.run.checkpoint_every == 0 || m.last) save_checkpoint(checkpoint);
     if (on_iteration) on_iteration(m);
+    if (m.last) break;
   }
+  if (budget_s > 0 && s.iteration < s.config.run.iterations)
+    spdlog::info("run.minutes = {}: stopped at iteration {} of {} ({:.1f} min)", s.config.run.minutes, s.iteration,
+                 s.config.run.iterations, (elapsed + since(start)) / 60);
 }
 
 }  // namespace posefree

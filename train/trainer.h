@@ -64,6 +64,7 @@ struct IterationMetrics {
   double final_rotation_deg = 0, final_proj2d_px = 0;  // of ended episodes; logging only
   // Held-out evaluation (when run this iteration): all instances, and per object.
   bool evaluated = false;
+  bool last = false;  // the run's last iteration: run.iterations reached or run.minutes spent
   HeldOut heldout;
   std::map<int, HeldOut> heldout_objects;
 };
