@@ -35,7 +35,7 @@ endforeach()
 # The learning smoke tests run as their own entries: minutes of real training each, without
 # validation layers (they would slow its rendering down; every other Vulkan test runs with them),
 # one LibTorch and one lavapipe thread each: ctest -j2 runs them side by side, and two threads of
-# each on 2 cores made them 3x slower than alone.
+# each on 2 cores made them up to twice as slow (docs/training.md).
 set(POSEFREE_LEARNING_TEST "TrainerTest.ShortRunBeatsTheNoOpPolicyOnHeldOutPoses")
 set(POSEFREE_LEARNING_OBJECTS_TEST "TrainerTest.ClassAgnosticImitationBeatsTheNoOpPolicyOnHeldOutPoses")
 posefree_unit_test(test_train posefree_train
@@ -58,6 +58,11 @@ set_tests_properties(test_cli_refine PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION
 add_test(NAME test_cli_train
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_train.sh $<TARGET_FILE:posefree>)
 set_tests_properties(test_cli_train PROPERTIES TIMEOUT 600)
+# Crash safety: two kill -9 trials (one at a random moment, one during a checkpoint write) each
+# run; tools/kill_test.sh 20 is the full check.
+add_test(NAME test_kill_resume
+         COMMAND bash ${CMAKE_SOURCE_DIR}/tools/kill_test.sh 2 $<TARGET_FILE:posefree>)
+set_tests_properties(test_kill_resume PROPERTIES TIMEOUT 300)
 
 # The CPU drawing of posefree viz (tools/overlay.cpp belongs to the executable, not a library).
 add_executable(test_overlay test_overlay.cpp ${CMAKE_SOURCE_DIR}/tools/overlay.cpp)

@@ -11,29 +11,7 @@ fail() { echo "FAIL: $*" >&2; exit 1; }
 run() { "$@" >"$out/log" 2>&1 || { cat "$out/log"; fail "exit status of: $*"; }; }
 
 run "$bin" synth --out "$out/data" --images 24 --width 320 --height 240 --seed 2
-cat >"$out/tiny.toml" <<'TOML'
-[env]
-num_envs = 4
-max_steps = 6
-state_width = 32
-state_height = 24
-frame_width = 64
-frame_height = 48
-[ppo]
-rollout_steps = 6
-batch = 16
-epochs = 1
-[vtrace]
-n_steps = 2
-batch = 8
-[run]
-split = "train"
-iterations = 2
-checkpoint_every = 1
-eval_every = 2
-eval_episodes = 4
-eval_steps = 4
-TOML
+cp "$(dirname "$0")/../assets/tiny_train.toml" "$out/tiny.toml"  # 2 iterations, checkpoint every one
 run "$bin" train --config "$out/tiny.toml" --dataset "$out/data" --out "$out/run"
 for f in checkpoint.pt metrics.jsonl config.toml curves.png heldout_initial.csv heldout_refined.csv; do
   [ -s "$out/run/$f" ] || fail "train did not write $f"

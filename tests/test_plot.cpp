@@ -11,20 +11,11 @@
 #include <string>
 
 #include "engine/image_io.h"
+#include "tests/error_message.h"
 #include "tests/scratch_dir.h"
 
 namespace posefree::plot {
 namespace {
-
-template <typename F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  return "no error";
-}
 
 size_t pixels_of(const Image8& im, uint8_t r, uint8_t g, uint8_t b) {
   size_t n = 0;
@@ -73,19 +64,19 @@ TEST(Plot, BadChartsAreRefusedByName) {
   testing::ScratchDir dir("posefree_plot_bad");
   LineChart mismatched = two_series();
   mismatched.series[1].y.pop_back();
-  EXPECT_NE(error_of([&] { write_chart(mismatched, dir.path() / "a.png"); })
+  EXPECT_NE(testing::error_message<std::runtime_error>([&] { write_chart(mismatched, dir.path() / "a.png"); })
                 .find("series 'goal rate' has 4 x values and 3 y values"),
             std::string::npos);
   const LineChart empty{"Nothing", "x", "y", true, false, {{"zeros", {0, -1}, {1, 2}}}};
-  EXPECT_NE(error_of([&] { write_chart(empty, dir.path() / "b.png"); })
+  EXPECT_NE(testing::error_message<std::runtime_error>([&] { write_chart(empty, dir.path() / "b.png"); })
                 .find("'Nothing' has no plottable points"),
             std::string::npos);
-  EXPECT_NE(error_of([&] { write_chart(two_series(), dir.path() / "c.jpg"); })
+  EXPECT_NE(testing::error_message<std::runtime_error>([&] { write_chart(two_series(), dir.path() / "c.jpg"); })
                 .find("must end in .png or .svg"),
             std::string::npos);
   LineChart tiny = two_series();
   tiny.width = 100;
-  EXPECT_NE(error_of([&] { write_chart(tiny, dir.path() / "d.png"); })
+  EXPECT_NE(testing::error_message<std::runtime_error>([&] { write_chart(tiny, dir.path() / "d.png"); })
                 .find("too small"),
             std::string::npos);
   EXPECT_FALSE(std::filesystem::exists(dir.path() / "a.png"));

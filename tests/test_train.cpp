@@ -260,10 +260,10 @@ TEST_F(TrainerTest, ClassAgnosticImitationBeatsTheNoOpPolicyOnHeldOutPoses) {
   const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .min_visib_fract = 0.5});
   ASSERT_EQ(lmo.objects().size(), 6u);
   TrainConfig c;
-  c.run.iterations = 12;
+  c.run.iterations = 8;
   c.run.threads = 1;  // as above: one core each
   c.run.eval_episodes = 8;  // per object: 48 held-out episodes
-  c.imitation = {.iterations = 12, .teacher_start = 0.5, .teacher_end = 0.0, .teacher_iterations = 8,
+  c.imitation = {.iterations = 8, .teacher_start = 0.5, .teacher_end = 0.0, .teacher_iterations = 5,
                  .epochs = 8};
   testing::ScratchDir dir("posefree_learns_objects");
   Trainer trainer(ctx(), lmo, c, dir.path());

@@ -16,31 +16,8 @@ iterations=6
 
 "$bin" synth --out "$work/data" --images 16 --width 320 --height 240 --seed 2 >"$work/synth.log" 2>&1 ||
   { cat "$work/synth.log"; fail "synth"; }
-cat >"$work/tiny.toml" <<TOML
-[env]
-num_envs = 4
-max_steps = 6
-state_width = 32
-state_height = 24
-frame_width = 64
-frame_height = 48
-[ppo]
-rollout_steps = 6
-batch = 16
-epochs = 1
-[vtrace]
-n_steps = 2
-batch = 8
-[run]
-split = "train"
-iterations = $iterations
-checkpoint_every = 1
-eval_every = 3
-eval_episodes = 2
-eval_steps = 2
-threads = 1
-TOML
-train() { "$bin" train --config "$work/tiny.toml" --dataset "$work/data" "$@"; }
+tiny="$(dirname "$0")/../assets/tiny_train.toml"  # a checkpoint every iteration
+train() { "$bin" train --config "$tiny" --dataset "$work/data" --iterations "$iterations" "$@"; }
 
 # How long an uninterrupted run takes: the random kills fall within it.
 start=$(date +%s.%N)
