@@ -1,4 +1,4 @@
-// The pose-refinement MDP of PFRL (REFERENCE.md section 1) over B episodes at once, in the style
+// The pose-refinement MDP of PFRL (docs/environment.md) over B episodes at once, in the style
 // of a Gymnasium vector environment with next-step autoreset:
 //
 //   env.reset(seed);                    // every episode starts; observations() is ready

@@ -1,4 +1,4 @@
-// The state of PFRL's MDP (REFERENCE.md section 1), made on the GPU for a whole batch of
+// The state of PFRL's MDP (docs/environment.md), made on the GPU for a whole batch of
 // episodes: 8 channels at the network's input size, zoomed through each episode's window
 // (envs/zoom.h). The rendered channels come from rendering the mesh directly at the crop's
 // intrinsics (crop_intrinsics), so nothing full-size is rendered or resampled; the observed

@@ -94,7 +94,7 @@ void run_train(const TrainOptions& o) {
                                              h.proj2d_5px_initial, h.add_01d, h.add_01d_initial)
                                : "");
     }
-    if (m.iteration % config.run.checkpoint_every == 0 || m.last) write_curves(o.out);
+    if (m.iteration % config.run.checkpoint_every == 0 && !m.last) write_curves(o.out);  // the last: below
   });
   if (bar) bar->finish();
   write_curves(o.out);
