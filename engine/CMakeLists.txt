@@ -16,6 +16,8 @@ add_library(posefree_engine
   batch_renderer.cpp
   target_masks.cpp
   mask_reducer.cpp
+  gpu_records.cpp
+  silhouette_stats.cpp
   image_export.cpp
   mask_readback.cpp
   lod_fidelity.cpp

@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "engine/gpu_records.h"
 #include "engine/shader_library.h"
 #include "shaders/gpu_layouts.h"
 
@@ -56,17 +57,6 @@ vk::raii::Pipeline make_raster_pipeline(const vulkan::Context& ctx, vk::Pipeline
                                                            .pColorBlendState = &blend,
                                                            .pDynamicState = &dynamic,
                                                            .layout = layout});
-}
-
-gpu::HypothesisGpu to_gpu(const Hypothesis& h, glm::ivec2 tile) {
-  const glm::dmat3& R = h.pose.R;  // GLM: R[column][row]
-  gpu::HypothesisGpu g{};
-  g.pose_row0 = glm::vec4(R[0][0], R[1][0], R[2][0], h.pose.t.x);
-  g.pose_row1 = glm::vec4(R[0][1], R[1][1], R[2][1], h.pose.t.y);
-  g.pose_row2 = glm::vec4(R[0][2], R[1][2], R[2][2], h.pose.t.z);
-  g.intrinsics = glm::vec4(h.K.fx, h.K.fy, h.K.cx, h.K.cy);
-  g.tile = glm::ivec4(tile.x, tile.y, h.mesh, h.target);
-  return g;
 }
 
 std::string batch_text(const RendererOptions& o) {
@@ -213,27 +203,11 @@ void BatchRenderer::write_hypotheses(const GpuMeshTable& meshes, std::span<const
   batch_vertices_ = batch_triangles_ = 0;
   for (size_t i = 0; i < hypotheses.size(); ++i) {
     const Hypothesis& h = hypotheses[i];
-    const std::string which = "render: hypothesis " + std::to_string(i);
-    if (!is_valid_pose(h.pose))
-      throw std::invalid_argument(which + " has an invalid pose (non-finite values or R not a rotation)");
-    if (!(h.K.fx > 0 && h.K.fy > 0 && std::isfinite(h.K.fx) && std::isfinite(h.K.fy) &&
-          std::isfinite(h.K.cx) && std::isfinite(h.K.cy)))
-      throw std::invalid_argument(which + " has invalid intrinsics (fx, fy must be positive and finite)");
-    if (h.target < -1)
-      throw std::invalid_argument(which + " has target index " + std::to_string(h.target) + " (use -1 for none)");
+    check_hypothesis(h, meshes, i);
     max_target = std::max(max_target, h.target);
-    if (h.mesh < 0 || size_t(h.mesh) >= meshes.size())
-      throw std::invalid_argument(which + " names mesh " + std::to_string(h.mesh) + " but the mesh table '" +
-                                  meshes.name() + "' holds " + std::to_string(meshes.size()) +
-                                  (meshes.size() == 1 ? " mesh" : " meshes") + " (valid: 0 to " +
-                                  std::to_string(meshes.size() - 1) + ")");
     batch_meshes_.push_back(h.mesh);
     batch_vertices_ = std::max(batch_vertices_, uint32_t(meshes.vertex_count(h.mesh)));
     batch_triangles_ = std::max(batch_triangles_, uint32_t(meshes.triangle_count(h.mesh)));
-    if (!std::isfinite(float(h.pose.t.x)) || !std::isfinite(float(h.pose.t.y)) ||
-        !std::isfinite(float(h.pose.t.z)) || !std::isfinite(float(h.K.fx)) ||
-        !std::isfinite(float(h.K.fy)) || !std::isfinite(float(h.K.cx)) || !std::isfinite(float(h.K.cy)))
-      throw std::invalid_argument(which + " has a translation or intrinsics beyond float range");
     const glm::ivec2 tile = options_.rasterizer == Rasterizer::kPipeline ? atlas_.tile_origin(int(i))
                                                                          : glm::ivec2(0);  // layers: origin
     out[i] = to_gpu(h, tile);
@@ -326,11 +300,11 @@ void BatchRenderer::record_compute(const vk::raii::CommandBuffer& cmd, const Gpu
                            A::eShaderStorageWrite | A::eTransferWrite);
     const std::array<uint32_t, 4> empty_list{0, 1, 1, 0};  // dispatch (0, 1, 1), count 0
     cmd.updateBuffer<uint32_t>(clip_list_.handle(), 0, empty_list);
-    transform_.dispatch(cmd, &push, (vertices + 255) / 256, uint32_t(count));
+    transform_.dispatch(cmd, &push, 1, uint32_t(count));
     vulkan::memory_barrier(cmd, S::eComputeShader | S::eAllTransfer,
                            A::eShaderStorageWrite | A::eTransferWrite, S::eComputeShader,
                            A::eShaderStorageRead | A::eShaderStorageWrite);
-    raster_.dispatch(cmd, &push, (triangles + 255) / 256, uint32_t(count));
+    raster_.dispatch(cmd, &push, 1, uint32_t(count));
     vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite,
                            S::eComputeShader | S::eDrawIndirect,
                            A::eShaderStorageRead | A::eShaderStorageWrite | A::eIndirectCommandRead);

@@ -6,12 +6,14 @@
 // mix meshes in any order at no extra submissions or dispatches.
 //
 // Two rasterisers fill it, with the same conventions as the CPU reference (engine/cpu_raster.h):
-//  - kCompute: compute passes: one invocation per (vertex, hypothesis) to transform and
-//    project, one per (triangle, hypothesis) to rasterise, and an indirect pass for the few
-//    triangles that need clipping. On llvmpipe it is several times faster than the
-//    fixed-function path, whose triangle setup is single-threaded. A mixed batch is dispatched
-//    over the largest vertex and triangle counts among its meshes; invocations beyond their own
-//    mesh's return at once.
+//  - kCompute: compute passes: one workgroup per hypothesis loops over its mesh's vertices to
+//    transform and project them, another over its triangles to rasterise them, and an indirect
+//    pass takes the few triangles that need clipping. On llvmpipe it is several times faster
+//    than the fixed-function path, whose triangle setup is single-threaded. A mixed batch needs
+//    no sorting: each workgroup reads its own mesh's entry.
+//
+// Scoring alone (IoU, centroid, box) has a faster path without this buffer:
+// engine/silhouette_stats.h.
 //  - kPipeline: the fixed-function pipeline, instanced into the tiles of an attachment-less
 //    atlas (engine/atlas.h), the fragment shader writing the buffer. The conventional baseline,
 //    and the natural choice on real GPUs for large triangles. One instanced draw per run of

@@ -3,6 +3,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "engine/gpu_records.h"
 #include "engine/shader_library.h"
 #include "shaders/gpu_layouts.h"
 
@@ -12,20 +13,6 @@ namespace {
 using S = vk::PipelineStageFlagBits2;
 using A = vk::AccessFlagBits2;
 using DT = vk::DescriptorType;
-
-MaskStats from_gpu(const gpu::MaskStatsGpu& g) {
-  MaskStats s;
-  s.area = g.area;
-  s.target_area = g.target_area;
-  s.intersection = g.intersection;
-  s.union_area = g.union_area;
-  if (g.area > 0) {
-    s.centroid = glm::dvec2(double(g.sum_x) / g.area, double(g.sum_y) / g.area);
-    s.bbox = BoundingBox{int(g.min_x), int(g.min_y), int(g.max_x - g.min_x + 1),
-                         int(g.max_y - g.min_y + 1)};
-  }
-  return s;
-}
 
 }  // namespace
 

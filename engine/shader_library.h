@@ -15,5 +15,7 @@ std::span<const uint32_t> raster_pipeline_frag();
 std::span<const uint32_t> reduce_masks_comp();
 std::span<const uint32_t> export_images_comp();
 std::span<const uint32_t> compose_state_comp();
+std::span<const uint32_t> pack_masks_comp();
+std::span<const uint32_t> silhouette_stats_comp();
 
 }  // namespace posefree::shaders

@@ -3,11 +3,26 @@
 #include <algorithm>
 #include <stdexcept>
 #include <string>
+#include <vector>
+
+#include "engine/shader_library.h"
+#include "shaders/gpu_layouts.h"
 
 namespace posefree {
 namespace {
 using S = vk::PipelineStageFlagBits2;
 using A = vk::AccessFlagBits2;
+using DT = vk::DescriptorType;
+
+// The bit masks of `count` byte masks (layout: shaders/gpu_layouts.h), as pack_masks.comp makes them.
+std::vector<uint32_t> pack_bits(std::span<const uint8_t> masks, int width, int height, int count) {
+  const int words = (width + 31) / 32;
+  std::vector<uint32_t> out(size_t(count) * height * words, 0);
+  for (size_t row = 0; row < size_t(count) * height; ++row)
+    for (int x = 0; x < width; ++x)
+      if (masks[row * width + x]) out[row * words + x / 32] |= 1u << (x % 32);
+  return out;
+}
 }  // namespace
 
 TargetMasks::TargetMasks(vulkan::Context& ctx, int width, int height, int capacity)
@@ -19,6 +34,13 @@ TargetMasks::TargetMasks(vulkan::Context& ctx, int width, int height, int capaci
                            vulkan::Buffer::Memory::kDevice,
                            "target masks (" + std::to_string(capacity) + " at " +
                                std::to_string(width) + "x" + std::to_string(height) + ")");
+  bits_ = vulkan::Buffer(ctx, vk::DeviceSize(words_per_row()) * height * capacity * sizeof(uint32_t),
+                         vk::BufferUsageFlagBits::eStorageBuffer | vk::BufferUsageFlagBits::eTransferDst,
+                         vulkan::Buffer::Memory::kDevice, "target bit masks");
+  pack_ = vulkan::ComputeKernel(ctx, shaders::pack_masks_comp(), {DT::eStorageBuffer, DT::eStorageBuffer},
+                                sizeof(gpu::PackPush));
+  pack_.descriptors().write_buffer(0, pixels_);
+  pack_.descriptors().write_buffer(1, bits_);
 }
 
 void TargetMasks::check_slots(int first_slot, int count) const {
@@ -34,8 +56,12 @@ void TargetMasks::upload(int first_slot, std::span<const uint8_t> masks) {
     throw std::invalid_argument("target masks: upload of " + std::to_string(masks.size()) +
                                 " bytes is not a whole number of " + std::to_string(width_) + "x" +
                                 std::to_string(height_) + " masks");
-  check_slots(first_slot, int(masks.size() / per_mask));
+  const int count = int(masks.size() / per_mask);
+  check_slots(first_slot, count);
   vulkan::upload_into(ctx_, pixels_, first_slot * per_mask, std::as_bytes(masks));
+  const auto bits = pack_bits(masks, width_, height_, count);
+  vulkan::upload_into(ctx_, bits_, vk::DeviceSize(first_slot) * height_ * words_per_row() * sizeof(uint32_t),
+                      std::as_bytes(std::span(bits)));
 }
 
 void TargetMasks::record_store(const vk::raii::CommandBuffer& cmd, const BatchRenderer& renderer,
@@ -55,6 +81,14 @@ void TargetMasks::record_store(const vk::raii::CommandBuffer& cmd, const BatchRe
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageRead, S::eComputeShader,
                          A::eShaderStorageWrite);
   it->second->record(cmd, first_slot);
+  vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader,
+                         A::eShaderStorageRead | A::eShaderStorageWrite);
+  const int count = renderer.batch_size();
+  const gpu::PackPush push{glm::ivec4(width_, height_, words_per_row(), first_slot), glm::ivec4(count, 0, 0, 0)};
+  const uint32_t words = uint32_t(count) * height_ * words_per_row();
+  pack_.dispatch(cmd, &push, (words + 63) / 64);
+  vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader,
+                         A::eShaderStorageRead);
 }
 
 }  // namespace posefree

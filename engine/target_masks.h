@@ -1,6 +1,8 @@
 // The set of target masks kept on the device that hypotheses are compared against (each
 // hypothesis names one by index). Targets come from host masks (files, segmentations) or are
-// rendered from poses straight into their slots, so they never cross to the host.
+// rendered from poses straight into their slots, so they never cross to the host. Each slot is
+// kept twice: as bytes (the state's mask channel reads them) and as a bit mask (layout:
+// shaders/gpu_layouts.h) that the fused silhouette statistics read 32 pixels at a time.
 #pragma once
 
 #include <memory>
@@ -20,14 +22,16 @@ class TargetMasks {
   // Uploads masks.size() / (width * height) masks into slots first_slot, first_slot + 1, ...
   void upload(int first_slot, std::span<const uint8_t> masks);
   // Records a copy of the masks of the renderer's last batch into slots first_slot + i (so:
-  // render the target poses, then call this in the same submission).
+  // render the target poses, then call this in the same submission), bit masks included.
   void record_store(const vk::raii::CommandBuffer& cmd, const BatchRenderer& renderer,
                     int first_slot);
 
   int width() const { return width_; }
   int height() const { return height_; }
   int capacity() const { return capacity_; }
-  const vulkan::Buffer& buffer() const { return pixels_; }
+  int words_per_row() const { return (width_ + 31) / 32; }
+  const vulkan::Buffer& buffer() const { return pixels_; }  // [capacity][height][width] bytes
+  const vulkan::Buffer& bits() const { return bits_; }      // [capacity][height][words_per_row]
 
  private:
   void check_slots(int first_slot, int count) const;
@@ -35,6 +39,8 @@ class TargetMasks {
   vulkan::Context& ctx_;
   int width_, height_, capacity_;
   vulkan::Buffer pixels_;
+  vulkan::Buffer bits_;
+  vulkan::ComputeKernel pack_;  // bytes -> bits on the device, for stored (rendered) targets
   // The store is the image export's mask resolve writing into this set; one per renderer seen.
   std::vector<std::pair<uint64_t, std::unique_ptr<ImageExporter>>> stores_;  // by renderer id
 };

@@ -63,6 +63,9 @@ MaskScorer::MaskScorer(vulkan::Context& ctx, const GpuMeshTable& meshes, std::ve
       frames_(size_t(std::max(capacity, 0))) {
   if (capacity <= 0)
     throw std::invalid_argument("mask scorer: capacity must be positive, not " + std::to_string(capacity));
+  if (config.fused && SilhouetteStats::supports(config.width, config.height))
+    silhouettes_ = std::make_unique<SilhouetteStats>(ctx, targets_, renderer_.options().max_batch,
+                                                     renderer_.options().near_mm);
   if (bounds_.size() != meshes.size())
     throw std::invalid_argument(fmt::format("mask scorer: {} bounds for {} meshes", bounds_.size(), meshes.size()));
 }
@@ -89,6 +92,34 @@ std::vector<MaskStats> MaskScorer::run(std::span<const Hypothesis> hyps, int sto
   });
   timer_.collect();
   return reducer_.results();
+}
+
+std::vector<MaskStats> MaskScorer::run_fused(std::span<const Hypothesis> hyps) {
+  if (!silhouettes_) return run(hyps);
+  ctx_.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    timer_.begin(cmd);
+    silhouettes_->record(cmd, meshes_, hyps);
+    timer_.mark(cmd, kRender);
+    timer_.mark(cmd, kReduce);
+  });
+  timer_.collect();
+  const auto fused = silhouettes_->results();
+  std::vector<MaskStats> out(hyps.size());
+  std::vector<Hypothesis> clipped;  // a triangle crosses the near plane or the guard band
+  std::vector<size_t> where;
+  for (size_t i = 0; i < hyps.size(); ++i) {
+    if (fused[i]) {
+      out[i] = *fused[i];
+    } else {
+      clipped.push_back(hyps[i]);
+      where.push_back(i);
+    }
+  }
+  if (!clipped.empty()) {
+    const auto general = run(clipped);
+    for (size_t k = 0; k < where.size(); ++k) out[where[k]] = general[k];
+  }
+  return out;
 }
 
 FrameScore MaskScorer::to_full_image(const MaskStats& s, const TargetFrame& f) const {
@@ -240,14 +271,15 @@ std::vector<FrameScore> MaskScorer::score(std::span<const ScoreRequest> requests
                                                 "rigid transform", first + i, r.slot));
       hyps[i] = {.pose = r.pose, .K = f.K_frame, .target = r.slot, .mesh = f.mesh};
     }
-    const auto stats = run(hyps);
+    const auto stats = run_fused(hyps);
     for (size_t i = 0; i < n; ++i) out.push_back(to_full_image(stats[i], target(requests[first + i].slot)));
   }
   return out;
 }
 
 vk::DeviceSize MaskScorer::memory_bytes() const {
-  return renderer_.memory_bytes() + targets_.buffer().size();
+  return renderer_.memory_bytes() + targets_.buffer().size() + targets_.bits().size() +
+         (silhouettes_ ? silhouettes_->memory_bytes() : 0);
 }
 
 }  // namespace posefree

@@ -6,6 +6,9 @@
 //
 // Everything stays on the device: hypotheses are rendered straight into the frame (crop
 // intrinsics), reduced against the target set, and only MaskStats (48 bytes each) come back.
+// Scoring takes the fused silhouette pass (engine/silhouette_stats.h) where the frame fits it,
+// and the general rasteriser + reduction for the rare hypothesis whose triangles need clipping
+// (and for frames too large for the fused pass); the numbers are the same either way.
 // Centroids and boxes are returned in full-image pixels, so the centring reward's distances are
 // in the camera image's pixels whatever the frame's resolution.
 #pragma once
@@ -19,6 +22,7 @@
 #include "engine/mask_reducer.h"
 #include "engine/mask_stats.h"
 #include "engine/mesh.h"
+#include "engine/silhouette_stats.h"
 #include "engine/target_masks.h"
 #include "engine/vk/gpu_timer.h"
 
@@ -29,6 +33,8 @@ struct ScorerConfig {
   int height = 120;
   double scale = 2.0;  // frame size = scale x the target box's extent (larger side, 4/3 aspect)
   int max_batch = 0;   // hypotheses per submission; 0: as many as the device holds, up to 1024
+  bool fused = true;   // score through the fused silhouette pass where the frame fits it; false:
+                       // always the general rasteriser + reduction (the same numbers; to compare)
 };
 
 // A full-image mask given by the caller (a BOP mask_visib file, a segmentation): row-major bytes,
@@ -92,7 +98,8 @@ class MaskScorer {
   const ScorerConfig& config() const { return config_; }
   int capacity() const { return capacity_; }
   int max_batch() const { return renderer_.options().max_batch; }
-  // Device time spent rasterising and reducing since construction (GPU timestamps).
+  // Device time spent rasterising and reducing since construction (GPU timestamps); the fused
+  // pass, which does both, counts as rasterising.
   double render_seconds() const { return timer_.seconds(kRender); }
   double reduce_seconds() const { return timer_.seconds(kReduce); }
   vk::DeviceSize memory_bytes() const;
@@ -106,6 +113,8 @@ class MaskScorer {
   // Renders and reduces `hyps` (at most max_batch) in one submission; with store_first_slot >= 0
   // the masks also become the targets of slots store_first_slot + i.
   std::vector<MaskStats> run(std::span<const Hypothesis> hyps, int store_first_slot = -1);
+  // The same through the fused silhouette pass where it can (no store).
+  std::vector<MaskStats> run_fused(std::span<const Hypothesis> hyps);
 
   vulkan::Context& ctx_;
   const GpuMeshTable& meshes_;
@@ -115,6 +124,7 @@ class MaskScorer {
   BatchRenderer renderer_;
   TargetMasks targets_;
   MaskReducer reducer_;
+  std::unique_ptr<SilhouetteStats> silhouettes_;  // null when the frame is too large for it
   vulkan::GpuTimer timer_;
   std::vector<std::optional<TargetFrame>> frames_;
 };

@@ -10,6 +10,8 @@ set(POSEFREE_SHADERS
   reduce_masks.comp
   export_images.comp
   compose_state.comp
+  pack_masks.comp
+  silhouette_stats.comp
 )
 set(generated_dir ${CMAKE_CURRENT_BINARY_DIR}/generated)
 file(MAKE_DIRECTORY ${generated_dir}/shaders)
@@ -22,6 +24,7 @@ foreach(src ${POSEFREE_SHADERS})
     COMMAND ${GLSLANG_VALIDATOR} --quiet -V --target-env vulkan1.2 -I${CMAKE_CURRENT_SOURCE_DIR}
             --vn spv_${var} -o ${out} ${CMAKE_CURRENT_SOURCE_DIR}/${src}
     DEPENDS ${src} gpu_layouts.h raster_common.glsl clip_space.glsl raster_fill.glsl raster_pipeline_body.glsl
+            silhouette_span.glsl triangle_setup.glsl
     WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
     COMMENT "glslang: ${src}")
   list(APPEND headers ${out})

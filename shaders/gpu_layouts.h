@@ -58,7 +58,8 @@ POSEFREE_STRUCT MaskStatsGpu {
   uint min_y;
   uint max_x;
   uint max_y;
-  uint pad0;
+  uint needs_clipping;  // silhouette_stats.comp: 1 when a triangle crosses the near plane or the
+                        // guard band, so that the hypothesis must be scored by the general path
   uint pad1;
 };
 
@@ -86,6 +87,22 @@ POSEFREE_STRUCT ScreenVertexGpu {
 // Push constants of reduce_masks.comp.
 POSEFREE_STRUCT ReducePush {
   ivec4 sizes;  // tile width, tile height, hypothesis count, target count
+};
+
+// Push constants of silhouette_stats.comp.
+POSEFREE_STRUCT SilhouettePush {
+  ivec4 sizes;   // raster width, raster height, 32-bit words per mask row, target count
+  ivec4 counts;  // first hypothesis of this dispatch, projected vertices per workgroup, unused x2
+  vec4 params;   // near plane (mm), unused x3
+};
+
+// Bit masks (TargetMasks' packed copy, silhouette_stats.comp's shared mask): per mask, rows of
+// words_per_row = ceil(width / 32) words; bit b of word k of a row is pixel 32 k + b, and the
+// bits past the width are 0.
+// Push constants of pack_masks.comp: target masks (bytes) into bit masks.
+POSEFREE_STRUCT PackPush {
+  ivec4 sizes;   // mask width, mask height, 32-bit words per mask row, first slot
+  ivec4 counts;  // slots to pack, unused x3
 };
 
 // Push constants of export_images.comp.
@@ -121,6 +138,8 @@ static_assert(sizeof(MeshEntryGpu) == 32);
 static_assert(sizeof(ExportPush) == 64);
 static_assert(sizeof(MaskStatsGpu) == 48);
 static_assert(sizeof(ScreenVertexGpu) == 16);
+static_assert(sizeof(SilhouettePush) == 48);
+static_assert(sizeof(PackPush) == 32);
 }  // namespace posefree::gpu
 #undef POSEFREE_STRUCT
 #endif

@@ -1,6 +1,6 @@
 #version 460
-// Second pass of the compute rasteriser: one invocation per (triangle, hypothesis), over the
-// largest mesh of the batch (invocations beyond their hypothesis' own mesh return). Triangles
+// Second pass of the compute rasteriser: one workgroup per hypothesis, its invocations looping
+// over the triangles of the hypothesis' own mesh. Triangles
 // wholly inside the near plane and the guard band are filled here (raster_fill.glsl); the few
 // that cross a plane are appended to a list that clip_triangles.comp handles. Keeping the
 // clipping code out of this shader matters: on llvmpipe the SIMD lanes pay for every path any
@@ -11,7 +11,7 @@
 #include "gpu_layouts.h"
 #include "raster_common.glsl"
 
-layout(local_size_x = 256) in;
+layout(local_size_x = 64) in;
 layout(std430, set = 0, binding = 0) readonly buffer Indices { uint indices[]; };
 layout(std430, set = 0, binding = 1) buffer Visibility { uint64_t visibility[]; };
 layout(std430, set = 0, binding = 2) readonly buffer Screen { ScreenVertexGpu screen[]; };
@@ -31,26 +31,27 @@ ScreenVertex unpack(ScreenVertexGpu v) {
 }
 
 void main() {
-  const uint tri = gl_GlobalInvocationID.x;  // triangle within the hypothesis' mesh
+  // One workgroup per hypothesis, looping over the triangles (as transform_vertices.comp).
   const uint local = gl_WorkGroupID.y;       // hypothesis within this pass
   const uint hyp = uint(pc.counts.z) + local;
   const MeshEntryGpu mesh = meshes[hyps[hyp].tile.z];
-  if (tri >= mesh.triangle_count) return;
-  // Indices are local to the mesh, as are the slots of its projected vertices.
-  const uint first = mesh.first_index + 3u * tri;
   const uint base = local * uint(pc.counts.w);
-  const ScreenVertexGpu v0 = screen[base + indices[first]];
-  const ScreenVertexGpu v1 = screen[base + indices[first + 1u]];
-  const ScreenVertexGpu v2 = screen[base + indices[first + 2u]];
-  if ((v0.outcode & v1.outcode & v2.outcode) != 0u) return;  // wholly beyond one plane
-  if ((v0.outcode | v1.outcode | v2.outcode) != 0u) {
-    const uint slot = atomicAdd(clip_list.count, 1u);
-    if (slot % 64u == 0u) atomicAdd(clip_list.dispatch_x, 1u);  // one workgroup per 64 entries
-    clip_list.entries[slot] = uvec2(hyp, tri);
-    return;
-  }
   W = pc.sizes.x;
   H = pc.sizes.y;
   raster_base = hyp * uint(W) * uint(H);
-  fill_triangle(unpack(v0), unpack(v1), unpack(v2), tri);
+  for (uint tri = gl_LocalInvocationIndex; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
+    // Indices are local to the mesh, as are the slots of its projected vertices.
+    const uint first = mesh.first_index + 3u * tri;
+    const ScreenVertexGpu v0 = screen[base + indices[first]];
+    const ScreenVertexGpu v1 = screen[base + indices[first + 1u]];
+    const ScreenVertexGpu v2 = screen[base + indices[first + 2u]];
+    if ((v0.outcode & v1.outcode & v2.outcode) != 0u) continue;  // wholly beyond one plane
+    if ((v0.outcode | v1.outcode | v2.outcode) != 0u) {
+      const uint slot = atomicAdd(clip_list.count, 1u);
+      if (slot % 64u == 0u) atomicAdd(clip_list.dispatch_x, 1u);  // one workgroup per 64 entries
+      clip_list.entries[slot] = uvec2(hyp, tri);
+      continue;
+    }
+    fill_triangle(unpack(v0), unpack(v1), unpack(v2), tri);
+  }
 }

@@ -18,7 +18,8 @@ function(posefree_unit_test name library)
 endfunction()
 
 foreach(name test_geometry test_mask_stats test_mesh test_mesh_lod test_cpu_raster test_image_io
-             test_vk_context test_batch_renderer test_mask_reducer test_image_export)
+             test_vk_context test_batch_renderer test_mask_reducer test_image_export
+             test_silhouette_stats)
   posefree_unit_test(${name} posefree_engine)
 endforeach()
 

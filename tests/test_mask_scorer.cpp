@@ -70,6 +70,38 @@ TEST_F(MaskScorerTest, StatsEqualTheCpuReferenceInTheFrame) {
   }
 }
 
+// Scoring takes the fused silhouette pass, and the general path for a hypothesis it hands back
+// (a triangle across the near plane): either way the numbers are the general path's.
+TEST_F(MaskScorerTest, FusedScoringEqualsTheGeneralPathNearPlaneIncluded) {
+  const auto anns = lmo().annotations();
+  GpuMeshTable mesh(ctx(), ape());
+  MaskScorer fused(ctx(), mesh, {mesh_bounds(ape())}, ScorerConfig{}, 2);
+  MaskScorer general(ctx(), mesh, {mesh_bounds(ape())}, ScorerConfig{.fused = false}, 2);
+  std::vector<TargetRequest> targets;
+  for (int i = 0; i < 2; ++i) targets.push_back({.slot = i, .K = image(*anns[i]).K, .pose = anns[i]->pose});
+  fused.set_targets(targets);
+  general.set_targets(targets);
+  std::mt19937_64 rng(8);
+  std::vector<ScoreRequest> requests;
+  for (int k = 0; k < 12; ++k)
+    requests.push_back({k % 2, perturb_pose(anns[k % 2]->pose, {.rotation_sd_deg = 10,
+                                                               .translation_sd_mm = {10, 10, 30}}, rng)});
+  Pose close = anns[0]->pose;
+  close.t = {0, 0, 30};  // the ape's 100 mm straddle the 10 mm near plane
+  requests.push_back({0, close});
+  const auto a = fused.score(requests), b = general.score(requests);
+  for (size_t k = 0; k < requests.size(); ++k) {
+    SCOPED_TRACE("request " + std::to_string(k));
+    EXPECT_EQ(a[k].stats.area, b[k].stats.area);
+    EXPECT_EQ(a[k].stats.intersection, b[k].stats.intersection);
+    EXPECT_EQ(a[k].stats.union_area, b[k].stats.union_area);
+    EXPECT_EQ(a[k].stats.centroid, b[k].stats.centroid);
+    EXPECT_EQ(a[k].stats.bbox, b[k].stats.bbox);
+    EXPECT_EQ(a[k].clipped, b[k].clipped);
+  }
+  EXPECT_GT(a.back().stats.area, 0u);  // the close pose covers the frame: it was really scored
+}
+
 TEST_F(MaskScorerTest, FrameSitsOnTheTargetBoxAndAPoseScoresTheSameInAnyBatch) {
   const auto anns = lmo().annotations();
   GpuMeshTable mesh(ctx(), ape());

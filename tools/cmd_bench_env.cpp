@@ -26,6 +26,7 @@ struct BenchEnvOptions {
   std::vector<int> objects;       // empty: the dataset's first object; several: mixed batches
   std::vector<int> envs{64, 256};
   std::vector<std::string> action_scores{"none"};
+  std::vector<std::string> scoring{"fused"};
   int steps = 20;
   int warmup = 3;
   std::string lod = "auto";
@@ -36,15 +37,16 @@ struct BenchEnvOptions {
 
 struct Row {
   int envs = 0;
-  std::string scores;
+  std::string scores, scoring;
   double steps_per_s = 0, ms_per_step = 0, render = 0, reductions = 0, observation = 0, other = 0;
 };
 
 Row measure(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& meshes, int envs,
-            ActionScores scores, const BenchEnvOptions& o) {
+            ActionScores scores, const std::string& scoring, const BenchEnvOptions& o) {
   EnvConfig config = o.env;
   config.num_envs = envs;
   config.action_scores = scores;
+  config.frame.fused = scoring == "fused";
   BatchEnv env(ctx, data, meshes, EpisodeSource::noisy_ground_truth(data.annotations()), config);
   env.reset(config.seed);
   std::mt19937 rng(1);
@@ -56,7 +58,8 @@ Row measure(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& me
   };
   for (int i = 0; i < o.warmup; ++i) step();
   const EnvTimings before = env.timings();
-  Progress bar(fmt::format("B = {}, action scores {}", envs, to_string(scores)), size_t(o.steps));
+  Progress bar(fmt::format("B = {}, action scores {}, {} scoring", envs, to_string(scores), scoring),
+               size_t(o.steps));
   for (int i = 0; i < o.steps; ++i) {
     step();
     bar.advance();
@@ -64,7 +67,7 @@ Row measure(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& me
   bar.finish();
   const EnvTimings& t = env.timings();
   const double total = t.total - before.total;
-  Row r{.envs = envs, .scores = to_string(scores)};
+  Row r{.envs = envs, .scores = to_string(scores), .scoring = scoring};
   r.ms_per_step = 1000 * total / o.steps;
   r.steps_per_s = double(envs) * o.steps / total;
   r.render = (t.render - before.render) / total;
@@ -99,16 +102,18 @@ void run_bench_env(BenchEnvOptions o) {
 
   std::vector<Row> rows;
   for (const std::string& scores : o.action_scores)
-    for (int b : o.envs) rows.push_back(measure(ctx, data, meshes, b, parse_action_scores(scores), o));
+    for (const std::string& scoring : o.scoring)
+      for (int b : o.envs) rows.push_back(measure(ctx, data, meshes, b, parse_action_scores(scores), scoring, o));
 
-  fmt::print("\n{:>5} {:>8} {:>12} {:>10} {:>9} {:>11} {:>12} {:>7}\n", "B", "scores", "env steps/s", "ms/step",
-             "render", "reductions", "observation", "other");
+  fmt::print("\n{:>5} {:>8} {:>8} {:>12} {:>10} {:>9} {:>11} {:>12} {:>7}\n", "B", "scores", "scoring",
+             "env steps/s", "ms/step", "render", "reductions", "observation", "other");
   nlohmann::json json{{"device", ctx.info().name}, {"objects", objects},
                       {"triangles", triangles}, {"steps", o.steps}, {"rows", nlohmann::json::array()}};
   for (const Row& r : rows) {
-    fmt::print("{:>5} {:>8} {:>12.0f} {:>10.1f} {:>8.1f}% {:>10.1f}% {:>11.1f}% {:>6.1f}%\n", r.envs, r.scores,
-               r.steps_per_s, r.ms_per_step, 100 * r.render, 100 * r.reductions, 100 * r.observation, 100 * r.other);
-    json["rows"].push_back({{"envs", r.envs}, {"action_scores", r.scores}, {"env_steps_per_s", r.steps_per_s},
+    fmt::print("{:>5} {:>8} {:>8} {:>12.0f} {:>10.1f} {:>8.1f}% {:>10.1f}% {:>11.1f}% {:>6.1f}%\n", r.envs, r.scores,
+               r.scoring, r.steps_per_s, r.ms_per_step, 100 * r.render, 100 * r.reductions, 100 * r.observation, 100 * r.other);
+    json["rows"].push_back({{"envs", r.envs}, {"action_scores", r.scores}, {"scoring", r.scoring},
+                            {"env_steps_per_s", r.steps_per_s},
                             {"ms_per_step", r.ms_per_step},
                             {"render_fraction", r.render}, {"reductions_fraction", r.reductions},
                             {"observation_fraction", r.observation}, {"other_fraction", r.other}});
@@ -134,6 +139,11 @@ void add_bench_env_command(CLI::App& bench) {
   cmd->add_option("--action-scores", o->action_scores,
                   "Teacher action scores per step (list of none, single, joint): a row for each")
       ->capture_default_str()->check(CLI::IsMember({"none", "single", "joint"}));
+  cmd->add_option("--scoring", o->scoring,
+                  "Reward scoring (list of fused, general): the fused silhouette pass, or the general "
+                  "rasteriser + reduction (the same numbers): a row for each")
+      ->check(CLI::IsMember({"fused", "general"}))
+      ->capture_default_str();
   cmd->add_option("--steps", o->steps, "Timed steps per batch size")->capture_default_str();
   cmd->add_option("--lod", o->lod, "Mesh to draw: none, auto or a triangle count")->capture_default_str();
   cmd->add_option("--out", o->out, "Output folder (bench_env.json)")->capture_default_str();

@@ -6,7 +6,8 @@
 // assigned round-robin over the meshes, one mesh table, one submission) gets rows beside them,
 // compared with the same hypotheses rendered as one-mesh batches.
 //
-// Backends: vulkan (batched, compute rasteriser), pipeline (batched, fixed-function
+// Backends: silhouette (batched, fused silhouette rasterisation and reduction: the scoring path),
+// vulkan (batched, compute rasteriser into the visibility buffer), pipeline (batched, fixed-function
 // rasteriser, atlas of tiles), layers (the same with one framebuffer layer per hypothesis),
 // cpu (CPU reference, all cores), conventional.
 #include <algorithm>
@@ -25,6 +26,7 @@
 #include "engine/lod_fidelity.h"
 #include "engine/mask_readback.h"
 #include "engine/mask_reducer.h"
+#include "engine/silhouette_stats.h"
 #include "engine/target_masks.h"
 #include "engine/views.h"
 #include "tools/commands.h"
@@ -43,7 +45,7 @@ struct BenchRenderConfig {
   std::vector<int> batches{1, 4, 16, 64, 256, 1024};
   std::vector<int> resolutions{64, 128, 256};
   std::string lod = "auto";                // LOD rows: auto, a triangle count, or none (no LOD rows)
-  std::vector<std::string> backends{"vulkan", "pipeline", "layers", "cpu", "conventional"};
+  std::vector<std::string> backends{"silhouette", "vulkan", "pipeline", "layers", "cpu", "conventional"};
   double min_seconds = 0.4;                // timing window per row
   int cpu_batch = 256;                     // hypotheses per CPU-reference row
   std::filesystem::path out = "out/bench_render";  // bench_render.json and bench_render_<res>px.png
@@ -190,6 +192,34 @@ Row bench_batched(vulkan::Context& ctx, const GpuMeshTable& full_meshes, const G
   row.device_memory_bytes = double(renderer.memory_bytes() + meshes.memory_bytes() +
                                    sizeof(gpu::MaskStatsGpu) * batch +
                                    double(w.width) * w.height * job.targets.size());
+  return row;
+}
+
+// Fused silhouette path (engine/silhouette_stats.h): rasterisation and reduction in one pass,
+// no visibility buffer; hypotheses that need clipping would go to the general path (none here
+// are rendered that close).
+Row bench_silhouette(vulkan::Context& ctx, const GpuMeshTable& full_meshes, const GpuMeshTable& meshes,
+                     const Job& job, int batch, double min_seconds) {
+  const Workload& w = job.poses;
+  // Only the targets need a visibility buffer: rendered in as many batches as it holds, so this
+  // path runs batches the general one cannot (1024 at 256x256 on lavapipe).
+  BatchRenderer renderer(ctx, {.width = w.width, .height = w.height,
+                               .max_batch = std::min(batch, BatchRenderer::max_batch_for(ctx, w.width, w.height))});
+  TargetMasks targets(ctx, w.width, w.height, int(job.targets.size()));
+  store_targets(ctx, renderer, full_meshes, job, targets);
+  SilhouetteStats silhouettes(ctx, targets, batch);
+  const auto hyps = take(w, batch);
+  Row row;
+  row.hypotheses_per_s = rate_of(
+      [&] {
+        ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) { silhouettes.record(cmd, meshes, hyps); });
+        row.checksum = 0;
+        for (const auto& s : silhouettes.results())
+          if (s) row.checksum += s->area;
+      },
+      batch, min_seconds);
+  row.device_memory_bytes = double(meshes.memory_bytes() + silhouettes.memory_bytes() +
+                                   targets.buffer().size() + targets.bits().size());
   return row;
 }
 
@@ -352,7 +382,7 @@ void write_charts(const BenchRenderConfig& cfg, const std::vector<Row>& rows,
       }
       if (!s.x.empty()) chart.series.push_back(std::move(s));
     };
-    for (const char* backend : {"vulkan", "pipeline", "layers", "cpu", "conventional"})
+    for (const char* backend : {"silhouette", "vulkan", "pipeline", "layers", "cpu", "conventional"})
       for (const char* kind : {"lod", "full"})
         for (const std::string& object : objects) series_for(backend, kind, object);
     if (chart.series.empty()) continue;
@@ -423,6 +453,15 @@ void bench_rows(vulkan::Context& ctx, const BenchRenderConfig& cfg, const GpuMes
       }
     }
   }
+  if (wants(cfg, "silhouette"))
+    for (int batch : cfg.batches) {
+      if (!SilhouetteStats::supports(w.width, w.height)) {
+        fmt::print("  {:<12} {:<12} {:<4} {:>4}x{:<4}: skipped: larger than the fused pass's bit mask\n",
+                   "silhouette", set.object, set.kind, w.width, w.height);
+        break;
+      }
+      finish(bench_silhouette(ctx, full_table, table, set.job, batch, cfg.min_seconds), "silhouette", batch);
+    }
   if (wants(cfg, "cpu"))
     finish(bench_cpu(set.meshes, fulls, set.job, cfg.cpu_batch, cfg.min_seconds), "cpu", cfg.cpu_batch);
   if (wants(cfg, "conventional") && set.kind == "full" && set.meshes.size() == 1)
@@ -432,9 +471,10 @@ void bench_rows(vulkan::Context& ctx, const BenchRenderConfig& cfg, const GpuMes
 void run_bench_render(BenchRenderConfig cfg) {
   if (cfg.meshes.empty()) cfg.meshes = {default_mesh_path()};
   for (const auto& b : cfg.backends)
-    if (b != "vulkan" && b != "pipeline" && b != "layers" && b != "cpu" && b != "conventional")
+    if (b != "silhouette" && b != "vulkan" && b != "pipeline" && b != "layers" && b != "cpu" &&
+        b != "conventional")
       throw std::invalid_argument("--backends: unknown backend '" + b +
-                                  "' (use vulkan, pipeline, layers, cpu, conventional)");
+                                  "' (use silhouette, vulkan, pipeline, layers, cpu, conventional)");
   vulkan::Context ctx({.device = cfg.device});
   std::vector<Mesh> fulls;
   for (const auto& path : cfg.meshes) {
@@ -498,8 +538,9 @@ void run_bench_render(BenchRenderConfig cfg) {
       for (const Row& r : rows) {
         if (r.width != res || r.object != full.name) continue;
         if (r.backend == "conventional") conventional = r.hypotheses_per_s;
-        if (r.backend == "vulkan" && r.mesh_kind == "full") best_full = std::max(best_full, r.hypotheses_per_s);
-        if (r.backend == "vulkan" && r.mesh_kind == "lod") best_lod = std::max(best_lod, r.hypotheses_per_s);
+        const bool batched = r.backend == "vulkan" || r.backend == "silhouette";
+        if (batched && r.mesh_kind == "full") best_full = std::max(best_full, r.hypotheses_per_s);
+        if (batched && r.mesh_kind == "lod") best_lod = std::max(best_lod, r.hypotheses_per_s);
       }
       if (conventional > 0)
         fmt::print("{}x{}{}: best batched full mesh {:.1f}x, best batched LOD {:.1f}x the conventional path\n",
@@ -536,7 +577,7 @@ void add_bench_render_command(CLI::App& bench) {
   cmd->add_option("--batch", cfg->batches, "Hypotheses per submission (list)")->capture_default_str();
   cmd->add_option("--res", cfg->resolutions, "Square resolutions (list)")->capture_default_str();
   cmd->add_option("--lod", cfg->lod, "LOD rows: auto, a triangle count, or none")->capture_default_str();
-  cmd->add_option("--backends", cfg->backends, "Any of vulkan, pipeline, layers, cpu, conventional")
+  cmd->add_option("--backends", cfg->backends, "Any of silhouette, vulkan, pipeline, layers, cpu, conventional")
       ->capture_default_str();
   cmd->add_option("--min-time", cfg->min_seconds, "Seconds of timing per row")->capture_default_str();
   cmd->add_option("--cpu-batch", cfg->cpu_batch, "Hypotheses per CPU-reference row")->capture_default_str();

@@ -1,0 +1,119 @@
+#include "engine/silhouette_stats.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "engine/gpu_records.h"
+#include "engine/shader_library.h"
+
+namespace posefree {
+namespace {
+
+using S = vk::PipelineStageFlagBits2;
+using A = vk::AccessFlagBits2;
+using DT = vk::DescriptorType;
+
+constexpr int kMaxMaskWords = 3072;  // silhouette_stats.comp's shared bit mask
+// Projected vertices of the workgroups of one dispatch; larger batches take several dispatches.
+constexpr vk::DeviceSize kProjectedBudget = 64ull << 20;
+
+}  // namespace
+
+bool SilhouetteStats::supports(int width, int height) {
+  // The reductions sum pixel coordinates in 32 bits, as MaskReducer's do.
+  return width > 0 && height > 0 && int64_t(height) * ((width + 31) / 32) <= kMaxMaskWords &&
+         double(width) * height * std::max(width, height) < 4294967296.0;
+}
+
+SilhouetteStats::SilhouetteStats(vulkan::Context& ctx, const TargetMasks& targets, int max_batch,
+                                 float near_mm)
+    : ctx_(ctx), targets_(targets), max_batch_(max_batch), near_mm_(near_mm) {
+  if (!supports(targets.width(), targets.height()))
+    throw std::invalid_argument("silhouette statistics: a " + std::to_string(targets.width()) + "x" +
+                                std::to_string(targets.height()) + " raster exceeds the pass's " +
+                                std::to_string(kMaxMaskWords * 32) + "-pixel bit mask");
+  const uint32_t max_groups = ctx.limits().maxComputeWorkGroupCount[0];
+  if (max_batch <= 0 || uint32_t(max_batch) > max_groups)
+    throw std::invalid_argument("silhouette statistics: max_batch " + std::to_string(max_batch) +
+                                " outside 1.." + std::to_string(max_groups));
+  if (!(near_mm > 0.0f) || !std::isfinite(near_mm))
+    throw std::invalid_argument("silhouette statistics: near plane must be positive and finite (mm)");
+  hypotheses_ = vulkan::Buffer(ctx, sizeof(gpu::HypothesisGpu) * max_batch, vk::BufferUsageFlagBits::eStorageBuffer,
+                               vulkan::Buffer::Memory::kHostWrite, "silhouette hypotheses");
+  stats_ = vulkan::Buffer(ctx, sizeof(gpu::MaskStatsGpu) * max_batch, vk::BufferUsageFlagBits::eStorageBuffer,
+                          vulkan::Buffer::Memory::kHostRead, "silhouette statistics");
+  kernel_ = vulkan::ComputeKernel(ctx, shaders::silhouette_stats_comp(),
+                                  {DT::eStorageBuffer, DT::eStorageBuffer, DT::eStorageBuffer,
+                                   DT::eStorageBuffer, DT::eStorageBuffer, DT::eStorageBuffer,
+                                   DT::eStorageBuffer},
+                                  sizeof(gpu::SilhouettePush));
+  auto& d = kernel_.descriptors();
+  d.write_buffer(0, hypotheses_);
+  d.write_buffer(4, targets.bits());
+  d.write_buffer(5, stats_);
+}
+
+void SilhouetteStats::record(const vk::raii::CommandBuffer& cmd, const GpuMeshTable& meshes,
+                             std::span<const Hypothesis> hypotheses) {
+  if (recorded_in_submission_ == ctx_.submission_count())
+    throw std::logic_error("silhouette statistics: record() called twice for one submission");
+  if (hypotheses.empty() || int(hypotheses.size()) > max_batch_)
+    throw std::invalid_argument("silhouette statistics: batch of " + std::to_string(hypotheses.size()) +
+                                " outside 1.." + std::to_string(max_batch_));
+  auto out = hypotheses_.mapped<gpu::HypothesisGpu>();
+  uint32_t max_vertices = 1;
+  for (size_t i = 0; i < hypotheses.size(); ++i) {
+    check_hypothesis(hypotheses[i], meshes, i);
+    if (hypotheses[i].target >= targets_.capacity())
+      throw std::invalid_argument("silhouette statistics: hypothesis " + std::to_string(i) + " names target " +
+                                  std::to_string(hypotheses[i].target) + " but there are only " +
+                                  std::to_string(targets_.capacity()) + " target masks");
+    out[i] = to_gpu(hypotheses[i]);
+    max_vertices = std::max(max_vertices, uint32_t(meshes.vertex_count(hypotheses[i].mesh)));
+  }
+  hypotheses_.flush();
+  recorded_in_submission_ = ctx_.submission_count();
+  count_ = int(hypotheses.size());
+  // Every submission is waited for before the next is recorded, so buffers may be replaced here.
+  const vk::DeviceSize per_hypothesis = vk::DeviceSize(max_vertices) * 2 * sizeof(int32_t);
+  const vk::DeviceSize budget = std::min<vk::DeviceSize>(kProjectedBudget, ctx_.limits().maxStorageBufferRange);
+  const int per_dispatch = int(std::clamp<vk::DeviceSize>(budget / per_hypothesis, 1, vk::DeviceSize(count_)));
+  if (projected_.size() < per_dispatch * per_hypothesis) {
+    projected_ = vulkan::Buffer(ctx_, per_dispatch * per_hypothesis, vk::BufferUsageFlagBits::eStorageBuffer,
+                                vulkan::Buffer::Memory::kDevice, "silhouette projected vertices");
+    kernel_.descriptors().write_buffer(6, projected_);
+  }
+  if (bound_mesh_id_ != meshes.id()) {
+    auto& d = kernel_.descriptors();
+    d.write_buffer(1, meshes.positions());
+    d.write_buffer(2, meshes.indices());
+    d.write_buffer(3, meshes.mesh_entries());
+    bound_mesh_id_ = meshes.id();
+  }
+  // Earlier passes may have written the target bits (a store in this submission).
+  vulkan::memory_barrier(cmd, S::eComputeShader | S::eAllTransfer, A::eShaderStorageWrite | A::eTransferWrite,
+                         S::eComputeShader, A::eShaderStorageRead);
+  for (int first = 0; first < count_; first += per_dispatch) {
+    if (first > 0)  // the previous dispatch's workgroups still use the projected vertices
+      vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageRead | A::eShaderStorageWrite,
+                             S::eComputeShader, A::eShaderStorageWrite);
+    const gpu::SilhouettePush push{
+        glm::ivec4(targets_.width(), targets_.height(), targets_.words_per_row(), targets_.capacity()),
+        glm::ivec4(first, int(max_vertices), 0, 0), glm::vec4(near_mm_, 0, 0, 0)};
+    kernel_.dispatch(cmd, &push, uint32_t(std::min(per_dispatch, count_ - first)));
+  }
+  vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eHost, A::eHostRead);
+}
+
+std::vector<std::optional<MaskStats>> SilhouetteStats::results() const {
+  stats_.invalidate();
+  const auto gpu_stats = stats_.mapped<const gpu::MaskStatsGpu>();
+  std::vector<std::optional<MaskStats>> out(count_);
+  for (int i = 0; i < count_; ++i)
+    if (!gpu_stats[i].needs_clipping) out[i] = from_gpu(gpu_stats[i]);
+  return out;
+}
+
+}  // namespace posefree

@@ -1,0 +1,57 @@
+// The reward's statistics of a batch without a visibility buffer: one fused pass
+// (shaders/silhouette_stats.comp) in which one workgroup per hypothesis rasterises its mesh's
+// silhouette into a bit mask in shared memory and reduces it against the hypothesis' target (a
+// TargetMasks slot, read as bits). The numbers equal BatchRenderer + MaskReducer's exactly (the
+// same coverage rule); only MaskStats come back. It is the fast path for scoring (IoU, centroid,
+// box), which needs no depth, triangle id or image.
+//
+// Triangles crossing the near plane or the guard band are not clipped by this pass: such a
+// hypothesis comes back empty (nullopt), and the caller scores it with the general path
+// (envs/mask_scorer.cpp does).
+#pragma once
+
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "engine/gpu_mesh_table.h"
+#include "engine/mask_stats.h"
+#include "engine/target_masks.h"
+
+namespace posefree {
+
+class SilhouetteStats {
+ public:
+  // Whether a width x height raster fits the pass's shared bit mask (up to 3072 words of 32
+  // pixels: 256x256, 384x256, ...).
+  static bool supports(int width, int height);
+
+  // Scores against `targets` (its size is the raster's), at most max_batch hypotheses per record.
+  // Throws std::invalid_argument when the size is not supported or max_batch is out of range.
+  SilhouetteStats(vulkan::Context& ctx, const TargetMasks& targets, int max_batch,
+                  float near_mm = kDefaultNearMm);
+
+  // Records the pass for `hypotheses` (validated as BatchRenderer::record does; target -1: none).
+  // One record() per submission.
+  void record(const vk::raii::CommandBuffer& cmd, const GpuMeshTable& meshes,
+              std::span<const Hypothesis> hypotheses);
+  // After the submission: per hypothesis its statistics, or nullopt where a triangle needs
+  // clipping (score those with BatchRenderer + MaskReducer).
+  std::vector<std::optional<MaskStats>> results() const;
+  // Device memory this pass holds (its projected-vertex scratch grows with the meshes drawn).
+  vk::DeviceSize memory_bytes() const { return hypotheses_.size() + stats_.size() + projected_.size(); }
+
+ private:
+  vulkan::Context& ctx_;
+  const TargetMasks& targets_;
+  int max_batch_;
+  float near_mm_;
+  int count_ = 0;
+  uint64_t recorded_in_submission_ = ~uint64_t(0);
+  uint64_t bound_mesh_id_ = 0;
+  vulkan::Buffer hypotheses_, stats_;
+  vulkan::Buffer projected_;  // per workgroup of a dispatch: its mesh's projected vertices
+  vulkan::ComputeKernel kernel_;
+};
+
+}  // namespace posefree

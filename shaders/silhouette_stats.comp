@@ -1,0 +1,145 @@
+#version 460
+// The reward's statistics in one pass (engine/silhouette_stats.h): one workgroup per hypothesis
+// projects its mesh's vertices, rasterises the silhouette into a bit mask in shared memory and
+// reduces it against the hypothesis' packed target: area, intersection, union, centroid sums,
+// box. A silhouette needs no depth and no triangle id, so nothing is cleared in device memory
+// and nothing leaves the pass but 48 bytes of statistics; the invocations loop over vertices,
+// triangles and words instead of being one each (on llvmpipe an invocation costs far more than
+// a loop iteration).
+//
+// Coverage is exactly raster_fill.glsl's (triangle_setup.glsl, the CPU reference's rule: snapped
+// vertices, exact integer edge functions, top-left fill rule). A triangle that crosses the near plane or the
+// guard band is not clipped here: the hypothesis is flagged (needs_clipping) and the caller
+// scores it with the general rasteriser. Keeping the clipper out keeps the SIMD lanes on one
+// code path (docs/engine.md).
+#extension GL_GOOGLE_include_directive : require
+#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
+#include "gpu_layouts.h"
+#include "raster_common.glsl"
+#include "clip_space.glsl"
+
+layout(local_size_x = 64) in;
+layout(std430, set = 0, binding = 0) readonly buffer Hypotheses { HypothesisGpu hyps[]; };
+layout(std430, set = 0, binding = 1) readonly buffer Positions { float positions[]; };
+layout(std430, set = 0, binding = 2) readonly buffer Indices { uint indices[]; };
+layout(std430, set = 0, binding = 3) readonly buffer Meshes { MeshEntryGpu meshes[]; };
+layout(std430, set = 0, binding = 4) readonly buffer Targets { uint target_bits[]; };
+layout(std430, set = 0, binding = 5) writeonly buffer Stats { MaskStatsGpu stats[]; };
+// Per workgroup, its mesh's vertices projected once (a mesh has about half as many vertices as
+// triangles): snapped edge coordinates, or (kOffScreen, outcode) for a vertex outside a plane.
+layout(std430, set = 0, binding = 6) buffer Projected { ivec2 projected[]; };
+layout(push_constant) uniform Push { SilhouettePush pc; };
+
+// Largest raster: kMaxMaskWords words of 32 pixels (12 KiB; engine/silhouette_stats.cpp).
+const uint kMaxMaskWords = 3072u;
+const int kOffScreen = int(0x80000000u);  // never a snapped coordinate (|x| < 2^28)
+shared uint s_mask[kMaxMaskWords];
+// Meshes of up to kSharedVertices vertices (LOD meshes) keep them in shared memory instead.
+const uint kSharedVertices = 2048u;
+shared ivec2 s_projected[kSharedVertices];
+shared uint s_needs_clipping;
+shared uint s_area, s_target, s_inter, s_union, s_sum_x, s_sum_y, s_min_x, s_min_y, s_max_x, s_max_y;
+
+#include "triangle_setup.glsl"
+#include "silhouette_span.glsl"
+
+void fill_silhouette(ivec2 a, ivec2 b, ivec2 c) {
+  EdgeSetup e;
+  if (!setup_edges(i64vec2(a), i64vec2(b), i64vec2(c), pc.sizes.x, pc.sizes.y, e)) return;
+  if (e.small)
+    span32(ivec3(e.row), ivec3(e.step_x), ivec3(e.step_y), e.first, e.columns, e.rows);
+  else
+    span64(e.row, e.step_x, e.step_y, e.first, e.columns, e.rows);
+}
+
+void main() {
+  const uint local = gl_WorkGroupID.x;  // hypothesis within this dispatch
+  const uint hyp = uint(pc.counts.x) + local;
+  const uint lid = gl_LocalInvocationIndex;
+  const uint W = uint(pc.sizes.x), H = uint(pc.sizes.y), words_per_row = uint(pc.sizes.z);
+  const uint words = H * words_per_row;
+  if (lid == 0u) {
+    s_needs_clipping = 0u;
+    s_area = 0u; s_target = 0u; s_inter = 0u; s_union = 0u; s_sum_x = 0u; s_sum_y = 0u;
+    s_min_x = 0xFFFFFFFFu; s_min_y = 0xFFFFFFFFu; s_max_x = 0u; s_max_y = 0u;
+  }
+  for (uint k = lid; k < words; k += gl_WorkGroupSize.x) s_mask[k] = 0u;
+
+  const HypothesisGpu h = hyps[hyp];
+  const MeshEntryGpu mesh = meshes[h.tile.z];
+  const uint base = local * uint(pc.counts.y);
+  const bool in_shared = mesh.vertex_count <= kSharedVertices;
+  for (uint v = lid; v < mesh.vertex_count; v += gl_WorkGroupSize.x) {
+    const uint k = mesh.first_vertex + v;
+    const vec3 p = to_camera(h, vec3(positions[3u * k], positions[3u * k + 1u], positions[3u * k + 2u]));
+    const uint code = outcode(h.intrinsics, pc.params.x, p);
+    const ivec2 q = code == 0u ? snapped_edge_coordinates(h.intrinsics, p) : ivec2(kOffScreen, int(code));
+    if (in_shared) s_projected[v] = q;
+    else projected[base + v] = q;
+  }
+  memoryBarrierBuffer();
+  barrier();
+
+  for (uint tri = lid; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
+    const uint first = mesh.first_index + 3u * tri;
+    const uvec3 corner = uvec3(indices[first], indices[first + 1u], indices[first + 2u]);
+    ivec2 a, b, c;
+    if (in_shared) {
+      a = s_projected[corner.x]; b = s_projected[corner.y]; c = s_projected[corner.z];
+    } else {
+      a = projected[base + corner.x]; b = projected[base + corner.y]; c = projected[base + corner.z];
+    }
+    const uint o0 = a.x == kOffScreen ? uint(a.y) : 0u;
+    const uint o1 = b.x == kOffScreen ? uint(b.y) : 0u;
+    const uint o2 = c.x == kOffScreen ? uint(c.y) : 0u;
+    if ((o0 & o1 & o2) != 0u) continue;  // wholly beyond one plane
+    if ((o0 | o1 | o2) != 0u) {
+      s_needs_clipping = 1u;
+      continue;
+    }
+    fill_silhouette(a, b, c);
+  }
+  barrier();
+
+  // Reduction, a word (32 pixels) per step. sum_x adds each set bit's column: 32 w per bit plus
+  // the bit's index, whose binary digits are counted by the masks of the bits with that digit.
+  const int target_index = h.tile.w;
+  const uint target_base = target_index >= 0 ? uint(target_index) * words : 0u;
+  uint area = 0u, target = 0u, inter = 0u, uni = 0u, sum_x = 0u, sum_y = 0u;
+  uint min_x = 0xFFFFFFFFu, min_y = 0xFFFFFFFFu, max_x = 0u, max_y = 0u;
+  for (uint k = lid; k < words; k += gl_WorkGroupSize.x) {
+    const uint m = s_mask[k];
+    const uint t = target_index >= 0 ? target_bits[target_base + k] : 0u;
+    const uint y = k / words_per_row, x0 = 32u * (k - y * words_per_row);
+    const uint n = uint(bitCount(m));
+    area += n;
+    target += uint(bitCount(t));
+    inter += uint(bitCount(m & t));
+    uni += uint(bitCount(m | t));
+    sum_x += x0 * n + uint(bitCount(m & 0xAAAAAAAAu)) + 2u * uint(bitCount(m & 0xCCCCCCCCu)) +
+             4u * uint(bitCount(m & 0xF0F0F0F0u)) + 8u * uint(bitCount(m & 0xFF00FF00u)) +
+             16u * uint(bitCount(m & 0xFFFF0000u));
+    sum_y += y * n;
+    if (m != 0u) {
+      min_x = min(min_x, x0 + uint(findLSB(m)));
+      max_x = max(max_x, x0 + uint(findMSB(m)));
+      min_y = min(min_y, y);
+      max_y = max(max_y, y);
+    }
+  }
+  atomicAdd(s_area, area); atomicAdd(s_target, target);
+  atomicAdd(s_inter, inter); atomicAdd(s_union, uni);
+  atomicAdd(s_sum_x, sum_x); atomicAdd(s_sum_y, sum_y);
+  atomicMin(s_min_x, min_x); atomicMin(s_min_y, min_y);
+  atomicMax(s_max_x, max_x); atomicMax(s_max_y, max_y);
+  barrier();
+
+  if (lid == 0u) {
+    MaskStatsGpu s;
+    s.area = s_area; s.target_area = s_target; s.intersection = s_inter; s.union_area = s_union;
+    s.sum_x = s_sum_x; s.sum_y = s_sum_y;
+    s.min_x = s_min_x; s.min_y = s_min_y; s.max_x = s_max_x; s.max_y = s_max_y;
+    s.needs_clipping = s_needs_clipping; s.pad1 = 0u;
+    stats[hyp] = s;
+  }
+}

@@ -1,0 +1,52 @@
+// Coverage set-up of one snapped triangle, shared by raster_fill.glsl (per pixel, with depth) and
+// silhouette_stats.comp (row spans into a bit mask), so that both apply exactly the CPU
+// reference's rule (engine/cpu_raster.cpp): pixel (i, j) samples the fixed-point point
+// (256 i + 128, 256 j + 128); exact integer edge functions with the top-left rule; no culling.
+
+struct EdgeSetup {
+  ivec2 first;          // the box's first sample: column, row
+  int columns, rows;    // samples of the box (clamped to the raster)
+  i64vec3 row;          // E_e at the first sample, -1 on edges that are neither top nor left
+  i64vec3 step_x;       // E_e's change per sample along a row
+  i64vec3 step_y;       // and down a column
+  bool small;           // every E_e over the box fits in 32 bits
+  bool swapped;         // b and c were swapped to make the winding positive
+};
+
+// False when the triangle covers no sample of a W x H raster (outside it, or degenerate once
+// snapped). Coordinates: edge coordinates x 256, |x|, |y| < 2^28.
+bool setup_edges(i64vec2 a, i64vec2 b, i64vec2 c, int W, int H, out EdgeSetup s) {
+  const int64_t i0 = max(int64_t(0), (min(a.x, min(b.x, c.x)) - 128 + 255) >> 8);
+  const int64_t i1 = min(int64_t(W - 1), (max(a.x, max(b.x, c.x)) - 128) >> 8);
+  const int64_t j0 = max(int64_t(0), (min(a.y, min(b.y, c.y)) - 128 + 255) >> 8);
+  const int64_t j1 = min(int64_t(H - 1), (max(a.y, max(b.y, c.y)) - 128) >> 8);
+  if (i0 > i1 || j0 > j1) return false;  // most triangles of a full mesh: no sample at all
+  int64_t area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+  if (area2 == 0) return false;
+  s.swapped = area2 < 0;  // no culling: both windings drawn
+  if (s.swapped) {
+    const i64vec2 t = b; b = c; c = t;
+  }
+  const i64vec2 p0 = i64vec2(i0, j0) * 256 + 128;
+  // E_e(p) = (end - start) x (p - start) for edges b->c, c->a, a->b; E >= 0 with the bias
+  // applies the top-left rule (top: dy == 0, dx > 0; left: dy < 0).
+  const i64vec3 dx = i64vec3(c.x - b.x, a.x - c.x, b.x - a.x);
+  const i64vec3 dy = i64vec3(c.y - b.y, a.y - c.y, b.y - a.y);
+  const i64vec2 start[3] = i64vec2[3](b, c, a);
+  for (int e = 0; e < 3; ++e)
+    s.row[e] = dx[e] * (p0.y - start[e].y) - dy[e] * (p0.x - start[e].x) -
+               ((dy[e] < 0 || (dy[e] == 0 && dx[e] > 0)) ? 0 : 1);
+  s.step_x = -dy * 256;
+  s.step_y = dx * 256;
+  s.first = ivec2(i0, j0);
+  s.columns = int(i1 - i0) + 1;
+  s.rows = int(j1 - j0) + 1;
+  // E is linear, so over the box its extremes sit at the corners: when
+  // |E(first sample)| + |step_x| (columns - 1) + |step_y| (rows - 1) < 2^31 for all three edges,
+  // every value a loop meets fits in 32 bits. That holds for nearly every triangle of a mesh
+  // (any of a few pixels), and 32-bit integer vectors are what llvmpipe's SIMD code does well.
+  const i64vec3 bound = abs(s.row) + abs(s.step_x) * int64_t(s.columns - 1) + abs(s.step_y) * int64_t(s.rows - 1);
+  const int64_t kLimit = int64_t(1) << 31;
+  s.small = bound.x < kLimit && bound.y < kLimit && bound.z < kLimit;
+  return true;
+}

@@ -1,0 +1,213 @@
+// The fused silhouette pass equals the general path (BatchRenderer + MaskReducer, itself tested
+// against the CPU reference) exactly, statistic for statistic, on every kind of batch, and
+// hands back the hypotheses it cannot score (triangles to clip) instead of guessing.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "engine/mask_reducer.h"
+#include "engine/mesh_lod.h"
+#include "engine/silhouette_stats.h"
+#include "engine/target_masks.h"
+#include "engine/views.h"
+#include "tests/vk_test_env.h"
+
+namespace posefree {
+namespace {
+
+class SilhouetteStatsTest : public testing::VulkanTest {
+ protected:
+  // Random discs as uploaded targets, one of them empty.
+  static std::vector<uint8_t> random_targets(int count, int width, int height, uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(0, 1);
+    std::vector<uint8_t> all(size_t(count) * width * height, 0);
+    for (int t = 0; t < count; ++t) {
+      if (t == 1) continue;
+      const double cx = u(rng) * width, cy = u(rng) * height, r = (0.1 + 0.3 * u(rng)) * width;
+      for (int y = 0; y < height; ++y)
+        for (int x = 0; x < width; ++x)
+          if ((x - cx) * (x - cx) + (y - cy) * (y - cy) < r * r)
+            all[(size_t(t) * height + y) * width + x] = uint8_t(1 + t);
+    }
+    return all;
+  }
+
+  // The general path's statistics of `hyps` against `targets`.
+  std::vector<MaskStats> general(std::span<const Mesh> meshes, const std::vector<Hypothesis>& hyps,
+                                 const TargetMasks& targets) {
+    GpuMeshTable table(ctx(), meshes);
+    BatchRenderer renderer(ctx(), {.width = targets.width(), .height = targets.height(),
+                                   .max_batch = int(hyps.size())});
+    MaskReducer reducer(ctx(), renderer, &targets);
+    ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+      renderer.record(cmd, table, hyps);
+      reducer.record(cmd);
+    });
+    return reducer.results();
+  }
+
+  std::vector<std::optional<MaskStats>> fused(std::span<const Mesh> meshes,
+                                              const std::vector<Hypothesis>& hyps,
+                                              const TargetMasks& targets) {
+    GpuMeshTable table(ctx(), meshes);
+    SilhouetteStats pass(ctx(), targets, int(hyps.size()));
+    ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) { pass.record(cmd, table, hyps); });
+    return pass.results();
+  }
+
+  // Every hypothesis: the fused pass scored it and agrees with the general path exactly.
+  void expect_equal(std::span<const Mesh> meshes, const std::vector<Hypothesis>& hyps,
+                    const TargetMasks& targets, size_t min_drawn = 0) {
+    const auto want = general(meshes, hyps, targets);
+    const auto got = fused(meshes, hyps, targets);
+    ASSERT_EQ(got.size(), want.size());
+    size_t drawn = 0;
+    for (size_t i = 0; i < hyps.size(); ++i) {
+      SCOPED_TRACE("hypothesis " + std::to_string(i));
+      ASSERT_TRUE(got[i].has_value());
+      const MaskStats& g = *got[i];
+      EXPECT_EQ(g.area, want[i].area);
+      EXPECT_EQ(g.target_area, want[i].target_area);
+      EXPECT_EQ(g.intersection, want[i].intersection);
+      EXPECT_EQ(g.union_area, want[i].union_area);
+      EXPECT_EQ(g.bbox, want[i].bbox);
+      EXPECT_EQ(g.centroid, want[i].centroid);
+      drawn += g.area > 0;
+    }
+    // Enough of the batch was in view for this to have compared masks (by default, most of it).
+    EXPECT_GE(drawn, min_drawn ? min_drawn : hyps.size() / 2 + 1);
+  }
+
+  void check_views(const Mesh& mesh, int n, int width, int height, uint32_t seed) {
+    const int target_count = 4;
+    TargetMasks targets(ctx(), width, height, target_count);
+    targets.upload(0, random_targets(target_count, width, height, seed));
+    auto hyps = random_views(mesh, n, width, height, 0.8, seed);
+    for (int i = 0; i < n; ++i) hyps[i].target = i % (target_count + 1) - 1;  // -1: none
+    expect_equal(std::span(&mesh, 1), hyps, targets);
+  }
+};
+
+TEST_F(SilhouetteStatsTest, FullMeshEqualsTheGeneralPath) { check_views(testing::ape(), 64, 128, 96, 1); }
+
+// Widths that are not a multiple of 32 leave a partial last word in every row.
+TEST_F(SilhouetteStatsTest, PartialWordsEqualTheGeneralPath) {
+  check_views(testing::ape(), 16, 100, 75, 2);
+  check_views(testing::ape(), 8, 33, 31, 3);
+}
+
+TEST_F(SilhouetteStatsTest, LargestRasterAndLodMeshEqualTheGeneralPath) {
+  check_views(testing::ape(), 8, 256, 256, 4);
+  check_views(simplify_mesh(testing::ape(), 1024), 128, 128, 96, 5);  // its vertices fit shared memory
+}
+
+// Several meshes in one batch, in no order: each hypothesis draws its own.
+TEST_F(SilhouetteStatsTest, MixedMeshesEqualTheGeneralPath) {
+  const std::vector<Mesh> meshes{testing::ape(), load_mesh(testing::lmo_model(5)),
+                                 simplify_mesh(testing::ape(), 512), testing::camera_facing_square()};
+  std::vector<Hypothesis> hyps;
+  std::mt19937 rng(6);
+  for (int i = 0; i < 48; ++i) {
+    const int m = int(rng() % meshes.size());
+    Hypothesis h = random_views(meshes[m], 1, 128, 96, 0.8, 100 + i)[0];
+    h.mesh = m;
+    h.target = i % 3 - 1;
+    hyps.push_back(h);
+  }
+  TargetMasks targets(ctx(), 128, 96, 2);
+  targets.upload(0, random_targets(2, 128, 96, 7));
+  expect_equal(meshes, hyps, targets);
+}
+
+// Triangles far larger than the raster, cut by its edges, take the 64-bit row spans.
+TEST_F(SilhouetteStatsTest, HugeTrianglesEqualTheGeneralPath) {
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<float> coordinate(-300.0f, 360.0f);
+  std::vector<Mesh> singles;
+  std::vector<Hypothesis> hyps;
+  for (int i = 0; i < 40; ++i) {
+    Mesh t;
+    t.name = "triangle " + std::to_string(i);
+    for (int k = 0; k < 3; ++k) t.positions.push_back({coordinate(rng), coordinate(rng), 0.0f});
+    t.normals.assign(3, {0, 0, -1});
+    t.colors.assign(3, {1, 1, 1});
+    t.indices = {0, 1, 2};
+    singles.push_back(t);
+    Hypothesis h;
+    h.pose.t = {0, 0, 1000};
+    h.K = {1000, 1000, -0.5, -0.5};  // X and Y in mm are edge coordinates in px at Z = 1000 mm
+    h.mesh = i;
+    h.target = 0;
+    hyps.push_back(h);
+  }
+  TargetMasks targets(ctx(), 64, 64, 1);
+  targets.upload(0, random_targets(1, 64, 64, 9));
+  expect_equal(singles, hyps, targets, 10);  // 16 of the 40 cover part of the raster
+}
+
+// Targets rendered from poses into their slots are packed on the device: a hypothesis at its
+// target's pose overlaps it exactly.
+TEST_F(SilhouetteStatsTest, StoredTargetsArePackedForThePass) {
+  const int w = 96, h = 72;
+  auto poses = random_views(testing::ape(), 3, w, h, 0.8, 10);
+  GpuMeshTable table(ctx(), testing::ape());
+  BatchRenderer renderer(ctx(), {.width = w, .height = h, .max_batch = 3});
+  TargetMasks targets(ctx(), w, h, 4);
+  ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    renderer.record(cmd, table, poses);
+    targets.record_store(cmd, renderer, 1);
+  });
+  for (int i = 0; i < 3; ++i) poses[i].target = i + 1;
+  const auto got = fused(std::span(&testing::ape(), 1), poses, targets);
+  for (const auto& s : got) {
+    ASSERT_TRUE(s.has_value());
+    EXPECT_GT(s->area, 100u);
+    EXPECT_EQ(s->intersection, s->area);
+    EXPECT_EQ(s->union_area, s->area);
+  }
+}
+
+// A hypothesis with a triangle across the near plane is handed back (nullopt) for the general
+// path; the rest of its batch is scored as usual, and wholly hidden ones score an empty mask.
+TEST_F(SilhouetteStatsTest, TrianglesToClipAreHandedBack) {
+  auto hyps = random_views(testing::ape(), 4, 128, 96, 0.8, 11);
+  hyps[1].pose.t = {0, 0, 20};    // the ape (about 100 mm) straddles the 10 mm near plane
+  hyps[2].pose.t.z = -hyps[2].pose.t.z;  // wholly behind the camera: nothing to clip, nothing drawn
+  for (auto& h : hyps) h.target = -1;
+  TargetMasks targets(ctx(), 128, 96, 1);
+  const auto got = fused(std::span(&testing::ape(), 1), hyps, targets);
+  const auto want = general(std::span(&testing::ape(), 1), hyps, targets);
+  EXPECT_FALSE(got[1].has_value());
+  ASSERT_TRUE(got[0] && got[2] && got[3]);
+  EXPECT_EQ(got[2]->area, 0u);
+  EXPECT_FALSE(got[2]->centroid.has_value());
+  EXPECT_EQ(got[0]->area, want[0].area);
+  EXPECT_EQ(got[3]->area, want[3].area);
+}
+
+TEST_F(SilhouetteStatsTest, BadInputGetsAClearError) {
+  EXPECT_FALSE(SilhouetteStats::supports(1024, 1024));
+  EXPECT_TRUE(SilhouetteStats::supports(160, 120));
+  TargetMasks big(ctx(), 1024, 1024, 1);
+  EXPECT_THROW(SilhouetteStats(ctx(), big, 4), std::invalid_argument);
+  TargetMasks targets(ctx(), 64, 64, 2);
+  EXPECT_THROW(SilhouetteStats(ctx(), targets, 0), std::invalid_argument);
+  SilhouetteStats pass(ctx(), targets, 2);
+  GpuMeshTable table(ctx(), testing::ape());
+  auto hyps = random_views(testing::ape(), 1, 64, 64, 0.8, 12);
+  hyps[0].target = 2;  // only 0 and 1 exist
+  EXPECT_THROW(ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) { pass.record(cmd, table, hyps); }),
+               std::invalid_argument);
+  hyps[0].target = 0;
+  hyps[0].mesh = 1;  // a table of one mesh
+  EXPECT_THROW(ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) { pass.record(cmd, table, hyps); }),
+               std::invalid_argument);
+  hyps[0].mesh = 0;
+  const std::vector<Hypothesis> three(3, hyps[0]);
+  EXPECT_THROW(ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) { pass.record(cmd, table, three); }),
+               std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace posefree
