@@ -16,6 +16,8 @@ using A = vk::AccessFlagBits2;
 using DT = vk::DescriptorType;
 
 constexpr int kMaxMaskWords = 3072;  // silhouette_stats.comp's shared bit mask
+// and all of its shared memory: the mask, 2,048 projected vertices and the reduction's sums.
+constexpr uint32_t kSharedBytes = kMaxMaskWords * 4 + 2048 * 8 + 11 * 4;
 // Projected vertices of the workgroups of one dispatch; larger batches take several dispatches.
 constexpr vk::DeviceSize kProjectedBudget = 64ull << 20;
 
@@ -27,6 +29,10 @@ bool SilhouetteStats::supports(int width, int height) {
          double(width) * height * std::max(width, height) < 4294967296.0;
 }
 
+bool SilhouetteStats::supports(const vulkan::Context& ctx, int width, int height) {
+  return supports(width, height) && ctx.limits().maxComputeSharedMemorySize >= kSharedBytes;
+}
+
 SilhouetteStats::SilhouetteStats(vulkan::Context& ctx, const TargetMasks& targets, int max_batch,
                                  float near_mm)
     : ctx_(ctx), targets_(targets), max_batch_(max_batch), near_mm_(near_mm) {
@@ -34,6 +40,10 @@ SilhouetteStats::SilhouetteStats(vulkan::Context& ctx, const TargetMasks& target
     throw std::invalid_argument("silhouette statistics: a " + std::to_string(targets.width()) + "x" +
                                 std::to_string(targets.height()) + " raster exceeds the pass's " +
                                 std::to_string(kMaxMaskWords * 32) + "-pixel bit mask");
+  if (ctx.limits().maxComputeSharedMemorySize < kSharedBytes)
+    throw vulkan::VulkanError("silhouette statistics: the pass needs " + std::to_string(kSharedBytes) +
+                              " bytes of shared memory but the device offers " +
+                              std::to_string(ctx.limits().maxComputeSharedMemorySize));
   const uint32_t max_groups = ctx.limits().maxComputeWorkGroupCount[0];
   if (max_batch <= 0 || uint32_t(max_batch) > max_groups)
     throw std::invalid_argument("silhouette statistics: max_batch " + std::to_string(max_batch) +

@@ -25,9 +25,13 @@ class SilhouetteStats {
   // Whether a width x height raster fits the pass's shared bit mask (up to 3072 words of 32
   // pixels: 256x256, 384x256, ...).
   static bool supports(int width, int height);
+  // And whether this device has the pass's 28 KiB of shared memory (every desktop GPU and lavapipe
+  // do; the Vulkan minimum is 16 KiB).
+  static bool supports(const vulkan::Context& ctx, int width, int height);
 
   // Scores against `targets` (its size is the raster's), at most max_batch hypotheses per record.
-  // Throws std::invalid_argument when the size is not supported or max_batch is out of range.
+  // Throws std::invalid_argument when the size is not supported or max_batch is out of range,
+  // vulkan::VulkanError when the device lacks the shared memory.
   SilhouetteStats(vulkan::Context& ctx, const TargetMasks& targets, int max_batch,
                   float near_mm = kDefaultNearMm);
 

@@ -63,7 +63,7 @@ MaskScorer::MaskScorer(vulkan::Context& ctx, const GpuMeshTable& meshes, std::ve
       frames_(size_t(std::max(capacity, 0))) {
   if (capacity <= 0)
     throw std::invalid_argument("mask scorer: capacity must be positive, not " + std::to_string(capacity));
-  if (config.fused && SilhouetteStats::supports(config.width, config.height))
+  if (config.fused && SilhouetteStats::supports(ctx, config.width, config.height))
     silhouettes_ = std::make_unique<SilhouetteStats>(ctx, targets_, renderer_.options().max_batch,
                                                      renderer_.options().near_mm);
   if (bounds_.size() != meshes.size())

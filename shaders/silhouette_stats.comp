@@ -8,9 +8,9 @@
 // a loop iteration).
 //
 // Coverage is exactly raster_fill.glsl's (triangle_setup.glsl, the CPU reference's rule: snapped
-// vertices, exact integer edge functions, top-left fill rule). A triangle that crosses the near plane or the
-// guard band is not clipped here: the hypothesis is flagged (needs_clipping) and the caller
-// scores it with the general rasteriser. Keeping the clipper out keeps the SIMD lanes on one
+// vertices, exact integer edge functions, top-left fill rule). A triangle that crosses the near
+// plane or the guard band is not clipped here: the hypothesis is flagged (needs_clipping) and the
+// caller scores it with the general rasteriser. Keeping the clipper out keeps the SIMD lanes on one
 // code path (docs/engine.md).
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
@@ -30,7 +30,8 @@ layout(std430, set = 0, binding = 5) writeonly buffer Stats { MaskStatsGpu stats
 layout(std430, set = 0, binding = 6) buffer Projected { ivec2 projected[]; };
 layout(push_constant) uniform Push { SilhouettePush pc; };
 
-// Largest raster: kMaxMaskWords words of 32 pixels (12 KiB; engine/silhouette_stats.cpp).
+// Shared memory: 28 KiB in all (engine/silhouette_stats.cpp checks the device holds it).
+// Largest raster: kMaxMaskWords words of 32 pixels (12 KiB).
 const uint kMaxMaskWords = 3072u;
 const int kOffScreen = int(0x80000000u);  // never a snapped coordinate (|x| < 2^28)
 shared uint s_mask[kMaxMaskWords];
@@ -56,8 +57,8 @@ void main() {
   const uint local = gl_WorkGroupID.x;  // hypothesis within this dispatch
   const uint hyp = uint(pc.counts.x) + local;
   const uint lid = gl_LocalInvocationIndex;
-  const uint W = uint(pc.sizes.x), H = uint(pc.sizes.y), words_per_row = uint(pc.sizes.z);
-  const uint words = H * words_per_row;
+  const uint words_per_row = uint(pc.sizes.z);
+  const uint words = uint(pc.sizes.y) * words_per_row;
   if (lid == 0u) {
     s_needs_clipping = 0u;
     s_area = 0u; s_target = 0u; s_inter = 0u; s_union = 0u; s_sum_x = 0u; s_sum_y = 0u;

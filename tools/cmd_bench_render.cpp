@@ -455,8 +455,9 @@ void bench_rows(vulkan::Context& ctx, const BenchRenderConfig& cfg, const GpuMes
   }
   if (wants(cfg, "silhouette"))
     for (int batch : cfg.batches) {
-      if (!SilhouetteStats::supports(w.width, w.height)) {
-        fmt::print("  {:<12} {:<12} {:<4} {:>4}x{:<4}: skipped: larger than the fused pass's bit mask\n",
+      if (!SilhouetteStats::supports(ctx, w.width, w.height)) {
+        fmt::print("  {:<12} {:<12} {:<4} {:>4}x{:<4}: skipped: larger than the fused pass's bit mask, "
+                   "or the device lacks its shared memory\n",
                    "silhouette", set.object, set.kind, w.width, w.height);
         break;
       }
