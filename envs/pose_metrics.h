@@ -1,5 +1,5 @@
-// Pose errors as the BOP toolkit defines them (REFERENCE.md section 3), over model points in mm,
-// and the per-axis errors of PFRL's supplementary table.
+// Pose errors as the BOP toolkit defines them (its pose_error.py; README, "posefree eval"), over
+// model points in mm, and the per-axis errors of PFRL's supplementary table.
 #pragma once
 
 #include <memory>

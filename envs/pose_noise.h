@@ -1,4 +1,4 @@
-// Initial poses for training: the ground truth plus the paper's noise (REFERENCE.md section 1):
+// Initial poses for training: the ground truth plus the paper's noise (docs/environment.md):
 // a rotation about the object's origin with Gaussian angles about the camera's x, y and z axes
 // (sd 15 degrees, redrawn while any exceeds 45 degrees) and a Gaussian translation offset with
 // sd (20, 20, 50) mm in camera x, y, z.

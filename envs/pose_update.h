@@ -1,4 +1,4 @@
-// DeepIM's disentangled relative pose update (REFERENCE.md section 2) and the PFRL actions that
+// DeepIM's disentangled relative pose update (docs/environment.md) and the PFRL actions that
 // produce it: 13 discrete rotation and 13 discrete translation operations, or a continuous
 // quaternion and translation.
 //

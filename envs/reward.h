@@ -1,4 +1,4 @@
-// PFRL's reward from masks alone (REFERENCE.md section 1):
+// PFRL's reward from masks alone (docs/environment.md):
 //   r = r_I + sigma_C r_C + sigma_G r_G
 //   r_I = f(IoU_{k+1}) - f(IoU_k)                     IoU shaping, before -> after the step
 //   r_C = min(||c_r - c_g||^(-1/2), 1)                 centring, rendered vs target centroid

@@ -1,4 +1,4 @@
-// DeepIM's zoom-in window (REFERENCE.md section 2): the crop of the image that the state is
+// DeepIM's zoom-in window (docs/environment.md): the crop of the image that the state is
 // resampled from, centred on the projection of the current translation and large enough to hold
 // both the observed (target) box and the rendered mask's box.
 #pragma once

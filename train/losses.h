@@ -1,4 +1,4 @@
-// PPO's loss terms (Schulman et al. 2017) as PFRL weights them (REFERENCE.md section 1), and the
+// PPO's loss terms (Schulman et al. 2017) as PFRL weights them (docs/training.md), and the
 // value loss of the off-policy V-trace updates. LibTorch: include only from train/*.cpp.
 #pragma once
 

@@ -13,7 +13,7 @@ nn::Sequential conv(nn::Sequential seq, int in, int out, int kernel, int stride)
   return seq;
 }
 
-// FlowNet-S's first ten convolutions, as DeepIM uses them (REFERENCE.md section 1).
+// FlowNet-S's first ten convolutions, as DeepIM uses them (docs/training.md).
 nn::Sequential flownet_backbone() {
   nn::Sequential s;
   const int layers[10][4] = {{8, 64, 7, 2},     {64, 128, 5, 2},   {128, 256, 5, 2}, {256, 256, 3, 1},

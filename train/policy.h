@@ -1,4 +1,4 @@
-// The policy and value network of PFRL (REFERENCE.md section 1) and its action distributions.
+// The policy and value network of PFRL (docs/training.md) and its action distributions.
 // LibTorch: include only from train/*.cpp.
 //
 //   state [N][H][W][8] uint8 ─► backbone (convolutions) ─► flatten ─┬─► rotation branch (2 FC)
