@@ -283,7 +283,8 @@ int BatchRenderer::hypotheses_per_pass(const GpuMeshTable& meshes) {
 
 void BatchRenderer::record_compute(const vk::raii::CommandBuffer& cmd, const GpuMeshTable& meshes) {
   const int per_pass = hypotheses_per_pass(meshes);
-  // One set of dispatches whatever the mix: over the largest mesh of the batch.
+  // One set of dispatches whatever the mix: a workgroup per hypothesis, each looping over its own
+  // mesh; the scratch strides are the largest mesh's.
   const uint32_t vertices = batch_vertices_;
   const uint32_t triangles = batch_triangles_;
   vulkan::memory_barrier(cmd, S::eAllTransfer, A::eTransferWrite, S::eComputeShader,

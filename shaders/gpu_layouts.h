@@ -67,10 +67,10 @@ POSEFREE_STRUCT MaskStatsGpu {
 // raster_pipeline.vert/.frag).
 POSEFREE_STRUCT RasterPush {
   ivec4 sizes;   // raster width, raster height, atlas width, atlas height (pipeline only)
-  ivec4 counts;  // triangles, hypotheses in this pass, first hypothesis of the pass, vertices;
-                 // the counts are the largest among the meshes the batch draws (each invocation
-                 // checks its own mesh's), the vertex count also the per-hypothesis stride of the
-                 // projected vertices
+  ivec4 counts;  // triangles, hypotheses in this pass, first hypothesis of the pass, vertices:
+                 // the largest among the meshes the batch draws (each workgroup loops over its
+                 // own mesh's); the vertex count is the per-hypothesis stride of the projected
+                 // vertices
   vec4 params;   // near plane (mm), unused x3
 };
 

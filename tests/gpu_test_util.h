@@ -2,6 +2,7 @@
 // reference, and make pose sets.
 #pragma once
 
+#include <random>
 #include <vector>
 
 #include "engine/batch_renderer.h"
@@ -66,6 +67,24 @@ inline MaskAgreement compare_masks(std::span<const uint8_t> a, std::span<const u
     m.union_pixels += x || y;
   }
   return m;
+}
+
+// Random discs as uploaded targets (as masks from files or a segmenter would be); the second of
+// several is empty.
+inline std::vector<std::vector<uint8_t>> random_targets(int count, int width, int height, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::vector<std::vector<uint8_t>> out;
+  for (int t = 0; t < count; ++t) {
+    std::vector<uint8_t> m(size_t(width) * height, 0);
+    std::uniform_real_distribution<double> u(0, 1);
+    const double cx = u(rng) * width, cy = u(rng) * height, r = (0.1 + 0.3 * u(rng)) * width;
+    for (int y = 0; y < height; ++y)
+      for (int x = 0; x < width; ++x)
+        if ((x - cx) * (x - cx) + (y - cy) * (y - cy) < r * r) m[size_t(y) * width + x] = 1 + t % 200;
+    out.push_back(std::move(m));
+  }
+  if (count > 1) std::fill(out[1].begin(), out[1].end(), 0);  // an empty target mask
+  return out;
 }
 
 }  // namespace posefree::testing

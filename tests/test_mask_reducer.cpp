@@ -56,26 +56,9 @@ class MaskReducerTest : public testing::VulkanTest {
   void check_uploaded(int n, int width, int height, uint32_t seed);
 };
 
-// Random blobs as uploaded targets (as masks from files or a segmenter would be).
-std::vector<std::vector<uint8_t>> random_targets(int count, int width, int height, uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::vector<std::vector<uint8_t>> out;
-  for (int t = 0; t < count; ++t) {
-    std::vector<uint8_t> m(size_t(width) * height, 0);
-    std::uniform_real_distribution<double> u(0, 1);
-    const double cx = u(rng) * width, cy = u(rng) * height, r = (0.1 + 0.3 * u(rng)) * width;
-    for (int y = 0; y < height; ++y)
-      for (int x = 0; x < width; ++x)
-        if ((x - cx) * (x - cx) + (y - cy) * (y - cy) < r * r) m[size_t(y) * width + x] = 1 + t % 200;
-    out.push_back(std::move(m));
-  }
-  if (count > 1) std::fill(out[1].begin(), out[1].end(), 0);  // an empty target mask
-  return out;
-}
-
 void MaskReducerTest::check_uploaded(int n, int width, int height, uint32_t seed) {
   const int target_count = 5;
-  const auto host = random_targets(target_count, width, height, seed);
+  const auto host = testing::random_targets(target_count, width, height, seed);
   TargetMasks targets(ctx(), width, height, target_count);
   std::vector<uint8_t> all;
   for (const auto& m : host) all.insert(all.end(), m.begin(), m.end());
@@ -133,7 +116,7 @@ TEST_F(MaskReducerTest, EmptyMaskHasNoCentroidAndZeroIou) {
   hyps[0].pose.t.z = -500;  // behind the camera
   hyps[1].pose.t.x = 1e5;   // off-screen
   for (auto& h : hyps) h.target = 0;
-  const auto host = random_targets(1, 64, 64, 8);
+  const auto host = testing::random_targets(1, 64, 64, 8);
   TargetMasks targets(ctx(), 64, 64, 1);
   targets.upload(0, host[0]);
   GpuMeshTable mesh(ctx(), ape());

@@ -10,6 +10,7 @@
 #include "engine/silhouette_stats.h"
 #include "engine/target_masks.h"
 #include "engine/views.h"
+#include "tests/gpu_test_util.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
@@ -17,19 +18,10 @@ namespace {
 
 class SilhouetteStatsTest : public testing::VulkanTest {
  protected:
-  // Random discs as uploaded targets, one of them empty.
+  // testing::random_targets as one upload.
   static std::vector<uint8_t> random_targets(int count, int width, int height, uint32_t seed) {
-    std::mt19937 rng(seed);
-    std::uniform_real_distribution<double> u(0, 1);
-    std::vector<uint8_t> all(size_t(count) * width * height, 0);
-    for (int t = 0; t < count; ++t) {
-      if (t == 1) continue;
-      const double cx = u(rng) * width, cy = u(rng) * height, r = (0.1 + 0.3 * u(rng)) * width;
-      for (int y = 0; y < height; ++y)
-        for (int x = 0; x < width; ++x)
-          if ((x - cx) * (x - cx) + (y - cy) * (y - cy) < r * r)
-            all[(size_t(t) * height + y) * width + x] = uint8_t(1 + t);
-    }
+    std::vector<uint8_t> all;
+    for (const auto& m : testing::random_targets(count, width, height, seed)) all.insert(all.end(), m.begin(), m.end());
     return all;
   }
 
