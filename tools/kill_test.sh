@@ -17,18 +17,20 @@ iterations=6
 "$bin" synth --out "$work/data" --images 16 --width 320 --height 240 --seed 2 >"$work/synth.log" 2>&1 ||
   { cat "$work/synth.log"; fail "synth"; }
 tiny="$(dirname "$0")/../assets/tiny_train.toml"  # a checkpoint every iteration
-train() { "$bin" train --config "$tiny" --dataset "$work/data" --iterations "$iterations" "$@"; }
+# An array, not a shell function: a function run with & is a subshell, and kill -9 of the
+# subshell's PID would leave the posefree process it started running beside the resume.
+train=("$bin" train --config "$tiny" --dataset "$work/data" --iterations "$iterations")
 
 # How long an uninterrupted run takes: the random kills fall within it.
 start=$(date +%s.%N)
-train --out "$work/reference" >"$work/reference.log" 2>&1 || { cat "$work/reference.log"; fail "reference run"; }
+"${train[@]}" --out "$work/reference" >"$work/reference.log" 2>&1 || { cat "$work/reference.log"; fail "reference run"; }
 duration=$(python3 -c "import sys; print(float(sys.argv[2]) - float(sys.argv[1]))" "$start" "$(date +%s.%N)")
 echo "kill_test: an uninterrupted run takes ${duration%.*} s; $trials trials"
 
 for trial in $(seq 1 "$trials"); do
   run="$work/run_$trial"
   mkdir -p "$run"
-  train --out "$run" >"$run/first.log" 2>&1 &
+  "${train[@]}" --out "$run" >"$run/first.log" 2>&1 &
   pid=$!
   if (( trial % 2 )); then
     how="at a random moment"
@@ -43,8 +45,9 @@ for trial in $(seq 1 "$trials"); do
   fi
   kill -9 "$pid" 2>/dev/null || true
   wait "$pid" 2>/dev/null || true
+  kill -0 "$pid" 2>/dev/null && fail "trial $trial: the killed run $pid is still running"
   resumes=0
-  until train --out "$run" --resume >"$run/resume.log" 2>&1; do
+  until "${train[@]}" --out "$run" --resume >"$run/resume.log" 2>&1; do
     resumes=$((resumes + 1))
     (( resumes < 3 )) || { cat "$run/resume.log"; fail "trial $trial: --resume failed 3 times"; }
   done
