@@ -103,8 +103,9 @@ TEST(TrainConfig, ShippedConfigurationsParse) {
   for (const char* name : {"ape_box", "ape_mask", "lmo_box"}) {
     const TrainConfig p = load_train_config(assets / "policies" / (std::string(name) + ".toml"));
     EXPECT_EQ(p.imitation.iterations, p.run.iterations) << name;
-    // ape_mask imitates the joint teacher (docs/training.md, "How far the teacher itself goes").
-    EXPECT_EQ(p.imitation.teacher, std::string(name) == "ape_mask" ? ActionScores::kJoint : ActionScores::kSingle)
+    // The ape policies imitate the joint teacher (docs/training.md, "How far the teacher itself
+    // goes"); lmo_box, trained before, the single-op one.
+    EXPECT_EQ(p.imitation.teacher, std::string(name) == "lmo_box" ? ActionScores::kSingle : ActionScores::kJoint)
         << name;
     EXPECT_EQ(p.run.objects.empty(), std::string(name) == "lmo_box") << name;
   }
