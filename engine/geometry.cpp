@@ -1,5 +1,6 @@
 #include "engine/geometry.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace posefree {
@@ -26,17 +27,21 @@ glm::dmat3 nearest_rotation(const glm::dmat3& R) {
   return X;
 }
 
-bool is_valid_pose(const Pose& pose, double tol) {
-  for (int c = 0; c < 3; ++c) {
-    if (!std::isfinite(pose.t[c])) return false;
-    for (int r = 0; r < 3; ++r)
-      if (!std::isfinite(pose.R[c][r])) return false;
-  }
-  const glm::dmat3 should_be_identity = glm::transpose(pose.R) * pose.R;
+double rotation_deviation(const glm::dmat3& R) {
+  const glm::dmat3 should_be_identity = glm::transpose(R) * R;
+  double deviation = std::abs(glm::determinant(R) - 1.0);
   for (int c = 0; c < 3; ++c)
-    for (int r = 0; r < 3; ++r)
-      if (std::abs(should_be_identity[c][r] - (r == c ? 1.0 : 0.0)) > tol) return false;
-  return std::abs(glm::determinant(pose.R) - 1.0) <= tol;
+    for (int r = 0; r < 3; ++r) {
+      if (!std::isfinite(R[c][r])) return std::nan("");
+      deviation = std::max(deviation, std::abs(should_be_identity[c][r] - (r == c ? 1.0 : 0.0)));
+    }
+  return deviation;
+}
+
+bool is_valid_pose(const Pose& pose, double tol) {
+  for (int c = 0; c < 3; ++c)
+    if (!std::isfinite(pose.t[c])) return false;
+  return rotation_deviation(pose.R) <= tol;  // false for NaN
 }
 
 Intrinsics intrinsics_from_K(const std::array<double, 9>& K) {

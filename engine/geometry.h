@@ -32,6 +32,10 @@ std::array<double, 9> rotation_to_bop(const glm::dmat3& R);
 // scaled, sheared, reflected or garbled matrix. Values are used as given, as the BOP toolkit does.
 inline constexpr double kRotationTolerance = 0.05;
 
+// How far R is from a rotation: the largest entry of |R^T R - I| and |det R - 1| (NaN when an
+// entry is not finite).
+double rotation_deviation(const glm::dmat3& R);
+
 // True when every entry is finite and R is a rotation (orthonormal, det +1) within `tol`.
 bool is_valid_pose(const Pose& pose, double tol = kRotationTolerance);
 

@@ -16,6 +16,8 @@
 #include <system_error>
 #include <type_traits>
 
+#include <spdlog/spdlog.h>
+
 namespace posefree {
 namespace {
 
@@ -113,9 +115,10 @@ std::array<double, N> parse_numbers(std::string_view field, const std::string& c
   return numbers;
 }
 
-// Why read_bop_results rejects `r`, or "" when it is usable. Reading and writing share this
-// check, so whatever write_bop_results writes reads back.
-std::string why_unusable(const BopResult& r) {
+// Why `r` is unusable with its rotation `tolerance`, or "" when it is usable. Reading (at the
+// dataset's tolerance) and writing (at the results' tighter one) share this check, so whatever
+// write_bop_results writes reads back unchanged.
+std::string why_unusable(const BopResult& r, double tolerance) {
   const std::pair<const char*, int> ids[] = {{"scene_id", r.scene_id}, {"im_id", r.im_id}, {"obj_id", r.obj_id}};
   for (const auto& [column, id] : ids)
     if (id < 0) return std::string(column) + " is negative (" + std::to_string(id) + ")";
@@ -128,9 +131,9 @@ std::string why_unusable(const BopResult& r) {
   for (int i = 0; i < 3; ++i)
     if (!std::isfinite(r.pose.t[i]))
       return "t[" + std::to_string(i) + "] is not finite (" + format_number(r.pose.t[i]) + ")";
-  if (!is_valid_pose(r.pose, kBopRotationTolerance))
-    return "R is not a rotation within " + format_number(kBopRotationTolerance) + " (det " +
-           format_number(glm::determinant(r.pose.R)) + ")";
+  if (!is_valid_pose(r.pose, tolerance))
+    return "R is not a rotation within " + format_number(tolerance) + " (largest entry of |R^T R - I| and |det R - 1|: " +
+           format_number(rotation_deviation(r.pose.R)) + ")";
   return {};
 }
 
@@ -153,7 +156,7 @@ BopResult parse_result(std::string_view line, const Where& where) {
   r.pose = pose_from_bop(parse_numbers<9>(fields[4], "R", where), parse_numbers<3>(fields[5], "t", where));
   r.time_s = parse_number<double>(fields[6], "time", where);
   r.line = where.line;
-  if (const std::string why = why_unusable(r); !why.empty()) where.fail(why);
+  if (const std::string why = why_unusable(r, kRotationTolerance); !why.empty()) where.fail(why);
   return r;
 }
 
@@ -167,7 +170,25 @@ std::string format_result(const BopResult& r) {
   return s + ',' + format_number(r.time_s);
 }
 
-// Writes `data` to `tmp`; on failure removes it again so no partial file is left behind.
+// Rotations off by more than a writer's rounding (kBopRotationTolerance) but within the dataset
+// tolerance, as BOP's own ground truth is, become their nearest rotation, with one warning for
+// the file; rotations within rounding are used as given, so valid files read as they always did.
+void project_loose_rotations(std::vector<BopResult>& results, const std::string& source) {
+  int projected = 0;
+  double largest = 0;
+  for (BopResult& r : results) {
+    const double deviation = rotation_deviation(r.pose.R);
+    if (deviation <= kBopRotationTolerance) continue;
+    r.pose.R = nearest_rotation(r.pose.R);
+    ++projected;
+    largest = std::max(largest, deviation);
+  }
+  if (projected > 0)
+    spdlog::warn("{}: {} of {} rows have a rotation off orthonormal by more than {} (up to {:.4g}; at most {} is "
+                 "accepted, as for ground truth): each is replaced by its nearest rotation",
+                 source, projected, results.size(), kBopRotationTolerance, largest, kRotationTolerance);
+}
+
 }  // namespace
 
 std::vector<BopResult> read_bop_results(std::istream& in, const std::string& source) {
@@ -188,6 +209,7 @@ std::vector<BopResult> read_bop_results(std::istream& in, const std::string& sou
   }
   if (in.bad()) throw BopResultsError(source + ": read failed");
   if (!have_header) throw BopResultsError(source + ": empty, expected the header '" + std::string(kHeader) + "'");
+  project_loose_rotations(results, source);
   return results;
 }
 
@@ -199,7 +221,7 @@ std::vector<BopResult> read_bop_results(const fs::path& path) {
 
 void write_bop_results(std::ostream& out, std::span<const BopResult> results, const std::string& source) {
   for (size_t i = 0; i < results.size(); ++i)
-    if (const std::string why = why_unusable(results[i]); !why.empty())
+    if (const std::string why = why_unusable(results[i], kBopRotationTolerance); !why.empty())
       throw BopResultsError(source + ": results[" + std::to_string(i) + "]: " + why);
   out << kHeader << '\n';
   for (const BopResult& r : results) out << format_result(r) << '\n';

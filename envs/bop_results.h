@@ -33,17 +33,22 @@ struct BopResult {
   int line = 0;        // 1-based line of the file it was read from; 0 when not read from a file
 };
 
-// Largest deviation of R^T R from I (and of det R from 1) accepted on reading and writing.
-// Files written by other tools round R to a few digits: 4 decimals (error <= 5e-5 an entry)
-// move R^T R by up to ~3e-4, well inside 1e-3, while scaled, sheared or reflected matrices fail.
-// 3 decimals (up to ~3e-3) fail for about a quarter of random rotations: write at least 4.
+// Largest deviation of R^T R from I (and of det R from 1) that results are used with as given,
+// and that writing requires. Files written by other tools round R to a few digits: 4 decimals
+// (error <= 5e-5 an entry) move R^T R by up to ~3e-4, well inside 1e-3. Reading accepts up to the
+// dataset tolerance (kRotationTolerance, engine/geometry.h: BOP's ground truth is off by up to
+// 0.014) and replaces a rotation beyond 1e-3 by its nearest rotation, with a warning; scaled,
+// sheared, reflected or garbled matrices still fail.
 inline constexpr double kBopRotationTolerance = 1e-3;
 
 // Reads a results file. The header must be the first non-empty line; blank lines, CRLF line
 // endings, a UTF-8 byte-order mark and whitespace around lines, fields and numbers are accepted;
 // numbers may take any decimal or exponent form ("1", "+0.5", "-1.2e-3"). Ids must be
-// non-negative integers, every number finite and R a rotation within kBopRotationTolerance.
-// Throws BopResultsError on the first problem.
+// non-negative integers, every number finite and R a rotation within kRotationTolerance; rows
+// beyond kBopRotationTolerance are projected to the nearest rotation, and one warning (spdlog)
+// says how many and by how much. Throws BopResultsError on the first problem. Several estimates
+// of one instance are all returned; starts_from_results (envs/episode_source.h) with
+// Estimates::top_by_score keeps the ones BOP's evaluation counts.
 std::vector<BopResult> read_bop_results(const std::filesystem::path& path);
 
 // Same, from a stream; `source` names it in messages (as the path does above).

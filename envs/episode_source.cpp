@@ -1,5 +1,6 @@
 #include "envs/episode_source.h"
 
+#include <algorithm>
 #include <map>
 #include <set>
 #include <stdexcept>
@@ -7,6 +8,7 @@
 
 #include <fmt/format.h>
 #include <glm/gtx/norm.hpp>
+#include <spdlog/spdlog.h>
 
 namespace posefree {
 
@@ -74,26 +76,55 @@ std::vector<EpisodeStart> noisy_starts(std::span<const BopAnnotation* const> ann
 }
 
 std::vector<EpisodeStart> starts_from_results(std::span<const BopAnnotation* const> annotations,
-                                              std::span<const BopResult> results) {
-  std::map<std::tuple<int, int, int>, std::vector<const BopAnnotation*>> by_key;
+                                              std::span<const BopResult> results, Estimates estimates) {
+  using Key = std::tuple<int, int, int>;
+  std::map<Key, std::vector<const BopAnnotation*>> instances;
   std::set<int> objects;
   for (const BopAnnotation* a : annotations) {
-    by_key[{a->scene_id, a->im_id, a->obj_id}].push_back(a);
+    instances[{a->scene_id, a->im_id, a->obj_id}].push_back(a);
     objects.insert(a->obj_id);
   }
-  std::vector<EpisodeStart> starts;
-  for (const BopResult& r : results) {
+  // Each image and object's results, highest score first (file order among equal scores).
+  std::map<Key, std::vector<size_t>> by_key;
+  for (size_t i = 0; i < results.size(); ++i) {
+    const BopResult& r = results[i];
     if (!objects.count(r.obj_id)) continue;
-    auto it = by_key.find({r.scene_id, r.im_id, r.obj_id});
-    if (it == by_key.end())
+    const Key key{r.scene_id, r.im_id, r.obj_id};
+    if (!instances.count(key))
       throw BopResultsError(fmt::format(
           "results line {}: scene {} image {} has no annotation of object {} in the dataset (after "
           "its filters): the results and the dataset do not match", r.line, r.scene_id, r.im_id, r.obj_id));
-    const BopAnnotation* best = it->second.front();
-    for (const BopAnnotation* a : it->second)
-      if (glm::distance2(a->pose.t, r.pose.t) < glm::distance2(best->pose.t, r.pose.t)) best = a;
-    starts.push_back({best, r.pose});
+    by_key[key].push_back(i);
   }
+  std::vector<const BopAnnotation*> matched(results.size(), nullptr);
+  size_t dropped = 0;
+  for (auto& [key, order] : by_key) {
+    std::stable_sort(order.begin(), order.end(),
+                     [&](size_t a, size_t b) { return results[a].score > results[b].score; });
+    const std::vector<const BopAnnotation*>& candidates = instances.at(key);
+    if (estimates == Estimates::top_by_score && order.size() > candidates.size()) {
+      dropped += order.size() - candidates.size();
+      order.resize(candidates.size());
+    }
+    std::set<const BopAnnotation*> taken;
+    for (size_t i : order) {
+      const bool all_taken = taken.size() == candidates.size();
+      const BopAnnotation* best = nullptr;
+      for (const BopAnnotation* a : candidates) {
+        if (!all_taken && taken.count(a)) continue;
+        if (!best || glm::distance2(a->pose.t, results[i].pose.t) < glm::distance2(best->pose.t, results[i].pose.t))
+          best = a;
+      }
+      taken.insert(best);
+      matched[i] = best;
+    }
+  }
+  if (dropped > 0)
+    spdlog::warn("results: {} estimates beyond the number of instances of their object in their image are not "
+                 "counted (BOP: the highest scores count)", dropped);
+  std::vector<EpisodeStart> starts;
+  for (size_t i = 0; i < results.size(); ++i)
+    if (matched[i]) starts.push_back({matched[i], results[i].pose});
   return starts;
 }
 

@@ -63,11 +63,20 @@ class EpisodeSource {
 std::vector<EpisodeStart> noisy_starts(std::span<const BopAnnotation* const> annotations,
                                        const InitNoiseConfig& noise, uint64_t seed);
 
-// Fixed starts from a results file: one per result of a kept object, matched to the annotation
-// of its (scene_id, im_id, obj_id) (the nearest ground-truth translation when an image holds
-// several instances). Results for objects not in `annotations` are skipped. Throws
-// BopResultsError naming the line for a result whose image has no annotation of that object.
+// Which estimates of an image and object become starts when a results file holds several.
+enum class Estimates {
+  all,           // every one (refine: each is refined, and the output's score is its final IoU)
+  top_by_score,  // BOP's evaluation: the n highest-scoring, n = the image's instances of the object
+};
+
+// Fixed starts from a results file, in file order, one per kept result of a kept object, each
+// matched to an annotation of its (scene_id, im_id, obj_id): in order of score, the nearest
+// ground-truth translation among the instances no higher-scoring estimate took (among all once
+// every instance is taken). Results for objects not in `annotations` are skipped; the ones
+// top_by_score leaves out are counted in one warning. Throws BopResultsError naming the line
+// for a result whose image has no annotation of that object.
 std::vector<EpisodeStart> starts_from_results(std::span<const BopAnnotation* const> annotations,
-                                              std::span<const BopResult> results);
+                                              std::span<const BopResult> results,
+                                              Estimates estimates = Estimates::all);
 
 }  // namespace posefree

@@ -1,6 +1,8 @@
 # One test executable per unit, named after it. Vulkan tests run with validation layers on and
-# fail on any validation message (tests/vk_test_env.h). The LINEMOD meshes come from
-# ../shared/data/lmo (POSEFREE_LMO_DIR overrides).
+# fail on any validation message (tests/vk_test_env.h). The LM-O sample (LINEMOD meshes and
+# frames) comes from ../shared/data/lmo (POSEFREE_LMO_DIR overrides); without it, every test that
+# reads it is skipped with a message naming tools/get_data.sh lmo (tests/lmo_data.h), and the
+# rest of the suite runs.
 set(POSEFREE_LMO_DIR "${CMAKE_SOURCE_DIR}/../shared/data/lmo" CACHE PATH "LM-O sample in BOP format")
 # Trained checkpoints of assets/policies (not in the repository: see assets/policies/README.md).
 set(POSEFREE_POLICY_DIR "${CMAKE_SOURCE_DIR}/../shared/policies" CACHE PATH "Checkpoints of assets/policies")
@@ -55,7 +57,8 @@ set_tests_properties(test_cli_render PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION
 add_test(NAME test_cli_refine
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_refine.sh $<TARGET_FILE:posefree>
                  ${POSEFREE_LMO_DIR} ${POSEFREE_POLICY_DIR})
-set_tests_properties(test_cli_refine PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 600)
+set_tests_properties(test_cli_refine PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 600
+                     SKIP_RETURN_CODE 77)  # exit 77: no LM-O sample
 add_test(NAME test_cli_train
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_train.sh $<TARGET_FILE:posefree>)
 set_tests_properties(test_cli_train PROPERTIES TIMEOUT 600)

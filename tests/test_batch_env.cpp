@@ -8,6 +8,7 @@
 #include "engine/mesh_lod.h"
 #include "envs/batch_env.h"
 #include "tests/error_message.h"
+#include "tests/lmo_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
@@ -15,6 +16,10 @@ namespace {
 
 class BatchEnvTest : public testing::VulkanTest {
  protected:
+  void SetUp() override {
+    testing::VulkanTest::SetUp();
+    POSEFREE_SKIP_WITHOUT_LMO();
+  }
   static const BopDataset& lmo() {
     static const BopDataset d =
         BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {1}, .min_visib_fract = 0.8});

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tests/gpu_test_util.h"
+#include "tests/lmo_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
@@ -67,27 +68,32 @@ void expect_matches_cpu(const Mesh& mesh, const std::vector<Hypothesis>& hyps, c
 }
 
 TEST_P(BatchRendererTest, SingleHypothesisMatchesCpu) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto hyps = random_views(ape(), 1, 128, 128, 0.8, 1);
   expect_matches_cpu(ape(), hyps, render(ape(), hyps, 128, 128));
 }
 
 TEST_P(BatchRendererTest, SevenHypothesesNonSquareMatchCpu) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto hyps = random_views(ape(), 7, 96, 64, 0.7, 2);
   expect_matches_cpu(ape(), hyps, render(ape(), hyps, 96, 64));
 }
 
 TEST_P(BatchRendererTest, Batch256MatchesCpu) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto hyps = random_views(ape(), 256, 128, 128, 0.8, 3);
   expect_matches_cpu(ape(), hyps, render(ape(), hyps, 128, 128));
 }
 
 TEST_P(BatchRendererTest, Batch1024MatchesCpu) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto hyps = random_views(ape(), 1024, 64, 48, 0.8, 4);
   expect_matches_cpu(ape(), hyps, render(ape(), hyps, 64, 48));
 }
 
 // Real LM-O ground-truth poses in the real 640x480 camera, for every mesh of the sample.
 TEST_P(BatchRendererTest, RealPosesOfEveryObjectMatchCpu) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   std::ifstream f(std::string(POSEFREE_LMO_DIR) + "/test/000002/scene_gt.json");
   ASSERT_TRUE(f) << "LM-O sample missing";
   const auto gt = nlohmann::json::parse(f);
@@ -111,6 +117,7 @@ TEST_P(BatchRendererTest, RealPosesOfEveryObjectMatchCpu) {
 // A crop rendered at the crop's intrinsics is the same picture as the window cut out of a full
 // render (at the same pixel scale) and, zoomed, still matches the CPU reference.
 TEST_P(BatchRendererTest, CropsRenderTheWindowDirectly) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const Intrinsics K{572.4114, 573.57043, 325.2611, 242.04899};
   Hypothesis full = random_views(ape(), 1, 640, 480, 0.2, 5)[0];
   full.K = K;
@@ -188,6 +195,7 @@ TEST_P(BatchRendererTest, DepthIsCameraZInMillimetres) {
 }
 
 TEST_P(BatchRendererTest, BehindCameraAndOffScreenDrawNothing) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   auto hyps = random_views(ape(), 3, 128, 128, 0.8, 6);
   hyps[0].pose.t.z = -hyps[0].pose.t.z;  // behind the camera
   hyps[1].pose.t.x += 5000;              // far right, outside the raster
@@ -198,6 +206,7 @@ TEST_P(BatchRendererTest, BehindCameraAndOffScreenDrawNothing) {
 }
 
 TEST_P(BatchRendererTest, PartlyOffScreenKeepsOnlyVisiblePixels) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   auto hyps = random_views(ape(), 4, 128, 128, 0.8, 7);
   hyps[0].K.cx = 0;    // centred on the left edge
   hyps[1].K.cx = 127;  // right edge
@@ -209,6 +218,7 @@ TEST_P(BatchRendererTest, PartlyOffScreenKeepsOnlyVisiblePixels) {
 }
 
 TEST_P(BatchRendererTest, NearPlaneCrossingMatchesCpu) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   // The ape's centre 30 mm in front of the camera: the near plane (10 mm) cuts through it. A
   // wide lens (f = 20 px) keeps the cut visible inside the raster instead of filling it.
   auto hyps = random_views(ape(), 4, 128, 128, 0.8, 8);
@@ -233,6 +243,7 @@ TEST_P(BatchRendererTest, NearPlaneCrossingMatchesCpu) {
 }
 
 TEST_P(BatchRendererTest, DegenerateTrianglesChangeNothing) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   Mesh mesh = ape();
   const uint32_t v = uint32_t(mesh.vertex_count());
   mesh.positions.push_back(mesh.positions[0]);
@@ -250,6 +261,7 @@ TEST_P(BatchRendererTest, DegenerateTrianglesChangeNothing) {
 }
 
 TEST_P(BatchRendererTest, ColourFollowsVertexColours) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto hyps = random_views(ape(), 2, 96, 96, 0.8, 10);
   const auto gpu = render(ape(), hyps, 96, 96, true);
   double r = 0, g = 0, b = 0;
@@ -269,6 +281,7 @@ TEST_P(BatchRendererTest, ColourFollowsVertexColours) {
 }
 
 TEST_P(BatchRendererTest, BadInputIsRejectedWithAMessage) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   GpuMeshTable mesh(ctx(), ape());
   BatchRenderer renderer(ctx(), {.width = 64, .height = 64, .max_batch = 4, .rasterizer = GetParam()});
   auto hyps = random_views(ape(), 5, 64, 64, 0.8, 11);
@@ -336,6 +349,7 @@ size_t differences(std::span<const T> a, std::span<const T> b) {
 // submission per mesh gives (mask, depth and colour), and its masks are the CPU reference's.
 // Every seventh hypothesis is cut by the near plane, so the clip pass sees the mix too.
 TEST_P(BatchRendererTest, MixedTableEqualsOneSubmissionPerMesh) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto& meshes = mixed_meshes();
   const int w = 96, h = 80;
   auto hyps = mixed_hypotheses(meshes, 48, w, h, 21);
@@ -380,6 +394,7 @@ TEST_P(BatchRendererTest, MixedTableEqualsOneSubmissionPerMesh) {
 // A table's bookkeeping, and the errors: a hypothesis naming no mesh of the table, an empty
 // table, a bad mesh among good ones.
 TEST_P(BatchRendererTest, BadMeshIndexIsRejectedWithAMessage) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const std::vector<Mesh> meshes{ape(), testing::camera_facing_square()};
   GpuMeshTable table(ctx(), meshes);
   EXPECT_EQ(table.size(), 2u);

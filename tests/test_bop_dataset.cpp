@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/lmo_data.h"
 #include "tests/scratch_dir.h"
 #include <nlohmann/json.hpp>
 #include <spdlog/sinks/ringbuffer_sink.h>
@@ -57,6 +58,7 @@ size_t count_in_files(Keep keep) {
 const std::set<int> kWithMesh = {1, 5, 6, 8, 9, 11};
 
 TEST(BopDatasetLmo, OpensTheSceneWithItsImages) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const BopDataset& d = lmo();
   ASSERT_EQ(d.images().size(), 130u);
   for (const BopImage& image : d.images()) {
@@ -71,6 +73,7 @@ TEST(BopDatasetLmo, OpensTheSceneWithItsImages) {
 }
 
 TEST(BopDatasetLmo, ObjectsAreThoseWithAMesh) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const BopDataset& d = lmo();
   std::set<int> ids;
   for (const auto& [id, object] : d.objects()) {
@@ -88,6 +91,7 @@ TEST(BopDatasetLmo, ObjectsAreThoseWithAMesh) {
 }
 
 TEST(BopDatasetLmo, SkipsObjectsWithoutAMeshWithOneNoticeEach) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   // Capture the log of a fresh open: one warning for object 10, one for 12.
   auto sink = std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(100);
   const auto previous = spdlog::default_logger();
@@ -110,6 +114,7 @@ TEST(BopDatasetLmo, SkipsObjectsWithoutAMeshWithOneNoticeEach) {
 }
 
 TEST(BopDatasetLmo, IntrinsicsAndSizeComeFromTheCamera) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const json camera = read_json_file(kLmo / "camera.json");
   for (const BopImage& image : lmo().images()) {
     EXPECT_DOUBLE_EQ(image.K.fx, 572.4114);
@@ -125,6 +130,7 @@ TEST(BopDatasetLmo, IntrinsicsAndSizeComeFromTheCamera) {
 }
 
 TEST(BopDatasetLmo, FirstAnnotationMatchesTheFiles) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const json gt = read_json_file(kScene / "scene_gt.json");
   const json info = read_json_file(kScene / "scene_gt_info.json");
   int first_id = INT32_MAX;
@@ -151,6 +157,7 @@ TEST(BopDatasetLmo, FirstAnnotationMatchesTheFiles) {
 }
 
 TEST(BopDatasetLmo, AnnotationsAreOrderedBySceneImageAndIndex) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto all = lmo().annotations();
   EXPECT_TRUE(
       std::is_sorted(all.begin(), all.end(), [](const BopAnnotation* a, const BopAnnotation* b) {
@@ -160,6 +167,7 @@ TEST(BopDatasetLmo, AnnotationsAreOrderedBySceneImageAndIndex) {
 }
 
 TEST(BopDatasetLmo, FiltersByVisibleFraction) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const BopDataset d = BopDataset::open({.root = kLmo, .min_visib_fract = 0.8});
   const auto kept = d.annotations();
   EXPECT_LT(kept.size(), lmo().annotations().size());
@@ -171,6 +179,7 @@ TEST(BopDatasetLmo, FiltersByVisibleFraction) {
 }
 
 TEST(BopDatasetLmo, FiltersByObject) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const BopDataset d = BopDataset::open({.root = kLmo, .objects = {9, 1}});
   EXPECT_EQ(object_ids(d.annotations()), (std::set<int>{1, 9}));
   EXPECT_EQ(d.objects().size(), 2u);
@@ -179,6 +188,7 @@ TEST(BopDatasetLmo, FiltersByObject) {
 }
 
 TEST(BopDatasetLmo, AskingForAnObjectWithoutAMeshIsAnError) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   try {
     BopDataset::open({.root = kLmo, .objects = {10}});
     FAIL() << "no error";
@@ -189,6 +199,7 @@ TEST(BopDatasetLmo, AskingForAnObjectWithoutAMeshIsAnError) {
 }
 
 TEST(BopDatasetLmo, SplitIsDeterministicDisjointByImageAndSized) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto all = lmo().annotations();
   const Split a = split_annotations(all, 0.25, 7);
   const Split again = split_annotations(all, 0.25, 7);
@@ -218,6 +229,7 @@ TEST(BopDatasetLmo, SplitIsDeterministicDisjointByImageAndSized) {
 }
 
 TEST(BopDatasetLmo, OpensQuickly) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto start = std::chrono::steady_clock::now();
   const BopDataset d = BopDataset::open({.root = kLmo});
   const double seconds =
@@ -362,6 +374,7 @@ TEST_F(BopDatasetErrors, MissingRgbImage) {
 }
 
 TEST_F(BopDatasetErrors, MergeAddsAnotherDatasetsImagesAndRefusesSharedOnes) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   // Training on real frames and synthetic ones at once: LM-O's scene 2 plus this scene 1.
   BopDataset merged = BopDataset::open({.root = kLmo});
   const size_t images = merged.images().size(), annotations = merged.annotations().size();

@@ -6,10 +6,12 @@
 
 #include "tests/scratch_dir.h"
 
+#include <fmt/format.h>
 #include <glm/gtc/quaternion.hpp>
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <functional>
@@ -131,20 +133,52 @@ TEST(BopResults, ReadsHandWrittenBopLine) {
   EXPECT_EQ(r.line, 2);
 }
 
-// kBopRotationTolerance: 4-decimal rotations pass, rotations that are off by more do not.
+// kBopRotationTolerance: 4-decimal rotations read as written; matrices beyond the dataset
+// tolerance (kRotationTolerance) do not read at all.
 TEST(BopResults, RotationToleranceAcceptsFourDecimalRounding) {
   std::mt19937 rng(11);
   std::vector<BopResult> rounded = random_results(rng, 500);
   for (BopResult& r : rounded)
     for (int c = 0; c < 3; ++c)
       for (int row = 0; row < 3; ++row) r.pose.R[c][row] = std::round(r.pose.R[c][row] * 1e4) / 1e4;
-  EXPECT_EQ(read_text(write_text(rounded)).size(), rounded.size());
+  const std::vector<BopResult> back = read_text(write_text(rounded));
+  for (size_t i = 0; i < rounded.size(); ++i) ASSERT_EQ(back[i].pose.R, rounded[i].pose.R) << i;
 
   const std::string row = "2,3,1,0.95,";
   const std::string rest = ",0 0 1000,-1\n";
-  expect_read_error(kHeader + row + "1.01 0 0 0 1.01 0 0 0 1.01" + rest, "mem.csv:2: ", "R is not a rotation");
-  expect_read_error(kHeader + row + "1 0 0 0 1 0 0 0 -1" + rest, "mem.csv:2: ", "(det -1)");
-  expect_read_error(kHeader + row + "1 0 0 0 1 0 0 0.01 1" + rest, "mem.csv:2: ", "R is not a rotation");
+  expect_read_error(kHeader + row + "1.1 0 0 0 1.1 0 0 0 1.1" + rest, "mem.csv:2: ", "R is not a rotation within 0.05");
+  expect_read_error(kHeader + row + "1 0 0 0 1 0 0 0 -1" + rest, "mem.csv:2: ", "|det R - 1|: 2)");
+  expect_read_error(kHeader + row + "1 0 0 0 1 0 0 0.3 1" + rest, "mem.csv:2: ", "R is not a rotation");
+}
+
+// Rotations off orthonormal by as much as BOP's own ground truth (up to 0.014) read as their
+// nearest rotation, close to what was written.
+TEST(BopResults, RotationsWithinTheDatasetToleranceAreProjected) {
+  std::mt19937 rng(12);
+  std::vector<BopResult> results = random_results(rng, 200);
+  std::uniform_real_distribution<double> noise(-0.004, 0.004);
+  std::string text = std::string(kHeader);
+  double largest = 0;
+  for (BopResult& r : results) {
+    for (int c = 0; c < 3; ++c)
+      for (int row = 0; row < 3; ++row) r.pose.R[c][row] += noise(rng);
+    largest = std::max(largest, rotation_deviation(r.pose.R));
+    std::string R;
+    for (double v : rotation_to_bop(r.pose.R)) R += (R.empty() ? "" : " ") + std::to_string(v);
+    text += fmt::format("{},{},{},{},{},{} {} {},-1\n", r.scene_id, r.im_id, r.obj_id, r.score, R, r.pose.t.x,
+                        r.pose.t.y, r.pose.t.z);
+  }
+  ASSERT_GT(largest, 0.01);  // as loose as LM-O's ground truth
+  ASSERT_LT(largest, kRotationTolerance);
+  const std::vector<BopResult> back = read_text(text);
+  ASSERT_EQ(back.size(), results.size());
+  for (size_t i = 0; i < back.size(); ++i) {
+    EXPECT_LT(rotation_deviation(back[i].pose.R), 1e-12) << i;
+    for (int c = 0; c < 3; ++c)
+      for (int row = 0; row < 3; ++row) EXPECT_NEAR(back[i].pose.R[c][row], results[i].pose.R[c][row], 0.02) << i;
+  }
+  // What a results file that reads with projected rotations holds can be written back.
+  EXPECT_EQ(read_text(write_text(back)).size(), back.size());
 }
 
 TEST(BopResults, AcceptsCrlfBlankLinesWhitespaceAndBom) {
@@ -205,7 +239,7 @@ TEST(BopResults, ErrorsNameTheLineAndTheProblem) {
   expect_read_error(line("1,2,3,0.5x," + R + ",1 2 3,-1"), at, "score: '0.5x' is not a number");
   expect_read_error(line("1,2,3,1e999," + R + ",1 2 3,-1"), at, "score: '1e999' is out of range");
   expect_read_error(line("1,2,3,," + R + ",1 2 3,-1"), at, "score is empty");
-  expect_read_error(line("1,2,3,0.5,1 0 0 0 1 0 0 0 2,1 2 3,-1"), at, "R is not a rotation within 0.001");
+  expect_read_error(line("1,2,3,0.5,1 0 0 0 1 0 0 0 2,1 2 3,-1"), at, "R is not a rotation within 0.05");
 }
 
 TEST(BopResults, CheckObjectsNamesTheLine) {

@@ -7,6 +7,13 @@ set -euo pipefail
 bin=$1
 lmo=$2
 policies=$3
+# Without the sample the whole test is skipped (exit 77: ctest's SKIP_RETURN_CODE), as the
+# GoogleTest tests that read it are (tests/lmo_data.h).
+if [ ! -d "$lmo/models" ] || [ ! -d "$lmo/test" ]; then
+  echo "SKIP: LM-O sample not found at $lmo: get it with tools/get_data.sh lmo and configure" \
+    "tools/build.sh -DPOSEFREE_LMO_DIR=<path> (README)"
+  exit 77
+fi
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
@@ -44,6 +51,37 @@ run "$bin" viz --dataset "$lmo" --results "$out/results.csv" --init "$out/steps/
 [ "$(ls "$out/viz" | grep -c '^contour_.*png$')" = 2 ] || fail "viz: two contour pictures expected"
 [ "$(ls "$out/viz" | grep -c '^mask_.*png$')" = 2 ] || fail "viz: two mask pictures expected"
 
+# Results from elsewhere: LM-O's ground truth of objects 1 and 5 with every rotation entry
+# jittered by up to 0.005 (R^T R off by up to about 0.014, as BOP's own ground truth), plus a
+# second, lower-scored and 20 cm-off estimate of each instance. refine and eval accept it with
+# one warning each; eval counts the higher score only, so every estimate is correct.
+python3 - "$lmo/test/000002/scene_gt.json" "$out/loose.csv" <<'PY'
+import json, random, sys
+random.seed(5)
+gt = json.load(open(sys.argv[1]))
+with open(sys.argv[2], "w") as f:
+    f.write("scene_id,im_id,obj_id,score,R,t,time\n")
+    for im, annotations in gt.items():
+        for a in annotations:
+            if a["obj_id"] not in (1, 5):
+                continue
+            R = " ".join(f"{v + random.uniform(-0.005, 0.005):.6f}" for v in a["cam_R_m2c"])
+            t = a["cam_t_m2c"]
+            f.write(f"2,{im},{a['obj_id']},0.9,{R},{t[0]} {t[1]} {t[2]},-1\n")
+            f.write(f"2,{im},{a['obj_id']},0.1,{R},{t[0] + 200} {t[1]} {t[2]},-1\n")
+PY
+run "$bin" eval --dataset "$lmo" --objects 1,5 --results "$out/loose.csv" --out "$out/loose_eval"
+grep -q "replaced by its nearest rotation" "$out/log" || { cat "$out/log"; fail "eval: no warning of projected rotations"; }
+grep -q "are not counted" "$out/log" || { cat "$out/log"; fail "eval: no warning of the estimates left out"; }
+python3 - "$out/loose_eval/metrics.json" <<'PY' || fail "eval of ground truth with loose rotations"
+import json, sys
+m = json.load(open(sys.argv[1]))["all"]
+assert m["add_0.1d"] == 100 and m["proj2d_2px"] == 100, m
+PY
+run "$bin" refine --dataset "$lmo" --objects 1 --init "$out/loose.csv" --max-poses 2 --steps 1 \
+  --frame-width 96 --frame-height 72 --out "$out/loose_refined.csv"
+grep -q "replaced by its nearest rotation" "$out/log" || { cat "$out/log"; fail "refine: no warning of projected rotations"; }
+
 # Bad input: a NaN in the initial poses, an unknown object, missing mask files.
 expect_error() {  # expect_error PATTERN COMMAND...
   local pattern=$1; shift
@@ -60,7 +98,7 @@ expect_error "lmo/nope not found" "$bin" refine --dataset "$lmo" --split nope --
 
 # The trained policies of assets/policies improve poses of frames they never trained on: the
 # first 8 held-out instances of each, 10 steps, mean IoU up by a clear margin (measured over all
-# held-out instances at 20 steps: ape_box 0.415 -> 0.826, ape_mask 0.415 -> 0.902, lmo_box
+# held-out instances at 20 steps: ape_box 0.415 -> 0.856, ape_mask 0.415 -> 0.902, lmo_box
 # 0.439 -> 0.670). The checkpoints are not in the repository (assets/policies/README.md).
 for policy in ape_box ape_mask lmo_box; do
   if [ ! -f "$policies/$policy.pt" ]; then

@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "envs/episode_source.h"
+#include "tests/lmo_data.h"
 
 namespace posefree {
 namespace {
@@ -17,6 +18,7 @@ const BopDataset& lmo() {
 }
 
 TEST(EpisodeSource, RandomDrawsComeFromTheAnnotationsWithTheirNoise) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto anns = lmo().annotations();
   auto source = EpisodeSource::noisy_ground_truth(anns);
   std::mt19937_64 a(1), b(1);
@@ -32,6 +34,7 @@ TEST(EpisodeSource, RandomDrawsComeFromTheAnnotationsWithTheirNoise) {
 }
 
 TEST(EpisodeSource, MinScaleBringsSomeStartsCloseToTheGroundTruth) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto anns = lmo().annotations();
   auto full = EpisodeSource::noisy_ground_truth(anns);
   auto scaled = EpisodeSource::noisy_ground_truth(anns, {}, 0.1);
@@ -62,6 +65,7 @@ TEST(EpisodeSource, MinScaleBringsSomeStartsCloseToTheGroundTruth) {
 }
 
 TEST(EpisodeSource, ExtraAnnotationsAreDrawnWithTheirShare) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto anns = lmo().annotations();
   const std::vector<const BopAnnotation*> real(anns.begin(), anns.begin() + 10), extra(anns.begin() + 10, anns.end());
   const auto extra_rate = [&](double share) {
@@ -84,6 +88,7 @@ TEST(EpisodeSource, ExtraAnnotationsAreDrawnWithTheirShare) {
 }
 
 TEST(EpisodeSource, FixedListsRunOutInOrder) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto anns = lmo().annotations();
   const auto starts = noisy_starts(anns, {}, 3);
   ASSERT_EQ(starts.size(), anns.size());
@@ -97,6 +102,7 @@ TEST(EpisodeSource, FixedListsRunOutInOrder) {
 }
 
 TEST(EpisodeSource, StartsFromResultsMatchTheirAnnotations) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto anns = lmo().annotations();
   std::vector<BopResult> results;
   for (int i : {4, 0, 7}) {
@@ -123,7 +129,30 @@ TEST(EpisodeSource, StartsFromResultsMatchTheirAnnotations) {
   }
 }
 
+// Several estimates of one instance: refine takes them all, evaluation (BOP) the highest score.
+TEST(EpisodeSource, StartsFromResultsKeepAllOrTheHighestScores) {
+  POSEFREE_SKIP_WITHOUT_LMO();
+  const auto anns = lmo().annotations();
+  const BopAnnotation& a = *anns[0];
+  auto estimate = [&](double score, double dx, int line) {
+    Pose p = a.pose;
+    p.t.x += dx;
+    return BopResult{.scene_id = a.scene_id, .im_id = a.im_id, .obj_id = a.obj_id, .score = score, .pose = p, .line = line};
+  };
+  const std::vector<BopResult> results = {estimate(0.2, 5, 2), estimate(0.9, 7, 3), estimate(0.5, 9, 4)};
+  const auto all = starts_from_results(anns, results, Estimates::all);
+  ASSERT_EQ(all.size(), 3u);
+  for (const EpisodeStart& s : all) EXPECT_EQ(s.annotation, &a);
+  EXPECT_DOUBLE_EQ(all[0].initial.t.x, a.pose.t.x + 5);  // file order
+
+  const auto top = starts_from_results(anns, results, Estimates::top_by_score);
+  ASSERT_EQ(top.size(), 1u);  // the image holds one instance of the object
+  EXPECT_EQ(top[0].annotation, &a);
+  EXPECT_DOUBLE_EQ(top[0].initial.t.x, a.pose.t.x + 7);
+}
+
 TEST(EpisodeSource, NanInAGivenPoseIsAnError) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   std::istringstream csv(
       "scene_id,im_id,obj_id,score,R,t,time\n"
       "2,3,1,1,1 0 0 0 1 0 0 0 1,0 nan 500,-1\n");

@@ -11,6 +11,7 @@
 #include "engine/mask_readback.h"
 #include "engine/mask_reducer.h"
 #include "tests/gpu_test_util.h"
+#include "tests/lmo_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
@@ -23,6 +24,7 @@ class ImageExportTest : public testing::VulkanTest {
 };
 
 TEST_F(ImageExportTest, BatchIsContiguousAndMatchesReductions) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const int w = 72, h = 56, n = 9;
   auto hyps = random_views(ape(), n, w, h, 0.8, 1);
   for (int i = 0; i < n; ++i) {  // one view, farther and farther: a different size per image
@@ -68,6 +70,7 @@ TEST_F(ImageExportTest, BatchIsContiguousAndMatchesReductions) {
 // A renderer and an exporter that outlive the meshes they drew must draw each new mesh from its
 // own buffers, even when it is allocated where a destroyed one was.
 TEST_F(ImageExportTest, NewMeshesAreDrawnFromTheirOwnBuffers) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const int w = 64, h = 48;
   const auto hyps = random_views(ape(), 3, w, h, 0.8, 2);
   BatchRenderer renderer(ctx(), {.width = w, .height = h, .max_batch = 4});
@@ -131,6 +134,7 @@ testing::GpuImages render_alone(vulkan::Context& ctx, const Mesh& mesh, std::vec
 // A textured mesh keeps its texture in a table with untextured meshes: its colour is exactly that
 // of its one-mesh render, and the untextured meshes beside it stay untextured.
 TEST_F(ImageExportTest, TexturedMeshKeepsItsTextureInAMixedTable) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const std::vector<Mesh> meshes{ape(), testing::textured_square(), testing::camera_facing_square()};
   Hypothesis facing;
   facing.pose.t = {0, 0, 500};
@@ -164,6 +168,7 @@ TEST_F(ImageExportTest, TexturedMeshKeepsItsTextureInAMixedTable) {
 // and 1x2 become 2x2 layers): each mesh still shows its own texture, within a grey level of its
 // one-mesh render.
 TEST_F(ImageExportTest, TexturesOfDifferentSizesKeepTheirOwnLayer) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   Mesh tall = testing::textured_square();
   tall.name = "tall textured square";
   tall.texture = Texture{1, 2, {0, 0, 255, 255, 255, 255, 0, 255}};  // blue top, yellow bottom
@@ -229,6 +234,7 @@ std::vector<uint8_t> shaded(vulkan::Context& ctx, const Mesh& mesh, const std::v
 // The default light is the headlight every render has had: albedo x (0.35 + 0.65 |n . v|) with
 // v towards the camera, exactly as record() without a light gives it.
 TEST_F(ImageExportTest, DefaultLightingIsTheHeadlight) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const FacingSquare square;
   const auto views = random_views(ape(), 3, 128, 128, 0.8, 4);
   for (const auto& [mesh, hyps] : {std::pair{&square.mesh, std::vector{square.h}}, std::pair{&ape(), views}}) {

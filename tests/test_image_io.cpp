@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/lmo_data.h"
 #include "tests/scratch_dir.h"
 
 #include <algorithm>
@@ -168,8 +169,8 @@ TEST_F(ImageIoTest, ReadImageDecodesJpeg) {
 }
 
 TEST_F(ImageIoTest, ReadsRealLmoFrame) {
-  const fs::path frame = fs::path(POSEFREE_LMO_DIR) / "test/000002/rgb/000003.png";
-  if (!fs::exists(frame)) GTEST_SKIP() << "LM-O sample not found at " << frame;
+  POSEFREE_SKIP_WITHOUT_LMO();
+  const fs::path frame = testing::lmo_dir() / "test/000002/rgb/000003.png";
   const Image8 image = read_image(frame);
   EXPECT_EQ(image.width, 640);
   EXPECT_EQ(image.height, 480);

@@ -6,6 +6,7 @@
 #include "engine/mask_reducer.h"
 #include "engine/target_masks.h"
 #include "tests/gpu_test_util.h"
+#include "tests/lmo_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
@@ -14,6 +15,10 @@ namespace {
 
 class MaskReducerTest : public testing::VulkanTest {
  protected:
+  void SetUp() override {  // every test draws the LM-O ape
+    testing::VulkanTest::SetUp();
+    POSEFREE_SKIP_WITHOUT_LMO();
+  }
   static const Mesh& ape() { return testing::ape(); }
 
   // Renders `hyps`, reduces against `targets`, exports the masks; checks every statistic against

@@ -10,6 +10,7 @@
 #include "envs/mask_scorer.h"
 #include "envs/pose_noise.h"
 #include "tests/error_message.h"
+#include "tests/lmo_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
@@ -19,6 +20,10 @@ using testing::ape;
 
 class MaskScorerTest : public testing::VulkanTest {
  protected:
+  void SetUp() override {
+    testing::VulkanTest::SetUp();
+    POSEFREE_SKIP_WITHOUT_LMO();
+  }
   static const BopDataset& lmo() {
     static const BopDataset d =
         BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {1}, .min_visib_fract = 0.8});

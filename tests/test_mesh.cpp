@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/lmo_data.h"
 #include "tests/scratch_dir.h"
 
 #include <unistd.h>
@@ -71,6 +72,7 @@ void expect_outward_unit_normals(const Mesh& m, glm::vec3 centre) {
 // --- LINEMOD meshes ------------------------------------------------------------------------------
 
 TEST(Mesh, ApeKeepsEveryFileVertex) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const Mesh ape = load_mesh(kApe);
   EXPECT_EQ(ape.name, "obj_000001");
   EXPECT_EQ(ape.vertex_count(), 5841u);
@@ -89,6 +91,7 @@ TEST(Mesh, ApeKeepsEveryFileVertex) {
 }
 
 TEST(Mesh, DiametersAndBoundsMatchModelsInfo) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const nlohmann::json info = nlohmann::json::parse(std::ifstream(kModels / "models_info.json"));
   ASSERT_EQ(info.size(), 6u);
   for (const auto& [id, entry] : info.items()) {
@@ -112,6 +115,7 @@ TEST(Mesh, DiametersAndBoundsMatchModelsInfo) {
 }
 
 TEST(Mesh, ScaleMultipliesPositions) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const Mesh mm = load_mesh(kApe);
   const Mesh m = load_mesh(kApe, 0.001f);
   ASSERT_EQ(m.vertex_count(), mm.vertex_count());

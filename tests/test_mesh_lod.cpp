@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdio>
 
+#include "tests/lmo_data.h"
+
 namespace posefree {
 namespace {
 
@@ -46,11 +48,13 @@ TEST(MeshLod, BudgetFollowsResolution) {
 }
 
 TEST(MeshLod, ApeAtRasterBudgets) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const Mesh ape = load_mesh(kApe);
   for (int resolution : {64, 128, 256}) expect_simplified_to(ape, lod_triangle_budget(resolution));
 }
 
 TEST(MeshLod, ApeKeepsColours) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const Mesh ape = load_mesh(kApe);
   const Mesh lod = simplify_mesh(ape, lod_triangle_budget(128));
   size_t white = 0;
@@ -61,6 +65,7 @@ TEST(MeshLod, ApeKeepsColours) {
 // Every triangle with its own three vertices: all edges are seams, as in a mesh whose colours or
 // texcoords are split per face. Welding by position must still let the simplifier work.
 TEST(MeshLod, SeamsDoNotBlockSimplification) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const Mesh ape = load_mesh(kApe);
   Mesh split;
   split.name = "split_ape";
@@ -105,6 +110,7 @@ TEST(MeshLod, BumpySphereNeedsTheFallback) {
 TEST(MeshLod, ToyFigure) { expect_simplified_to(load_mesh(kToyFigure), lod_triangle_budget(128)); }
 
 TEST(MeshLod, TargetAboveTriangleCountKeepsTheMesh) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const Mesh ape = load_mesh(kApe);
   const Mesh same = simplify_mesh(ape, ape.triangle_count() + 1);
   EXPECT_EQ(same.positions, ape.positions);

@@ -17,6 +17,7 @@
 #include "envs/observation.h"
 #include "envs/zoom.h"
 #include "tests/gpu_test_util.h"
+#include "tests/lmo_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
@@ -111,6 +112,7 @@ class ObservationTest : public testing::VulkanTest {
 };
 
 TEST_F(ObservationTest, ChannelsMatchCpuReferenceCrop) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   ASSERT_EQ(episodes().size(), 4u) << "LM-O sample missing";
   // Zoomed out past the left image edge, past the right one, the default zoom, and a window
   // stretched to another aspect (x and y scale differ).
@@ -189,6 +191,7 @@ TEST_F(ObservationTest, ChannelsMatchCpuReferenceCrop) {
 }
 
 TEST_F(ObservationTest, MaskTargetChannelIsTheTargetMaskSampledBilinearly) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   // Each slot's target: the CPU raster of the ground truth in a reward frame around its box, the
   // way MaskScorer keeps it; the frame is coarser than the state here, so the bilinear outline
   // has fractional values.
@@ -245,6 +248,7 @@ TEST_F(ObservationTest, MaskTargetChannelIsTheTargetMaskSampledBilinearly) {
 }
 
 TEST_F(ObservationTest, RowsArePlacedBySlot) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto owner = make(4);
   ObservationRenderer& obs = *owner;
   GpuMeshTable mesh(ctx(), ape());
@@ -275,6 +279,7 @@ TEST_F(ObservationTest, RowsArePlacedBySlot) {
 }
 
 TEST_F(ObservationTest, BatchesLargerThanTheRendererAreSplit) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const auto split_owner = make(5, 2), whole_owner = make(5);
   ObservationRenderer &split = *split_owner, &whole = *whole_owner;
   EXPECT_EQ(split.max_batch(), 2);
@@ -300,6 +305,7 @@ void expect_invalid(F f, const std::string& needle) {
 }
 
 TEST_F(ObservationTest, BadInputIsRejected) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   ObservationRenderer obs(ctx(), {.width = kW, .height = kH}, 3, kImageW, kImageH);
   const Episode& e = episodes()[0];
   expect_invalid([&] { obs.upload_image(3, e.image.pixels, e.K); }, "slot 3 is out of range");

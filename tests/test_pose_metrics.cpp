@@ -8,6 +8,7 @@
 
 #include "envs/evaluation.h"
 #include "envs/pose_noise.h"
+#include "tests/lmo_data.h"
 
 namespace posefree {
 namespace {
@@ -108,6 +109,7 @@ TEST(Evaluation, AccuraciesArePercentOfEstimatesPerObject) {
 }
 
 TEST(Evaluation, SymmetricObjectsUseAdds) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {11}, .min_visib_fract = 0.8});
   const auto anns = lmo.annotations();
   ASSERT_FALSE(anns.empty());

@@ -6,6 +6,7 @@
 #include "envs/episode_source.h"
 #include "envs/pose_metrics.h"
 #include "envs/search_refiner.h"
+#include "tests/lmo_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
@@ -19,6 +20,7 @@ TEST(SearchCandidates, JointAndSingleSets) {
 }
 
 TEST_F(SearchRefinerTest, RaisesIouAndReducesProjectionError) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {1}, .min_visib_fract = 0.8});
   const auto anns = lmo.annotations();
   const auto starts = noisy_starts(std::span(anns).first(4), {}, 4);

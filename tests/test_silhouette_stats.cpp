@@ -11,6 +11,7 @@
 #include "engine/target_masks.h"
 #include "engine/views.h"
 #include "tests/gpu_test_util.h"
+#include "tests/lmo_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
@@ -81,21 +82,27 @@ class SilhouetteStatsTest : public testing::VulkanTest {
   }
 };
 
-TEST_F(SilhouetteStatsTest, FullMeshEqualsTheGeneralPath) { check_views(testing::ape(), 64, 128, 96, 1); }
+TEST_F(SilhouetteStatsTest, FullMeshEqualsTheGeneralPath) {
+  POSEFREE_SKIP_WITHOUT_LMO();
+  check_views(testing::ape(), 64, 128, 96, 1);
+}
 
 // Widths that are not a multiple of 32 leave a partial last word in every row.
 TEST_F(SilhouetteStatsTest, PartialWordsEqualTheGeneralPath) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   check_views(testing::ape(), 16, 100, 75, 2);
   check_views(testing::ape(), 8, 33, 31, 3);
 }
 
 TEST_F(SilhouetteStatsTest, LargestRasterAndLodMeshEqualTheGeneralPath) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   check_views(testing::ape(), 8, 256, 256, 4);
   check_views(simplify_mesh(testing::ape(), 1024), 128, 128, 96, 5);  // its vertices fit shared memory
 }
 
 // Several meshes in one batch, in no order: each hypothesis draws its own.
 TEST_F(SilhouetteStatsTest, MixedMeshesEqualTheGeneralPath) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const std::vector<Mesh> meshes{testing::ape(), load_mesh(testing::lmo_model(5)),
                                  simplify_mesh(testing::ape(), 512), testing::camera_facing_square()};
   std::vector<Hypothesis> hyps;
@@ -141,6 +148,7 @@ TEST_F(SilhouetteStatsTest, HugeTrianglesEqualTheGeneralPath) {
 // Targets rendered from poses into their slots are packed on the device: a hypothesis at its
 // target's pose overlaps it exactly.
 TEST_F(SilhouetteStatsTest, StoredTargetsArePackedForThePass) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const int w = 96, h = 72;
   auto poses = random_views(testing::ape(), 3, w, h, 0.8, 10);
   GpuMeshTable table(ctx(), testing::ape());
@@ -163,6 +171,7 @@ TEST_F(SilhouetteStatsTest, StoredTargetsArePackedForThePass) {
 // A hypothesis with a triangle across the near plane is handed back (nullopt) for the general
 // path; the rest of its batch is scored as usual, and wholly hidden ones score an empty mask.
 TEST_F(SilhouetteStatsTest, TrianglesToClipAreHandedBack) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   auto hyps = random_views(testing::ape(), 4, 128, 96, 0.8, 11);
   hyps[1].pose.t = {0, 0, 20};    // the ape (about 100 mm) straddles the 10 mm near plane
   hyps[2].pose.t.z = -hyps[2].pose.t.z;  // wholly behind the camera: nothing to clip, nothing drawn
@@ -179,6 +188,7 @@ TEST_F(SilhouetteStatsTest, TrianglesToClipAreHandedBack) {
 }
 
 TEST_F(SilhouetteStatsTest, BadInputGetsAClearError) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   EXPECT_FALSE(SilhouetteStats::supports(1024, 1024));
   EXPECT_TRUE(SilhouetteStats::supports(160, 120));
   TargetMasks big(ctx(), 1024, 1024, 1);

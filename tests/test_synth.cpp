@@ -27,6 +27,7 @@
 #include "engine/image_io.h"
 #include "envs/bop_dataset.h"
 #include "tests/gpu_test_util.h"
+#include "tests/lmo_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
@@ -46,9 +47,6 @@ std::string read_bytes(const fs::path& path) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
-const fs::path kLmo = POSEFREE_LMO_DIR;
-bool have_lmo() { return fs::exists(kLmo / "models" / "models_info.json"); }
-
 class SynthTest : public testing::VulkanTest {
  protected:
   // A configuration change that write_synthetic_dataset must refuse before writing anything,
@@ -61,7 +59,7 @@ class SynthTest : public testing::VulkanTest {
   };
   void expect_refused(const std::vector<BadConfig>& cases) {
     for (const BadConfig& test : cases) {
-      if (test.needs_lmo && !have_lmo()) continue;
+      if (test.needs_lmo && !testing::have_lmo()) continue;
       SynthConfig c = small("out");
       test.change(c);
       try {
@@ -263,11 +261,6 @@ TEST_F(SynthTest, ExistingOutputNeedsOverwrite) {
 
 // ---- scenes of several objects ----
 
-
-
-#define SKIP_WITHOUT_LMO() \
-  if (!have_lmo()) GTEST_SKIP() << "LM-O sample not found at " << kLmo << " (set POSEFREE_LMO_DIR)"
-
 // Every file under `root`, by path relative to it, with its bytes.
 std::map<std::string, std::string> files_under(const fs::path& root) {
   std::map<std::string, std::string> out;
@@ -330,7 +323,7 @@ class SynthScenesTest : public SynthTest {
   SynthConfig lmo_scenes(const std::string& name) const {
     SynthConfig c = small(name);
     c.mesh.clear();
-    c.models = kLmo / "models";
+    c.models = testing::lmo_dir() / "models";
     c.objects = {1, 5, 6, 8};
     c.per_image = 3;
     c.images = 6;
@@ -443,7 +436,7 @@ TEST_F(SynthScenesTest, TwoMeshesComposeByDepth) {
 }
 
 TEST_F(SynthScenesTest, LmoScenesComposeByDepth) {
-  SKIP_WITHOUT_LMO();
+  POSEFREE_SKIP_WITHOUT_LMO();
   const SynthConfig cfg = lmo_scenes("lmo");
   std::vector<int> reports;
   const auto written = write_synthetic_dataset(ctx(), cfg, [&](int done, int) { reports.push_back(done); });
@@ -471,12 +464,12 @@ TEST_F(SynthScenesTest, LmoScenesComposeByDepth) {
 
 // The same seed gives the same files, every option on and whatever the batch.
 TEST_F(SynthScenesTest, SeedDecidesEveryFileWithEveryOption) {
-  SKIP_WITHOUT_LMO();
+  POSEFREE_SKIP_WITHOUT_LMO();
   SynthConfig a = lmo_scenes("a");
   a.images = 4;
   a.occluders = 2;
   a.lighting = true;
-  a.rotations = kLmo;
+  a.rotations = testing::lmo_dir();
   SynthConfig b = a;
   b.out = dir_ / "b";
   b.batch = 1;
@@ -509,7 +502,7 @@ TEST_F(SynthTest, OneObjectDatasetIsUnchanged) {
 // Occluders hide what they cover, from mask_visib and visib_fract, and change nothing else of
 // the annotations: the same seed without them has the same poses and whole masks.
 TEST_F(SynthScenesTest, OccludersHideWhatTheyCover) {
-  SKIP_WITHOUT_LMO();
+  POSEFREE_SKIP_WITHOUT_LMO();
   SynthConfig plain = lmo_scenes("plain");
   SynthConfig occluded = lmo_scenes("occluded");
   occluded.occluders = 3;
@@ -547,7 +540,7 @@ TEST_F(SynthScenesTest, OccludersHideWhatTheyCover) {
 // A random light changes the objects' colours and nothing else: not the masks, the
 // annotations, the background or the noise.
 TEST_F(SynthScenesTest, RandomLightingChangesColoursNotMasks) {
-  SKIP_WITHOUT_LMO();
+  POSEFREE_SKIP_WITHOUT_LMO();
   SynthConfig plain = lmo_scenes("plain");
   SynthConfig lit = lmo_scenes("lit");
   lit.lighting = true;
@@ -590,7 +583,7 @@ double angle_deg(const glm::dmat3& a, const glm::dmat3& b) {
 
 // Per written instance, the angle to the nearest ground-truth rotation of its object in LM-O.
 std::vector<double> nearest_source_angles(const std::vector<SynthAnnotation>& written) {
-  const BopDataset lmo = BopDataset::open({.root = kLmo});
+  const BopDataset lmo = BopDataset::open({.root = testing::lmo_dir()});
   std::vector<double> out;
   for (const SynthAnnotation& w : written) {
     double best = 180;
@@ -605,7 +598,7 @@ std::vector<double> nearest_source_angles(const std::vector<SynthAnnotation>& wr
 // axis: each within a few standard deviations of a source rotation, on average nearer than one,
 // few almost copies; uniform rotations are much farther from them.
 TEST_F(SynthScenesTest, RotationsFollowTheSourceDataset) {
-  SKIP_WITHOUT_LMO();
+  POSEFREE_SKIP_WITHOUT_LMO();
   SynthConfig c = lmo_scenes("rotations");
   c.objects = {};  // all six
   c.per_image = 2;
@@ -618,7 +611,7 @@ TEST_F(SynthScenesTest, RotationsFollowTheSourceDataset) {
   c.batch = 12;
   SynthConfig uniform = c;
   uniform.out = dir_ / "uniform";
-  c.rotations = kLmo;
+  c.rotations = testing::lmo_dir();
   const std::vector<double> near = nearest_source_angles(write_synthetic_dataset(ctx(), c));
   const std::vector<double> far = nearest_source_angles(write_synthetic_dataset(ctx(), uniform));
   const auto mean = [](const std::vector<double>& v) {
@@ -659,7 +652,7 @@ TEST_F(SynthTest, BadSceneConfigIsRefusedBeforeWriting) {
   fs::copy_file(kToy, no_info / "obj_000001.ply");
   const fs::path camera = dir_ / "camera.json";
   std::ofstream(camera) << R"({"width": 160, "height": 120, "fx": 200, "fy": 200, "cx": 80})";
-  const std::string lmo_models = (kLmo / "models").string();
+  const std::string lmo_models = (testing::lmo_dir() / "models").string();
   expect_refused({
       {"no instances", [](SynthConfig& c) { c.per_image = 0; }, "per_image must be"},
       {"overlap", [](SynthConfig& c) { c.max_overlap = 1.5; }, "max_overlap"},
@@ -676,9 +669,9 @@ TEST_F(SynthTest, BadSceneConfigIsRefusedBeforeWriting) {
        "not both", true},
       {"unknown object", [&](SynthConfig& c) { c.models = lmo_models; c.objects = {1, 3}; },
        "object 3 is not in", true},
-      {"object without rotations", [](SynthConfig& c) { c.obj_id = 2; c.rotations = kLmo; },
+      {"object without rotations", [](SynthConfig& c) { c.obj_id = 2; c.rotations = testing::lmo_dir(); },
        "no ground truth of object 2", true},
-      {"missing rotations split", [](SynthConfig& c) { c.rotations = kLmo; c.rotations_split = "val"; },
+      {"missing rotations split", [](SynthConfig& c) { c.rotations = testing::lmo_dir(); c.rotations_split = "val"; },
        "rotations dataset", true},
   });
 

@@ -8,6 +8,7 @@
 #include <numeric>
 
 #include "envs/synth.h"
+#include "tests/lmo_data.h"
 #include "tests/scratch_dir.h"
 #include "tests/vk_test_env.h"
 #include "train/losses.h"
@@ -227,6 +228,7 @@ TEST_F(TrainerTest, HeadBaselinesChangeTheUpdateNotTheRollout) {
 // clear margin. Fixed seeds; registered as its own ctest entry (test_train_learns, without
 // validation layers). Measured: 0.700 against the no-op policy's 0.391.
 TEST_F(TrainerTest, ShortRunBeatsTheNoOpPolicyOnHeldOutPoses) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {1}, .min_visib_fract = 0.5});
   TrainConfig c;  // 16 environments, 50-step episodes, the light network
   c.run.iterations = 20;
@@ -257,6 +259,7 @@ TEST_F(TrainerTest, ShortRunBeatsTheNoOpPolicyOnHeldOutPoses) {
 // greedy policy must beat the no-op policy on the held-out frames of every object together.
 // Registered as its own ctest entry (test_train_learns_objects, without validation layers).
 TEST_F(TrainerTest, ClassAgnosticImitationBeatsTheNoOpPolicyOnHeldOutPoses) {
+  POSEFREE_SKIP_WITHOUT_LMO();
   const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .min_visib_fract = 0.5});
   ASSERT_EQ(lmo.objects().size(), 6u);
   TrainConfig c;

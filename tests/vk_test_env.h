@@ -6,12 +6,14 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <string>
 
 #include "engine/mesh.h"
 #include "engine/vk/context.h"
+#include "tests/lmo_data.h"
 
 namespace posefree::testing {
 
@@ -35,13 +37,15 @@ class VulkanTest : public ::testing::Test {
   }
 };
 
+// A mesh of the LM-O sample (tests/lmo_data.h): tests that load one start with
+// POSEFREE_SKIP_WITHOUT_LMO().
 inline std::string lmo_model(int obj_id) {
   char name[32];
-  std::snprintf(name, sizeof(name), "/models/obj_%06d.ply", obj_id);
-  return std::string(POSEFREE_LMO_DIR) + name;
+  std::snprintf(name, sizeof(name), "obj_%06d.ply", obj_id);
+  return (lmo_dir() / "models" / name).string();
 }
 
-// The LINEMOD ape (obj 1, 11,678 triangles), loaded once per test binary.
+// The LINEMOD ape (obj 1, 11,678 triangles) of the LM-O sample, loaded once per test binary.
 inline const Mesh& ape() {
   static const Mesh mesh = load_mesh(lmo_model(1));
   return mesh;

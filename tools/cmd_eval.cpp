@@ -41,7 +41,7 @@ std::vector<EpisodeStart> load_estimates(const BopDataset& dataset, const std::f
   for (const auto& [id, _] : dataset.objects()) known.insert(id);
   check_objects(results, known, path.string());
   try {
-    return starts_from_results(dataset.annotations(), results);
+    return starts_from_results(dataset.annotations(), results, Estimates::top_by_score);
   } catch (const BopResultsError& e) {
     throw BopResultsError(path.string() + ": " + e.what());
   }

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Builds (Release) and runs the test suite: GoogleTest under ctest, Vulkan validation on.
-# The LINEMOD tests read ../shared/data/lmo (override with -DPOSEFREE_LMO_DIR=... via build.sh).
+# The LM-O tests read ../shared/data/lmo (override with -DPOSEFREE_LMO_DIR=... via build.sh); without
+# the sample they are reported skipped, naming tools/get_data.sh lmo, and the rest still run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/build.sh
