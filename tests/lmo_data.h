@@ -1,5 +1,5 @@
 // The LM-O sample (BOP format) that many tests read: the folder the build names
-// (POSEFREE_LMO_DIR, a CMake cache variable: default ../shared/data/lmo), whether it is there,
+// (POSEFREE_LMO_DIR, a CMake cache variable: tests/CMakeLists.txt), whether it is there,
 // and the skip that every test reading it starts with, so that a clone without the data runs the
 // rest of the suite. tools/get_data.sh lmo fetches the sample (README).
 #pragma once

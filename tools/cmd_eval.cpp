@@ -29,10 +29,9 @@ struct EvalOptions {
   std::vector<int> symmetric = linemod_symmetric_objects();
 };
 
-// The estimates of a results file, matched to the dataset's annotations.
+// The estimates of a results file (`results`, read from `path`), matched to the dataset's annotations.
 std::vector<EpisodeStart> load_estimates(const BopDataset& dataset, const std::filesystem::path& path,
-                                         const std::vector<int>& objects) {
-  auto results = read_bop_results(path);
+                                         std::vector<BopResult> results, const std::vector<int>& objects) {
   if (!objects.empty())
     std::erase_if(results, [&](const BopResult& r) {
       return std::find(objects.begin(), objects.end(), r.obj_id) == objects.end();
@@ -100,12 +99,13 @@ nlohmann::json steps_report(const BopDataset& dataset, const EvalOptions& o, con
   fmt::print("\n{:>5} {:>5} {:>9} {:>9} {:>9} {:>9} {:>14}\n", "step", "n", "ADD.1 %", "2D@5 %",
              "2D@2 %", "R deg", "ms/image/step");
   for (int step : chosen) {
-    const auto estimates = load_estimates(dataset, files[step], o.objects);
+    const std::vector<BopResult> results = read_bop_results(files[step]);
+    const auto estimates = load_estimates(dataset, files[step], results, o.objects);
     const Accuracy a = summarize(evaluate_estimates(dataset, estimates, config), config);
     // The files' time is the whole refinement per image; spread over the steps recorded.
     double seconds = 0;
     std::set<std::pair<int, int>> images;
-    for (const BopResult& r : read_bop_results(files[step]))
+    for (const BopResult& r : results)
       if (r.time_s > 0 && images.insert({r.scene_id, r.im_id}).second) seconds += r.time_s;
     const double ms = images.empty() || last == 0 ? -1 : 1000 * seconds / double(images.size()) / last;
     fmt::print("{:>5} {:>5} {:>9.1f} {:>9.1f} {:>9.1f} {:>9.2f} {:>14.2f}\n", step, a.n, a.add[2], a.proj2d[1],
@@ -135,7 +135,7 @@ void run_eval(const EvalOptions& o) {
   csv << '\n';
 
   if (!o.results.empty()) {
-    const auto estimates = load_estimates(dataset, o.results, o.objects);
+    const auto estimates = load_estimates(dataset, o.results, read_bop_results(o.results), o.objects);
     const size_t missing = dataset.annotations().size() - estimates.size();
     if (missing > 0)
       spdlog::warn("{} of the dataset's {} object instances (after its filters) have no estimate in {}; "
@@ -155,7 +155,7 @@ void run_eval(const EvalOptions& o) {
                          e.errors.proj2d_px, e.errors.rotation_deg, e.errors.translation_mm);
   }
   if (!o.init.empty()) {
-    const auto initial = load_estimates(dataset, o.init, o.objects);
+    const auto initial = load_estimates(dataset, o.init, read_bop_results(o.init), o.objects);
     const AccuracyReport r = report(evaluate_estimates(dataset, initial, config), config);
     print_table("Initial poses: " + o.init.string(), r);
     metrics["initial"] = to_json(r);

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds (Release) and runs the test suite: GoogleTest under ctest, Vulkan validation on.
-# The LM-O tests read ../shared/data/lmo (override with -DPOSEFREE_LMO_DIR=... via build.sh); without
+# The LM-O tests read the sample named by -DPOSEFREE_LMO_DIR=... (via build.sh; default in tests/CMakeLists.txt); without
 # the sample they are reported skipped, naming tools/get_data.sh lmo, and the rest still run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
