@@ -86,18 +86,25 @@ int integer(const json& j, const char* key, const Where& where) {
   return value.get<int>();
 }
 
+// `list`, the value of `key` (or of its item `item` when item >= 0), as N numbers.
 template <size_t N>
-std::array<double, N> numbers(const json& j, const char* key, const Where& where) {
-  const json& list = field(j, key, where);
+std::array<double, N> as_numbers(const json& list, const char* key, int item, const Where& where) {
+  const auto name = [&] {
+    return item < 0 ? fmt::format("\"{}\"", key) : fmt::format("\"{}\"[{}]", key, item);
+  };
   if (!list.is_array() || list.size() != N)
-    where.fail(
-        fmt::format("\"{}\" must be an array of {} numbers, got {}", key, N, describe(list)));
+    where.fail(fmt::format("{} must be an array of {} numbers, got {}", name(), N, describe(list)));
   std::array<double, N> out{};
   for (size_t i = 0; i < N; ++i) {
-    if (!list[i].is_number()) where.fail(fmt::format("\"{}\"[{}] is not a number", key, i));
+    if (!list[i].is_number()) where.fail(fmt::format("{}[{}] is not a number", name(), i));
     out[i] = list[i].get<double>();
   }
   return out;
+}
+
+template <size_t N>
+std::array<double, N> numbers(const json& j, const char* key, const Where& where) {
+  return as_numbers<N>(field(j, key, where), key, -1, where);
 }
 
 BoundingBox bbox(const json& j, const char* key, const Where& where) {
@@ -127,6 +134,35 @@ std::map<int, const json*> entries_by_id(const json& j, const Where& where) {
 
 std::string model_file_name(int obj_id) { return fmt::format("obj_{:06d}.ply", obj_id); }
 
+// An optional list of a models_info.json entry.
+const json* optional_list(const json& entry, const char* key, const Where& where) {
+  const auto it = entry.find(key);
+  if (it == entry.end()) return nullptr;
+  if (!it->is_array()) where.fail(fmt::format("\"{}\" must be a list, got {}", key, describe(*it)));
+  return &*it;
+}
+
+// models_info.json's symmetries (BOP): "symmetries_discrete", 4x4 row-major transforms of the
+// model frame (translation in mm); "symmetries_continuous", {"axis": [3], "offset": [3] (mm)}.
+void read_symmetries(const json& entry, const Where& where, BopObjectInfo& object) {
+  if (const json* list = optional_list(entry, "symmetries_discrete", where))
+    for (size_t i = 0; i < list->size(); ++i) {
+      const auto m = as_numbers<16>((*list)[i], "symmetries_discrete", int(i), where);
+      object.symmetries_discrete.push_back(
+          pose_from_bop({m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]}, {m[3], m[7], m[11]}));
+    }
+  if (const json* list = optional_list(entry, "symmetries_continuous", where))
+    for (size_t i = 0; i < list->size(); ++i) {
+      const json& sym = (*list)[i];
+      const auto axis = numbers<3>(sym, "axis", where);
+      const auto offset = numbers<3>(sym, "offset", where);
+      const glm::dvec3 a{axis[0], axis[1], axis[2]};
+      if (!(glm::length(a) > 0))
+        where.fail(fmt::format("\"symmetries_continuous\"[{}]: \"axis\" must not be zero", i));
+      object.symmetries_continuous.push_back({glm::normalize(a), {offset[0], offset[1], offset[2]}});
+    }
+}
+
 // models_info.json's objects that have a mesh in models/, by id.
 std::map<int, BopObjectInfo> read_objects(const fs::path& root) {
   const fs::path path = root / "models" / "models_info.json";
@@ -140,6 +176,7 @@ std::map<int, BopObjectInfo> read_objects(const fs::path& root) {
                   number(*entry, "min_z", where)};
     object.size = {number(*entry, "size_x", where), number(*entry, "size_y", where),
                    number(*entry, "size_z", where)};
+    read_symmetries(*entry, where, object);
     object.model = root / "models" / model_file_name(id);
     if (!fs::exists(object.model)) continue;  // its annotations are skipped, with a notice
     const fs::path eval = root / "models_eval" / model_file_name(id);

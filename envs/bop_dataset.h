@@ -25,12 +25,24 @@ struct BopError : std::runtime_error {
 };
 
 // One object of models/models_info.json that has a mesh.
+// A continuous rotational symmetry of a model: rotations of any angle about `axis` through the
+// point `offset` (model frame, mm) leave its shape unchanged.
+struct ContinuousSymmetry {
+  glm::dvec3 axis{0.0, 0.0, 1.0};
+  glm::dvec3 offset{0.0};
+};
+
 struct BopObjectInfo {
   int obj_id = 0;
   double diameter_mm = 0;            // largest distance between two model points
   glm::dvec3 min{0.0}, size{0.0};    // axis-aligned bounds of the model (mm): corner and extent
   std::filesystem::path model;       // models/obj_XXXXXX.ply
   std::filesystem::path model_eval;  // models_eval/obj_XXXXXX.ply; empty when absent
+  // models_info.json's symmetries, as BOP's MSSD and MSPD use them: "symmetries_discrete" (rigid
+  // transforms of the model frame that leave the shape unchanged, identity not listed) and
+  // "symmetries_continuous". Empty for an object without symmetries.
+  std::vector<Pose> symmetries_discrete;
+  std::vector<ContinuousSymmetry> symmetries_continuous;
 };
 
 // One ground-truth object instance in one image.

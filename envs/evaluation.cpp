@@ -20,8 +20,11 @@ std::vector<EstimateErrors> evaluate_estimates(const BopDataset& dataset,
     auto model = models.find(a.obj_id);
     if (model == models.end()) model = models.emplace(a.obj_id, ModelPoints::of(object)).first;
     const BopImage& image = dataset.image_of(a);
+    if (image.width <= 0)
+      throw std::invalid_argument("eval: the size of image " + std::to_string(image.im_id) + " of scene " +
+                                  std::to_string(image.scene_id) + " is unknown (MSPD needs its width)");
     EstimateErrors x{.annotation = &a, .errors = pose_errors(model->second, e.initial, a.pose, image.K),
-                     .diameter_mm = object.diameter_mm};
+                     .diameter_mm = object.diameter_mm, .image_width = image.width};
     x.add_or_adds_mm = config.symmetric.count(a.obj_id) ? x.errors.adds_mm : x.errors.add_mm;
     out.push_back(x);
   }
@@ -47,6 +50,11 @@ Accuracy summarize(std::span<const EstimateErrors> errors, const EvalConfig& con
     }
     a.rotation_deg += e.errors.rotation_deg;
     a.translation_mm += e.errors.translation_mm;
+    const double mspd_640 = e.errors.mspd_px * 640.0 / double(e.image_width);
+    for (int k = 0; k < kBop19Thresholds; ++k) {
+      a.ar_mssd += e.errors.mssd_mm < bop19_mssd_threshold(k) * e.diameter_mm;
+      a.ar_mspd += mspd_640 < bop19_mspd_threshold_px(k);
+    }
   }
   const double n = double(a.n);
   for (int k = 0; k < 3; ++k) {
@@ -55,6 +63,8 @@ Accuracy summarize(std::span<const EstimateErrors> errors, const EvalConfig& con
   }
   a.rotation_deg /= n;
   a.translation_mm /= n;
+  a.ar_mssd /= n * kBop19Thresholds, a.ar_mspd /= n * kBop19Thresholds;
+  a.ar = (a.ar_mssd + a.ar_mspd) / 2;
   return a;
 }
 
@@ -76,7 +86,8 @@ nlohmann::json to_json(const Accuracy& a) {
           {"azimuth_error_deg", a.angle_deg[0]}, {"elevation_error_deg", a.angle_deg[1]},
           {"inplane_error_deg", a.angle_deg[2]},
           {"x_acc", a.axis_acc[0]}, {"y_acc", a.axis_acc[1]}, {"z_acc", a.axis_acc[2]},
-          {"azimuth_acc", a.angle_acc[0]}, {"elevation_acc", a.angle_acc[1]}, {"inplane_acc", a.angle_acc[2]}};
+          {"azimuth_acc", a.angle_acc[0]}, {"elevation_acc", a.angle_acc[1]}, {"inplane_acc", a.angle_acc[2]},
+          {"ar", a.ar}, {"ar_mssd", a.ar_mssd}, {"ar_mspd", a.ar_mspd}, {"ar_vsd", nullptr}};
 }
 
 nlohmann::json to_json(const AccuracyReport& r) {

@@ -25,6 +25,12 @@ struct EvalConfig {
 
 inline constexpr double kAddFractions[3] = {0.02, 0.05, 0.1};  // of the diameter
 inline constexpr double kProj2dPixels[3] = {2.0, 5.0, 10.0};
+// BOP19's thresholds (bop_toolkit's scripts/eval_bop19_pose.py): MSSD below 0.05, 0.10, ..., 0.50
+// of the diameter; MSPD below 5, 10, ..., 50 px at an image width of 640 (the error is scaled by
+// 640 / width first). Each average recall is the mean of the recalls at its ten thresholds.
+inline constexpr int kBop19Thresholds = 10;
+inline double bop19_mssd_threshold(int k) { return 0.05 + k * 0.05; }  // as numpy's arange(0.05, 0.51, 0.05)
+inline double bop19_mspd_threshold_px(int k) { return 5.0 + k * 5.0; }
 
 // The errors of one estimate against its annotation.
 struct EstimateErrors {
@@ -32,6 +38,7 @@ struct EstimateErrors {
   PoseErrors errors;
   double add_or_adds_mm = 0;  // ADD-S for symmetric objects, else ADD
   double diameter_mm = 0;
+  int image_width = 0;  // px, for MSPD's scaling to BOP's 640
 };
 
 // Accuracies in percent, mean errors in the units named.
@@ -44,6 +51,10 @@ struct Accuracy {
   double angle_deg[3] = {0, 0, 0};    // mean |error| of azimuth, elevation, in-plane (degrees)
   double axis_acc[3] = {0, 0, 0};     // % with axis error < axis_threshold_mm
   double angle_acc[3] = {0, 0, 0};    // % with angle error < angle_threshold_deg
+  // BOP19 average recalls as the BOP toolkit reports them, fractions in [0, 1], over these n
+  // estimates: AR_MSSD, AR_MSPD, and AR, their mean (BOP19's AR also averages AR_VSD in, which
+  // needs depth maps and is not computed yet: docs/method.md).
+  double ar_mssd = 0, ar_mspd = 0, ar = 0;
 };
 
 // Errors of every estimate (one EpisodeStart per estimate: its annotation and the pose to judge).
@@ -64,7 +75,8 @@ AccuracyReport report(std::span<const EstimateErrors> errors, const EvalConfig& 
 // {"n": .., "add_0.02d": .., "add_0.05d": .., "add_0.1d": .., "proj2d_2px": .., "proj2d_5px": ..,
 //  "proj2d_10px": .., "rotation_error_deg": .., "translation_error_mm": .., "x_error_cm": ..,
 //  "y_error_cm", "z_error_cm", "azimuth_error_deg", "elevation_error_deg", "inplane_error_deg",
-//  "x_acc", "y_acc", "z_acc", "azimuth_acc", "elevation_acc", "inplane_acc"}
+//  "x_acc", "y_acc", "z_acc", "azimuth_acc", "elevation_acc", "inplane_acc", "ar", "ar_mssd",
+//  "ar_mspd", "ar_vsd" (null: not computed)}
 nlohmann::json to_json(const Accuracy& accuracy);
 // {"all": {...}, "objects": {"1": {...}, ...}}
 nlohmann::json to_json(const AccuracyReport& report);

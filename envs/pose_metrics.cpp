@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
+#include <glm/gtc/quaternion.hpp>
 #include <nanoflann.hpp>
 
 #include "engine/mesh.h"
@@ -89,19 +91,82 @@ struct ModelPoints::Tree {
   }
 };
 
-ModelPoints::ModelPoints(std::vector<glm::dvec3> points) : points_(std::move(points)) {
+std::vector<Pose> symmetry_transformations(const BopObjectInfo& object, double max_step) {
+  if (!(max_step > 0))
+    throw std::invalid_argument("symmetry_transformations: max_step must be positive");
+  std::vector<Pose> discrete{Pose{}};
+  discrete.insert(discrete.end(), object.symmetries_discrete.begin(), object.symmetries_discrete.end());
+  std::vector<Pose> continuous;  // every rotation of every continuous symmetry, the identity included
+  for (const ContinuousSymmetry& c : object.symmetries_continuous) {
+    const int steps = int(std::ceil(M_PI / max_step));
+    for (int i = 0; i < steps; ++i) {
+      const double angle = i * 2.0 * M_PI / steps;
+      const glm::dmat3 R = glm::mat3_cast(glm::angleAxis(angle, glm::normalize(c.axis)));
+      continuous.push_back({R, c.offset - R * c.offset});  // about the axis through the offset point
+    }
+  }
+  if (continuous.empty()) return discrete;
+  std::vector<Pose> out;
+  out.reserve(discrete.size() * continuous.size());
+  for (const Pose& d : discrete)
+    for (const Pose& c : continuous) out.push_back({c.R * d.R, c.R * d.t + c.t});
+  return out;
+}
+
+ModelPoints::ModelPoints(std::vector<glm::dvec3> points, std::vector<Pose> symmetries)
+    : points_(std::move(points)), symmetries_(std::move(symmetries)) {
   check_points(points_);
+  if (symmetries_.empty())
+    throw std::invalid_argument("pose metrics: no symmetry transformation (not even the identity)");
   tree_ = std::make_unique<Tree>(points_);
 }
 ModelPoints::~ModelPoints() = default;
 ModelPoints::ModelPoints(ModelPoints&& other) noexcept
-    : points_(std::move(other.points_)), tree_(std::move(other.tree_)) {
+    : points_(std::move(other.points_)),
+      symmetries_(std::move(other.symmetries_)),
+      tree_(std::move(other.tree_)) {
   if (tree_) tree_->cloud.points = &points_;
 }
 
 ModelPoints ModelPoints::of(const BopObjectInfo& object) {
   const Mesh mesh = load_mesh(object.model_eval.empty() ? object.model : object.model_eval);
-  return ModelPoints(std::vector<glm::dvec3>(mesh.positions.begin(), mesh.positions.end()));
+  return ModelPoints(std::vector<glm::dvec3>(mesh.positions.begin(), mesh.positions.end()),
+                     symmetry_transformations(object));
+}
+
+namespace {
+
+// min over the symmetries S of max over the points of distance(estimate(p), truth(S(p))), where
+// `distance` compares two camera-frame points; a symmetry stops as soon as it cannot win.
+template <class Distance>
+double max_symmetric_distance(std::span<const glm::dvec3> points, std::span<const Pose> symmetries,
+                              const Pose& e, const Pose& g, Distance distance) {
+  double best = std::numeric_limits<double>::infinity();
+  for (const Pose& s : symmetries) {
+    const glm::dmat3 R = g.R * s.R;
+    const glm::dvec3 t = g.R * s.t + g.t;
+    double worst = 0;
+    for (const glm::dvec3& p : points) {
+      worst = std::max(worst, distance(e.R * p + e.t, R * p + t));
+      if (worst >= best) break;
+    }
+    best = std::min(best, worst);
+  }
+  return best;
+}
+
+}  // namespace
+
+double ModelPoints::mssd_error(const Pose& e, const Pose& g) const {
+  return max_symmetric_distance(points_, symmetries_, e, g, [](const glm::dvec3& a, const glm::dvec3& b) {
+    return glm::distance(a, b);
+  });
+}
+
+double ModelPoints::mspd_error(const Pose& e, const Pose& g, const Intrinsics& K) const {
+  return max_symmetric_distance(points_, symmetries_, e, g, [&K](const glm::dvec3& a, const glm::dvec3& b) {
+    return glm::distance(project(K, a), project(K, b));
+  });
 }
 
 double ModelPoints::adds_error(const Pose& e, const Pose& g) const {
@@ -125,6 +190,8 @@ PoseErrors pose_errors(const ModelPoints& model, const Pose& e, const Pose& g, c
   out.add_mm = add_error(model.points(), e, g);
   out.adds_mm = model.adds_error(e, g);
   out.proj2d_px = proj2d_error(model.points(), e, g, K);
+  out.mssd_mm = model.mssd_error(e, g);
+  out.mspd_px = model.mspd_error(e, g, K);
   out.rotation_deg = rotation_error_deg(e.R, g.R);
   out.translation_mm = translation_error_mm(e.t, g.t);
   out.axis_mm = glm::abs(e.t - g.t);

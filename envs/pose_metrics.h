@@ -33,24 +33,39 @@ struct Viewpoint {
 };
 Viewpoint viewpoint(const Pose& pose);
 
-// The model points of one object with a k-d tree for ADD-S's nearest neighbours.
+// The symmetry transformations of an object as BOP's MSSD and MSPD use them (bop_toolkit's
+// misc.get_symmetry_transformations): the identity and each discrete symmetry, each combined with
+// every rotation of each continuous symmetry in steps of 2 pi / ceil(pi / max_step) (the model
+// point farthest from the axis then moves at most about max_step x diameter per step; BOP19: 0.01).
+std::vector<Pose> symmetry_transformations(const BopObjectInfo& object, double max_step = 0.01);
+
+// The model points of one object, with its symmetry transformations and a k-d tree for ADD-S's
+// nearest neighbours.
 class ModelPoints {
  public:
-  explicit ModelPoints(std::vector<glm::dvec3> points);
+  // `symmetries`: symmetry_transformations() of the object; the default is the identity alone.
+  explicit ModelPoints(std::vector<glm::dvec3> points, std::vector<Pose> symmetries = {Pose{}});
   ~ModelPoints();
   ModelPoints(ModelPoints&&) noexcept;
   // The vertices of models_eval/ when the dataset has it (BOP's evaluation models, sampled
-  // evenly), else of the model itself.
+  // evenly), else of the model itself; the symmetries of models_info.json.
   static ModelPoints of(const BopObjectInfo& object);
 
   std::span<const glm::dvec3> points() const { return points_; }
+  std::span<const Pose> symmetries() const { return symmetries_; }
   // ADD-S (BOP's ADI): for each point under the ground truth, the distance to the nearest point
   // under the estimate, averaged.
   double adds_error(const Pose& estimate, const Pose& truth) const;
+  // MSSD (BOP19): over the symmetries S, the least of the largest distance between a point under
+  // the estimate and under the ground truth composed with S (R_g S_R, R_g S_t + t_g). mm.
+  double mssd_error(const Pose& estimate, const Pose& truth) const;
+  // MSPD (BOP19): as MSSD with the distances between the points' projections. Pixels.
+  double mspd_error(const Pose& estimate, const Pose& truth, const Intrinsics& K) const;
 
  private:
   struct Tree;
   std::vector<glm::dvec3> points_;
+  std::vector<Pose> symmetries_;
   std::unique_ptr<Tree> tree_;
 };
 
@@ -59,6 +74,8 @@ struct PoseErrors {
   double add_mm = 0;        // ADD
   double adds_mm = 0;       // ADD-S
   double proj2d_px = 0;     // Proj.2D
+  double mssd_mm = 0;       // MSSD (BOP19)
+  double mspd_px = 0;       // MSPD (BOP19), in the image's pixels (BOP scales it to a 640 px width)
   double rotation_deg = 0;  // geodesic rotation error
   double translation_mm = 0;
   glm::dvec3 axis_mm{0.0};  // |t_e - t_g| per camera axis

@@ -318,6 +318,27 @@ TEST_F(BopDatasetErrors, MissingModelsInfo) {
   expect_error({"models/models_info.json not found"});
 }
 
+TEST_F(BopDatasetErrors, SymmetriesAreReadAndMalformedOnesNamed) {
+  const std::string object = R"({"1": {"diameter": 100, "min_x": -1, "min_y": -2, "min_z": -3,)"
+                             R"( "size_x": 2, "size_y": 4, "size_z": 6,)";
+  write("models/models_info.json",
+        object + R"( "symmetries_discrete": [[-1, 0, 0, 4, 0, -1, 0, 5, 0, 0, 1, 6, 0, 0, 0, 1]],)"
+                 R"( "symmetries_continuous": [{"axis": [0, 0, 2], "offset": [1, 2, 3]}]}})");
+  const BopObjectInfo o = BopDataset::open({.root = root_}).objects().at(1);
+  ASSERT_EQ(o.symmetries_discrete.size(), 1u);
+  EXPECT_EQ(o.symmetries_discrete[0].R, glm::dmat3(-1, 0, 0, 0, -1, 0, 0, 0, 1));  // row-major 4x4
+  EXPECT_EQ(o.symmetries_discrete[0].t, glm::dvec3(4, 5, 6));
+  ASSERT_EQ(o.symmetries_continuous.size(), 1u);
+  EXPECT_EQ(o.symmetries_continuous[0].axis, glm::dvec3(0, 0, 1));  // normalised
+  EXPECT_EQ(o.symmetries_continuous[0].offset, glm::dvec3(1, 2, 3));
+  write("models/models_info.json", object + R"( "symmetries_discrete": [[1, 0, 0]]}})");
+  expect_error(
+      {"models_info.json", "object 1", "\"symmetries_discrete\"[0] must be an array of 16 numbers"});
+  write("models/models_info.json",
+        object + R"( "symmetries_continuous": [{"axis": [0, 0, 0], "offset": [0, 0, 0]}]}})");
+  expect_error({"object 1", "\"axis\" must not be zero"});
+}
+
 TEST_F(BopDatasetErrors, MissingSplit) {
   expect_error({"train_pbr not found"}, {.split = "train_pbr"});
 }

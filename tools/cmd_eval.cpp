@@ -63,6 +63,8 @@ void print_table(const std::string& title, const AccuracyReport& r) {
   fmt::print("  per axis (all): accuracy x {:.1f} y {:.1f} z {:.1f} % (< 1 cm), azimuth {:.1f} elevation "
              "{:.1f} in-plane {:.1f} % (< 5 deg)\n", a.axis_acc[0], a.axis_acc[1], a.axis_acc[2],
              a.angle_acc[0], a.angle_acc[1], a.angle_acc[2]);
+  fmt::print("  BOP19 (all): AR_MSSD {:.3f} AR_MSPD {:.3f} AR {:.3f} (AR_VSD not computed: AR is the mean of "
+             "the two)\n", a.ar_mssd, a.ar_mspd, a.ar);
 }
 
 void append_csv(std::ofstream& csv, const std::string& poses, const AccuracyReport& r) {
@@ -148,11 +150,12 @@ void run_eval(const EvalOptions& o) {
     append_csv(csv, "estimates", refined);
 
     std::ofstream per(o.out / "errors.csv");
-    per << "scene_id,im_id,obj_id,add_mm,adds_mm,proj2d_px,rotation_deg,translation_mm\n";
+    per << "scene_id,im_id,obj_id,add_mm,adds_mm,proj2d_px,rotation_deg,translation_mm,mssd_mm,mspd_px\n";
     for (const EstimateErrors& e : errors)
-      per << fmt::format("{},{},{},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f}\n", e.annotation->scene_id,
+      per << fmt::format("{},{},{},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f}\n", e.annotation->scene_id,
                          e.annotation->im_id, e.annotation->obj_id, e.errors.add_mm, e.errors.adds_mm,
-                         e.errors.proj2d_px, e.errors.rotation_deg, e.errors.translation_mm);
+                         e.errors.proj2d_px, e.errors.rotation_deg, e.errors.translation_mm, e.errors.mssd_mm,
+                         e.errors.mspd_px);
   }
   if (!o.init.empty()) {
     const auto initial = load_estimates(dataset, o.init, read_bop_results(o.init), o.objects);
@@ -174,7 +177,8 @@ void add_eval_command(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "eval",
       "Accuracy of pose estimates against a BOP dataset's ground truth: ADD(-S)@0.02/0.05/0.1d, "
-      "Proj.2D@2/5/10px, rotation and translation errors, per-axis errors; per object and overall, "
+      "Proj.2D@2/5/10px, rotation and translation errors, per-axis errors, BOP19's AR_MSSD and "
+      "AR_MSPD (with models_info's symmetries); per object and overall, "
       "beside the initial poses (--init) and per refinement step (--steps-dir). Writes "
       "OUT/metrics.json, metrics.csv, errors.csv and accuracy_vs_steps.png");
   cmd->add_option("--dataset", o->dataset, "BOP dataset folder")->required()->check(CLI::ExistingDirectory);
