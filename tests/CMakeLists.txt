@@ -65,8 +65,12 @@ set_tests_properties(test_cli_train PROPERTIES TIMEOUT 600)
 # Crash safety: two kill -9 trials (one at a random moment, one during a checkpoint write) each
 # run; tools/kill_test.sh 20 is the full check.
 add_test(NAME test_kill_resume
-         COMMAND bash ${CMAKE_SOURCE_DIR}/tools/kill_test.sh 2 $<TARGET_FILE:posefree>)
+         COMMAND bash ${CMAKE_SOURCE_DIR}/tools/kill_test.sh 2 $<TARGET_FILE:posefree> train)
 set_tests_properties(test_kill_resume PROPERTIES TIMEOUT 300)
+# The same for posefree refine: one kill at a random moment, one right after a batch is recorded.
+add_test(NAME test_kill_resume_refine
+         COMMAND bash ${CMAKE_SOURCE_DIR}/tools/kill_test.sh 2 $<TARGET_FILE:posefree> refine)
+set_tests_properties(test_kill_resume_refine PROPERTIES TIMEOUT 300)
 
 # The CPU drawing of posefree viz (tools/overlay.cpp belongs to the executable, not a library).
 add_executable(test_overlay test_overlay.cpp ${CMAKE_SOURCE_DIR}/tools/overlay.cpp)

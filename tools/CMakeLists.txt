@@ -7,6 +7,7 @@ add_executable(posefree
   cmd_bench_env.cpp
   cmd_synth.cpp
   cmd_refine.cpp
+  refine_parts.cpp
   cmd_eval.cpp
   cmd_train.cpp
   overlay.cpp

@@ -21,6 +21,7 @@
 #include "train/policy_refiner.h"
 #include "tools/commands.h"
 #include "tools/progress.h"
+#include "tools/refine_parts.h"
 
 namespace posefree::cli {
 namespace {
@@ -46,6 +47,8 @@ struct RefineOptions {
   std::string lod = "auto";
   std::string device;
   SearchConfig search;
+  size_t batch_images = 64;  // images refined together; 0: all in one batch
+  bool resume = false;
 };
 
 // Per-object accumulators of the printed summary.
@@ -76,6 +79,89 @@ std::vector<BopResult> results_at(const std::vector<EpisodeStart>& starts,
                    .time_s = image_seconds.at({a.scene_id, a.im_id})});
   }
   return out;
+}
+
+// `starts` in consecutive batches of at most `images` whole images each (0: one batch).
+std::vector<std::span<const EpisodeStart>> image_batches(std::span<const EpisodeStart> starts, size_t images) {
+  std::vector<std::span<const EpisodeStart>> out;
+  size_t begin = 0, count = 0;
+  for (size_t i = 0; i < starts.size(); ++i) {
+    const BopAnnotation& a = *starts[i].annotation;
+    const bool new_image = i == 0 || a.scene_id != starts[i - 1].annotation->scene_id ||
+                           a.im_id != starts[i - 1].annotation->im_id;
+    if (new_image && images > 0 && count == images) {
+      out.push_back(starts.subspan(begin, i - begin));
+      begin = i, count = 0;
+    }
+    count += new_image;
+  }
+  if (begin < starts.size()) out.push_back(starts.subspan(begin));
+  return out;
+}
+
+// What decides a run's results, for --resume to check: the options and the files read.
+nlohmann::json run_description(const RefineOptions& o) {
+  namespace fs = std::filesystem;
+  const auto file = [](const fs::path& p) -> nlohmann::json {
+    if (p.empty()) return nullptr;
+    return {{"path", fs::absolute(p).string()}, {"bytes", fs::file_size(p)},
+            {"modified", fs::last_write_time(p).time_since_epoch().count()}};
+  };
+  return {{"method", o.method}, {"checkpoint", file(o.checkpoint)}, {"dataset", fs::absolute(o.dataset).string()},
+          {"split", o.split}, {"objects", o.objects}, {"min_visib", o.min_visib}, {"heldout_of", file(o.heldout_of)},
+          {"init", o.init == "noise" ? nlohmann::json("noise") : file(o.init)}, {"seed", o.seed},
+          {"steps", o.search.steps}, {"max_poses", o.max_poses}, {"target", o.target}, {"box", o.box},
+          {"keep", o.keep}, {"candidates", o.candidates}, {"lod", o.lod},
+          {"frame", {o.search.frame.width, o.search.frame.height}}, {"batch_images", o.batch_images}};
+}
+
+std::vector<SearchResult> refine_batch_by_search(vulkan::Context& ctx, const BopDataset& dataset,
+                                                 const ObjectMeshes& meshes, std::span<const EpisodeStart> starts,
+                                                 const SearchConfig& cfg, TargetSource target,
+                                                 const RefineOptions& o, Progress& bar) {
+  std::vector<Mesh> table;
+  std::map<int, int> entry;
+  for (const auto& [id, mesh] : meshes) entry[id] = int(table.size()), table.push_back(mesh);
+  std::vector<std::shared_ptr<const Image8>> masks;
+  std::vector<SearchEpisode> episodes;
+  for (const EpisodeStart& st : starts) {
+    const BopAnnotation& a = *st.annotation;
+    SearchEpisode e{.target = {.mesh = entry.at(a.obj_id), .K = dataset.image_of(a).K}, .initial = st.initial};
+    if (target == TargetSource::kRender) {
+      e.target.pose = a.pose;
+    } else {
+      const auto& path = target == TargetSource::kMaskVisib ? a.mask_visib : a.mask;
+      if (path.empty())
+        throw std::invalid_argument(fmt::format("refine: scene {} image {} object {} has no {} file; "
+                                                "use --target render", a.scene_id, a.im_id, a.obj_id, o.target));
+      masks.push_back(std::make_shared<const Image8>(read_image(path, 1)));
+      e.target.mask = {masks.back()->pixels, masks.back()->width, masks.back()->height};
+    }
+    episodes.push_back(e);
+  }
+  size_t advanced = 0;
+  auto refined = refine_by_search(ctx, table, episodes, cfg, [&](int step, int, int) {
+    if (step > 0) bar.advance(starts.size()), advanced += starts.size();
+  });
+  bar.advance(starts.size() * size_t(std::max(1, cfg.steps)) - advanced);  // the steps an early stop saved
+  return refined;
+}
+
+std::vector<SearchResult> refine_batch_with_policy(vulkan::Context& ctx, const BopDataset& dataset,
+                                                   std::span<const EpisodeStart> starts, const SearchConfig& cfg,
+                                                   const RefineOptions& o, Progress& bar) {
+  const size_t per_pose = size_t(std::max(1, cfg.steps));
+  size_t reported = 0;
+  auto refined = refine_with_policy(
+      ctx, dataset, starts, o.checkpoint,
+      {.steps = cfg.steps, .target = parse_target_source(o.target), .box = parse_box_source(o.box), .lod = o.lod,
+       .keep = o.keep == "best-iou" ? PolicyKeep::kBestIou : PolicyKeep::kLast},
+      [&](int done, int) {
+        bar.advance((size_t(done) - reported) * per_pose);
+        reported = size_t(done);
+      });
+  bar.advance((starts.size() - reported) * per_pose);
+  return refined;
 }
 
 void run_refine(const RefineOptions& o) {
@@ -117,54 +203,39 @@ void run_refine(const RefineOptions& o) {
   for (const EpisodeStart& st : starts) objects.push_back(st.annotation->obj_id);
 
   vulkan::Context ctx({.device = o.device});
-  // Every object of every image together: one batch over one mesh table per step.
-  const auto t0 = std::chrono::steady_clock::now();
+  const std::optional<ObjectMeshes> meshes =
+      o.method == "search" ? std::optional(load_object_meshes(ctx, dataset, objects, o.lod,
+                                                              std::max(cfg.frame.width, cfg.frame.height)))
+                           : std::nullopt;
+  const auto batches = image_batches(starts, o.batch_images);
+  const RefineParts parts(o.out, run_description(o), o.resume);
+  const size_t per_pose = size_t(std::max(1, cfg.steps));
+  Progress bar(fmt::format("{} ({} poses, {} batch{})", o.method, starts.size(), batches.size(),
+                           batches.size() == 1 ? "" : "es"),
+               starts.size() * per_pose);
   std::vector<SearchResult> refined;
-  if (o.method == "search") {
-    const ObjectMeshes meshes = load_object_meshes(ctx, dataset, objects, o.lod,
-                                                   std::max(cfg.frame.width, cfg.frame.height));
-    std::vector<Mesh> table;
-    std::map<int, int> entry;
-    for (const auto& [id, mesh] : meshes) entry[id] = int(table.size()), table.push_back(mesh);
-    std::vector<std::shared_ptr<const Image8>> masks;
-    std::vector<SearchEpisode> episodes;
-    for (const EpisodeStart& st : starts) {
-      const BopAnnotation& a = *st.annotation;
-      SearchEpisode e{.target = {.mesh = entry.at(a.obj_id), .K = dataset.image_of(a).K}, .initial = st.initial};
-      if (target == TargetSource::kRender) {
-        e.target.pose = a.pose;
-      } else {
-        const auto& path = target == TargetSource::kMaskVisib ? a.mask_visib : a.mask;
-        if (path.empty())
-          throw std::invalid_argument(fmt::format("refine: scene {} image {} object {} has no {} file; "
-                                                  "use --target render", a.scene_id, a.im_id, a.obj_id, o.target));
-        masks.push_back(std::make_shared<const Image8>(read_image(path, 1)));
-        e.target.mask = {masks.back()->pixels, masks.back()->width, masks.back()->height};
-      }
-      episodes.push_back(e);
+  std::vector<double> seconds_of;  // each pose's share of its batch's time
+  size_t resumed = 0;
+  for (size_t k = 0; k < batches.size(); ++k) {
+    const std::span<const EpisodeStart> batch = batches[k];
+    std::optional<RefinedBatch> done = parts.load(k, batch);
+    if (done) {
+      ++resumed;
+      bar.advance(batch.size() * per_pose);
+    } else {
+      const auto t0 = std::chrono::steady_clock::now();
+      done.emplace();
+      done->results = o.method == "search" ? refine_batch_by_search(ctx, dataset, *meshes, batch, cfg, target, o, bar)
+                                           : refine_batch_with_policy(ctx, dataset, batch, cfg, o, bar);
+      done->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      parts.save(k, batch, *done);
     }
-    std::optional<Progress> bar;
-    refined = refine_by_search(ctx, table, episodes, cfg, [&](int step, int steps, int) {
-      if (!bar) bar.emplace(fmt::format("search ({} poses)", episodes.size()), size_t(steps));
-      bar->advance(step == 0 ? 0 : 1);
-    });
-    if (bar) bar->finish();
-  } else {
-    size_t reported = 0;
-    Progress bar(fmt::format("policy ({} poses)", starts.size()), starts.size());
-    refined = refine_with_policy(ctx, dataset, starts, o.checkpoint,
-                                 {.steps = cfg.steps, .target = target, .box = parse_box_source(o.box), .lod = o.lod,
-                                  .keep = o.keep == "best-iou" ? PolicyKeep::kBestIou : PolicyKeep::kLast},
-                                 [&](int done, int) {
-                                   bar.advance(size_t(done) - reported);
-                                   reported = size_t(done);
-                                 });
-    bar.finish();
+    for (SearchResult& r : done->results) refined.push_back(std::move(r));
+    seconds_of.insert(seconds_of.end(), batch.size(), done->seconds / double(batch.size()));
   }
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  bar.finish();
+  if (resumed > 0) spdlog::info("resumed: {} of {} batches were finished before", resumed, batches.size());
 
-  // One batch did all poses: each gets an equal share of the time.
-  const std::vector<double> seconds_of(starts.size(), seconds / double(starts.size()));
   std::map<int, Summary> summary;
   std::map<int, ModelPoints> models;
   for (size_t i = 0; i < starts.size(); ++i) {
@@ -215,6 +286,7 @@ void run_refine(const RefineOptions& o) {
                         results_at(starts, refined, step, image_seconds));
   }
 
+  parts.remove();
   spdlog::info("wrote {} estimates to {}{}", starts.size(), o.out.string(),
                o.trajectory_dir.empty() ? "" : " and one results file per step to " + o.trajectory_dir.string());
 }
@@ -270,6 +342,12 @@ void add_refine_command(CLI::App& app) {
   cmd->add_option("--frame-height", o->search.frame.height, "Reward-frame raster height")->capture_default_str();
   cmd->add_option("--lod", o->lod, "Mesh for the masks: none, auto or a triangle count")->capture_default_str();
   cmd->add_option("--device", o->device, "Vulkan device index or name (default: POSEFREE_DEVICE, else best)");
+  cmd->add_option("--batch-images", o->batch_images,
+                  "Images refined together in one batch (0: all); each finished batch is kept in OUT.parts/ "
+                  "until the results are written")->capture_default_str();
+  cmd->add_flag("--resume", o->resume,
+                "Continue an interrupted run with the same options: the batches it finished are not "
+                "refined again");
   cmd->callback([o] { run_refine(*o); });
 }
 
