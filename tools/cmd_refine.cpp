@@ -115,18 +115,21 @@ nlohmann::json run_description(const RefineOptions& o) {
           {"frame", {o.search.frame.width, o.search.frame.height}}, {"batch_images", o.batch_images}};
 }
 
-std::vector<SearchResult> refine_batch_by_search(vulkan::Context& ctx, const BopDataset& dataset,
-                                                 const ObjectMeshes& meshes, std::span<const EpisodeStart> starts,
-                                                 const SearchConfig& cfg, TargetSource target,
-                                                 const RefineOptions& o, Progress& bar) {
+// The search refiner's inputs: one mesh table for every batch (entry: obj_id -> table index).
+struct SearchMeshes {
   std::vector<Mesh> table;
   std::map<int, int> entry;
-  for (const auto& [id, mesh] : meshes) entry[id] = int(table.size()), table.push_back(mesh);
+};
+
+std::vector<SearchResult> refine_batch_by_search(vulkan::Context& ctx, const BopDataset& dataset,
+                                                 const SearchMeshes& meshes, std::span<const EpisodeStart> starts,
+                                                 const SearchConfig& cfg, TargetSource target,
+                                                 const RefineOptions& o, Progress& bar) {
   std::vector<std::shared_ptr<const Image8>> masks;
   std::vector<SearchEpisode> episodes;
   for (const EpisodeStart& st : starts) {
     const BopAnnotation& a = *st.annotation;
-    SearchEpisode e{.target = {.mesh = entry.at(a.obj_id), .K = dataset.image_of(a).K}, .initial = st.initial};
+    SearchEpisode e{.target = {.mesh = meshes.entry.at(a.obj_id), .K = dataset.image_of(a).K}, .initial = st.initial};
     if (target == TargetSource::kRender) {
       e.target.pose = a.pose;
     } else {
@@ -140,26 +143,21 @@ std::vector<SearchResult> refine_batch_by_search(vulkan::Context& ctx, const Bop
     episodes.push_back(e);
   }
   size_t advanced = 0;
-  auto refined = refine_by_search(ctx, table, episodes, cfg, [&](int step, int, int) {
+  auto refined = refine_by_search(ctx, meshes.table, episodes, cfg, [&](int step, int, int) {
     if (step > 0) bar.advance(starts.size()), advanced += starts.size();
   });
   bar.advance(starts.size() * size_t(std::max(1, cfg.steps)) - advanced);  // the steps an early stop saved
   return refined;
 }
 
-std::vector<SearchResult> refine_batch_with_policy(vulkan::Context& ctx, const BopDataset& dataset,
-                                                   std::span<const EpisodeStart> starts, const SearchConfig& cfg,
-                                                   const RefineOptions& o, Progress& bar) {
+std::vector<SearchResult> refine_batch_with_policy(const PolicyRefiner& policy, std::span<const EpisodeStart> starts,
+                                                   const SearchConfig& cfg, Progress& bar) {
   const size_t per_pose = size_t(std::max(1, cfg.steps));
   size_t reported = 0;
-  auto refined = refine_with_policy(
-      ctx, dataset, starts, o.checkpoint,
-      {.steps = cfg.steps, .target = parse_target_source(o.target), .box = parse_box_source(o.box), .lod = o.lod,
-       .keep = o.keep == "best-iou" ? PolicyKeep::kBestIou : PolicyKeep::kLast},
-      [&](int done, int) {
-        bar.advance((size_t(done) - reported) * per_pose);
-        reported = size_t(done);
-      });
+  auto refined = policy.refine(starts, [&](int done, int) {
+    bar.advance((size_t(done) - reported) * per_pose);
+    reported = size_t(done);
+  });
   bar.advance((starts.size() - reported) * per_pose);
   return refined;
 }
@@ -203,10 +201,21 @@ void run_refine(const RefineOptions& o) {
   for (const EpisodeStart& st : starts) objects.push_back(st.annotation->obj_id);
 
   vulkan::Context ctx({.device = o.device});
-  const std::optional<ObjectMeshes> meshes =
-      o.method == "search" ? std::optional(load_object_meshes(ctx, dataset, objects, o.lod,
-                                                              std::max(cfg.frame.width, cfg.frame.height)))
-                           : std::nullopt;
+  // What every batch uses, loaded once: the search refiner's mesh table, or the policy and its meshes.
+  SearchMeshes search_meshes;
+  std::optional<PolicyRefiner> policy;
+  if (o.method == "search") {
+    for (auto& [id, mesh] :
+         load_object_meshes(ctx, dataset, objects, o.lod, std::max(cfg.frame.width, cfg.frame.height))) {
+      search_meshes.entry[id] = int(search_meshes.table.size());
+      search_meshes.table.push_back(std::move(mesh));
+    }
+  } else {
+    policy.emplace(ctx, dataset, objects, o.checkpoint,
+                   PolicyRefineConfig{.steps = cfg.steps, .target = target, .box = parse_box_source(o.box),
+                                      .lod = o.lod,
+                                      .keep = o.keep == "best-iou" ? PolicyKeep::kBestIou : PolicyKeep::kLast});
+  }
   const auto batches = image_batches(starts, o.batch_images);
   const RefineParts parts(o.out, run_description(o), o.resume);
   const size_t per_pose = size_t(std::max(1, cfg.steps));
@@ -225,8 +234,8 @@ void run_refine(const RefineOptions& o) {
     } else {
       const auto t0 = std::chrono::steady_clock::now();
       done.emplace();
-      done->results = o.method == "search" ? refine_batch_by_search(ctx, dataset, *meshes, batch, cfg, target, o, bar)
-                                           : refine_batch_with_policy(ctx, dataset, batch, cfg, o, bar);
+      done->results = policy ? refine_batch_with_policy(*policy, batch, cfg, bar)
+                             : refine_batch_by_search(ctx, dataset, search_meshes, batch, cfg, target, o, bar);
       done->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       parts.save(k, batch, *done);
     }

@@ -35,8 +35,8 @@ else
   command=("$bin" refine --method search --dataset "$work/data" --split train --init noise --seed 3
            --steps 8 --batch-images 2)
 fi
-outputs() {  # the output arguments for run folder $1
-  if [ "$mode" = train ]; then echo "--out $1"; else echo "--out $1/r.csv --trajectory-dir $1/steps"; fi
+outputs() {  # sets out_args to the output arguments for run folder $1
+  if [ "$mode" = train ]; then out_args=(--out "$1"); else out_args=(--out "$1/r.csv" --trajectory-dir "$1/steps"); fi
 }
 # Where a finished unit of work appears (what the even trials wait for).
 marker() {
@@ -46,8 +46,8 @@ marker() {
 # How long an uninterrupted run takes: the random kills fall within it.
 mkdir -p "$work/reference"
 start=$(date +%s.%N)
-# shellcheck disable=SC2046
-"${command[@]}" $(outputs "$work/reference") >"$work/reference.log" 2>&1 ||
+outputs "$work/reference"
+"${command[@]}" "${out_args[@]}" >"$work/reference.log" 2>&1 ||
   { cat "$work/reference.log"; fail "reference run"; }
 duration=$(python3 -c "import sys; print(float(sys.argv[2]) - float(sys.argv[1]))" "$start" "$(date +%s.%N)")
 echo "kill_test: an uninterrupted $mode run takes ${duration%.*} s; $trials trials"
@@ -56,8 +56,8 @@ if [ "$mode" = refine ]; then
   # --resume of a run started with other options is refused, naming them, and keeps its batches.
   mkdir -p "$work/other/r.csv.parts"
   echo '{"method": "search", "steps": 99}' >"$work/other/r.csv.parts/run.json"
-  # shellcheck disable=SC2046
-  if "${command[@]}" $(outputs "$work/other") --resume >"$work/other.log" 2>&1; then
+  outputs "$work/other"
+  if "${command[@]}" "${out_args[@]}" --resume >"$work/other.log" 2>&1; then
     fail "--resume of a run with other options should be refused"
   fi
   grep -q "steps" "$work/other.log" && grep -q "differ" "$work/other.log" ||
@@ -92,8 +92,8 @@ PY
 for trial in $(seq 1 "$trials"); do
   run="$work/run_$trial"
   mkdir -p "$run"
-  # shellcheck disable=SC2046
-  "${command[@]}" $(outputs "$run") >"$run/first.log" 2>&1 &
+  outputs "$run"
+  "${command[@]}" "${out_args[@]}" >"$run/first.log" 2>&1 &
   pid=$!
   if (( trial % 2 )); then
     how="at a random moment"
@@ -111,8 +111,7 @@ for trial in $(seq 1 "$trials"); do
   kill -0 "$pid" 2>/dev/null && fail "trial $trial: the killed run $pid is still running"
   recorded=$([ -e "$(marker "$run")" ] && echo yes || echo no)
   resumes=0
-  # shellcheck disable=SC2046
-  until "${command[@]}" $(outputs "$run") --resume >"$run/resume.log" 2>&1; do
+  until "${command[@]}" "${out_args[@]}" --resume >"$run/resume.log" 2>&1; do
     resumes=$((resumes + 1))
     (( resumes < 3 )) || { cat "$run/resume.log"; fail "trial $trial: --resume failed 3 times"; }
   done

@@ -99,11 +99,16 @@ TrainConfig checkpoint_training_config(const std::filesystem::path& checkpoint) 
   return checkpoint_config(checkpoint);
 }
 
-std::vector<SearchResult> refine_with_policy(vulkan::Context& ctx, const BopDataset& dataset,
-                                             std::span<const EpisodeStart> starts,
-                                             const std::filesystem::path& checkpoint,
-                                             const PolicyRefineConfig& refine,
-                                             const std::function<void(int, int)>& progress) {
+struct PolicyRefiner::State {
+  vulkan::Context& ctx;
+  const BopDataset& dataset;
+  PolicyRefineConfig refine;
+  TrainedPolicy policy;
+  ObjectMeshes meshes;
+};
+
+PolicyRefiner::PolicyRefiner(vulkan::Context& ctx, const BopDataset& dataset, std::span<const int> objects,
+                             const std::filesystem::path& checkpoint, const PolicyRefineConfig& refine) {
   TrainedPolicy policy = load_policy(checkpoint);
   TrainConfig& config = policy.config;
   config.env.target = refine.target;
@@ -112,14 +117,23 @@ std::vector<SearchResult> refine_with_policy(vulkan::Context& ctx, const BopData
     throw std::invalid_argument("checkpoint " + checkpoint.string() +
                                 " was trained with target_channel = \"mask\": its state shows the target mask, "
                                 "not a box, so box source 'initial' does not apply (drop --box)");
+  ObjectMeshes meshes = load_object_meshes(ctx, dataset, objects, refine.lod,
+                                           std::max(config.env.frame.width, config.env.frame.height));
+  state_.reset(new State{ctx, dataset, refine, std::move(policy), std::move(meshes)});
+}
+
+PolicyRefiner::~PolicyRefiner() = default;
+
+std::vector<SearchResult> PolicyRefiner::refine(std::span<const EpisodeStart> starts,
+                                                const std::function<void(int, int)>& progress) const {
+  State& s = *state_;
+  const PolicyRefineConfig& refine = s.refine;
+  const TrainConfig& config = s.policy.config;
   torch::set_num_threads(config.run.threads);
   std::vector<SearchResult> results(starts.size());
   if (starts.empty()) return results;
-  std::vector<int> objects;
-  for (const EpisodeStart& s : starts) objects.push_back(s.annotation->obj_id);
-  const ObjectMeshes meshes = load_object_meshes(ctx, dataset, objects, refine.lod,
-                                                 std::max(config.env.frame.width, config.env.frame.height));
-  const GreedyRun run = run_greedy(ctx, dataset, meshes, config, policy.net, starts, refine.steps, refine.box, progress);
+  const GreedyRun run =
+      run_greedy(s.ctx, s.dataset, s.meshes, config, s.policy.net, starts, refine.steps, refine.box, progress);
   for (size_t i = 0; i < starts.size(); ++i) {
     results[i].pose = run.final_pose[i];
     results[i].iou_initial = run.iou_initial[i];

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -30,14 +31,26 @@ struct PolicyRefineConfig {
   PolicyKeep keep = PolicyKeep::kLast;
 };
 
-// The same result shape as the search refiner (iou = final IoU in the reward frame; trajectory
-// step 0 = the start). Throws std::invalid_argument for an unreadable checkpoint, an object
-// without a mesh, or a box source the checkpoint's state cannot use.
-std::vector<SearchResult> refine_with_policy(vulkan::Context& ctx, const BopDataset& dataset,
-                                             std::span<const EpisodeStart> starts,
-                                             const std::filesystem::path& checkpoint,
-                                             const PolicyRefineConfig& config,
-                                             const std::function<void(int, int)>& progress = {});
+// A trained policy ready to refine batches of episodes: the checkpoint and the meshes of the
+// objects it will see are loaded once, however many batches follow.
+class PolicyRefiner {
+ public:
+  // Throws std::invalid_argument for an unreadable checkpoint, an object without a mesh, or a
+  // box source the checkpoint's state cannot use.
+  PolicyRefiner(vulkan::Context& ctx, const BopDataset& dataset, std::span<const int> objects,
+                const std::filesystem::path& checkpoint, const PolicyRefineConfig& config);
+  ~PolicyRefiner();
+
+  // The same result shape as the search refiner (iou = final IoU in the reward frame; trajectory
+  // step 0 = the start). Every start's object must be one of the constructor's.
+  // progress(done, n) as episodes finish.
+  std::vector<SearchResult> refine(std::span<const EpisodeStart> starts,
+                                   const std::function<void(int, int)>& progress = {}) const;
+
+ private:
+  struct State;  // the network and the meshes (LibTorch stays out of this header)
+  std::unique_ptr<State> state_;
+};
 
 // The training configuration stored in a checkpoint (its objects, split, state, network).
 // Throws std::invalid_argument for a missing or unreadable checkpoint.
