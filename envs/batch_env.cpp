@@ -135,6 +135,7 @@ void BatchEnv::set_action_scores(ActionScores scores) {
 BatchEnv::~BatchEnv() = default;
 
 std::span<const uint8_t> BatchEnv::observations() const { return observation_->states(); }
+std::span<const uint8_t> BatchEnv::target_crops() const { return observation_->target_crops(); }
 
 const Pose& BatchEnv::pose(int i) const { return episodes_.at(i).pose; }
 

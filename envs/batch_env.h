@@ -142,6 +142,9 @@ class BatchEnv {
   const EnvConfig& config() const { return config_; }
   // The state batch, [B][H][W][8] uint8 (NHWC; channels in envs/observation.h); device memory.
   std::span<const uint8_t> observations() const;
+  // With config.observation.target_crops: [B][H][W] uint8, each episode's target mask over its
+  // state's pixels (envs/observation.h), beside observations(). Empty without.
+  std::span<const uint8_t> target_crops() const;
   std::span<const float> rewards() const { return rewards_; }
   std::span<const uint8_t> terminated() const { return terminated_; }
   std::span<const uint8_t> truncated() const { return truncated_; }

@@ -24,7 +24,7 @@ using gpu::ComposeRequestGpu;
 
 // Bindings of shaders/compose_state.comp.
 enum Binding : uint32_t {
-  kRequests, kRenderedMask, kRenderedColor, kObserved, kStates, kTargets, kBindingCount
+  kRequests, kRenderedMask, kRenderedColor, kObserved, kStates, kTargets, kTargetCrops, kBindingCount
 };
 
 vulkan::ComputeKernel make_kernel(const vulkan::Context& ctx) {
@@ -43,9 +43,12 @@ const ObservationConfig& checked(const ObservationConfig& config, int capacity, 
   if (image_width <= 0 || image_height <= 0)
     throw std::invalid_argument(fmt::format("observation: image size {}x{} must be positive",
                                             image_width, image_height));
-  if (config.target_channel == TargetChannel::kMask && (!targets || targets->capacity() < capacity))
+  if ((config.target_channel == TargetChannel::kMask || config.target_crops) &&
+      (!targets || targets->capacity() < capacity))
     throw std::invalid_argument(fmt::format(
-        "observation: the mask target channel needs the target masks of all {} slots ({})",
+        "observation: {} the target masks of all {} slots ({})",
+        config.target_channel == TargetChannel::kMask ? "the mask target channel needs"
+                                                      : "the target crops need",
         capacity, targets ? fmt::format("given {}", targets->capacity()) : "none given"));
   return config;
 }
@@ -115,6 +118,10 @@ ObservationRenderer::ObservationRenderer(vulkan::Context& ctx, const Observation
       compose_(make_kernel(ctx)),
       no_targets_(ctx, 16, vk::BufferUsageFlagBits::eStorageBuffer, vulkan::Buffer::Memory::kDevice,
                   "no target masks"),
+      crops_(ctx, config.target_crops ? vk::DeviceSize(config.width) * config.height * capacity : 16,
+             vk::BufferUsageFlagBits::eStorageBuffer, vulkan::Buffer::Memory::kHostRead,
+             "target crops"),
+      uses_targets_(config.target_channel == TargetChannel::kMask || config.target_crops),
       intrinsics_(capacity),
       uploaded_(capacity, false) {
   // Bilinear, black outside the image (the layer coordinate is not filtered or wrapped).
@@ -133,11 +140,13 @@ ObservationRenderer::ObservationRenderer(vulkan::Context& ctx, const Observation
   d.write_buffer(kRenderedColor, exporter_.color_buffer());
   d.write_image(kObserved, observed_.view(), *sampler_, vk::ImageLayout::eShaderReadOnlyOptimal);
   d.write_buffer(kStates, states_);
-  const bool mask = config_.target_channel == TargetChannel::kMask;
-  d.write_buffer(kTargets, mask ? targets->buffer() : no_targets_);
-  if (mask) target_width_ = targets->width(), target_height_ = targets->height();
-  std::memset(states_.mapped<uint8_t>().data(), 0, states_.size());
-  states_.flush();
+  d.write_buffer(kTargets, uses_targets_ ? targets->buffer() : no_targets_);
+  d.write_buffer(kTargetCrops, crops_);
+  if (uses_targets_) target_width_ = targets->width(), target_height_ = targets->height();
+  for (vulkan::Buffer* b : {&states_, &crops_}) {
+    std::memset(b->mapped<uint8_t>().data(), 0, b->size());
+    b->flush();
+  }
   // The descriptor names every layer, so every layer is in the sampled layout from the start;
   // a layer is read only once an image has been uploaded into it.
   ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
@@ -206,7 +215,7 @@ void ObservationRenderer::validate(std::span<const StateRequest> requests, const
       throw std::invalid_argument(which + ": window is not finite and positive");
     if (r.box.width < 0 || r.box.height < 0)
       throw std::invalid_argument(which + ": box of negative size");
-    if (config_.target_channel == TargetChannel::kMask && !finite_positive(r.frame))
+    if (uses_targets_ && !finite_positive(r.frame))
       throw std::invalid_argument(which + ": target frame is not finite and positive");
   }
 }
@@ -237,7 +246,8 @@ void ObservationRenderer::record_batch(const vk::raii::CommandBuffer& cmd, const
                          A::eShaderStorageRead | A::eShaderStorageWrite);
   const ComposePush push{
       glm::ivec4(config_.width, config_.height, int(batch.size()),
-                 config_.target_channel == TargetChannel::kMask ? 1 : 0),
+                 (config_.target_channel == TargetChannel::kMask ? 1 : 0) |
+                     (config_.target_crops ? 2 : 0)),
       glm::vec4(image_width_, image_height_, target_width_, target_height_)};
   compose_.dispatch(cmd, &push, uint32_t(config_.width + 7) / 8, uint32_t(config_.height + 7) / 8,
                     uint32_t(batch.size()));
@@ -255,6 +265,7 @@ void ObservationRenderer::render(const GpuMeshTable& meshes, std::span<const Sta
         [&](const vk::raii::CommandBuffer& cmd) { record_batch(cmd, meshes, batch); });
   }
   states_.invalidate();
+  if (config_.target_crops) crops_.invalidate();
   last_render_seconds_ =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
@@ -270,8 +281,13 @@ std::span<const uint8_t> ObservationRenderer::state_of(int slot) const {
   return states().subspan(size_t(slot) * state_bytes_, state_bytes_);
 }
 
+std::span<const uint8_t> ObservationRenderer::target_crops() const {
+  if (!config_.target_crops) return {};
+  return crops_.mapped<const uint8_t>().first(size_t(config_.width) * config_.height * capacity_);
+}
+
 vk::DeviceSize ObservationRenderer::memory_bytes() const {
-  return states_.size() + renderer_.memory_bytes() + exporter_.memory_bytes() +
+  return states_.size() + crops_.size() + renderer_.memory_bytes() + exporter_.memory_bytes() +
          observed_.memory_size() + staging_.size() + requests_.size() + no_targets_.size();
 }
 

@@ -37,6 +37,10 @@ struct ObservationConfig {
   int width = 128;   // state size in pixels (the 4/3 zoom aspect)
   int height = 96;
   TargetChannel target_channel = TargetChannel::kBox;
+  // Also write each request's target-mask crop (target_crops()): the mask channel's values
+  // whatever channel 3 shows, e.g. the label of an auxiliary loss beside the box state. Needs
+  // the target masks, like TargetChannel::kMask.
+  bool target_crops = false;
   // Requests per submission; 0: as many as the device allows (BatchRenderer::max_batch_for),
   // at most the capacity. Smaller values save device memory for a large capacity.
   int max_batch = 0;
@@ -64,9 +68,11 @@ struct StateRequest {
 class ObservationRenderer {
  public:
   // `capacity` episode slots; every uploaded observed image is image_width x image_height RGB.
-  // `targets` (TargetChannel::kMask only, at least `capacity` slots; it must outlive this)
+  // `targets` (TargetChannel::kMask or target_crops only, at least `capacity` slots; it must
+  // outlive this)
   // holds each slot's target mask, e.g. MaskScorer::target_masks().
-  // Throws std::invalid_argument (sizes not positive, kMask without targets or with too few) or
+  // Throws std::invalid_argument (sizes not positive, kMask or target_crops without targets or
+  // with too few) or
   // vulkan::VulkanError (too large for the device, with the capacity and state size in the
   // message).
   ObservationRenderer(vulkan::Context& ctx, const ObservationConfig& config, int capacity,
@@ -84,8 +90,8 @@ class ObservationRenderer {
   // of the output, in as many submissions as the max batch needs; other rows keep what they
   // held. Throws std::invalid_argument, before anything is rendered, for a slot out of range or
   // without an uploaded image, a repeated slot, an invalid pose (is_valid_pose), a window that
-  // is not finite and positive, a box of negative size, or (kMask) a frame that is not finite
-  // and positive.
+  // is not finite and positive, a box of negative size, or (kMask, target_crops) a frame that is
+  // not finite and positive.
   void render(const GpuMeshTable& meshes, std::span<const StateRequest> requests);
 
   // The whole batch: [capacity][height][width][kStateChannels] bytes (NHWC), in host-visible
@@ -93,6 +99,10 @@ class ObservationRenderer {
   std::span<const uint8_t> states() const;
   // One row of states(); throws std::out_of_range for a bad slot.
   std::span<const uint8_t> state_of(int slot) const;
+  // With config.target_crops: [capacity][height][width] bytes, the target mask sampled at every
+  // state pixel exactly as channel 3 of TargetChannel::kMask shows it; rows as states(). Empty
+  // without.
+  std::span<const uint8_t> target_crops() const;
 
   const ObservationConfig& config() const { return config_; }
   int capacity() const { return capacity_; }
@@ -117,7 +127,10 @@ class ObservationRenderer {
   vulkan::Buffer staging_;  // one observed image, reused by every upload
   vulkan::Buffer requests_;
   vulkan::ComputeKernel compose_;
-  vulkan::Buffer no_targets_;  // bound in place of the target masks with TargetChannel::kBox
+  vulkan::Buffer no_targets_;  // bound in place of the target masks (box channel, no crops) and
+                               // of the crops when none are written
+  vulkan::Buffer crops_;       // config.target_crops only
+  bool uses_targets_ = false;  // kMask or target_crops
   int target_width_ = 0, target_height_ = 0;
   vk::raii::Sampler sampler_{nullptr};
   std::vector<Intrinsics> intrinsics_;  // per slot

@@ -5,7 +5,10 @@
 // ImageExporter wrote for the same request earlier in the submission. State pixel
 // (i, j) of request n samples the full-image edge point
 //   (window.x + (i + 0.5) * window.width / W, window.y + (j + 0.5) * window.height / H)
-// and its 8 bytes go to row `slot` of the [capacity][H][W][8] output, as one uvec2 store.
+// and its 8 bytes go to row `slot` of the [capacity][H][W][8] output, as one uvec2 store. With
+// flag bit 1 the target mask sampled there (the mask channel's value, whatever channel 3 shows)
+// also goes to row `slot` of the [capacity][H][W] target crops: a training label beside the box
+// state.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_shader_8bit_storage : require
 #include "gpu_layouts.h"  // ComposeRequestGpu, ComposePush
@@ -17,6 +20,7 @@ layout(std430, set = 0, binding = 2) readonly buffer Colors { uint8_t rendered_c
 layout(set = 0, binding = 3) uniform sampler2DArray observed;
 layout(std430, set = 0, binding = 4) writeonly buffer States { uvec2 states[]; };
 layout(std430, set = 0, binding = 5) readonly buffer Targets { uint8_t target_mask[]; };
+layout(std430, set = 0, binding = 6) writeonly buffer Crops { uint8_t target_crops[]; };
 layout(push_constant) uniform Push { ComposePush pc; };
 
 // Target mask texel (x, y) of slot s as 0 or 1; 0 outside the frame (the frame holds the whole
@@ -48,9 +52,11 @@ void main() {
   // Normalised coordinates put source pixel k's centre at k + 0.5; the sampler's border is black.
   const vec3 rgb = textureLod(observed, vec3(p / pc.image.xy, float(r.slot.x)), 0.0).rgb;
   const uvec3 obs = uvec3(round(clamp(rgb, 0.0, 1.0) * 255.0));
+  const bool mask_channel = (pc.sizes.w & 1) != 0, write_crop = (pc.sizes.w & 2) != 0;
+  const uint target_mask_value = mask_channel || write_crop ? uint(round(target_at(r, p) * 255.0)) : 0u;
   uint target;
-  if (pc.sizes.w == 1) {
-    target = uint(round(target_at(r, p) * 255.0));
+  if (mask_channel) {
+    target = target_mask_value;
   } else {
     const bool in_box = all(greaterThanEqual(p, vec2(r.box.xy))) &&
                         all(lessThan(p, vec2(r.box.xy + r.box.zw)));
@@ -61,8 +67,10 @@ void main() {
   const uint mask = uint(rendered_mask[pixel]);
   const uvec3 ren = uvec3(rendered_color[3u * pixel], rendered_color[3u * pixel + 1u],
                           rendered_color[3u * pixel + 2u]);
+  const uint row_pixel = uint(r.slot.x) * W * H + j * W + i;
+  if (write_crop) target_crops[row_pixel] = uint8_t(target_mask_value);
   // Little-endian: byte c of the pixel is bits 8c..8c+7 of its word.
-  states[uint(r.slot.x) * W * H + j * W + i] =
+  states[row_pixel] =
       uvec2(obs.r | (obs.g << 8) | (obs.b << 16) | (target << 24),
             ren.r | (ren.g << 8) | (ren.b << 16) | (mask << 24));
 }

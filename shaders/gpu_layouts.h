@@ -126,7 +126,8 @@ POSEFREE_STRUCT ComposeRequestGpu {
 
 // Push constants of compose_state.comp.
 POSEFREE_STRUCT ComposePush {
-  ivec4 sizes;  // state width, state height, requests in this batch, target channel (0 box, 1 mask)
+  ivec4 sizes;  // state width, state height, requests in this batch, flags: bit 0 the target
+                // channel (0 box, 1 mask), bit 1 also write the target crops
   vec4 image;   // observed image width, height; target mask (reward frame) width, height (pixels)
 };
 

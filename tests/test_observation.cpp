@@ -212,9 +212,16 @@ TEST_F(ObservationTest, MaskTargetChannelIsTheTargetMaskSampledBilinearly) {
       kImageH, &targets);
   for (int s = 0; s < 4; ++s) obs.upload_image(s, episodes()[s].image.pixels, episodes()[s].K);
   const auto box_owner = make(4);
+  // The box state with the target crops beside it (an auxiliary loss's label).
+  ObservationRenderer cropped(
+      ctx(), {.width = kW, .height = kH, .target_crops = true}, 4, kImageW, kImageH, &targets);
+  for (int s = 0; s < 4; ++s) cropped.upload_image(s, episodes()[s].image.pixels, episodes()[s].K);
   GpuMeshTable mesh(ctx(), ape());
   obs.render(mesh, requests);
   box_owner->render(mesh, requests);
+  cropped.render(mesh, requests);
+  EXPECT_TRUE(obs.target_crops().empty());
+  ASSERT_EQ(cropped.target_crops().size(), size_t(4) * kW * kH);
 
   for (const StateRequest& r : requests) {
     SCOPED_TRACE("slot " + std::to_string(r.slot));
@@ -224,7 +231,7 @@ TEST_F(ObservationTest, MaskTargetChannelIsTheTargetMaskSampledBilinearly) {
     };
     const auto state = obs.state_of(r.slot), boxed = box_owner->state_of(r.slot);
     int max_diff = 0;
-    size_t inside = 0, fractional = 0, other_channels_differ = 0;
+    size_t inside = 0, fractional = 0, other_channels_differ = 0, crops_differ = 0;
     for (int j = 0; j < kH; ++j)
       for (int i = 0; i < kW; ++i) {
         const glm::dvec2 p = state_point(r.window, i, j);
@@ -239,7 +246,12 @@ TEST_F(ObservationTest, MaskTargetChannelIsTheTargetMaskSampledBilinearly) {
         inside += got == 255;
         fractional += got != 0 && got != 255;
         for (int c : {0, 1, 2, 4, 5, 6, 7}) other_channels_differ += at(state, i, j, c) != at(boxed, i, j, c);
+        crops_differ += cropped.target_crops()[size_t(r.slot) * kW * kH + size_t(j) * kW + i] != got;
       }
+    const auto with_crops = cropped.state_of(r.slot);
+    EXPECT_TRUE(std::equal(with_crops.begin(), with_crops.end(), boxed.begin()))
+        << "writing the crops changed the box state";
+    EXPECT_EQ(crops_differ, 0u);  // the crops are exactly the mask channel
     EXPECT_LE(max_diff, 1);  // float rounding at exact halves
     EXPECT_GT(inside, 300u);
     EXPECT_GT(fractional, 30u);
@@ -335,6 +347,9 @@ TEST_F(ObservationTest, BadInputIsRejected) {
   const ObservationConfig with_mask{.width = kW, .height = kH, .target_channel = TargetChannel::kMask};
   expect_invalid([&] { ObservationRenderer(ctx(), with_mask, 3, kImageW, kImageH); },
                  "needs the target masks of all 3 slots (none given)");
+  const ObservationConfig with_crops{.width = kW, .height = kH, .target_crops = true};
+  expect_invalid([&] { ObservationRenderer(ctx(), with_crops, 3, kImageW, kImageH); },
+                 "the target crops need the target masks of all 3 slots (none given)");
   TargetMasks two(ctx(), 8, 8, 2);
   expect_invalid([&] { ObservationRenderer(ctx(), with_mask, 3, kImageW, kImageH, &two); },
                  "(given 2)");

@@ -107,6 +107,19 @@ TEST(Losses, ImitationLossMatchesHandComputedValues) {
   EXPECT_NEAR(live.grad()[0][1].item<float>(), 0.5 - 0.0, 1e-6);
 }
 
+TEST(Losses, MaskLossMatchesHandComputedValues) {
+  // Logits (0, ln 3) over a 1 x 2 grid; the 2 x 4 crop averages to (1/2, 1) over its 2 x 2 blocks:
+  //   BCE(0, 1/2) = ln 2 = 0.693147; BCE(ln 3, 1) = -ln sigmoid(ln 3) = -ln 3/4 = 0.287682
+  //   mean 0.490415; the gradient per logit is (sigmoid(x) - y) / 2: (0, -0.125).
+  auto logits = torch::tensor({0.0f, std::log(3.0f)}).reshape({1, 1, 2}).requires_grad_(true);
+  const auto crops = torch::tensor({255, 0, 255, 255, 0, 255, 255, 255}, torch::kUInt8).reshape({1, 2, 4});
+  const auto loss = mask_loss(logits, crops);
+  EXPECT_NEAR(loss.item<float>(), 0.490415, 1e-5);
+  loss.backward();
+  EXPECT_NEAR(logits.grad()[0][0][0].item<float>(), 0.0, 1e-6);
+  EXPECT_NEAR(logits.grad()[0][0][1].item<float>(), -0.125, 1e-6);
+}
+
 TEST(Network, HeadsHaveTheDocumentedShapes) {
   const auto states = torch::randint(0, 255, {3, 48, 64, 8}).to(torch::kUInt8);
   for (const char* backbone : {"light", "medium", "flownet"}) {
@@ -115,6 +128,9 @@ TEST(Network, HeadsHaveTheDocumentedShapes) {
     EXPECT_EQ(d.rotation.sizes(), (std::vector<int64_t>{3, 13})) << backbone;
     EXPECT_EQ(d.translation.sizes(), (std::vector<int64_t>{3, 13})) << backbone;
     EXPECT_EQ(d.value.sizes(), (std::vector<int64_t>{3})) << backbone;
+    EXPECT_FALSE(d.mask.defined()) << backbone;
+    PolicyNet with_mask(NetworkConfig{.backbone = backbone, .mask_head = true}, 64, 48);
+    EXPECT_EQ(with_mask->forward(states).mask.sizes(), (std::vector<int64_t>{3, 12, 16})) << backbone;
   }
   PolicyNet continuous(NetworkConfig{.discrete = false}, 64, 48);
   const PolicyOutput c = continuous->forward(states);
@@ -220,6 +236,25 @@ TEST_F(TrainerTest, HeadBaselinesChangeTheUpdateNotTheRollout) {
   EXPECT_NE(joint.parameters(), heads.parameters());
   EXPECT_TRUE(std::isfinite(b.policy_loss) && std::isfinite(b.value_loss));
   EXPECT_EQ(b.ppo_updates, 4);
+}
+
+TEST_F(TrainerTest, MaskHeadLearnsTheTargetCropsBesideImitation) {
+  // tiny(): 32 samples an iteration; minibatches of 16 over 4 epochs: 8 imitation steps each.
+  testing::ScratchDir dir("posefree_mask_head");
+  TrainConfig c = tiny();
+  c.network.mask_head = true;
+  c.imitation = {.iterations = 4, .epochs = 4, .batch = 16};
+  Trainer trainer(ctx(), dataset(), c, dir.path());
+  std::vector<double> losses;
+  for (int i = 0; i < c.imitation.iterations; ++i) {
+    const IterationMetrics m = trainer.iterate();
+    EXPECT_EQ(m.phase, "imitation");
+    losses.push_back(m.mask_loss);
+  }
+  // Binary cross-entropy starts near ln 2 (logits near 0) and falls as the head learns where the
+  // object is; crops that were all zero (no label) would drive it to 0 at once.
+  EXPECT_GT(losses.front(), 0.3);
+  EXPECT_LT(losses.back(), losses.front() - 0.05);
 }
 
 // The smoke test of learning, on real data: LM-O's ape, trained on part of the frames from the

@@ -54,17 +54,19 @@ TEST(TrainConfig, TeacherShareFallsLinearly) {
 
 TEST(TrainConfig, FileOverridesAndRoundTrips) {
   const TrainConfig c = parse_train_config(
-      "[ppo]\nlr = 5e-4\nepochs = 2\nhead_baselines = true\n[network]\nbackbone = \"flownet\"\n[env]\ntarget = \"mask_visib\"\n"
+      "[ppo]\nlr = 5e-4\nepochs = 2\nhead_baselines = true\n[network]\nbackbone = \"flownet\"\nmask_head = true\n[env]\ntarget = \"mask_visib\"\n"
       "target_channel = \"mask\"\n"
       "[run]\nseed = 12\neval_box = \"initial\"\nobjects = [1, 5, 6]\neval_repeats = 3\nminutes = 60\n"
       "extra_datasets = [\"synth\", \"more:test\"]\nextra_share = 0.25\n"
-      "[imitation]\niterations = 30\nteacher = \"joint\"\ntemperature = 0.01\n",
+      "[imitation]\niterations = 30\nteacher = \"joint\"\ntemperature = 0.01\nmask_coef = 0.5\n",
       "run.toml");
   EXPECT_DOUBLE_EQ(c.ppo.lr, 5e-4);
   EXPECT_EQ(c.ppo.epochs, 2);
   EXPECT_TRUE(c.ppo.head_baselines);
   EXPECT_EQ(c.run.eval_box, BoxSource::kInitial);
   EXPECT_EQ(c.network.backbone, "flownet");
+  EXPECT_TRUE(c.network.mask_head);
+  EXPECT_DOUBLE_EQ(c.imitation.mask_coef, 0.5);
   EXPECT_EQ(c.env.target, TargetSource::kMaskVisib);
   EXPECT_EQ(c.env.observation.target_channel, TargetChannel::kMask);
   EXPECT_EQ(c.run.objects, (std::vector<int>{1, 5, 6}));
@@ -81,6 +83,7 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   EXPECT_EQ(back.env.observation.target_channel, TargetChannel::kMask);
   EXPECT_EQ(back.run.objects, c.run.objects);
   EXPECT_EQ(back.imitation.teacher, ActionScores::kJoint);
+  EXPECT_TRUE(back.network.mask_head);
   EXPECT_EQ(back.run.eval_repeats, 3);
   EXPECT_DOUBLE_EQ(back.run.minutes, 60);
   EXPECT_EQ(back.run.extra_datasets, (std::vector<std::string>{"synth", "more:test"}));
@@ -140,6 +143,9 @@ TEST(TrainConfig, ErrorsNameTheKey) {
   EXPECT_NE(error_of("[imitation]\ntemperature = -1\n").find("imitation.temperature"), std::string::npos);
   EXPECT_NE(error_of("[network]\ndiscrete = false\n[imitation]\niterations = 5\n").find("discrete"),
             std::string::npos);
+  const std::string mask_head = error_of("[network]\nmask_head = true\n");
+  EXPECT_NE(mask_head.find("network.mask_head is trained by the imitation update"), std::string::npos) << mask_head;
+  EXPECT_NE(error_of("[imitation]\nmask_coef = -1\n").find("imitation.mask_coef"), std::string::npos);
   EXPECT_THROW(load_train_config("/nonexistent/run.toml"), std::invalid_argument);
 }
 

@@ -2,11 +2,13 @@
 // a step split into the reward frame's render and reductions (device timestamps), the state
 // (render at the zoom, export, composition: wall time) and everything else; optionally with the
 // teacher's action scores on (--action-scores) and with episodes of several objects in every
-// batch (--objects).
+// batch (--objects). --soak N instead steps one environment for N environment steps and reports
+// the process's memory along the way (a leak shows as growth).
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <string>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -32,8 +34,24 @@ struct BenchEnvOptions {
   std::string lod = "auto";
   std::filesystem::path out = "out/bench_env";
   std::string device;
+  int64_t soak = 0;  // environment steps of the soak run; 0: the benchmark rows
   EnvConfig env;
 };
+
+// The process's resident set and its peak (kB), from /proc/self/status; -1 where unavailable.
+struct Memory {
+  int64_t rss_kb = -1, peak_kb = -1;
+};
+Memory process_memory() {
+  Memory m;
+  std::ifstream status("/proc/self/status");
+  for (std::string line; std::getline(status, line);) {
+    const auto value = [&] { return std::stoll(line.substr(line.find(':') + 1)); };
+    if (line.rfind("VmRSS:", 0) == 0) m.rss_kb = value();
+    if (line.rfind("VmHWM:", 0) == 0) m.peak_kb = value();
+  }
+  return m;
+}
 
 struct Row {
   int envs = 0;
@@ -77,6 +95,59 @@ Row measure(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& me
   return r;
 }
 
+// Steps one environment of B = the first --envs for `o.soak` environment steps (o.soak / B batch
+// steps, rounded up) with random actions, episodes resetting as they end, and records the memory
+// at ten points after the warm-up. On lavapipe device memory is process memory, so the RSS
+// covers both; the device allocations are fixed when the environment is made.
+void soak(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& meshes, const BenchEnvOptions& o) {
+  EnvConfig config = o.env;
+  config.num_envs = o.envs.front();
+  config.action_scores = parse_action_scores(o.action_scores.front());
+  BatchEnv env(ctx, data, meshes, EpisodeSource::noisy_ground_truth(data.annotations()), config);
+  env.reset(config.seed);
+  std::mt19937 rng(1);
+  std::uniform_int_distribution<int> pick(0, kNumDiscreteActions - 1);
+  std::vector<DiscreteAction> actions(config.num_envs);
+  auto step = [&] {
+    for (auto& a : actions) a = {pick(rng), pick(rng)};
+    env.step(actions);
+  };
+  for (int i = 0; i < o.warmup; ++i) step();
+  const int64_t batch_steps = (o.soak + config.num_envs - 1) / config.num_envs;
+  nlohmann::json points = nlohmann::json::array();
+  const auto record = [&](int64_t done) {
+    const Memory m = process_memory();
+    points.push_back({{"env_steps", done * config.num_envs}, {"rss_kb", m.rss_kb}, {"peak_kb", m.peak_kb}});
+  };
+  record(0);
+  Progress bar(fmt::format("soak: B = {}, {} environment steps", config.num_envs, batch_steps * config.num_envs),
+               size_t(batch_steps));
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int64_t i = 1; i <= batch_steps; ++i) {
+    step();
+    bar.advance();
+    if (i * 10 / batch_steps != (i - 1) * 10 / batch_steps) record(i);
+  }
+  bar.finish();
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  fmt::print("\n{:>14} {:>12} {:>12}\n", "env steps", "RSS (MiB)", "peak (MiB)");
+  for (const auto& p : points)
+    fmt::print("{:>14} {:>12.1f} {:>12.1f}\n", p["env_steps"].get<int64_t>(), p["rss_kb"].get<int64_t>() / 1024.0,
+               p["peak_kb"].get<int64_t>() / 1024.0);
+  const double growth = (points.back()["rss_kb"].get<double>() - points.front()["rss_kb"].get<double>()) / 1024.0;
+  // The second point on: the first interval still fills caches (images, allocator pools).
+  const double late = (points.back()["rss_kb"].get<double>() - points[1]["rss_kb"].get<double>()) / 1024.0;
+  fmt::print("RSS growth: {:+.1f} MiB over the run, {:+.1f} MiB after its first tenth; {:.0f} env steps/s; "
+             "device allocations of the environment are fixed at creation\n",
+             growth, late, double(batch_steps) * config.num_envs / seconds);
+  const nlohmann::json json{{"device", ctx.info().name}, {"envs", config.num_envs},
+                            {"action_scores", o.action_scores.front()}, {"env_steps", batch_steps * config.num_envs},
+                            {"seconds", seconds}, {"rss_growth_mib", growth}, {"rss_growth_after_first_tenth_mib", late},
+                            {"points", points}};
+  std::ofstream(o.out / "soak.json") << json.dump(2) << "\n";
+  spdlog::info("wrote {}", (o.out / "soak.json").string());
+}
+
 void run_bench_env(BenchEnvOptions o) {
   std::filesystem::create_directories(o.out);
   vulkan::Context ctx({.device = o.device});
@@ -100,6 +171,7 @@ void run_bench_env(BenchEnvOptions o) {
   spdlog::info("objects {} ({} triangles drawn in all); state {}x{}, reward frame {}x{}", fmt::join(objects, ", "),
                triangles, o.env.observation.width, o.env.observation.height, o.env.frame.width, o.env.frame.height);
 
+  if (o.soak > 0) return soak(ctx, data, meshes, o);
   std::vector<Row> rows;
   for (const std::string& scores : o.action_scores)
     for (const std::string& scoring : o.scoring)
@@ -148,6 +220,10 @@ void add_bench_env_command(CLI::App& bench) {
   cmd->add_option("--lod", o->lod, "Mesh to draw: none, auto or a triangle count")->capture_default_str();
   cmd->add_option("--out", o->out, "Output folder (bench_env.json)")->capture_default_str();
   cmd->add_option("--device", o->device, "Vulkan device index or name");
+  cmd->add_option("--soak", o->soak,
+                  "Instead of the rows: step one environment (B = the first --envs, the first --action-scores) "
+                  "for N environment steps and report the process memory at ten points (OUT/soak.json)")
+      ->check(CLI::NonNegativeNumber);
   cmd->callback([o] { run_bench_env(*o); });
 }
 

@@ -52,6 +52,7 @@ void for_each_field(Config& c, F&& f) {
   f("network", "backbone", c.network.backbone);
   f("network", "hidden", c.network.hidden);
   f("network", "discrete", c.network.discrete);
+  f("network", "mask_head", c.network.mask_head);
   f("ppo", "lr", c.ppo.lr);
   f("ppo", "gamma", c.ppo.gamma);
   f("ppo", "gae_lambda", c.ppo.gae_lambda);
@@ -81,6 +82,7 @@ void for_each_field(Config& c, F&& f) {
   f("imitation", "epochs", c.imitation.epochs);
   f("imitation", "batch", c.imitation.batch);
   f("imitation", "ppo_coef", c.imitation.ppo_coef);
+  f("imitation", "mask_coef", c.imitation.mask_coef);
   f("run", "iterations", c.run.iterations);
   f("run", "checkpoint_every", c.run.checkpoint_every);
   f("run", "minutes", c.run.minutes);
@@ -148,6 +150,9 @@ void validate(const TrainConfig& c) {
   require(im.teacher_iterations >= 0, "imitation.teacher_iterations", "must be >= 0");
   require(im.epochs > 0 && im.batch > 0, "imitation.epochs/batch", "must be positive");
   require(im.ppo_coef >= 0, "imitation.ppo_coef", "must be >= 0");
+  require(im.mask_coef >= 0, "imitation.mask_coef", "must be >= 0");
+  require(!c.network.mask_head || im.iterations > 0, "network.mask_head",
+          "is trained by the imitation update: set imitation.iterations > 0");
 }
 
 double teacher_share(const ImitationConfig& c, int iteration) {

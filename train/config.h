@@ -21,6 +21,12 @@ struct NetworkConfig {
   std::string backbone = "light";
   int hidden = 256;                // paper: 2 FC layers of 256 per branch
   bool discrete = true;            // paper's better mode: 13 + 13 categorical; false: Gaussian
+  // An auxiliary head that predicts the target mask over the state (at a quarter of its size)
+  // from the backbone's features, trained beside imitation with weight imitation.mask_coef. Its
+  // label is the target mask the reward uses, so training stays pose-free; the policy never
+  // reads it, so a box-state policy still needs only a box at test time. It makes a box-state
+  // network learn to find the object's outline in the RGB channels (docs/training.md).
+  bool mask_head = false;
 };
 
 struct PpoConfig {
@@ -84,6 +90,7 @@ struct ImitationConfig {
   int epochs = 2;     // minibatch samples per iteration, in multiples of the new rollout's
   int batch = 256;    // samples per minibatch, drawn from all stored rollouts (DAgger's aggregate)
   double ppo_coef = 0;  // weight of the imitation loss kept in PPO's loss after the phase (0: none)
+  double mask_coef = 1.0;  // weight of network.mask_head's loss in the imitation update
 };
 
 struct RunConfig {

@@ -68,6 +68,13 @@ ImitationLoss imitation_loss(const torch::Tensor& rotation_logits, const torch::
   return {r.cross_entropy + t.cross_entropy, r.kl, t.kl, r.agreement, t.agreement};
 }
 
+torch::Tensor mask_loss(const torch::Tensor& logits, const torch::Tensor& target_crops) {
+  const auto soft = torch::adaptive_avg_pool2d(target_crops.to(torch::kFloat32).div(255.0).unsqueeze(1),
+                                               {logits.size(1), logits.size(2)})
+                        .squeeze(1);
+  return torch::binary_cross_entropy_with_logits(logits, soft);
+}
+
 torch::Tensor vtrace_value_loss(const torch::Tensor& values, const torch::Tensor& targets, double value_coef) {
   return value_coef * 0.5 * (values - targets).pow(2).mean();
 }

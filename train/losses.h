@@ -52,6 +52,11 @@ struct ImitationLoss {
 ImitationLoss imitation_loss(const torch::Tensor& rotation_logits, const torch::Tensor& translation_logits,
                              const torch::Tensor& teacher_rotation, const torch::Tensor& teacher_translation);
 
+// The mask head's loss (network.mask_head): the binary cross-entropy of its logits [N][h][w] to
+// the target crops [N][H][W] (uint8, 0-255: ObservationConfig::target_crops) averaged over
+// blocks to h x w (adaptive average pooling), as soft labels in [0, 1]; mean over N h w.
+torch::Tensor mask_loss(const torch::Tensor& logits, const torch::Tensor& target_crops);
+
 // The off-policy update's loss: value_coef * 0.5 mean((V - v_s)^2) over the V-trace targets.
 torch::Tensor vtrace_value_loss(const torch::Tensor& values, const torch::Tensor& targets, double value_coef);
 

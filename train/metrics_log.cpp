@@ -31,6 +31,7 @@ nlohmann::json to_json(const IterationMetrics& m) {
     j["agreement_rotation"] = m.agreement_rotation;
     j["agreement_translation"] = m.agreement_translation;
     j["imitation_updates"] = m.imitation_updates;
+    if (m.mask_loss > 0) j["mask_loss"] = m.mask_loss;
   }
   if (m.ppo_updates > 0) {
     j["policy_loss"] = m.policy_loss;

@@ -1,5 +1,6 @@
 #include "train/policy.h"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace posefree {
@@ -87,6 +88,10 @@ PolicyNetImpl::PolicyNetImpl(const NetworkConfig& config, int state_width, int s
   translation_head = register_module("translation_head", nn::Linear(config.hidden, trans_out));
   value_head = register_module("value_head", mlp(2 * config.hidden, config.hidden));
   value_head->push_back(nn::Linear(config.hidden, 1));
+  if (config.mask_head) {
+    mask_height_ = mask_head_size(state_height), mask_width_ = mask_head_size(state_width);
+    mask_head = register_module("mask_head", nn::Linear(features, mask_height_ * mask_width_));
+  }
   log_std = register_parameter("log_std", torch::full({7}, -0.5), !config.discrete);
   // Small initial heads: the first policy is close to uniform (or to the no-op mean).
   for (auto* head : {&rotation_head, &translation_head}) {
@@ -101,9 +106,13 @@ PolicyOutput PolicyNetImpl::forward(const torch::Tensor& states) {
   const auto f = backbone->forward(x).flatten(1);
   const auto r = rotation_branch->forward(f);
   const auto t = translation_branch->forward(f);
-  return {rotation_head->forward(r), translation_head->forward(t),
-          value_head->forward(torch::cat({r, t}, 1)).squeeze(1)};
+  PolicyOutput out{rotation_head->forward(r), translation_head->forward(t),
+                   value_head->forward(torch::cat({r, t}, 1)).squeeze(1)};
+  if (mask_head) out.mask = mask_head->forward(f).view({-1, mask_height_, mask_width_});
+  return out;
 }
+
+int mask_head_size(int state_size) { return std::max(state_size / 4, 1); }
 
 torch::Tensor categorical_log_prob(const torch::Tensor& logits, const torch::Tensor& index) {
   return torch::log_softmax(logits, -1).gather(-1, index.unsqueeze(-1)).squeeze(-1);

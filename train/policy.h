@@ -6,6 +6,7 @@
 //   rotation branch ─► rotation head: 13 logits (discrete) or 4 Gaussian means (quaternion)
 //   translation branch ─► translation head: 13 logits or 3 Gaussian means (du, dv, v_z)
 //   [rotation features, translation features] ─► value head (2 FC) ─► V(s)
+//   flatten ─► mask head (1 FC, network.mask_head only) ─► target mask logits at 1/4 the state size
 #pragma once
 
 #include <torch/torch.h>
@@ -18,6 +19,7 @@ struct PolicyOutput {
   torch::Tensor rotation;     // [N][13] logits, or [N][4] means
   torch::Tensor translation;  // [N][13] logits, or [N][3] means
   torch::Tensor value;        // [N]
+  torch::Tensor mask;         // [N][H / 4][W / 4] logits of the target mask; undefined without the head
 };
 
 class PolicyNetImpl : public torch::nn::Module {
@@ -35,12 +37,16 @@ class PolicyNetImpl : public torch::nn::Module {
   NetworkConfig config_;
   torch::nn::Sequential backbone{nullptr};
   torch::nn::Sequential rotation_branch{nullptr}, translation_branch{nullptr}, value_head{nullptr};
-  torch::nn::Linear rotation_head{nullptr}, translation_head{nullptr};
+  torch::nn::Linear rotation_head{nullptr}, translation_head{nullptr}, mask_head{nullptr};
+  int64_t mask_height_ = 0, mask_width_ = 0;
 };
 TORCH_MODULE(PolicyNet);
 
 // Actions as tensors: discrete [N][2] int64 (rotation, translation index); continuous [N][7]
 // float (quaternion offsets 4, translation 3; see continuous_action()).
+// The mask head's output size for a state size: a quarter, at least 1.
+int mask_head_size(int state_size);
+
 struct ActionSample {
   torch::Tensor actions;
   torch::Tensor log_prob;  // [N]

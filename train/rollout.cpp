@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <stdexcept>
 
 #include "train/returns.h"
 #include "train/teacher.h"
@@ -17,6 +18,8 @@ void allocate(Rollout& r, const TrainConfig& config, const RolloutOptions& optio
   const auto& o = config.env.observation;
   const size_t steps = size_t(T) * B;
   r.states = torch::empty({T + 1, B, o.height, o.width, kStateChannels}, torch::kUInt8);
+  r.target_crops = config.network.mask_head ? torch::empty({T + 1, B, o.height, o.width}, torch::kUInt8)
+                                            : torch::Tensor();
   r.actions = config.network.discrete ? torch::empty({T, B, 2}, torch::kInt64) : torch::empty({T, B, 7});
   r.log_probs = torch::empty({T, B});
   r.rewards.assign(steps, 0.f);
@@ -80,6 +83,12 @@ RolloutLog collect_rollout(BatchEnv& env, PolicyNet& net, const TrainConfig& con
     t0 = Clock::now();
     const torch::Tensor states = state_tensor(env);
     r.states[t].copy_(states);  // the one copy: the environment reuses its buffer
+    if (r.target_crops.defined()) {
+      if (env.target_crops().size() != size_t(r.target_crops[t].numel()))
+        throw std::logic_error("rollout: network.mask_head needs the environment's target crops");
+      r.target_crops[t].copy_(torch::from_blob(const_cast<uint8_t*>(env.target_crops().data()),
+                                               r.target_crops[t].sizes(), torch::kUInt8));
+    }
     // The teacher's view of the states the episodes are in now (scored by the last reset/step).
     if (t < T && (teacher || options.head_baselines)) {
       const int n = action_score_count(layout);

@@ -18,6 +18,7 @@ namespace posefree {
 struct Rollout {
   int T = 0, B = 0;
   torch::Tensor states;     // [T + 1][B][H][W][8] uint8, as the environment showed them
+  torch::Tensor target_crops;  // [T + 1][B][H][W] uint8 with network.mask_head (its label)
   torch::Tensor actions;    // [T][B][2] int64 (discrete) or [T][B][7] float
   torch::Tensor log_probs;  // [T][B]: the behaviour policy's log-probability of the action taken
   std::vector<float> rewards, values, advantages, returns;

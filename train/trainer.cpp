@@ -111,7 +111,7 @@ IterationMetrics Trainer::Impl::iterate() {
     updates = m.imitation_updates = im.updates;
     m.imitation_loss = im.loss, m.kl_rotation = im.kl_rotation, m.kl_translation = im.kl_translation;
     m.agreement_rotation = im.agreement_rotation, m.agreement_translation = im.agreement_translation;
-    m.value_loss = im.value_loss;
+    m.value_loss = im.value_loss, m.mask_loss = im.mask_loss;
   } else {
     const PpoMetrics p = ppo_update(learner, r, config.imitation.ppo_coef);
     timings.ppo += since(t1);
@@ -204,6 +204,7 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
   for (int id : objects) s.models.emplace(id, ModelPoints::of(s.dataset.objects().at(id)));
   EnvConfig env_config = config.env;
   env_config.action_scores = s.scores_needed();
+  env_config.observation.target_crops = config.network.mask_head;  // the mask head's label
   s.env = std::make_unique<BatchEnv>(
       ctx, s.dataset, s.meshes,
       EpisodeSource::noisy_ground_truth(s.train_set, config.noise, config.train_noise_min_scale, s.extra_set,

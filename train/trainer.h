@@ -58,6 +58,7 @@ struct IterationMetrics {
   // where the policy's most likely op is one the teacher rates best.
   double imitation_loss = 0, kl_rotation = 0, kl_translation = 0;
   double agreement_rotation = 0, agreement_translation = 0;
+  double mask_loss = 0;  // network.mask_head's loss (imitation phase)
   int imitation_updates = 0;
   double vtrace_value_loss = 0, vtrace_rho = 0, vtrace_rho_clipped = 0, vtrace_target = 0;
   int vtrace_updates = 0;

@@ -47,13 +47,15 @@ VtraceMetrics vtrace_update(Learner& learner, RolloutStore& store, int count);
 struct ImitationMetrics {
   double loss = 0, kl_rotation = 0, kl_translation = 0, agreement_rotation = 0,
          agreement_translation = 0, value_loss = 0;
+  double mask_loss = 0;  // with network.mask_head
   int updates = 0;
   int64_t samples = 0;
 };
 
 // imitation.epochs x (new labelled states) / imitation.batch minibatch steps, each on
 // imitation.batch labelled states drawn uniformly from all stored rollouts (DAgger's aggregate):
-// the imitation loss (train/losses.h) + value_coef x 0.5 (V - GAE return)^2.
+// the imitation loss (train/losses.h) + value_coef x 0.5 (V - GAE return)^2, + mask_coef x the
+// mask loss with network.mask_head.
 ImitationMetrics imitation_update(Learner& learner, const RolloutStore& store, int64_t new_labelled);
 
 }  // namespace posefree
