@@ -127,9 +127,8 @@ class ObservationRenderer {
   vulkan::Buffer staging_;  // one observed image, reused by every upload
   vulkan::Buffer requests_;
   vulkan::ComputeKernel compose_;
-  vulkan::Buffer no_targets_;  // bound in place of the target masks (box channel, no crops) and
-                               // of the crops when none are written
-  vulkan::Buffer crops_;       // config.target_crops only
+  vulkan::Buffer no_targets_;  // bound in place of the target masks (box channel, no crops)
+  vulkan::Buffer crops_;       // config.target_crops; else 16 bytes that are bound, never written
   bool uses_targets_ = false;  // kMask or target_crops
   int target_width_ = 0, target_height_ = 0;
   vk::raii::Sampler sampler_{nullptr};

@@ -59,6 +59,22 @@ struct Row {
   double steps_per_s = 0, ms_per_step = 0, render = 0, reductions = 0, observation = 0, other = 0;
 };
 
+// Steps `env` with uniformly random discrete actions (a fixed seed, so runs compare).
+class RandomStepper {
+ public:
+  explicit RandomStepper(BatchEnv& env) : env_(env), actions_(size_t(env.num_envs())) {}
+  void step() {
+    for (auto& a : actions_) a = {pick_(rng_), pick_(rng_)};
+    env_.step(actions_);
+  }
+
+ private:
+  BatchEnv& env_;
+  std::mt19937 rng_{1};
+  std::uniform_int_distribution<int> pick_{0, kNumDiscreteActions - 1};
+  std::vector<DiscreteAction> actions_;
+};
+
 Row measure(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& meshes, int envs,
             ActionScores scores, const std::string& scoring, const BenchEnvOptions& o) {
   EnvConfig config = o.env;
@@ -67,13 +83,8 @@ Row measure(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& me
   config.frame.fused = scoring == "fused";
   BatchEnv env(ctx, data, meshes, EpisodeSource::noisy_ground_truth(data.annotations()), config);
   env.reset(config.seed);
-  std::mt19937 rng(1);
-  std::uniform_int_distribution<int> pick(0, kNumDiscreteActions - 1);
-  std::vector<DiscreteAction> actions(envs);
-  auto step = [&] {
-    for (auto& a : actions) a = {pick(rng), pick(rng)};
-    env.step(actions);
-  };
+  RandomStepper stepper(env);
+  const auto step = [&] { stepper.step(); };
   for (int i = 0; i < o.warmup; ++i) step();
   const EnvTimings before = env.timings();
   Progress bar(fmt::format("B = {}, action scores {}, {} scoring", envs, to_string(scores), scoring),
@@ -105,13 +116,8 @@ void soak(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& mesh
   config.action_scores = parse_action_scores(o.action_scores.front());
   BatchEnv env(ctx, data, meshes, EpisodeSource::noisy_ground_truth(data.annotations()), config);
   env.reset(config.seed);
-  std::mt19937 rng(1);
-  std::uniform_int_distribution<int> pick(0, kNumDiscreteActions - 1);
-  std::vector<DiscreteAction> actions(config.num_envs);
-  auto step = [&] {
-    for (auto& a : actions) a = {pick(rng), pick(rng)};
-    env.step(actions);
-  };
+  RandomStepper stepper(env);
+  const auto step = [&] { stepper.step(); };
   for (int i = 0; i < o.warmup; ++i) step();
   const int64_t batch_steps = (o.soak + config.num_envs - 1) / config.num_envs;
   nlohmann::json points = nlohmann::json::array();

@@ -119,6 +119,7 @@ PolicyRefiner::PolicyRefiner(vulkan::Context& ctx, const BopDataset& dataset, st
                                 "not a box, so box source 'initial' does not apply (drop --box)");
   ObjectMeshes meshes = load_object_meshes(ctx, dataset, objects, refine.lod,
                                            std::max(config.env.frame.width, config.env.frame.height));
+  torch::set_num_threads(config.run.threads);  // process-wide: once, not per batch
   state_.reset(new State{ctx, dataset, refine, std::move(policy), std::move(meshes)});
 }
 
@@ -129,7 +130,6 @@ std::vector<SearchResult> PolicyRefiner::refine(std::span<const EpisodeStart> st
   State& s = *state_;
   const PolicyRefineConfig& refine = s.refine;
   const TrainConfig& config = s.policy.config;
-  torch::set_num_threads(config.run.threads);
   std::vector<SearchResult> results(starts.size());
   if (starts.empty()) return results;
   const GreedyRun run =
