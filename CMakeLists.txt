@@ -28,6 +28,19 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)  # libplplot-dev: the tools' charts
 
 add_compile_options(-Wall -Wextra -Wno-missing-field-initializers)
+
+# The fuzz build (tools/fuzz.sh; tests/fuzz/CMakeLists.txt): every target instrumented for
+# libFuzzer, AddressSanitizer and UndefinedBehaviorSanitizer. Clang only.
+option(POSEFREE_FUZZ "Build the libFuzzer harnesses of tests/fuzz (clang)" OFF)
+if(POSEFREE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "POSEFREE_FUZZ needs clang: configure with -DCMAKE_CXX_COMPILER=clang++ "
+                        "(tools/fuzz.sh does)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 # GCC 12 warns falsely on "literal" + std::string at -O2 (GCC bug 105651).
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   add_compile_options(-Wno-restrict)
@@ -43,4 +56,7 @@ include(CTest)
 if(BUILD_TESTING)
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
+endif()
+if(BUILD_TESTING OR POSEFREE_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

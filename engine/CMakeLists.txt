@@ -25,7 +25,13 @@ add_library(posefree_engine
 )
 target_include_directories(posefree_engine PUBLIC ${CMAKE_SOURCE_DIR})
 target_compile_definitions(posefree_engine PUBLIC VULKAN_HPP_NO_CONSTRUCTORS GLM_FORCE_DEPTH_ZERO_TO_ONE)
+# TinyGLTF before assimp, and the order matters: Debian's libdraco (an assimp dependency) exports
+# its own, older build of tinygltf under the same symbol names, and the dynamic linker binds each
+# symbol to the first library that defines it, in the order the executable lists them. With draco
+# first, load_mesh called draco's copy: every glTF failed to load ("FS callback not set") and a
+# harness crashed (docs/reliability.md, "Fuzzing"). tests/test_cli_render.sh loads glTF and GLB
+# through the posefree executable itself.
 target_link_libraries(posefree_engine
   PUBLIC Vulkan::Vulkan glm::glm spdlog::spdlog fmt::fmt
-  PRIVATE posefree_shaders assimp::assimp TinyGLTF::TinyGLTF meshoptimizer::meshoptimizer
+  PRIVATE posefree_shaders TinyGLTF::TinyGLTF assimp::assimp meshoptimizer::meshoptimizer
           PNG::PNG OpenMP::OpenMP_CXX Threads::Threads)

@@ -1,12 +1,15 @@
 #include "engine/mesh.h"
 
 #include <algorithm>
+#include <charconv>
 #include <cctype>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <map>
+#include <sstream>
 
 #include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
@@ -216,7 +219,95 @@ void append_assimp_mesh(const aiScene& scene, const aiMesh& src, const fs::path&
     load_texture_file(path, texture_name.C_Str(), m.texture);
 }
 
+// --- PLY header check -----------------------------------------------------------------------------
+
+// Bytes of one PLY scalar type, or 0 for an unknown name.
+int ply_type_size(const std::string& type) {
+  static const std::map<std::string, int> sizes = {
+      {"char", 1},   {"uchar", 1},  {"int8", 1},   {"uint8", 1},    {"short", 2},   {"ushort", 2},
+      {"int16", 2},  {"uint16", 2}, {"int", 4},    {"uint", 4},     {"int32", 4},   {"uint32", 4},
+      {"float", 4},  {"float32", 4}, {"double", 8}, {"float64", 8}};
+  const auto it = sizes.find(type);
+  return it == sizes.end() ? 0 : it->second;
+}
+
+// Checks a PLY file's header against the format (paulbourke.net/dataformats/ply) and its element
+// counts against the file's size before assimp reads it: Debian's assimp 5.2 loops forever on
+// some malformed headers and allocates whatever a count claims (both found by fuzzing,
+// docs/reliability.md). Throws MeshError naming the header line and what was expected.
+void check_ply_header(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  const auto file_size = static_cast<uint64_t>(fs::file_size(path));
+  const auto fail = [&](int line, const std::string& what) {
+    throw MeshError(fmt::format("mesh file {}: PLY header line {}: {}", path.string(), line, what));
+  };
+  std::string format;
+  struct Element {
+    uint64_t count = 0;
+    uint64_t min_bytes = 0;  // per row: fixed-size properties, and each list's count field
+    int properties = 0;
+  };
+  std::vector<Element> elements;
+  std::string text;
+  for (int number = 1;; ++number) {
+    if (!std::getline(in, text)) fail(number, "the file ends before end_header");
+    if (!text.empty() && text.back() == '\r') text.pop_back();
+    std::istringstream words(text);
+    std::string keyword;
+    words >> keyword;
+    std::vector<std::string> rest;
+    for (std::string w; words >> w;) rest.push_back(w);
+    if (number == 1) {
+      if (keyword != "ply" || !rest.empty()) fail(1, "expected 'ply' (not a PLY file)");
+    } else if (keyword == "comment" || keyword == "obj_info") {
+    } else if (keyword == "format") {
+      if (rest.size() != 2 || (rest[0] != "ascii" && rest[0] != "binary_little_endian" &&
+                               rest[0] != "binary_big_endian"))
+        fail(number, "expected 'format ascii|binary_little_endian|binary_big_endian VERSION'");
+      format = rest[0];
+    } else if (keyword == "element") {
+      uint64_t count = 0;
+      const auto [end, ec] = rest.size() == 2 ? std::from_chars(rest[1].data(), rest[1].data() + rest[1].size(), count)
+                                              : std::from_chars_result{nullptr, std::errc::invalid_argument};
+      if (ec != std::errc() || end != rest[1].data() + rest[1].size())
+        fail(number, "expected 'element NAME COUNT' with a non-negative integer COUNT");
+      elements.push_back({.count = count});
+    } else if (keyword == "property") {
+      if (elements.empty()) fail(number, "a property before any element");
+      Element& e = elements.back();
+      if (rest.size() == 4 && rest[0] == "list" && ply_type_size(rest[1]) > 0 && ply_type_size(rest[2]) > 0 &&
+          rest[1].find("float") == std::string::npos && rest[1] != "double") {
+        e.min_bytes += ply_type_size(rest[1]);
+      } else if (rest.size() == 2 && ply_type_size(rest[0]) > 0) {
+        e.min_bytes += ply_type_size(rest[0]);
+      } else {
+        fail(number, "expected 'property TYPE NAME' or 'property list COUNT_TYPE TYPE NAME' with PLY types "
+                     "(char, uchar, short, ushort, int, uint, float, double or their sized names)");
+      }
+      ++e.properties;
+    } else if (keyword == "end_header") {
+      if (format.empty()) fail(number, "end_header before a format line");
+      break;
+    } else {
+      fail(number, fmt::format("unknown keyword '{}' (expected element, property, comment, obj_info, "
+                               "format or end_header)", keyword.substr(0, 40)));
+    }
+    if (in.tellg() > std::streampos(1 << 20)) fail(number, "no end_header in the first MiB");
+  }
+  // The smallest body the counts need: binary rows of their fixed sizes; ASCII rows of at least
+  // one character and one separator per property.
+  const auto body = file_size - static_cast<uint64_t>(in.tellg());
+  for (const Element& e : elements) {
+    const uint64_t row = format == "ascii" ? 2ull * e.properties : e.min_bytes;
+    if (row > 0 && e.count > body / row)
+      throw MeshError(fmt::format("mesh file {}: its PLY header declares {} rows of an element, more than "
+                                  "the {} bytes after the header can hold (a truncated or corrupt file)",
+                                  path.string(), e.count, body));
+  }
+}
+
 Mesh load_with_assimp(const fs::path& path, float scale) {
+  if (lower_extension(path) == ".ply") check_ply_header(path);
   // No aiProcess_JoinIdenticalVertices for PLY: BOP diameters and vertex counts are defined over
   // the file's vertices. Other formats (OBJ, STL) come de-indexed from assimp, so weld them.
   // ValidateDataStructure runs first and rejects out-of-range face indices before other steps

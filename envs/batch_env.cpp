@@ -80,17 +80,6 @@ struct BatchEnv::Episode {
   uint64_t count = 0;  // episodes started in this slot
 };
 
-namespace {
-
-std::vector<Mesh> values_of(const ObjectMeshes& meshes) {
-  if (meshes.empty()) throw std::invalid_argument("environment: no meshes to draw");
-  std::vector<Mesh> out;
-  for (const auto& [id, mesh] : meshes) out.push_back(mesh);
-  return out;
-}
-
-}  // namespace
-
 BatchEnv::BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Mesh& mesh,
                    EpisodeSource source, const EnvConfig& config)
     : BatchEnv(ctx, dataset, ObjectMeshes{{0, mesh}}, std::move(source), config) {
@@ -106,13 +95,12 @@ BatchEnv::BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Object
   if (dataset.images().empty()) throw std::invalid_argument("environment: the dataset has no images");
   image_width_ = dataset.images().front().width;
   image_height_ = dataset.images().front().height;
-  const std::vector<Mesh> table = values_of(meshes);
+  if (meshes.empty()) throw std::invalid_argument("environment: no meshes to draw");
+  const MeshTable table = mesh_table(meshes);
+  mesh_of_object_ = table.entry;
   std::vector<Bounds> bounds;
-  for (const auto& [id, mesh] : meshes) {
-    mesh_of_object_[id] = int(bounds.size());
-    bounds.push_back(mesh_bounds(mesh));
-  }
-  meshes_ = std::make_unique<GpuMeshTable>(ctx, std::span<const Mesh>(table));
+  for (const Mesh& mesh : table.meshes) bounds.push_back(mesh_bounds(mesh));
+  meshes_ = std::make_unique<GpuMeshTable>(ctx, std::span<const Mesh>(table.meshes));
   scorer_ = std::make_unique<MaskScorer>(ctx, *meshes_, std::move(bounds), config.frame, config.num_envs);
   observation_ = std::make_unique<ObservationRenderer>(ctx, config.observation, config.num_envs,
                                                        image_width_, image_height_,

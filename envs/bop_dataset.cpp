@@ -6,7 +6,6 @@
 #include <cmath>
 #include <fstream>
 #include <iterator>
-#include <ranges>
 #include <set>
 #include <utility>
 
@@ -193,11 +192,14 @@ std::map<int, BopObjectInfo> select_objects(const std::map<int, BopObjectInfo>& 
   std::map<int, BopObjectInfo> out;
   for (const int id : wanted) {
     const auto it = with_mesh.find(id);
-    if (it == with_mesh.end())
+    if (it == with_mesh.end()) {
+      std::vector<int> ids;  // (not std::views::keys: clang 14, the fuzz build's, rejects it with libstdc++ 12)
+      for (const auto& [known, _] : with_mesh) ids.push_back(known);
       throw BopError(fmt::format(
           "object {} was asked for but has no mesh in {} or no entry in its models_info.json; "
           "objects with a mesh: {}",
-          id, (root / "models").string(), fmt::join(std::views::keys(with_mesh), ", ")));
+          id, (root / "models").string(), fmt::join(ids, ", ")));
+    }
     out.emplace(id, it->second);
   }
   return out;

@@ -26,4 +26,13 @@ ObjectMeshes load_object_meshes(vulkan::Context& ctx, const BopDataset& dataset,
   return out;
 }
 
+MeshTable mesh_table(ObjectMeshes meshes) {
+  MeshTable table;
+  for (auto& [id, mesh] : meshes) {
+    table.entry[id] = int(table.meshes.size());
+    table.meshes.push_back(std::move(mesh));
+  }
+  return table;
+}
+
 }  // namespace posefree

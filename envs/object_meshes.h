@@ -6,6 +6,7 @@
 #include <map>
 #include <span>
 #include <string>
+#include <vector>
 
 #include "engine/mesh.h"
 #include "engine/vk/context.h"
@@ -21,5 +22,13 @@ using ObjectMeshes = std::map<int, Mesh>;  // by BOP obj_id
 // mesh file that cannot be read.
 ObjectMeshes load_object_meshes(vulkan::Context& ctx, const BopDataset& dataset,
                                 std::span<const int> objects, const std::string& lod, int resolution);
+
+// The same meshes as the device takes them: one table (GpuMeshTable's input, in obj_id order)
+// and each object's entry in it (a hypothesis's mesh index).
+struct MeshTable {
+  std::vector<Mesh> meshes;
+  std::map<int, int> entry;  // obj_id -> index into meshes
+};
+MeshTable mesh_table(ObjectMeshes meshes);
 
 }  // namespace posefree

@@ -11,7 +11,6 @@
 #include <map>
 #include <numbers>
 #include <numeric>
-#include <ranges>
 #include <set>
 #include <span>
 #include <stdexcept>
@@ -248,10 +247,13 @@ std::vector<std::vector<glm::dmat3>> source_rotations(const SynthConfig& c,
     by_object[a->obj_id].push_back(nearest_rotation(a->pose.R));
   for (size_t i = 0; i < objects.size(); ++i) {
     const auto it = by_object.find(objects[i].obj_id);
-    if (it == by_object.end())
+    if (it == by_object.end()) {
+      std::vector<int> ids;  // (not std::views::keys: clang 14, the fuzz build's, rejects it with libstdc++ 12)
+      for (const auto& [known, _] : by_object) ids.push_back(known);
       bad_config(fmt::format("the rotations dataset '{}' (split {}) has no ground truth of object {} "
                              "(it has poses of objects {} with a mesh)", c.rotations.string(),
-                             c.rotations_split, objects[i].obj_id, fmt::join(std::views::keys(by_object), ", ")));
+                             c.rotations_split, objects[i].obj_id, fmt::join(ids, ", ")));
+    }
     out[i] = it->second;
   }
   return out;

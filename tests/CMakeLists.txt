@@ -4,8 +4,9 @@
 # reads it is skipped with a message naming tools/get_data.sh lmo (tests/lmo_data.h), and the
 # rest of the suite runs.
 set(POSEFREE_LMO_DIR "${CMAKE_SOURCE_DIR}/../shared/data/lmo" CACHE PATH "LM-O sample in BOP format")
-# Trained checkpoints of assets/policies (not in the repository: see assets/policies/README.md).
-set(POSEFREE_POLICY_DIR "${CMAKE_SOURCE_DIR}/../shared/policies" CACHE PATH "Checkpoints of assets/policies")
+# Trained policy files NAME.pt of assets/policies (training output, not in the repository: see
+# assets/policies/README.md); a missing one is skipped.
+set(POSEFREE_POLICY_DIR "${CMAKE_SOURCE_DIR}/../shared/policies" CACHE PATH "Policy files of assets/policies")
 
 # posefree_unit_test(NAME LIBRARY [ARGS...]): NAME.cpp linked with LIBRARY, GoogleTest and the JSON
 # and glTF libraries some tests use to write their own inputs; ARGS go to the test's command line.

@@ -34,6 +34,21 @@ cx, cy = stats[0]["centroid"]
 assert x <= cx <= x + w and y <= cy <= y + h
 PY
 
+# Every mesh format loads through the executable itself, with its own link order (a library
+# exporting another build of tinygltf once shadowed the real one here while the unit tests,
+# linked differently, passed): the seed meshes of the fuzz harnesses, a 10 mm tetrahedron, in view.
+corpus=$(dirname "$0")/fuzz/corpus
+for mesh in fuzz_mesh_ply/ascii.ply fuzz_mesh_ply/binary_colour_quad.ply fuzz_mesh_obj/plain.obj \
+            fuzz_mesh_stl/binary.stl fuzz_mesh_gltf/tetra.gltf fuzz_mesh_glb/tetra.glb; do
+  "$bin" render --mesh "$corpus/$mesh" --poses "$corpus/fuzz_poses_json/with_target.json" \
+    --out "$out/formats" >"$out/log" 2>&1 || { cat "$out/log"; fail "render of $mesh exited non-zero"; }
+  python3 - "$out/formats/stats.json" "$mesh" <<'PY' || fail "render of $mesh: nothing drawn"
+import json, sys
+stats = json.load(open(sys.argv[1]))
+assert len(stats) == 2 and stats[0]["area"] > 0, (sys.argv[2], stats)
+PY
+done
+
 # The same scores against the target given as a mask file (the target_mask.png just written).
 python3 - "$assets/example_poses.json" "$out/no_target.json" <<'PY'
 import json, sys

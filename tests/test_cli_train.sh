@@ -13,7 +13,7 @@ run() { "$@" >"$out/log" 2>&1 || { cat "$out/log"; fail "exit status of: $*"; };
 run "$bin" synth --out "$out/data" --images 24 --width 320 --height 240 --seed 2
 cp "$(dirname "$0")/../assets/tiny_train.toml" "$out/tiny.toml"  # 2 iterations, checkpoint every one
 run "$bin" train --config "$out/tiny.toml" --dataset "$out/data" --out "$out/run"
-for f in checkpoint.pt metrics.jsonl config.toml curves.png heldout_initial.csv heldout_refined.csv; do
+for f in checkpoint.pt policy.pt metrics.jsonl config.toml curves.png heldout_initial.csv heldout_refined.csv; do
   [ -s "$out/run/$f" ] || fail "train did not write $f"
 done
 [ "$(wc -l <"$out/run/metrics.jsonl")" = 2 ] || fail "two iterations should log two lines"
@@ -43,6 +43,10 @@ rc=0; "$bin" train --dataset "$out/data" --minutes -1 >"$out/log" 2>&1 || rc=$?
 run "$bin" refine --method policy --checkpoint "$out/run/checkpoint.pt" --dataset "$out/data" \
   --split train --max-poses 3 --steps 3 --out "$out/policy.csv"
 [ "$(wc -l <"$out/policy.csv")" = 4 ] || fail "policy refinement should write 3 estimates"
+# The policy file (what assets/policies ships) refines as the checkpoint does.
+run "$bin" refine --method policy --checkpoint "$out/run/policy.pt" --dataset "$out/data" \
+  --split train --max-poses 3 --steps 3 --out "$out/policy_file.csv"
+cmp <(cut -d, -f1-6 "$out/policy.csv") <(cut -d, -f1-6 "$out/policy_file.csv") || fail "policy.pt and checkpoint.pt should refine alike"
 run "$bin" refine --method policy --box initial --checkpoint "$out/run/checkpoint.pt" --dataset "$out/data" \
   --split train --max-poses 3 --steps 3 --out "$out/policy_initial_box.csv"
 if "$bin" refine --method policy --box gt --checkpoint "$out/run/checkpoint.pt" --dataset "$out/data" \

@@ -426,6 +426,33 @@ TEST_F(MeshFiles, PlyProblemsAreErrors) {
   expect_mesh_error(write("cloud.ply", cloud));
 }
 
+// The PLY header is checked before assimp reads the file (assimp 5.2 hung on one found by
+// fuzzing: tests/fuzz/regressions/fuzz_mesh_ply). The message names the line and what was expected.
+TEST_F(MeshFiles, MalformedPlyHeaderNamesTheLine) {
+  const auto message = [&](const std::string& name, const std::string& contents) -> std::string {
+    try {
+      load_mesh(write(name, contents));
+    } catch (const MeshError& e) {
+      return e.what();
+    }
+    return "no MeshError";
+  };
+  const std::string element_garbage = message("element.ply", "ply\nformat ascii 1.0\nelement : value is\nend_header\n");
+  EXPECT_NE(element_garbage.find("PLY header line 3"), std::string::npos) << element_garbage;
+  EXPECT_NE(element_garbage.find("element NAME COUNT"), std::string::npos) << element_garbage;
+  const std::string bad_type =
+      message("type.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty flo x\nend_header\n0\n");
+  EXPECT_NE(bad_type.find("line 4"), std::string::npos) << bad_type;
+  const std::string no_end = message("no_end.ply", "ply\nformat ascii 1.0\nelement vertex 1\n");
+  EXPECT_NE(no_end.find("before end_header"), std::string::npos) << no_end;
+  // A count the file cannot hold is refused before anything is allocated for it.
+  const std::string huge = message("huge.ply",
+                                   "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\n"
+                                   "property float x\nproperty float y\nproperty float z\nend_header\n"
+                                   "0123456789ab");
+  EXPECT_NE(huge.find("declares 4000000000 rows"), std::string::npos) << huge;
+}
+
 TEST(Mesh, ValidateRejectsBrokenMeshes) {
   EXPECT_NO_THROW(validate_mesh(unit_cube()));
 

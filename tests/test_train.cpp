@@ -8,9 +8,11 @@
 #include <numeric>
 
 #include "envs/synth.h"
+#include "tests/error_message.h"
 #include "tests/lmo_data.h"
 #include "tests/scratch_dir.h"
 #include "tests/vk_test_env.h"
+#include "train/checkpoint.h"
 #include "train/losses.h"
 #include "train/policy.h"
 #include "train/trainer.h"
@@ -202,6 +204,27 @@ TEST_F(TrainerTest, CheckpointResumesToTheSameNextUpdate) {
 
   std::ofstream(dir.path() / "broken.pt") << "not a checkpoint";
   EXPECT_THROW(b.load_checkpoint(dir.path() / "broken.pt"), std::invalid_argument);
+}
+
+TEST_F(TrainerTest, PolicyFileHoldsTheNetworkAndConfigurationButCannotResume) {
+  testing::ScratchDir dir("posefree_policy_file");
+  Trainer a(ctx(), dataset(), tiny(), dir.path() / "a");
+  a.iterate();
+  std::filesystem::create_directories(dir.path() / "a");
+  const auto checkpoint = dir.path() / "a" / "checkpoint.pt", policy = dir.path() / "a" / "policy.pt";
+  a.save_checkpoint(checkpoint);
+  a.save_policy(policy);
+  // What refine and eval read: the same network and configuration from either file.
+  const TrainedPolicy from_checkpoint = load_policy(checkpoint), from_policy = load_policy(policy);
+  EXPECT_EQ(to_toml(from_policy.config), to_toml(from_checkpoint.config));
+  const auto p = from_policy.net->parameters(), q = from_checkpoint.net->parameters();
+  ASSERT_EQ(p.size(), q.size());
+  for (size_t i = 0; i < p.size(); ++i) EXPECT_TRUE(torch::equal(p[i], q[i])) << "parameter " << i;
+  // Without Adam's state: about a third of the checkpoint.
+  EXPECT_LT(std::filesystem::file_size(policy), std::filesystem::file_size(checkpoint) / 2);
+  Trainer b(ctx(), dataset(), tiny(), dir.path() / "b");
+  const std::string message = testing::invalid_argument_message([&] { b.load_checkpoint(policy); });
+  EXPECT_NE(message.find("is a policy file"), std::string::npos) << message;
 }
 
 TEST_F(TrainerTest, KlEarlyStopSkipsTheRestOfTheUpdate) {

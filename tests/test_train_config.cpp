@@ -106,10 +106,8 @@ TEST(TrainConfig, ShippedConfigurationsParse) {
   for (const char* name : {"ape_box", "ape_mask", "lmo_box"}) {
     const TrainConfig p = load_train_config(assets / "policies" / (std::string(name) + ".toml"));
     EXPECT_EQ(p.imitation.iterations, p.run.iterations) << name;
-    // The ape policies imitate the joint teacher (docs/training.md, "How far the teacher itself
-    // goes"); lmo_box, trained before, the single-op one.
-    EXPECT_EQ(p.imitation.teacher, std::string(name) == "lmo_box" ? ActionScores::kSingle : ActionScores::kJoint)
-        << name;
+    // All imitate the joint teacher (docs/training.md, "How far the teacher itself goes").
+    EXPECT_EQ(p.imitation.teacher, ActionScores::kJoint) << name;
     EXPECT_EQ(p.run.objects.empty(), std::string(name) == "lmo_box") << name;
   }
 }

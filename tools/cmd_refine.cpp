@@ -115,14 +115,8 @@ nlohmann::json run_description(const RefineOptions& o) {
           {"frame", {o.search.frame.width, o.search.frame.height}}, {"batch_images", o.batch_images}};
 }
 
-// The search refiner's inputs: one mesh table for every batch (entry: obj_id -> table index).
-struct SearchMeshes {
-  std::vector<Mesh> table;
-  std::map<int, int> entry;
-};
-
 std::vector<SearchResult> refine_batch_by_search(vulkan::Context& ctx, const BopDataset& dataset,
-                                                 const SearchMeshes& meshes, std::span<const EpisodeStart> starts,
+                                                 const MeshTable& meshes, std::span<const EpisodeStart> starts,
                                                  const SearchConfig& cfg, TargetSource target,
                                                  const RefineOptions& o, Progress& bar) {
   std::vector<std::shared_ptr<const Image8>> masks;
@@ -143,7 +137,7 @@ std::vector<SearchResult> refine_batch_by_search(vulkan::Context& ctx, const Bop
     episodes.push_back(e);
   }
   size_t advanced = 0;
-  auto refined = refine_by_search(ctx, meshes.table, episodes, cfg, [&](int step, int, int) {
+  auto refined = refine_by_search(ctx, meshes.meshes, episodes, cfg, [&](int step, int, int) {
     if (step > 0) bar.advance(starts.size()), advanced += starts.size();
   });
   bar.advance(starts.size() * size_t(std::max(1, cfg.steps)) - advanced);  // the steps an early stop saved
@@ -202,14 +196,11 @@ void run_refine(const RefineOptions& o) {
 
   vulkan::Context ctx({.device = o.device});
   // What every batch uses, loaded once: the search refiner's mesh table, or the policy and its meshes.
-  SearchMeshes search_meshes;
+  MeshTable search_meshes;  // the search refiner's, one table for every batch
   std::optional<PolicyRefiner> policy;
   if (o.method == "search") {
-    for (auto& [id, mesh] :
-         load_object_meshes(ctx, dataset, objects, o.lod, std::max(cfg.frame.width, cfg.frame.height))) {
-      search_meshes.entry[id] = int(search_meshes.table.size());
-      search_meshes.table.push_back(std::move(mesh));
-    }
+    search_meshes =
+        mesh_table(load_object_meshes(ctx, dataset, objects, o.lod, std::max(cfg.frame.width, cfg.frame.height)));
   } else {
     policy.emplace(ctx, dataset, objects, o.checkpoint,
                    PolicyRefineConfig{.steps = cfg.steps, .target = target, .box = parse_box_source(o.box),

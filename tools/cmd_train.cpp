@@ -98,7 +98,7 @@ void run_train(const TrainOptions& o) {
   });
   if (bar) bar->finish();
   write_curves(o.out);
-  spdlog::info("run in {}: checkpoint.pt, metrics.jsonl, config.toml, curves.png, heldout.png", o.out.string());
+  spdlog::info("run in {}: checkpoint.pt (resumes), policy.pt (refines), metrics.jsonl, config.toml, curves.png, heldout.png", o.out.string());
 }
 
 void run_bench_train(const TrainOptions& o) {

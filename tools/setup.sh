@@ -11,6 +11,7 @@ packages=(
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev libstb-dev libpng-dev
   libtomlplusplus-dev libgtest-dev libbenchmark-dev libtorch-dev libopenblas0-openmp
   libplplot-dev plplot-driver-cairo fonts-dejavu-core
+  clang llvm libclang-rt-14-dev   # tools/fuzz.sh: libFuzzer and the sanitizers' runtimes, llvm-symbolizer
 )
 
 missing=()

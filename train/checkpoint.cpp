@@ -31,23 +31,41 @@ void read_entry(const std::filesystem::path& path, const char* what, F&& read) {
   }
 }
 
+// The entries a policy file and a checkpoint share; the optimiser's is the checkpoint's own.
+torch::serialize::OutputArchive policy_archive(const PolicyNet& net, const TrainConfig& config,
+                                               const CheckpointInfo& info) {
+  torch::serialize::OutputArchive archive, model;
+  net->save(model);
+  archive.write("model", model);
+  archive.write("iteration", torch::tensor(int64_t(info.iteration)));
+  archive.write("samples", torch::tensor(info.samples));
+  archive.write("config", c10::IValue(to_toml(config)));
+  return archive;
+}
+
+void save_archive(const std::filesystem::path& path, torch::serialize::OutputArchive& archive) {
+  std::ostringstream bytes;
+  archive.save_to(bytes);
+  write_file_atomically(path, bytes.view());
+}
+
 }  // namespace
 
 void write_checkpoint(const std::filesystem::path& path, const PolicyNet& net,
                       const torch::optim::Optimizer& optimizer, const TrainConfig& config,
                       const CheckpointInfo& info) {
-  torch::serialize::OutputArchive archive, model, optim;
-  net->save(model);
+  auto archive = policy_archive(net, config, info);
+  torch::serialize::OutputArchive optim;
   optimizer.save(optim);
-  archive.write("model", model);
   archive.write("optimizer", optim);
-  archive.write("iteration", torch::tensor(int64_t(info.iteration)));
-  archive.write("samples", torch::tensor(info.samples));
-  archive.write("config", c10::IValue(to_toml(config)));
   archive.write("replay_rng", c10::IValue(info.replay_rng));
-  std::ostringstream bytes;
-  archive.save_to(bytes);
-  write_file_atomically(path, bytes.view());
+  save_archive(path, archive);
+}
+
+void write_policy(const std::filesystem::path& path, const PolicyNet& net, const TrainConfig& config,
+                  const CheckpointInfo& info) {
+  auto archive = policy_archive(net, config, info);
+  save_archive(path, archive);
 }
 
 CheckpointInfo read_checkpoint(const std::filesystem::path& path, PolicyNet& net,
@@ -61,7 +79,10 @@ CheckpointInfo read_checkpoint(const std::filesystem::path& path, PolicyNet& net
   });
   read_entry(path, "optimiser state", [&] {
     torch::serialize::InputArchive optim;
-    archive.read("optimizer", optim);
+    if (!archive.try_read("optimizer", optim))
+      throw std::invalid_argument("checkpoint " + path.string() +
+                                  " is a policy file (network and configuration only): resume from the "
+                                  "run's checkpoint.pt");
     optimizer.load(optim);
   });
   read_entry(path, "progress", [&] {

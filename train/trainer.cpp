@@ -247,6 +247,11 @@ void Trainer::save_checkpoint(const std::filesystem::path& path) const {
                    {.iteration = s.iteration, .samples = s.samples, .replay_rng = s.store.replay().state().rng});
 }
 
+void Trainer::save_policy(const std::filesystem::path& path) const {
+  const Impl& s = *impl_;
+  write_policy(path, s.net, s.config, {.iteration = s.iteration, .samples = s.samples});
+}
+
 void Trainer::load_checkpoint(const std::filesystem::path& path) {
   Impl& s = *impl_;
   const CheckpointInfo info = read_checkpoint(path, s.net, *s.optimizer);
@@ -294,7 +299,10 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
     m.last = s.iteration == s.config.run.iterations || (budget_s > 0 && m.elapsed_s >= budget_s);
     if (m.last && !m.evaluated && s.config.run.eval_every > 0) s.evaluate(m);
     log << to_json(m).dump() << '\n' << std::flush;
-    if (s.iteration % s.config.run.checkpoint_every == 0 || m.last) save_checkpoint(checkpoint);
+    if (s.iteration % s.config.run.checkpoint_every == 0 || m.last) {
+      save_checkpoint(checkpoint);
+      save_policy(s.run_dir / "policy.pt");
+    }
     if (on_iteration) on_iteration(m);
     if (m.last) break;
   }

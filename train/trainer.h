@@ -90,6 +90,8 @@ class Trainer {
   void evaluate(IterationMetrics& metrics);
 
   void save_checkpoint(const std::filesystem::path& path) const;
+  // The network and configuration alone (train/checkpoint.h, write_policy): RUN/policy.pt.
+  void save_policy(const std::filesystem::path& path) const;
   void load_checkpoint(const std::filesystem::path& path);
   int iteration() const;
   // Every parameter, flattened (tests compare runs with it).

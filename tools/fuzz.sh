@@ -1,0 +1,66 @@
+#!/usr/bin/env bash
+# Fuzzes every parser of user files (tests/fuzz; docs/reliability.md, "Fuzzing") for SECONDS each.
+#   tools/fuzz.sh SECONDS [TARGET...]     e.g. tools/fuzz.sh 600, tools/fuzz.sh 60 fuzz_mesh_ply
+# Builds the libFuzzer harnesses with clang, AddressSanitizer and UndefinedBehaviorSanitizer in
+# build-fuzz/ (CMake option POSEFREE_FUZZ), then runs each from its seed corpus (tests/fuzz/corpus)
+# with the inputs it found before (build-fuzz/corpus, kept between runs). A crash, a hang (over
+# 10 s for one input) or an input that needs more than 2 GiB stops that harness; its input is
+# copied to tests/fuzz/regressions/TARGET/, which the normal test suite then replays
+# (ctest -L fuzz_replay), and the script exits 1 once every harness has run. Prints executions and
+# coverage per harness, and writes them to build-fuzz/fuzz_report.tsv.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+if [ $# -lt 1 ] || ! [[ "$1" =~ ^[0-9]+$ ]]; then
+  echo "usage: tools/fuzz.sh SECONDS [TARGET...]   (each harness runs SECONDS; see tests/fuzz)" >&2
+  exit 2
+fi
+seconds=$1
+shift
+command -v clang++ >/dev/null || { echo "error: clang++ not found: run tools/setup.sh" >&2; exit 1; }
+
+cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++ \
+  -DPOSEFREE_FUZZ=ON -DBUILD_TESTING=OFF >/dev/null
+cmake --build build-fuzz -j "$(nproc)" --target fuzz_targets
+
+# build-fuzz/fuzz_targets.txt: one line per harness, its name and its seed folders.
+mapfile -t lines < build-fuzz/fuzz_targets.txt
+report=build-fuzz/fuzz_report.tsv
+printf 'target\tseconds\texecs\texecs_per_s\tcoverage\tfeatures\tcorpus\tfinding\n' > "$report"
+found=0
+for line in "${lines[@]}"; do
+  read -r target seeds <<< "$line"
+  if [ $# -gt 0 ] && ! printf '%s\n' "$@" | grep -qx "$target"; then continue; fi
+  work=build-fuzz/corpus/$target
+  artifacts=build-fuzz/artifacts/$target
+  mkdir -p "$work" "$artifacts"
+  log=build-fuzz/$target.log
+  echo "fuzz: $target for ${seconds} s (log: $log)"
+  status=0
+  # -rss_limit_mb / -malloc_limit_mb: an input that makes a parser allocate 2 GiB is a finding.
+  ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=0 \
+    "build-fuzz/tests/fuzz/$target" "$work" $seeds -max_total_time="$seconds" -timeout=10 \
+    -rss_limit_mb=2048 -malloc_limit_mb=2048 -max_len=65536 -print_final_stats=1 \
+    -artifact_prefix="$artifacts/" > "$log" 2>&1 || status=$?
+  stats=$(grep -E '^#[0-9]+.*(DONE|cov:)' "$log" | tail -1 || true)
+  execs=$(grep -oE 'stat::number_of_executed_units: *[0-9]+' "$log" | grep -oE '[0-9]+$' || echo 0)
+  rate=$(grep -oE 'stat::average_exec_per_sec: *[0-9]+' "$log" | grep -oE '[0-9]+$' || echo 0)
+  cov=$(grep -oE 'cov: [0-9]+' <<< "$stats" | grep -oE '[0-9]+' || echo 0)
+  ft=$(grep -oE 'ft: [0-9]+' <<< "$stats" | grep -oE '[0-9]+' || echo 0)
+  corpus=$(find "$work" -type f | wc -l)
+  finding=none
+  if [ "$status" -ne 0 ]; then
+    found=1
+    finding=$(ls -t "$artifacts" 2>/dev/null | head -1)
+    finding=${finding:-"exit $status, no artifact (see $log)"}
+    if [ -f "$artifacts/$finding" ]; then
+      mkdir -p "tests/fuzz/regressions/$target"
+      cp "$artifacts/$finding" "tests/fuzz/regressions/$target/"
+      echo "fuzz: $target: FINDING $finding, kept in tests/fuzz/regressions/$target/ (see $log)" >&2
+    else
+      echo "fuzz: $target: FAILED ($finding)" >&2
+    fi
+  fi
+  printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$target" "$seconds" "$execs" "$rate" "$cov" "$ft" "$corpus" "$finding" >> "$report"
+done
+column -t -s $'\t' "$report"
+exit "$found"
