@@ -3,7 +3,6 @@
 #    is instrumented with AddressSanitizer and UndefinedBehaviorSanitizer (top-level CMakeLists).
 #  - the normal build: each harness is linked with replay_main.cpp instead, and ctest replays its
 #    seed corpus (corpus/NAME) and the inputs of its past findings (regressions/NAME) through it.
-set(POSEFREE_FUZZ_TARGETS "" CACHE INTERNAL "")
 
 # Compiled once for every harness.
 add_library(posefree_fuzz_input OBJECT fuzz_input.cpp)
@@ -35,7 +34,7 @@ function(posefree_fuzz_target name source library)
              COMMAND ${name} ${corpus} --optional ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${name})
     set_tests_properties(replay_${name} PROPERTIES LABELS fuzz_replay TIMEOUT 300)
   endif()
-  set(POSEFREE_FUZZ_TARGETS ${POSEFREE_FUZZ_TARGETS} ${name} CACHE INTERNAL "")
+  set_property(GLOBAL APPEND PROPERTY POSEFREE_FUZZ_TARGETS ${name})
 endfunction()
 
 foreach(format ply obj stl gltf glb)
@@ -61,10 +60,11 @@ if(NOT POSEFREE_FUZZ)
   target_link_libraries(fuzz_checkpoint PRIVATE ${TORCH_LIBRARIES})
 endif()
 
-add_custom_target(fuzz_targets DEPENDS ${POSEFREE_FUZZ_TARGETS})
+get_property(fuzz_targets GLOBAL PROPERTY POSEFREE_FUZZ_TARGETS)
+add_custom_target(fuzz_targets DEPENDS ${fuzz_targets})
 # tools/fuzz.sh reads the list of targets and their seed folders from here.
 set(manifest "")
-foreach(name ${POSEFREE_FUZZ_TARGETS})
+foreach(name ${fuzz_targets})
   get_property(corpus TARGET ${name} PROPERTY POSEFREE_CORPUS)
   string(REPLACE ";" " " corpus "${corpus}")
   string(APPEND manifest "${name} ${corpus}\n")
