@@ -34,4 +34,6 @@ target_compile_definitions(posefree_engine PUBLIC VULKAN_HPP_NO_CONSTRUCTORS GLM
 target_link_libraries(posefree_engine
   PUBLIC Vulkan::Vulkan glm::glm spdlog::spdlog fmt::fmt
   PRIVATE posefree_shaders TinyGLTF::TinyGLTF assimp::assimp meshoptimizer::meshoptimizer
-          PNG::PNG OpenMP::OpenMP_CXX Threads::Threads)
+          PNG::PNG Threads::Threads)
+# `omp simd` only (the diameter's inner loop); threads are engine/parallel_for.h's.
+target_compile_options(posefree_engine PRIVATE -fopenmp-simd)

@@ -11,7 +11,7 @@
 //    planes through camera space, so one Sutherland-Hodgman pass in camera space does both.
 #include "engine/cpu_raster.h"
 
-#include <omp.h>
+#include "engine/parallel_for.h"
 
 #include <algorithm>
 #include <array>
@@ -310,25 +310,21 @@ CpuRasterOutput cpu_rasterize(std::span<const Mesh> meshes, std::span<const Hypo
   if (options.depth) out.depth.assign(pixels * hypotheses.size(), 0.0f);
 
   const double near = options.near_mm;
-  const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
-#pragma omp parallel num_threads(threads)
-  {
-    size_t vertices = 0;
-    for (const Mesh& mesh : meshes) vertices = std::max(vertices, mesh.positions.size());
-    Scratch scratch(vertices);
-#pragma omp for schedule(dynamic)
-    for (int i = 0; i < out.count; ++i) {
-      const Raster r{width, height, out.mask.data() + size_t(i) * pixels,
-                     options.depth ? out.depth.data() + size_t(i) * pixels : nullptr};
-      const Mesh& mesh = meshes[size_t(hypotheses[i].mesh)];
-      if (options.depth) {
-        rasterize_one<true>(mesh, hypotheses[i], near, scratch, r);
-        depth_to_camera_z(r.depth, pixels, near);
-      } else {
-        rasterize_one<false>(mesh, hypotheses[i], near, scratch, r);
-      }
+  const int threads = worker_threads(options.threads);
+  size_t vertices = 0;
+  for (const Mesh& mesh : meshes) vertices = std::max(vertices, mesh.positions.size());
+  std::vector<Scratch> scratch(threads, Scratch(vertices));  // one per worker
+  parallel_for(hypotheses.size(), threads, 1, [&](int worker, size_t i) {
+    const Raster r{width, height, out.mask.data() + i * pixels,
+                   options.depth ? out.depth.data() + i * pixels : nullptr};
+    const Mesh& mesh = meshes[size_t(hypotheses[i].mesh)];
+    if (options.depth) {
+      rasterize_one<true>(mesh, hypotheses[i], near, scratch[size_t(worker)], r);
+      depth_to_camera_z(r.depth, pixels, near);
+    } else {
+      rasterize_one<false>(mesh, hypotheses[i], near, scratch[size_t(worker)], r);
     }
-  }
+  });
   return out;
 }
 

@@ -17,6 +17,8 @@
 #define STBI_FAILURE_USERMSG
 #include <stb/stb_image.h>
 
+#include "engine/atomic_file.h"
+
 namespace posefree {
 namespace {
 
@@ -109,11 +111,18 @@ void check_buffer(const fs::path& path, int width, int height, int per_pixel, si
                    std::to_string(expected));
 }
 
+// Written whole to PATH.tmp and renamed, so an interrupted run never leaves half an image.
 void write_png_file(const fs::path& path, const PngLayout& layout) {
-  File file = open_file(path, "wb", "writing");
-  PngError error;
-  if (!encode_png(file.get(), layout, error)) fail(path, std::string("PNG write failed: ") + error.message);
-  close_written_file(std::move(file), path);
+  try {
+    replace_file_atomically(path, [&](const fs::path& tmp) {
+      File file = open_file(tmp, "wb", "writing");
+      PngError error;
+      if (!encode_png(file.get(), layout, error)) fail(tmp, std::string("PNG write failed: ") + error.message);
+      close_written_file(std::move(file), tmp);
+    });
+  } catch (const AtomicWriteError& e) {
+    fail(path, e.what());
+  }
 }
 
 // Owns a libpng read struct for one file; the destructor frees it on every path.

@@ -1,5 +1,7 @@
 #include "engine/mesh.h"
 
+#include "engine/parallel_for.h"
+
 #include <algorithm>
 #include <charconv>
 #include <cctype>
@@ -631,9 +633,10 @@ double mesh_diameter(const Mesh& mesh) {
   // The margin keeps rounding in r_i + r_j from pruning a pair that ties the bound.
   const double prune_below = std::sqrt(lower_d2) * (1.0 - 1e-9);
 
-  double best_d2 = lower_d2;
-#pragma omp parallel for schedule(dynamic, 16) reduction(max : best_d2)
-  for (size_t i = 0; i < n - 1; ++i) {
+  // Pairs (i, j > i) by rows i, 16 rows at a time; each worker keeps its own maximum.
+  const int threads = worker_threads(0);
+  std::vector<double> worker_best(size_t(threads), lower_d2);
+  parallel_for(n - 1, threads, 16, [&](int worker, size_t i) {
     // First index after i whose radius is too small to pair with vertex i.
     const double need = prune_below - r[i];
     const auto too_small =
@@ -646,8 +649,10 @@ double mesh_diameter(const Mesh& mesh) {
       const double dx = x[j] - xi, dy = y[j] - yi, dz = z[j] - zi;
       local = std::max(local, dx * dx + dy * dy + dz * dz);
     }
-    best_d2 = std::max(best_d2, local);
-  }
+    double& best = worker_best[size_t(worker)];
+    best = std::max(best, local);
+  });
+  const double best_d2 = *std::max_element(worker_best.begin(), worker_best.end());
   return std::sqrt(best_d2);
 }
 

@@ -18,9 +18,22 @@ function(posefree_unit_test name library)
     POSEFREE_LMO_DIR="${POSEFREE_LMO_DIR}" POSEFREE_ASSETS_DIR="${CMAKE_SOURCE_DIR}/assets")
   add_test(NAME ${name} COMMAND ${name} ${ARGN})
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 900)
+  posefree_torch_free_test(${name} ${name} ${library})
 endfunction()
 
-foreach(name test_geometry test_mask_stats test_mesh test_mesh_lod test_cpu_raster test_image_io
+# Tests of code without LibTorch are labelled torch_free and their executables gathered in the
+# target torch_free_tests: the ThreadSanitizer run (tools/test.sh --tsan) builds and runs those
+# only, since LibTorch's thread pool (libgomp) cannot be checked by TSan.
+add_custom_target(torch_free_tests)
+# posefree_torch_free_test(TEST TARGET LIBRARY): labels TEST unless LIBRARY is posefree_train.
+function(posefree_torch_free_test test target library)
+  if(NOT library STREQUAL "posefree_train")
+    set_property(TEST ${test} APPEND PROPERTY LABELS torch_free)
+    add_dependencies(torch_free_tests ${target})
+  endif()
+endfunction()
+
+foreach(name test_geometry test_parallel_for test_mask_stats test_mesh test_mesh_lod test_cpu_raster test_image_io
              test_vk_context test_batch_renderer test_mask_reducer test_image_export
              test_silhouette_stats)
   posefree_unit_test(${name} posefree_engine)
@@ -78,9 +91,13 @@ add_executable(test_overlay test_overlay.cpp ${CMAKE_SOURCE_DIR}/tools/overlay.c
 target_link_libraries(test_overlay PRIVATE posefree_engine GTest::gtest GTest::gtest_main)
 target_include_directories(test_overlay PRIVATE ${CMAKE_SOURCE_DIR})
 add_test(NAME test_overlay COMMAND test_overlay)
+posefree_torch_free_test(test_overlay test_overlay posefree_engine)
 
 # The charts (tools/plot.cpp, on PLplot).
 add_executable(test_plot test_plot.cpp ${CMAKE_SOURCE_DIR}/tools/plot.cpp)
 target_link_libraries(test_plot PRIVATE posefree_engine PkgConfig::PLPLOT GTest::gtest GTest::gtest_main)
 target_include_directories(test_plot PRIVATE ${CMAKE_SOURCE_DIR})
 add_test(NAME test_plot COMMAND test_plot)
+posefree_torch_free_test(test_plot test_plot posefree_engine)
+
+posefree_scale_test_timeouts()

@@ -220,6 +220,20 @@ TEST_F(ImageIoTest, FullDiskThrows) {
   expect_image_error([&] { write_png(full, noise, big, big, 3); }, full, "write failed");
 }
 
+// Images are written to PATH.tmp and renamed (engine/atomic_file.h): an existing image is
+// replaced whole, no temporary is left, and a refused write leaves the old image as it was.
+TEST_F(ImageIoTest, WritePngReplacesAnImageWholeAndLeavesNoTemporary) {
+  const auto path = file("replaced.png");
+  write_png(path, pattern8(4, 3, 1), 4, 3, 1);
+  std::vector<uint8_t> other = pattern8(4, 3, 1);
+  for (uint8_t& v : other) v = uint8_t(255 - v);
+  write_png(path, other, 4, 3, 1);
+  EXPECT_EQ(read_image(path, 1).pixels, other);
+  EXPECT_FALSE(fs::exists(path.string() + ".tmp"));
+  expect_image_error([&] { write_png(path, pattern8(2, 2, 1), 2, 3, 1); }, path, "expected 6");
+  EXPECT_EQ(read_image(path, 1).pixels, other);
+}
+
 TEST_F(ImageIoTest, BadArgumentsThrow) {
   const auto path = file("bad.png");
   expect_image_error([&] { write_png(path, pattern8(2, 2, 3), 2, 3, 3); }, path, "expected 18");

@@ -165,7 +165,8 @@ TEST(Mesh, DiameterIsFastWithoutPruning) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::printf("25000 points on a sphere: diameter %.4f in %.3f s\n", d, seconds);
   EXPECT_NEAR(d, 100.0, 0.1);
-#ifdef __OPTIMIZE__  // about 0.2-0.3 s on 2 cores at -O3; an unoptimised build takes seconds
+  // About 0.2-0.3 s on 2 cores at -O3; unoptimised and sanitizer builds take seconds.
+#if defined(__OPTIMIZE__) && !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
   EXPECT_LT(seconds, 1.0);
 #endif
 }

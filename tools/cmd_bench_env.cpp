@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include "engine/atomic_file.h"
 #include "envs/batch_env.h"
 #include "envs/synth.h"
 #include "tools/commands.h"
@@ -150,7 +151,7 @@ void soak(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& mesh
                             {"action_scores", o.action_scores.front()}, {"env_steps", batch_steps * config.num_envs},
                             {"seconds", seconds}, {"rss_growth_mib", growth}, {"rss_growth_after_first_tenth_mib", late},
                             {"points", points}};
-  std::ofstream(o.out / "soak.json") << json.dump(2) << "\n";
+  write_file_atomically(o.out / "soak.json", json.dump(2) + "\n");
   spdlog::info("wrote {}", (o.out / "soak.json").string());
 }
 
@@ -196,7 +197,7 @@ void run_bench_env(BenchEnvOptions o) {
                             {"render_fraction", r.render}, {"reductions_fraction", r.reductions},
                             {"observation_fraction", r.observation}, {"other_fraction", r.other}});
   }
-  std::ofstream(o.out / "bench_env.json") << json.dump(2) << "\n";
+  write_file_atomically(o.out / "bench_env.json", json.dump(2) + "\n");
   spdlog::info("wrote {}", (o.out / "bench_env.json").string());
 }
 

@@ -14,13 +14,13 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <span>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include "engine/atomic_file.h"
 #include "engine/batch_renderer.h"
 #include "engine/cpu_raster.h"
 #include "engine/lod_fidelity.h"
@@ -555,7 +555,7 @@ void run_bench_render(BenchRenderConfig cfg) {
   for (const Row& r : rows) j["rows"].push_back(to_json(r));
   std::filesystem::create_directories(cfg.out);
   const auto json_path = cfg.out / "bench_render.json";
-  std::ofstream(json_path) << j.dump(1) << "\n";
+  write_file_atomically(json_path, j.dump(1) + "\n");
   spdlog::info("results: {}", json_path.string());
   write_charts(cfg, rows, resolutions);
 }

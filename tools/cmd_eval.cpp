@@ -6,11 +6,13 @@
 #include <map>
 #include <regex>
 #include <set>
+#include <sstream>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include "engine/atomic_file.h"
 #include "envs/bop_results.h"
 #include "envs/evaluation.h"
 #include "tools/commands.h"
@@ -67,7 +69,7 @@ void print_table(const std::string& title, const AccuracyReport& r) {
              "the two)\n", a.ar_mssd, a.ar_mspd, a.ar);
 }
 
-void append_csv(std::ofstream& csv, const std::string& poses, const AccuracyReport& r) {
+void append_csv(std::ostream& csv, const std::string& poses, const AccuracyReport& r) {
   auto row = [&](const std::string& object, const Accuracy& a) {
     const nlohmann::json j = to_json(a);
     csv << poses << ',' << object;
@@ -130,7 +132,7 @@ void run_eval(const EvalOptions& o) {
   const EvalConfig config{.symmetric = {o.symmetric.begin(), o.symmetric.end()}};
   std::filesystem::create_directories(o.out);
   nlohmann::json metrics;
-  std::ofstream csv(o.out / "metrics.csv");
+  std::ostringstream csv;
   csv << "poses,object";
   const nlohmann::json columns = to_json(Accuracy{});  // keys sorted, as in every row
   for (const auto& [key, _] : columns.items()) csv << ',' << key;
@@ -149,13 +151,14 @@ void run_eval(const EvalOptions& o) {
     metrics = to_json(refined);
     append_csv(csv, "estimates", refined);
 
-    std::ofstream per(o.out / "errors.csv");
+    std::ostringstream per;
     per << "scene_id,im_id,obj_id,add_mm,adds_mm,proj2d_px,rotation_deg,translation_mm,mssd_mm,mspd_px\n";
     for (const EstimateErrors& e : errors)
       per << fmt::format("{},{},{},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f}\n", e.annotation->scene_id,
                          e.annotation->im_id, e.annotation->obj_id, e.errors.add_mm, e.errors.adds_mm,
                          e.errors.proj2d_px, e.errors.rotation_deg, e.errors.translation_mm, e.errors.mssd_mm,
                          e.errors.mspd_px);
+    write_file_atomically(o.out / "errors.csv", per.str());
   }
   if (!o.init.empty()) {
     const auto initial = load_estimates(dataset, o.init, read_bop_results(o.init), o.objects);
@@ -165,7 +168,8 @@ void run_eval(const EvalOptions& o) {
     append_csv(csv, "initial", r);
   }
   if (!o.steps_dir.empty()) metrics["steps"] = steps_report(dataset, o, config);
-  std::ofstream(o.out / "metrics.json") << metrics.dump(2) << '\n';
+  write_file_atomically(o.out / "metrics.csv", csv.str());
+  write_file_atomically(o.out / "metrics.json", metrics.dump(2) + '\n');
   spdlog::info("wrote {}/metrics.json, metrics.csv{}{}", o.out.string(), o.results.empty() ? "" : ", errors.csv",
                o.steps_dir.empty() ? "" : ", accuracy_vs_steps.png");
 }

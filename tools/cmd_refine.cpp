@@ -2,7 +2,6 @@
 //   --method search: the batched search refiner (envs/search_refiner.h), which needs target
 //   masks: rendered from the ground truth (--target render) or the dataset's mask files.
 #include <chrono>
-#include <fstream>
 #include <filesystem>
 #include <map>
 #include <optional>
@@ -11,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include "engine/atomic_file.h"
 #include "envs/batch_env.h"
 #include "envs/bop_results.h"
 #include "envs/episode_source.h"
@@ -272,7 +272,7 @@ void run_refine(const RefineOptions& o) {
   }
   row("all", all);
   json["all"] = to_json(all, cfg.steps);
-  if (!o.summary.empty()) std::ofstream(o.summary) << json.dump(2) << '\n';
+  if (!o.summary.empty()) write_file_atomically(o.summary, json.dump(2) + '\n');
   // BOP's time is per image, the same for all its estimates.
   std::map<std::pair<int, int>, double> image_seconds;
   for (size_t i = 0; i < starts.size(); ++i)

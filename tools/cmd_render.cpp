@@ -1,12 +1,12 @@
 // posefree render: masks, depth and colour of a list of pose hypotheses, plus mask statistics
 // against a target pose.
 #include <filesystem>
-#include <fstream>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include "engine/atomic_file.h"
 #include "engine/batch_renderer.h"
 #include "engine/image_export.h"
 #include "engine/image_io.h"
@@ -126,7 +126,7 @@ void run_render(const RenderConfig& cfg) {
     progress.advance(chunk.size());
   }
   progress.finish();
-  if (has_target) std::ofstream(cfg.out / "stats.json") << stats.dump(1) << "\n";
+  if (has_target) write_file_atomically(cfg.out / "stats.json", stats.dump(1) + "\n");
   spdlog::info("wrote {} hypotheses to {}{}", n, cfg.out.string(),
                has_target ? " (with stats.json)" : "");
 }

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include "engine/atomic_file.h"
 #include "train/data_split.h"
 #include "train/trainer.h"
 #include "tools/commands.h"
@@ -134,16 +135,15 @@ void run_bench_train(const TrainOptions& o) {
              "V-trace updates {:.1f}%\n", 100 * env / total, 100 * inf / total, 100 * ppo / total, 100 * im / total,
              100 * vt / total);
   std::filesystem::create_directories(o.out);
-  std::ofstream(o.out / "bench_train.json")
-      << nlohmann::json{{"backbone", config.network.backbone}, {"envs", config.env.num_envs},
+  write_file_atomically(o.out / "bench_train.json",
+                        nlohmann::json{{"backbone", config.network.backbone}, {"envs", config.env.num_envs},
                         {"phase", imitation ? "imitation" : "ppo"},
                         {"rollout_samples_per_s", rollout_samples / (env + inf)},
                         {"update_samples_per_s", update_samples / (ppo + im)},
                         {"overall_samples_per_s", rollout_samples / total},
                         {"env_fraction", env / total}, {"inference_fraction", inf / total},
                         {"ppo_fraction", ppo / total}, {"imitation_fraction", im / total},
-                        {"vtrace_fraction", vt / total}}.dump(2)
-      << '\n';
+                        {"vtrace_fraction", vt / total}}.dump(2) + '\n');
 }
 
 void add_common(CLI::App* cmd, TrainOptions& o) {

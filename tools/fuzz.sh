@@ -7,7 +7,8 @@
 # 10 s for one input) or an input that needs more than 2 GiB stops that harness; its input is
 # copied to tests/fuzz/regressions/TARGET/, which the normal test suite then replays
 # (ctest -L fuzz_replay), and the script exits 1 once every harness has run. Prints executions and
-# coverage per harness, and writes them to build-fuzz/fuzz_report.tsv.
+# coverage per harness, and writes them to build-fuzz/fuzz_report.tsv. FUZZ_JOBS=N runs N
+# harnesses at a time (default 1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ $# -lt 1 ] || ! [[ "$1" =~ ^[0-9]+$ ]]; then
@@ -25,31 +26,30 @@ cmake --build build-fuzz -j "$(nproc)" --target fuzz_targets
 # build-fuzz/fuzz_targets.txt: one line per harness, its name and its seed folders.
 mapfile -t lines < build-fuzz/fuzz_targets.txt
 report=build-fuzz/fuzz_report.tsv
-printf 'target\tseconds\texecs\texecs_per_s\tcoverage\tfeatures\tcorpus\tfinding\n' > "$report"
-found=0
-for line in "${lines[@]}"; do
-  read -r target seeds <<< "$line"
-  if [ $# -gt 0 ] && ! printf '%s\n' "$@" | grep -qx "$target"; then continue; fi
-  work=build-fuzz/corpus/$target
-  artifacts=build-fuzz/artifacts/$target
+rows=build-fuzz/report_rows
+rm -rf "$rows" && mkdir -p "$rows"
+
+# fuzz_one TARGET SEEDS...: runs one harness and writes its report row to $rows/TARGET.tsv.
+fuzz_one() {
+  local target=$1
+  shift
+  local work=build-fuzz/corpus/$target artifacts=build-fuzz/artifacts/$target
+  local log=build-fuzz/$target.log status=0
   mkdir -p "$work" "$artifacts"
-  log=build-fuzz/$target.log
   echo "fuzz: $target for ${seconds} s (log: $log)"
-  status=0
   # -rss_limit_mb / -malloc_limit_mb: an input that makes a parser allocate 2 GiB is a finding.
   ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=0 \
-    "build-fuzz/tests/fuzz/$target" "$work" $seeds -max_total_time="$seconds" -timeout=10 \
+    "build-fuzz/tests/fuzz/$target" "$work" "$@" -max_total_time="$seconds" -timeout=10 \
     -rss_limit_mb=2048 -malloc_limit_mb=2048 -max_len=65536 -print_final_stats=1 \
     -artifact_prefix="$artifacts/" > "$log" 2>&1 || status=$?
+  local stats execs rate cov ft corpus finding=none
   stats=$(grep -E '^#[0-9]+.*(DONE|cov:)' "$log" | tail -1 || true)
   execs=$(grep -oE 'stat::number_of_executed_units: *[0-9]+' "$log" | grep -oE '[0-9]+$' || echo 0)
   rate=$(grep -oE 'stat::average_exec_per_sec: *[0-9]+' "$log" | grep -oE '[0-9]+$' || echo 0)
   cov=$(grep -oE 'cov: [0-9]+' <<< "$stats" | grep -oE '[0-9]+' || echo 0)
   ft=$(grep -oE 'ft: [0-9]+' <<< "$stats" | grep -oE '[0-9]+' || echo 0)
   corpus=$(find "$work" -type f | wc -l)
-  finding=none
   if [ "$status" -ne 0 ]; then
-    found=1
     finding=$(ls -t "$artifacts" 2>/dev/null | head -1)
     finding=${finding:-"exit $status, no artifact (see $log)"}
     if [ -f "$artifacts/$finding" ]; then
@@ -60,7 +60,22 @@ for line in "${lines[@]}"; do
       echo "fuzz: $target: FAILED ($finding)" >&2
     fi
   fi
-  printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$target" "$seconds" "$execs" "$rate" "$cov" "$ft" "$corpus" "$finding" >> "$report"
+  printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$target" "$seconds" "$execs" "$rate" "$cov" "$ft" \
+    "$corpus" "$finding" > "$rows/$target.tsv"
+}
+
+# FUZZ_JOBS harnesses at a time (default 1: each gets a whole core on a small machine).
+jobs=${FUZZ_JOBS:-1}
+for line in "${lines[@]}"; do
+  read -r target seeds <<< "$line"
+  if [ $# -gt 0 ] && ! printf '%s\n' "$@" | grep -qx "$target"; then continue; fi
+  while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done
+  # shellcheck disable=SC2086  # seeds: folder names without spaces, one word each
+  fuzz_one "$target" $seeds &
 done
+wait
+printf 'target\tseconds\texecs\texecs_per_s\tcoverage\tfeatures\tcorpus\tfinding\n' > "$report"
+cat "$rows"/*.tsv >> "$report" 2>/dev/null || true
 column -t -s $'\t' "$report"
-exit "$found"
+# Exit 1 when any harness had a finding.
+! cut -f8 "$report" | tail -n +2 | grep -qvx none

@@ -9,6 +9,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "engine/atomic_file.h"
+
 namespace posefree::plot {
 namespace {
 
@@ -62,12 +64,8 @@ std::string lower_extension(const std::filesystem::path& path) {
   return ext;
 }
 
-}  // namespace
-
-void write_chart(const LineChart& chart, const std::filesystem::path& path) {
-  const std::string ext = lower_extension(path);
-  if (ext != ".png" && ext != ".svg")
-    throw std::runtime_error(path.string() + ": chart files must end in .png or .svg");
+// Draws `chart` into `path` as `ext` (".png" or ".svg").
+void draw_chart(const LineChart& chart, const std::filesystem::path& path, const std::string& ext) {
   constexpr int kMinWidth = 240, kMinHeight = 180;  // room for tick labels around a plot area
   if (chart.width < kMinWidth || chart.height < kMinHeight)
     throw std::runtime_error("chart '" + chart.title + "': " + std::to_string(chart.width) + "x" +
@@ -149,6 +147,16 @@ void write_chart(const LineChart& chart, const std::filesystem::path& path) {
   plsstrm(previous);
   if (!std::filesystem::exists(path) || std::filesystem::file_size(path) == 0)
     throw std::runtime_error(path.string() + ": cannot write chart");
+}
+
+}  // namespace
+
+void write_chart(const LineChart& chart, const std::filesystem::path& path) {
+  const std::string ext = lower_extension(path);
+  if (ext != ".png" && ext != ".svg")
+    throw std::runtime_error(path.string() + ": chart files must end in .png or .svg");
+  // PLplot writes the file itself: into PATH.tmp, renamed once the chart is whole.
+  replace_file_atomically(path, [&](const std::filesystem::path& tmp) { draw_chart(chart, tmp, ext); });
 }
 
 }  // namespace posefree::plot

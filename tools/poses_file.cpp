@@ -5,6 +5,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "engine/atomic_file.h"
+
 namespace posefree {
 namespace {
 
@@ -91,9 +93,11 @@ void write_poses_file(const std::filesystem::path& path, const PosesFile& poses)
   if (poses.target) j["target"] = write_pose(*poses.target);
   j["hypotheses"] = json::array();
   for (const Pose& p : poses.hypotheses) j["hypotheses"].push_back(write_pose(p));
-  std::ofstream out(path);
-  if (!out) throw PosesFileError("cannot write poses file " + path.string());
-  out << j.dump(1) << "\n";
+  try {
+    write_file_atomically(path, j.dump(1) + "\n");
+  } catch (const AtomicWriteError& e) {
+    throw PosesFileError(std::string("cannot write poses file: ") + e.what());
+  }
 }
 
 }  // namespace posefree

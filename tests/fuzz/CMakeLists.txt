@@ -33,6 +33,7 @@ function(posefree_fuzz_target name source library)
     add_test(NAME replay_${name}
              COMMAND ${name} ${corpus} --optional ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${name})
     set_tests_properties(replay_${name} PROPERTIES LABELS fuzz_replay TIMEOUT 300)
+    posefree_torch_free_test(replay_${name} ${name} ${library})
   endif()
   set_property(GLOBAL APPEND PROPERTY POSEFREE_FUZZ_TARGETS ${name})
 endfunction()
@@ -70,3 +71,5 @@ foreach(name ${fuzz_targets})
   string(APPEND manifest "${name} ${corpus}\n")
 endforeach()
 file(WRITE ${CMAKE_BINARY_DIR}/fuzz_targets.txt "${manifest}")
+
+posefree_scale_test_timeouts()
