@@ -11,14 +11,14 @@
 //    planes through camera space, so one Sutherland-Hodgman pass in camera space does both.
 #include "engine/cpu_raster.h"
 
-#include "engine/parallel_for.h"
-
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <stdexcept>
 #include <string>
 #include <utility>
+
+#include "engine/parallel_for.h"
 
 namespace posefree {
 namespace {

@@ -1,7 +1,5 @@
 #include "engine/mesh.h"
 
-#include "engine/parallel_for.h"
-
 #include <algorithm>
 #include <charconv>
 #include <cctype>
@@ -24,6 +22,8 @@
 // The stb_image implementation is compiled once, in engine/image_io.cpp.
 #include <stb/stb_image.h>
 #include <tiny_gltf.h>
+
+#include "engine/parallel_for.h"
 
 namespace posefree {
 namespace {

@@ -42,6 +42,8 @@ fi
 # ThreadSanitizer, on the tests of the code without LibTorch (label torch_free): LibTorch's thread
 # pool is GCC's libgomp, which is not instrumented, so TSan cannot see its barriers. Every thread
 # posefree starts itself (engine/parallel_for.h) and the Vulkan driver's own are checked.
-cmake --build "$dir" -j "$(nproc)" --target torch_free_tests
+# POSEFREE_TSAN_TARGETS: the targets to build, when only some tests are run (.ci/run).
+read -ra targets <<< "${POSEFREE_TSAN_TARGETS:-torch_free_tests}"
+cmake --build "$dir" -j "$(nproc)" --target "${targets[@]}"
 export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$supp/tsan.supp"
 exec ctest --test-dir "$dir" --output-on-failure -j 2 -L torch_free "$@"
