@@ -207,7 +207,21 @@ Image8 read_image(const fs::path& path, int want_channels) {
   if (want_channels < 0 || want_channels > 4)
     fail(path, "want_channels must be 0..4, got " + std::to_string(want_channels));
   File file = open_file(path, "rb", "reading");
+  // Only PNG and JPEG: stb_image also decodes TGA, PSD, PIC and more, whose headers need no
+  // magic and may declare huge images that a few bytes "fill" (a 47-byte file once decoded as a
+  // 6144x6168 RLE TGA for a minute; docs/reliability.md).
+  unsigned char magic[8] = {};
+  const size_t got = std::fread(magic, 1, sizeof magic, file.get());
+  const bool png = got == 8 && std::memcmp(magic, "\x89PNG\r\n\x1a\n", 8) == 0;
+  const bool jpeg = got >= 3 && magic[0] == 0xFF && magic[1] == 0xD8 && magic[2] == 0xFF;
+  if (!png && !jpeg) fail(path, "cannot decode image: not a PNG or JPEG file");
+  std::rewind(file.get());
   int width = 0, height = 0, file_channels = 0;
+  if (stbi_info_from_file(file.get(), &width, &height, &file_channels) &&
+      int64_t(width) * int64_t(height) > kMaxImagePixels)
+    fail(path, "cannot decode image: " + std::to_string(width) + "x" + std::to_string(height) +
+                   " is larger than posefree reads (" + std::to_string(kMaxImagePixels) + " pixels at most)");
+  std::rewind(file.get());
   std::unique_ptr<stbi_uc, void (*)(void*)> decoded(
       stbi_load_from_file(file.get(), &width, &height, &file_channels, want_channels), stbi_image_free);
   if (!decoded) fail(path, std::string("cannot decode image: ") + stbi_failure_reason());

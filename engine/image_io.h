@@ -19,6 +19,9 @@ struct Image8 {
   std::vector<uint8_t> pixels;
 };
 
+// The largest image read_image accepts: 2^27 pixels (e.g. 16384 x 8192; a 4K frame is 8.3M).
+inline constexpr int64_t kMaxImagePixels = int64_t(1) << 27;
+
 // Reads a PNG or JPEG; `want_channels` 0 keeps the file's channel count. Throws ImageError.
 Image8 read_image(const std::filesystem::path& path, int want_channels = 0);
 

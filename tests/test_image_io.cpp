@@ -193,6 +193,15 @@ TEST_F(ImageIoTest, GarbageFileThrows) {
 }
 
 // A truncated file fails inside libpng's row decoding: the longjmp error path.
+// stb_image would also decode TGA, BMP, PSD and more; posefree reads PNG and JPEG only, and
+// refuses the rest by their first bytes (a 47-byte "TGA" once took a minute to decode).
+TEST_F(ImageIoTest, OnlyPngAndJpegAreRead) {
+  const auto path = file("image.tga");
+  const unsigned char tga[] = {0x3a, 0x00, 0x0a, 0x49, 0x1d, 0, 0, 0, 0, 0, 0, 0, 0x00, 0x18, 0x18, 0x18, 0x18, 0x18};
+  std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(tga), sizeof tga);
+  expect_image_error([&] { read_image(path); }, path, "not a PNG or JPEG file");
+}
+
 TEST_F(ImageIoTest, TruncatedPngThrows) {
   const auto path = file("cut.png");
   write_png16(path, pattern16(kWidth, kHeight), kWidth, kHeight);

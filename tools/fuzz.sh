@@ -38,7 +38,9 @@ fuzz_one() {
   mkdir -p "$work" "$artifacts"
   echo "fuzz: $target for ${seconds} s (log: $log)"
   # -rss_limit_mb / -malloc_limit_mb: an input that makes a parser allocate 2 GiB is a finding.
+  # Leaks inside third-party libraries are suppressed as in the sanitizer suite (the file says which).
   ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=0 \
+    LSAN_OPTIONS="suppressions=$PWD/tests/sanitizers/lsan.supp:print_suppressions=0" \
     "build-fuzz/tests/fuzz/$target" "$work" "$@" -max_total_time="$seconds" -timeout=10 \
     -rss_limit_mb=2048 -malloc_limit_mb=2048 -max_len=65536 -print_final_stats=1 \
     -artifact_prefix="$artifacts/" > "$log" 2>&1 || status=$?
