@@ -221,7 +221,7 @@ Image8 read_image(const fs::path& path, int want_channels) {
       int64_t(width) * int64_t(height) > kMaxImagePixels)
     fail(path, "cannot decode image: " + std::to_string(width) + "x" + std::to_string(height) +
                    " is larger than posefree reads (" + std::to_string(kMaxImagePixels) + " pixels at most)");
-  std::rewind(file.get());
+  // stbi_info_from_file has put the file back where it found it: at the start.
   std::unique_ptr<stbi_uc, void (*)(void*)> decoded(
       stbi_load_from_file(file.get(), &width, &height, &file_channels, want_channels), stbi_image_free);
   if (!decoded) fail(path, std::string("cannot decode image: ") + stbi_failure_reason());
