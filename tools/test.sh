@@ -41,7 +41,8 @@ fi
 
 # ThreadSanitizer, on the tests of the code without LibTorch (label torch_free): LibTorch's thread
 # pool is GCC's libgomp, which is not instrumented, so TSan cannot see its barriers. Every thread
-# posefree starts itself (engine/parallel_for.h) and the Vulkan driver's own are checked.
+# posefree starts itself (engine/parallel_for.h) is checked; reports inside the Vulkan driver,
+# which synchronises partly in ways TSan cannot see, are suppressed (tests/sanitizers/tsan.supp).
 # POSEFREE_TSAN_TARGETS: the targets to build, when only some tests are run (.ci/run).
 read -ra targets <<< "${POSEFREE_TSAN_TARGETS:-torch_free_tests}"
 cmake --build "$dir" -j "$(nproc)" --target "${targets[@]}"
