@@ -4,9 +4,9 @@
 # reads it is skipped with a message naming tools/get_data.sh lmo (tests/lmo_data.h), and the
 # rest of the suite runs.
 set(POSEFREE_LMO_DIR "${CMAKE_SOURCE_DIR}/../shared/data/lmo" CACHE PATH "LM-O sample in BOP format")
-# Trained policy files NAME.pt of assets/policies (training output, not in the repository: see
-# assets/policies/README.md); a missing one is skipped.
-set(POSEFREE_POLICY_DIR "${CMAKE_SOURCE_DIR}/../shared/policies" CACHE PATH "Policy files of assets/policies")
+# The shipped policy files, assets/policies/NAME.pt (assets/policies/README.md); a missing one (a
+# folder of your own that lacks it) is skipped.
+set(POSEFREE_POLICY_DIR "${CMAKE_SOURCE_DIR}/assets/policies" CACHE PATH "Policy files refine is tested with (assets/policies)")
 
 # posefree_unit_test(NAME LIBRARY [ARGS...]): NAME.cpp linked with LIBRARY, GoogleTest and the JSON
 # and glTF libraries some tests use to write their own inputs; ARGS go to the test's command line.

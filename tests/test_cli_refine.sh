@@ -99,12 +99,9 @@ expect_error "lmo/nope not found" "$bin" refine --dataset "$lmo" --split nope --
 # The trained policies of assets/policies improve poses of frames they never trained on: the
 # first 8 held-out instances of each, 10 steps, mean IoU up by a clear margin (measured over all
 # held-out instances at 20 steps, seeds 1-3: ape_box 0.415 -> 0.856, ape_mask 0.415 -> 0.902,
-# lmo_box 0.427 -> 0.703). A policy not shipped yet is skipped (assets/policies/README.md).
+# lmo_box 0.427 -> 0.703). They are shipped (assets/policies/README.md): a missing one fails.
 for policy in ape_box ape_mask lmo_box; do
-  if [ ! -f "$policies/$policy.pt" ]; then
-    echo "SKIP: $policies/$policy.pt not found (train it with assets/policies/$policy.toml and copy its RUN/policy.pt there, or configure -DPOSEFREE_POLICY_DIR=...)"
-    continue
-  fi
+  [ -f "$policies/$policy.pt" ] || fail "$policies/$policy.pt not found (assets/policies/README.md trains it)"
   run "$bin" refine --method policy --checkpoint "$policies/$policy.pt" \
     --heldout-of "$policies/$policy.pt" --dataset "$lmo" --max-poses 8 --steps 10 --seed 1 \
     --out "$out/$policy.csv" --summary "$out/$policy.json"

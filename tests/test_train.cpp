@@ -217,11 +217,15 @@ TEST_F(TrainerTest, PolicyFileHoldsTheNetworkAndConfigurationButCannotResume) {
   // What refine and eval read: the same network and configuration from either file.
   const TrainedPolicy from_checkpoint = load_policy(checkpoint), from_policy = load_policy(policy);
   EXPECT_EQ(to_toml(from_policy.config), to_toml(from_checkpoint.config));
+  // The checkpoint's network exactly; the policy file's, rounded to half precision and computed in float.
   const auto p = from_policy.net->parameters(), q = from_checkpoint.net->parameters();
   ASSERT_EQ(p.size(), q.size());
-  for (size_t i = 0; i < p.size(); ++i) EXPECT_TRUE(torch::equal(p[i], q[i])) << "parameter " << i;
-  // Without Adam's state: about a third of the checkpoint.
-  EXPECT_LT(std::filesystem::file_size(policy), std::filesystem::file_size(checkpoint) / 2);
+  for (size_t i = 0; i < p.size(); ++i) {
+    EXPECT_EQ(p[i].scalar_type(), torch::kFloat) << "parameter " << i;
+    EXPECT_TRUE(torch::equal(p[i], q[i].to(torch::kHalf).to(torch::kFloat))) << "parameter " << i;
+  }
+  // Without Adam's state and in half precision: a sixth of the checkpoint.
+  EXPECT_LT(std::filesystem::file_size(policy), std::filesystem::file_size(checkpoint) / 5);
   Trainer b(ctx(), dataset(), tiny(), dir.path() / "b");
   const std::string message = testing::invalid_argument_message([&] { b.load_checkpoint(policy); });
   EXPECT_NE(message.find("is a policy file"), std::string::npos) << message;

@@ -31,11 +31,49 @@ void read_entry(const std::filesystem::path& path, const char* what, F&& read) {
   }
 }
 
+enum class Precision { kFull, kHalf };
+
+// Module::save's layout (a module's own tensors, then one archive per child); kHalf stores every
+// floating tensor in half precision: a policy file a repository can ship (1.6 MB for the light
+// network, not 3.2), with no loss refine can measure (assets/policies/README.md).
+void save_weights(const torch::nn::Module& module, torch::serialize::OutputArchive& archive, Precision precision) {
+  const auto stored = [&](const torch::Tensor& t) {
+    return precision == Precision::kHalf && t.is_floating_point() ? t.to(torch::kHalf) : t;
+  };
+  for (const auto& p : module.named_parameters(/*recurse=*/false)) archive.write(p.key(), stored(p.value()));
+  for (const auto& b : module.named_buffers(/*recurse=*/false)) archive.write(b.key(), stored(b.value()), true);
+  for (const auto& child : module.named_children()) {
+    torch::serialize::OutputArchive child_archive(archive.compilation_unit());
+    save_weights(*child.value(), child_archive, precision);
+    archive.write(child.key(), child_archive);
+  }
+}
+
+// Module::load, but each stored tensor is copied into the network's own (float) one, so a policy
+// file's half-precision weights load too (Module::load keeps a stored tensor's type), and a
+// tensor of another shape is an error rather than a resized network.
+void load_weights(torch::nn::Module& module, torch::serialize::InputArchive& archive) {
+  torch::NoGradGuard no_grad;
+  const auto load = [&](const std::string& key, torch::Tensor& into, bool is_buffer) {
+    torch::Tensor stored;
+    archive.read(key, stored, is_buffer);
+    TORCH_CHECK(stored.sizes() == into.sizes(), key, " is ", stored.sizes(), ", the network's ", into.sizes());
+    into.copy_(stored);
+  };
+  for (auto& p : module.named_parameters(/*recurse=*/false)) load(p.key(), p.value(), false);
+  for (auto& b : module.named_buffers(/*recurse=*/false)) load(b.key(), b.value(), true);
+  for (const auto& child : module.named_children()) {
+    torch::serialize::InputArchive child_archive;
+    archive.read(child.key(), child_archive);
+    load_weights(*child.value(), child_archive);
+  }
+}
+
 // The entries a policy file and a checkpoint share; the optimiser's is the checkpoint's own.
 torch::serialize::OutputArchive policy_archive(const PolicyNet& net, const TrainConfig& config,
-                                               const CheckpointInfo& info) {
+                                               const CheckpointInfo& info, Precision precision) {
   torch::serialize::OutputArchive archive, model;
-  net->save(model);
+  save_weights(*net, model, precision);
   archive.write("model", model);
   archive.write("iteration", torch::tensor(int64_t(info.iteration)));
   archive.write("samples", torch::tensor(info.samples));
@@ -54,7 +92,7 @@ void save_archive(const std::filesystem::path& path, torch::serialize::OutputArc
 void write_checkpoint(const std::filesystem::path& path, const PolicyNet& net,
                       const torch::optim::Optimizer& optimizer, const TrainConfig& config,
                       const CheckpointInfo& info) {
-  auto archive = policy_archive(net, config, info);
+  auto archive = policy_archive(net, config, info, Precision::kFull);  // resuming continues exactly
   torch::serialize::OutputArchive optim;
   optimizer.save(optim);
   archive.write("optimizer", optim);
@@ -64,7 +102,7 @@ void write_checkpoint(const std::filesystem::path& path, const PolicyNet& net,
 
 void write_policy(const std::filesystem::path& path, const PolicyNet& net, const TrainConfig& config,
                   const CheckpointInfo& info) {
-  auto archive = policy_archive(net, config, info);
+  auto archive = policy_archive(net, config, info, Precision::kHalf);
   save_archive(path, archive);
 }
 
@@ -75,7 +113,7 @@ CheckpointInfo read_checkpoint(const std::filesystem::path& path, PolicyNet& net
   read_entry(path, "network", [&] {
     torch::serialize::InputArchive model;
     archive.read("model", model);
-    net->load(model);
+    load_weights(*net, model);
   });
   read_entry(path, "optimiser state", [&] {
     torch::serialize::InputArchive optim;
@@ -112,7 +150,7 @@ TrainedPolicy load_policy(const std::filesystem::path& path) {
   read_entry(path, "network", [&] {
     torch::serialize::InputArchive model;
     archive.read("model", model);
-    p.net->load(model);
+    load_weights(*p.net, model);
   });
   p.net->eval();
   return p;

@@ -24,8 +24,9 @@ void write_checkpoint(const std::filesystem::path& path, const PolicyNet& net,
                       const torch::optim::Optimizer& optimizer, const TrainConfig& config,
                       const CheckpointInfo& info);
 
-// RUN/policy.pt: the checkpoint without what only resuming needs (Adam's state, the replay's RNG):
-// a third of its size, what refine and eval read and what a trained policy is kept as. Atomic too.
+// RUN/policy.pt: the checkpoint without what only resuming needs (Adam's state, the replay's RNG),
+// its weights in half precision: a sixth of its size, what refine and eval read and what a trained
+// policy is shipped as (assets/policies/). Atomic too.
 void write_policy(const std::filesystem::path& path, const PolicyNet& net, const TrainConfig& config,
                   const CheckpointInfo& info);
 
@@ -38,8 +39,8 @@ CheckpointInfo read_checkpoint(const std::filesystem::path& path, PolicyNet& net
 // The configuration a checkpoint was trained with.
 TrainConfig checkpoint_config(const std::filesystem::path& path);
 
-// A trained policy for inference: its training configuration and its network in eval mode, from a
-// checkpoint or a policy file.
+// A trained policy for inference: its training configuration and its network (float, eval mode),
+// from a checkpoint or a policy file.
 struct TrainedPolicy {
   TrainConfig config;
   PolicyNet net{nullptr};
