@@ -99,3 +99,9 @@ endif()
 if(BUILD_TESTING OR POSEFREE_FUZZ)
   add_subdirectory(tests/fuzz)
 endif()
+# The Python module (python/, docs/python.md), when pybind11 and python3-dev are there. Not in the
+# instrumented builds: an extension would need the sanitizer runtimes preloaded into python3.
+option(POSEFREE_PYTHON "Build the Python module posefree (python/)" ON)
+if(POSEFREE_PYTHON AND NOT POSEFREE_SANITIZE AND NOT POSEFREE_FUZZ)
+  add_subdirectory(python)
+endif()

@@ -21,6 +21,7 @@ add_library(posefree_engine
   image_export.cpp
   mask_readback.cpp
   lod_fidelity.cpp
+  pose_renderer.cpp
   views.cpp
 )
 target_include_directories(posefree_engine PUBLIC ${CMAKE_SOURCE_DIR})

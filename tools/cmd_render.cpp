@@ -1,5 +1,6 @@
 // posefree render: masks, depth and colour of a list of pose hypotheses, plus mask statistics
 // against a target pose.
+#include <algorithm>
 #include <filesystem>
 
 #include <fmt/format.h>
@@ -7,12 +8,8 @@
 #include <spdlog/spdlog.h>
 
 #include "engine/atomic_file.h"
-#include "engine/batch_renderer.h"
-#include "engine/image_export.h"
 #include "engine/image_io.h"
-#include "engine/lod_fidelity.h"
-#include "engine/mask_reducer.h"
-#include "engine/target_masks.h"
+#include "engine/pose_renderer.h"
 #include "tools/commands.h"
 #include "tools/poses_file.h"
 #include "tools/progress.h"
@@ -60,75 +57,44 @@ nlohmann::json stats_json(const MaskStats& s) {
 
 void run_render(const RenderConfig& cfg) {
   const PosesFile poses = read_poses_file(cfg.poses);
+  if (!cfg.target_mask.empty() && poses.target)
+    throw std::invalid_argument("give either a target pose in " + cfg.poses.string() +
+                                " or --target-mask, not both");
   if (cfg.batch <= 0) throw std::invalid_argument("--batch must be positive");
   std::filesystem::create_directories(cfg.out);
   vulkan::Context ctx({.device = cfg.device});
-  const Mesh full = load_mesh(cfg.mesh);
-  const LodChoice lod = make_lod(ctx, full, cfg.lod, std::max(poses.width, poses.height));
+  PoseRenderer renderer(ctx, load_mesh(cfg.mesh),
+                        {.width = poses.width, .height = poses.height, .lod = cfg.lod,
+                         .max_batch = std::clamp(int(poses.hypotheses.size()), 1, cfg.batch),
+                         .rasterizer = parse_rasterizer(cfg.raster)});
   if (cfg.lod != "none")
     spdlog::info("LOD: {} of {} triangles, silhouette fidelity {:.4f} (worst view {:.4f})",
-                 lod.mesh.triangle_count(), full.triangle_count(), lod.fidelity.mean_iou,
-                 lod.fidelity.min_iou);
-  GpuMeshTable gpu_full(ctx, full);
-  GpuMeshTable gpu_lod(ctx, lod.mesh);
-
-  const int n = int(poses.hypotheses.size());
-  const bool has_target = poses.target || !cfg.target_mask.empty();
-  // As many per submission as asked, and as the device's buffer limits allow at this size.
-  const int batch = std::min({cfg.batch, n, BatchRenderer::max_batch_for(ctx, poses.width, poses.height)});
-  if (batch < 1)
-    throw std::invalid_argument(fmt::format("{}x{} is too large for one hypothesis on this device",
-                                            poses.width, poses.height));
-  BatchRenderer renderer(ctx, {.width = poses.width, .height = poses.height, .max_batch = batch,
-                               .rasterizer = parse_rasterizer(cfg.raster)});
-  ImageExporter exporter(ctx, renderer, {.mask = true, .depth = true, .color = true});
-  std::optional<TargetMasks> targets;
+                 renderer.lod().mesh.triangle_count(), renderer.mesh().triangle_count(),
+                 renderer.lod().fidelity.mean_iou, renderer.lod().fidelity.min_iou);
   if (!cfg.target_mask.empty()) {
-    if (poses.target)
-      throw std::invalid_argument("give either a target pose in " + cfg.poses.string() +
-                                  " or --target-mask, not both");
     const Image8 mask = read_image(cfg.target_mask, 1);
     if (mask.width != poses.width || mask.height != poses.height)
       throw std::invalid_argument(fmt::format("--target-mask {} is {}x{} but the poses file renders {}x{}",
                                               cfg.target_mask.string(), mask.width, mask.height,
                                               poses.width, poses.height));
-    targets.emplace(ctx, poses.width, poses.height, 1);
-    targets->upload(0, mask.pixels);
+    renderer.set_target_mask(mask.pixels);
   } else if (poses.target) {
-    // The target is the real silhouette: always the full mesh.
-    targets.emplace(ctx, poses.width, poses.height, 1);
-    const Hypothesis target{*poses.target, poses.K, -1};
-    ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
-      renderer.record(cmd, gpu_full, std::span(&target, 1));
-      targets->record_store(cmd, renderer, 0);
-      exporter.record(cmd);
-    });
-    write_png(cfg.out / "target_mask.png", exporter.images().mask_of(0), poses.width,
+    write_png(cfg.out / "target_mask.png", renderer.set_target_pose(*poses.target, poses.K), poses.width,
               poses.height, 1);
   }
-  MaskReducer reducer(ctx, renderer, targets ? &*targets : nullptr);
 
   nlohmann::json stats = nlohmann::json::array();
-  Progress progress("render", size_t(n));
-  std::vector<Hypothesis> chunk;
-  for (int first = 0; first < n; first += batch) {
-    chunk.clear();
-    for (int i = first; i < std::min(n, first + batch); ++i)
-      chunk.push_back({poses.hypotheses[i], poses.K, has_target ? 0 : -1});
-    ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
-      renderer.record(cmd, gpu_lod, chunk);
-      reducer.record(cmd);
-      exporter.record(cmd);
-    });
-    write_outputs(cfg.out, exporter.images(), first);
-    if (has_target)
-      for (const MaskStats& s : reducer.results()) stats.push_back(stats_json(s));
-    progress.advance(chunk.size());
-  }
+  Progress progress("render", poses.hypotheses.size());
+  renderer.render(poses.hypotheses, poses.K, {.mask = true, .depth = true, .color = true},
+                  [&](int first, const ImageBatchView& images, std::span<const MaskStats> batch_stats) {
+                    write_outputs(cfg.out, images, first);
+                    for (const MaskStats& s : batch_stats) stats.push_back(stats_json(s));
+                    progress.advance(size_t(images.count));
+                  });
   progress.finish();
-  if (has_target) write_file_atomically(cfg.out / "stats.json", stats.dump(1) + "\n");
-  spdlog::info("wrote {} hypotheses to {}{}", n, cfg.out.string(),
-               has_target ? " (with stats.json)" : "");
+  if (renderer.has_target()) write_file_atomically(cfg.out / "stats.json", stats.dump(1) + "\n");
+  spdlog::info("wrote {} hypotheses to {}{}", poses.hypotheses.size(), cfg.out.string(),
+               renderer.has_target() ? " (with stats.json)" : "");
 }
 
 }  // namespace

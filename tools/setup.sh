@@ -12,6 +12,7 @@ packages=(
   libtomlplusplus-dev libgtest-dev libbenchmark-dev libtorch-dev libopenblas0-openmp
   libplplot-dev plplot-driver-cairo fonts-dejavu-core
   clang llvm libclang-rt-14-dev   # tools/fuzz.sh: libFuzzer and the sanitizers' runtimes, llvm-symbolizer
+  python3-dev pybind11-dev python3-numpy python3-pytest python3-torch  # the Python module (docs/python.md)
 )
 
 missing=()
