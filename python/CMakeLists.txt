@@ -51,6 +51,6 @@ if(BUILD_TESTING)
   add_test(NAME test_python
            COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests)
   set_tests_properties(test_python PROPERTIES
-                       ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;POSEFREE_LMO_DIR=${POSEFREE_LMO_DIR};POSEFREE_ASSETS=${CMAKE_SOURCE_DIR}/assets;POSEFREE_BINARY=$<TARGET_FILE:posefree>;POSEFREE_VALIDATION=1"
+                       ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;POSEFREE_ASSETS=${CMAKE_SOURCE_DIR}/assets;POSEFREE_BINARY=$<TARGET_FILE:posefree>;POSEFREE_VALIDATION=1"
                        TIMEOUT 600)
 endif()

@@ -35,14 +35,6 @@ def toy_dataset(binary, tmp_path_factory):
     return out
 
 
-@pytest.fixture(scope="session")
-def lmo():
-    path = Path(os.environ.get("POSEFREE_LMO_DIR", ""))
-    if not (path / "models").is_dir():
-        pytest.skip(f"LM-O sample not found at {path}: get it with tools/get_data.sh lmo (README)")
-    return path
-
-
 def rotation(rx, ry, rz):
     """R = Rz Ry Rx from angles in radians."""
     cx, sx, cy, sy, cz, sz = np.cos(rx), np.sin(rx), np.cos(ry), np.sin(ry), np.cos(rz), np.sin(rz)
