@@ -18,6 +18,16 @@ namespace posefree::python {
 namespace py = pybind11;
 using Doubles = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
+// [n] array whose element i is value(i).
+template <typename F>
+auto column(size_t n, F&& value) {
+  using T = decltype(value(size_t(0)));
+  auto a = py::array_t<T>(py::ssize_t(n));
+  T* p = a.mutable_data();
+  for (size_t i = 0; i < n; ++i) p[i] = value(i);
+  return a;
+}
+
 // Throws ValueError unless `a` has exactly `shape` (-1: any length).
 inline void check_shape(const py::array& a, std::initializer_list<py::ssize_t> shape, const char* name) {
   bool ok = a.ndim() == py::ssize_t(shape.size());

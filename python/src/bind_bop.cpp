@@ -15,14 +15,6 @@
 namespace posefree::python {
 namespace {
 
-template <typename T>
-py::array_t<T> column(size_t n, const std::function<T(size_t)>& value) {
-  auto a = py::array_t<T>(py::ssize_t(n));
-  T* p = a.mutable_data();
-  for (size_t i = 0; i < n; ++i) p[i] = value(i);
-  return a;
-}
-
 py::dict annotations_dict(const std::vector<const BopAnnotation*>& list) {
   const size_t n = list.size();
   std::vector<Pose> poses;
@@ -35,13 +27,13 @@ py::dict annotations_dict(const std::vector<const BopAnnotation*>& list) {
   }
   const py::tuple Rt = to_arrays(poses);
   py::dict d;
-  d["scene_id"] = column<int32_t>(n, [&](size_t i) { return list[i]->scene_id; });
-  d["im_id"] = column<int32_t>(n, [&](size_t i) { return list[i]->im_id; });
-  d["obj_id"] = column<int32_t>(n, [&](size_t i) { return list[i]->obj_id; });
-  d["gt_index"] = column<int32_t>(n, [&](size_t i) { return list[i]->gt_index; });
+  d["scene_id"] = column(n, [&](size_t i) { return int32_t(list[i]->scene_id); });
+  d["im_id"] = column(n, [&](size_t i) { return int32_t(list[i]->im_id); });
+  d["obj_id"] = column(n, [&](size_t i) { return int32_t(list[i]->obj_id); });
+  d["gt_index"] = column(n, [&](size_t i) { return int32_t(list[i]->gt_index); });
   d["R"] = Rt[0];
   d["t"] = Rt[1];
-  d["visib_fract"] = column<double>(n, [&](size_t i) { return list[i]->visib_fract; });
+  d["visib_fract"] = column(n, [&](size_t i) { return double(list[i]->visib_fract); });
   d["bbox_visib"] = bbox;
   py::list mask_visib;  // file paths, "" where the dataset has none
   for (const BopAnnotation* a : list) mask_visib.append(a->mask_visib.string());
@@ -56,13 +48,13 @@ py::dict results_dict(const std::vector<BopResult>& results) {
   for (const BopResult& r : results) poses.push_back(r.pose);
   const py::tuple Rt = to_arrays(poses);
   py::dict d;
-  d["scene_id"] = column<int32_t>(n, [&](size_t i) { return results[i].scene_id; });
-  d["im_id"] = column<int32_t>(n, [&](size_t i) { return results[i].im_id; });
-  d["obj_id"] = column<int32_t>(n, [&](size_t i) { return results[i].obj_id; });
-  d["score"] = column<double>(n, [&](size_t i) { return results[i].score; });
+  d["scene_id"] = column(n, [&](size_t i) { return int32_t(results[i].scene_id); });
+  d["im_id"] = column(n, [&](size_t i) { return int32_t(results[i].im_id); });
+  d["obj_id"] = column(n, [&](size_t i) { return int32_t(results[i].obj_id); });
+  d["score"] = column(n, [&](size_t i) { return double(results[i].score); });
   d["R"] = Rt[0];
   d["t"] = Rt[1];
-  d["time"] = column<double>(n, [&](size_t i) { return results[i].time_s; });
+  d["time"] = column(n, [&](size_t i) { return double(results[i].time_s); });
   return d;
 }
 
@@ -108,13 +100,13 @@ py::dict errors_dict(const ModelPoints& model, const Doubles& R_est, const Doubl
   for (size_t i = 0; i < n; ++i)
     for (int c = 0; c < 3; ++c) a(i, c) = e[i].axis_mm[c];
   py::dict d;
-  d["add_mm"] = column<double>(n, [&](size_t i) { return e[i].add_mm; });
-  d["adds_mm"] = column<double>(n, [&](size_t i) { return e[i].adds_mm; });
-  d["proj2d_px"] = column<double>(n, [&](size_t i) { return e[i].proj2d_px; });
-  d["mssd_mm"] = column<double>(n, [&](size_t i) { return e[i].mssd_mm; });
-  d["mspd_px"] = column<double>(n, [&](size_t i) { return e[i].mspd_px; });
-  d["rotation_deg"] = column<double>(n, [&](size_t i) { return e[i].rotation_deg; });
-  d["translation_mm"] = column<double>(n, [&](size_t i) { return e[i].translation_mm; });
+  d["add_mm"] = column(n, [&](size_t i) { return double(e[i].add_mm); });
+  d["adds_mm"] = column(n, [&](size_t i) { return double(e[i].adds_mm); });
+  d["proj2d_px"] = column(n, [&](size_t i) { return double(e[i].proj2d_px); });
+  d["mssd_mm"] = column(n, [&](size_t i) { return double(e[i].mssd_mm); });
+  d["mspd_px"] = column(n, [&](size_t i) { return double(e[i].mspd_px); });
+  d["rotation_deg"] = column(n, [&](size_t i) { return double(e[i].rotation_deg); });
+  d["translation_mm"] = column(n, [&](size_t i) { return double(e[i].translation_mm); });
   d["axis_mm"] = axis;
   return d;
 }

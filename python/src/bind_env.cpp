@@ -109,12 +109,7 @@ class Env {
   py::dict info() const {
     const auto infos = env_->infos();
     const size_t n = infos.size();
-    const auto col = [&](auto value) {
-      using T = decltype(value(infos[0]));
-      auto a = py::array_t<T>(py::ssize_t(n));
-      for (size_t i = 0; i < n; ++i) a.mutable_data()[i] = value(infos[i]);
-      return a;
-    };
+    const auto col = [&](auto value) { return column(n, [&](size_t i) { return value(infos[i]); }); };
     py::dict d;
     d["iou"] = col([](const StepInfo& s) { return s.iou; });
     d["iou_before"] = col([](const StepInfo& s) { return s.iou_before; });
