@@ -48,9 +48,16 @@ foreach(file IN LISTS python_sources)
 endforeach()
 
 if(BUILD_TESTING)
-  add_test(NAME test_python
-           COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests)
-  set_tests_properties(test_python PROPERTIES
-                       ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;POSEFREE_ASSETS=${CMAKE_SOURCE_DIR}/assets;POSEFREE_BINARY=$<TARGET_FILE:posefree>;POSEFREE_VALIDATION=1"
-                       TIMEOUT 600)
+  set(tests ${CMAKE_CURRENT_SOURCE_DIR}/tests)
+  set(pytest ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider)
+  set(test_env "PYTHONPATH=${CMAKE_BINARY_DIR}/python;POSEFREE_ASSETS=${CMAKE_SOURCE_DIR}/assets;POSEFREE_BINARY=$<TARGET_FILE:posefree>")
+  add_test(NAME test_python COMMAND ${pytest} ${tests} --ignore=${tests}/test_ppo_example.py)
+  set_tests_properties(test_python PROPERTIES ENVIRONMENT "${test_env};POSEFREE_VALIDATION=1" TIMEOUT 600)
+  # The PPO example's test trains for minutes: its own entry, set up like the C++ learning tests
+  # (tests/CMakeLists.txt): no validation layers, one torch and one lavapipe thread, and a COST
+  # that makes ctest -j start it first rather than leave it running alone at the end.
+  add_test(NAME test_python_ppo COMMAND ${pytest} ${tests}/test_ppo_example.py)
+  set_tests_properties(test_python_ppo PROPERTIES
+                       ENVIRONMENT "${test_env};POSEFREE_VALIDATION=0;LP_NUM_THREADS=1;OMP_NUM_THREADS=1"
+                       TIMEOUT 900 COST 200)
 endif()

@@ -1,11 +1,13 @@
 // posefree._core.BatchEnv: the batched pose-refinement MDP (envs/batch_env.h) over numpy arrays.
 // python/posefree/env.py wraps it as a Gymnasium-style vector environment (VectorEnv).
+#include <array>
 #include <memory>
 
 #include <pybind11/stl.h>
 
 #include "envs/batch_env.h"
 #include "envs/object_meshes.h"
+#include "envs/pose_noise.h"
 #include "python/src/arrays.h"
 #include "python/src/bindings.h"
 
@@ -14,7 +16,8 @@ namespace {
 
 // The environment's settings from keyword arguments; a setting not given keeps EnvConfig's
 // default (envs/batch_env.h), so the C++ and Python defaults are one set.
-EnvConfig env_config(int num_envs, uint64_t seed, const py::kwargs& kwargs, std::string& lod) {
+EnvConfig env_config(int num_envs, uint64_t seed, const py::kwargs& kwargs, std::string& lod,
+                     InitNoiseConfig& noise, double& noise_min_scale) {
   EnvConfig c;
   c.num_envs = num_envs;
   c.seed = seed;
@@ -30,11 +33,21 @@ EnvConfig env_config(int num_envs, uint64_t seed, const py::kwargs& kwargs, std:
     else if (k == "frame_width") c.frame.width = value.cast<int>();
     else if (k == "frame_height") c.frame.height = value.cast<int>();
     else if (k == "iou_thr") c.reward.iou_thr = value.cast<double>();
+    else if (k == "sigma_c") c.reward.sigma_c = value.cast<double>();
+    else if (k == "sigma_g") c.reward.sigma_g = value.cast<double>();
+    else if (k == "centre_difference") c.reward.centre_difference = value.cast<bool>();
+    else if (k == "continuous_f") c.reward.continuous_f = value.cast<bool>();
     else if (k == "lod") lod = value.cast<std::string>();
+    else if (k == "rotation_noise_deg") noise.rotation_sd_deg = value.cast<double>();
+    else if (k == "translation_noise_mm") {
+      const auto v = value.cast<std::array<double, 3>>();
+      noise.translation_sd_mm = {v[0], v[1], v[2]};
+    } else if (k == "noise_min_scale") noise_min_scale = value.cast<double>();
     else
       throw py::type_error("VectorEnv: unknown setting '" + k +
                            "' (max_steps, width, height, target_channel, target, box, action_scores, "
-                           "frame_width, frame_height, iou_thr, lod)");
+                           "frame_width, frame_height, iou_thr, sigma_c, sigma_g, centre_difference, "
+                           "continuous_f, lod, rotation_noise_deg, translation_noise_mm, noise_min_scale)");
   }
   if (num_envs <= 0) throw py::value_error("num_envs must be positive");
   return c;
@@ -46,7 +59,9 @@ class Env {
       std::shared_ptr<Device> device, const py::kwargs& kwargs)
       : device_(device ? std::move(device) : default_device()), dataset_(std::move(dataset)) {
     std::string lod = "auto";
-    const EnvConfig config = env_config(num_envs, seed, kwargs, lod);
+    InitNoiseConfig noise;
+    double noise_min_scale = 1.0;
+    const EnvConfig config = env_config(num_envs, seed, kwargs, lod, noise, noise_min_scale);
     if (objects.empty())
       for (const auto& [id, info] : dataset_->objects()) objects.push_back(id);
     std::vector<const BopAnnotation*> episodes;
@@ -57,7 +72,7 @@ class Env {
     meshes_ = load_object_meshes(device_->context(), *dataset_, objects, lod,
                                  std::max(config.frame.width, config.frame.height));
     env_ = std::make_unique<BatchEnv>(device_->context(), *dataset_, meshes_,
-                                      EpisodeSource::noisy_ground_truth(std::move(episodes)), config);
+                                      EpisodeSource::noisy_ground_truth(std::move(episodes), noise, noise_min_scale), config);
   }
 
   BatchEnv& env() { return *env_; }

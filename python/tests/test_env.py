@@ -99,6 +99,30 @@ def test_continuous_actions(toy_dataset):
         e.step(a)
 
 
+def test_reward_and_noise_settings(toy_dataset):
+    def make(**settings):
+        return posefree.VectorEnv(str(toy_dataset), None, split="train", num_envs=4, seed=2, width=64, height=48,
+                                  **settings)
+
+    # No initial noise: every episode starts at its ground truth, whose render is the target.
+    _, info = make(rotation_noise_deg=0.0, translation_noise_mm=[0, 0, 0]).reset(seed=0)
+    assert np.all(info["iou"] > 0.999), info["iou"]
+    # r_C as a difference: a no-op step changes no centroid, so it earns no centring reward;
+    # without sigma_c the reward is the IoU term alone (no episode reaches the goal from the noise).
+    e = make(centre_difference=True, sigma_c=0.0)
+    e.reset(seed=0)
+    _, reward, terminated, _, info = e.step(np.zeros((4, 2), np.int64))
+    assert np.all(info["reward_centre"] == 0)
+    e.step(np.full((4, 2), [4, 9]))
+    _, reward, terminated, _, info = e.step(np.full((4, 2), [4, 9]))
+    assert not terminated.any() and np.any(info["reward_centre"] != 0)
+    np.testing.assert_allclose(reward, info["reward_iou"], rtol=1e-6, atol=1e-7)
+    with pytest.raises(ValueError, match="sds must be non-negative"):
+        make(rotation_noise_deg=-1.0).reset()
+    with pytest.raises(ValueError, match="min_scale"):
+        make(noise_min_scale=0.0)
+
+
 def test_bad_input(env, toy_dataset, tmp_path):
     env.reset()
     with pytest.raises(ValueError, match=r"discrete actions must have shape \[8, 2\]"):
