@@ -23,6 +23,11 @@ find_package(PNG REQUIRED)
 find_package(Threads REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(Torch REQUIRED)  # Debian's libtorch-dev (CPU)
+# LibTorch's distributed engine (c10d over Gloo, train/distributed.h) includes Gloo's headers.
+find_path(GLOO_INCLUDE_DIR gloo/algorithm.h)
+if(NOT GLOO_INCLUDE_DIR)
+  message(FATAL_ERROR "Gloo's headers are missing: install libgloo-dev (tools/setup.sh does)")
+endif()
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)  # libplplot-dev: the tools' charts
 

@@ -226,4 +226,7 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except (ValueError, RuntimeError, OSError) as e:  # bad datasets and settings: the message, no traceback
+        raise SystemExit(f"ppo.py: {e}")

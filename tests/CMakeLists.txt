@@ -58,6 +58,9 @@ set(POSEFREE_LEARNING_OBJECTS_TEST "TrainerTest.ClassAgnosticImitationBeatsTheNo
 posefree_unit_test(test_train posefree_train
                    --gtest_filter=-${POSEFREE_LEARNING_TEST}:${POSEFREE_LEARNING_OBJECTS_TEST})
 target_link_libraries(test_train PRIVATE ${TORCH_LIBRARIES})
+# Data-parallel training's primitives across two real processes on loopback (127.0.0.1).
+posefree_unit_test(test_distributed posefree_train)
+target_link_libraries(test_distributed PRIVATE ${TORCH_LIBRARIES})
 add_test(NAME test_train_learns COMMAND test_train --gtest_filter=${POSEFREE_LEARNING_TEST})
 add_test(NAME test_train_learns_objects COMMAND test_train --gtest_filter=${POSEFREE_LEARNING_OBJECTS_TEST})
 set_tests_properties(test_train_learns test_train_learns_objects PROPERTIES
@@ -76,6 +79,9 @@ set_tests_properties(test_cli_refine PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION
 add_test(NAME test_cli_train
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_train.sh $<TARGET_FILE:posefree>)
 set_tests_properties(test_cli_train PROPERTIES TIMEOUT 600)
+add_test(NAME test_cli_train_distributed
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_train_distributed.sh $<TARGET_FILE:posefree>)
+set_tests_properties(test_cli_train_distributed PROPERTIES TIMEOUT 600)
 # Crash safety: two kill -9 trials (one at a random moment, one during a checkpoint write) each
 # run; tools/kill_test.sh 20 is the full check.
 add_test(NAME test_kill_resume

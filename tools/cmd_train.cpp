@@ -10,7 +10,10 @@
 #include <spdlog/spdlog.h>
 
 #include "engine/atomic_file.h"
+#include "engine/vk/context.h"
 #include "train/data_split.h"
+#include "train/distributed_config.h"
+#include "train/local_ranks.h"
 #include "train/trainer.h"
 #include "tools/commands.h"
 #include "tools/plot.h"
@@ -26,6 +29,7 @@ struct TrainOptions {
   double minutes = 0;  // overrides run.minutes when given
   bool resume = false;
   std::string device;
+  int nproc = 1;  // local ranks to start (docs/distributed.md)
 };
 
 TrainConfig config_of(const TrainOptions& o) {
@@ -66,13 +70,53 @@ void write_curves(const std::filesystem::path& run) {
                        {proj, add, proj0, add0}}, run / "heldout.png");
 }
 
+// --nproc N: this command again as N ranks on this machine, with torchrun's variables.
+void launch_ranks(const TrainOptions& o) {
+  std::vector<std::string> argv;
+  const std::vector<std::string> own = own_command_line();
+  for (size_t i = 0; i < own.size(); ++i) {
+    if (own[i] == "--nproc") ++i;  // and its value
+    else if (own[i].rfind("--nproc=", 0) != 0) argv.push_back(own[i]);
+  }
+  spdlog::info("starting {} ranks on this machine (rank 0 writes {})", o.nproc, o.out.string());
+  const RankExits exits = run_local_ranks(argv, o.nproc);
+  std::vector<std::string> failed;
+  for (size_t r = 0; r < exits.codes.size(); ++r)
+    if (exits.codes[r] != 0)
+      failed.push_back(fmt::format("rank {} exited with status {}{}", r, exits.codes[r],
+                                   exits.codes[r] > 128 ? fmt::format(" (signal {})", exits.codes[r] - 128) : ""));
+  if (!failed.empty())
+    throw std::runtime_error(fmt::format("train --nproc {}: {} (their errors are above; --resume continues from "
+                                         "the last checkpoint)", o.nproc, fmt::join(failed, ", ")));
+}
+
+// The Vulkan device of a rank: --device or POSEFREE_DEVICE when given; with several ranks on a
+// machine of several GPUs, GPU LOCAL_RANK modulo their number; else the default choice.
+std::string device_of_rank(const TrainOptions& o, const DistributedConfig& d) {
+  if (!o.device.empty() || d.world_size == 1 || std::getenv("POSEFREE_DEVICE")) return o.device;
+  std::vector<uint32_t> gpus;
+  for (const auto& info : vulkan::list_devices())
+    if (info.type == "discrete" || info.type == "integrated") gpus.push_back(info.index);
+  return gpus.empty() ? std::string() : std::to_string(gpus[size_t(d.local_rank) % gpus.size()]);
+}
+
 void run_train(const TrainOptions& o) {
   const TrainConfig config = config_of(o);
+  const DistributedConfig distributed = distributed_config_from_environment();
+  if (o.nproc > 1) {
+    if (distributed.world_size > 1)
+      throw std::invalid_argument("train: --nproc starts ranks itself; it cannot run inside a launched rank "
+                                  "(WORLD_SIZE is set): drop --nproc under torchrun or srun");
+    return launch_ranks(o);
+  }
+  const bool root = distributed.rank == 0;
+  if (!root) spdlog::set_level(spdlog::level::warn);  // one rank tells the run's story
   const BopDataset dataset = open_training_dataset(o.dataset, config);
-  vulkan::Context ctx({.device = o.device});
-  Trainer trainer(ctx, dataset, config, o.out);
+  vulkan::Context ctx({.device = device_of_rank(o, distributed)});
+  Trainer trainer(ctx, dataset, config, o.out, distributed);
   std::optional<Progress> bar;
   trainer.train(o.resume, [&](const IterationMetrics& m) {
+    if (!root) return;
     // Started after the first iteration, so that the rate and ETA count iterations of this process
     // (not its set-up); the label says which iterations the bar counts.
     // A resumed run whose first iteration is its last gets no bar.
@@ -97,6 +141,7 @@ void run_train(const TrainOptions& o) {
     }
     if (m.iteration % config.run.checkpoint_every == 0 && !m.last) write_curves(o.out);  // the last: below
   });
+  if (!root) return;
   if (bar) bar->finish();
   write_curves(o.out);
   spdlog::info("run in {}: checkpoint.pt (resumes), policy.pt (refines), metrics.jsonl, config.toml, curves.png, heldout.png", o.out.string());
@@ -170,6 +215,10 @@ void add_train_command(CLI::App& app) {
                   "included), evaluated and checkpointed")
       ->check(CLI::PositiveNumber);
   cmd->add_flag("--resume", o->resume, "Continue from OUT/checkpoint.pt");
+  cmd->add_option("--nproc", o->nproc,
+                  "Data-parallel ranks to start on this machine (docs/distributed.md); under torchrun or srun, "
+                  "leave it out: RANK, WORLD_SIZE, MASTER_ADDR and MASTER_PORT are read")
+      ->check(CLI::PositiveNumber);
   cmd->callback([o] { run_train(*o); });
 }
 

@@ -4,6 +4,7 @@
 add_library(posefree_rl
   config.cpp
   data_split.cpp
+  local_ranks.cpp
   metrics_log.cpp
   returns.cpp
   replay.cpp
@@ -23,8 +24,10 @@ add_library(posefree_train
   imitation_update.cpp
   checkpoint.cpp
   greedy.cpp
+  distributed.cpp
+  learner.cpp
   trainer.cpp
 )
-target_include_directories(posefree_train PUBLIC ${CMAKE_SOURCE_DIR})
+target_include_directories(posefree_train PUBLIC ${CMAKE_SOURCE_DIR} ${GLOO_INCLUDE_DIR})
 target_link_libraries(posefree_train PUBLIC posefree_rl posefree_envs PRIVATE ${TORCH_LIBRARIES}
                       nlohmann_json::nlohmann_json)

@@ -17,7 +17,10 @@ ImitationMetrics imitation_update(Learner& learner, const RolloutStore& store, i
     for (int64_t k = 0; k < int64_t(r.labelled.size()); ++k)
       if (r.labelled[k]) pool.push_back({int(i), k});
   }
-  if (pool.empty() || new_labelled <= 0) return m;
+  // With several ranks, all skip when any has nothing to learn from, and all take the steps
+  // their mean count of new labels asks for.
+  if (learner.any(pool.empty() || new_labelled <= 0)) return m;
+  new_labelled = learner.agreed_count(new_labelled);
   const int64_t steps = std::max<int64_t>(1, (int64_t(im.epochs) * new_labelled + im.batch - 1) / im.batch);
   PolicyNet& net = learner.net;
   const bool mask_head = config.network.mask_head;
@@ -51,8 +54,7 @@ ImitationMetrics imitation_update(Learner& learner, const RolloutStore& store, i
     }
     learner.optimizer.zero_grad();
     total.backward();
-    torch::nn::utils::clip_grad_norm_(net->parameters(), config.ppo.max_grad_norm);
-    learner.optimizer.step();
+    learner.step();
     ++m.updates;
     m.samples += n;
     m.loss += il.total.item<double>();

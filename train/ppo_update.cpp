@@ -11,7 +11,7 @@ PpoMetrics ppo_update(Learner& learner, const Rollout& r, double imitation_coef)
   std::vector<int64_t> valid;
   for (int64_t k = 0; k < int64_t(r.T) * r.B; ++k)
     if (r.valid[k]) valid.push_back(k);
-  if (valid.empty()) return m;
+  if (learner.any(valid.empty())) return m;  // with several ranks: all skip, or none
   const int64_t steps = int64_t(r.T) * r.B;
   const auto& o = config.env.observation;
   const auto states = r.states.narrow(0, 0, r.T).reshape({steps, o.height, o.width, kStateChannels});
@@ -37,11 +37,16 @@ PpoMetrics ppo_update(Learner& learner, const Rollout& r, double imitation_coef)
   };
   PolicyNet& net = learner.net;
   const auto valid_index = torch::tensor(valid, torch::kInt64);
+  // Minibatches per epoch: this rank's ceil(valid / batch), or with several ranks their mean, so
+  // that all take the same steps (a rank with fewer valid steps starts its order again).
+  const int64_t n_valid = int64_t(valid.size());
+  const int64_t minibatches = learner.agreed_count((n_valid + ppo.batch - 1) / ppo.batch);
   bool stop = false;
   for (int epoch = 0; epoch < ppo.epochs && !stop; ++epoch) {
-    const auto order = valid_index.index_select(0, torch::randperm(int64_t(valid.size()), learner.generator));
-    for (int64_t first = 0; first < order.size(0); first += ppo.batch) {
-      const auto idx = order.narrow(0, first, std::min<int64_t>(ppo.batch, order.size(0) - first));
+    const auto order = valid_index.index_select(0, torch::randperm(n_valid, learner.generator));
+    for (int64_t k = 0; k < minibatches; ++k) {
+      const int64_t first = (k * ppo.batch) % n_valid;
+      const auto idx = order.narrow(0, first, std::min<int64_t>(ppo.batch, n_valid - first));
       const PolicyOutput out = net->forward(states.index_select(0, idx));
       const auto adv = advantages.index_select(0, idx);
       const auto a = actions.index_select(0, idx);
@@ -61,7 +66,7 @@ PpoMetrics ppo_update(Learner& learner, const Rollout& r, double imitation_coef)
                                     entropy(out, net->log_std, config.network.discrete), ppo.clip,
                                     ppo.value_coef, ppo.entropy_coef);
       // The KL is measured before this minibatch's step: the policy has moved far enough.
-      if (ppo.target_kl > 0 && loss.approx_kl > 1.5 * ppo.target_kl) {
+      if (ppo.target_kl > 0 && learner.any(loss.approx_kl > 1.5 * ppo.target_kl)) {
         stop = true;
         break;
       }
@@ -79,8 +84,7 @@ PpoMetrics ppo_update(Learner& learner, const Rollout& r, double imitation_coef)
       }
       learner.optimizer.zero_grad();
       total.backward();
-      torch::nn::utils::clip_grad_norm_(net->parameters(), ppo.max_grad_norm);
-      learner.optimizer.step();
+      learner.step();
       ++m.updates;
       m.policy_loss += loss.policy.item<double>();
       m.value_loss += loss.value.item<double>();

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <fstream>
+#include <optional>
 #include <set>
 
 #include <fmt/format.h>
@@ -14,6 +15,7 @@
 #include "envs/pose_metrics.h"
 #include "train/checkpoint.h"
 #include "train/data_split.h"
+#include "train/distributed.h"
 #include "train/greedy.h"
 #include "train/metrics_log.h"
 #include "train/policy.h"
@@ -27,6 +29,10 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+// Rank r's seed of environments, minibatches and replay: rank 0 keeps run.seed, so that a
+// one-rank run is the single-process run.
+uint64_t rank_seed(uint64_t seed, int rank) { return rank == 0 ? seed : mix_seed(seed, 1'000'003 + uint64_t(rank)); }
+
 }  // namespace
 
 struct Trainer::Impl {
@@ -34,6 +40,8 @@ struct Trainer::Impl {
   BopDataset dataset;  // with run.extra_datasets merged in
   TrainConfig config;
   std::filesystem::path run_dir;
+  uint64_t seed;                          // this rank's (rank_seed)
+  std::unique_ptr<DataParallel> replicas;  // the run's ranks; one: every call is the identity
   ObjectMeshes meshes;
   std::vector<const BopAnnotation*> train_set, extra_set, test_set;
   std::map<int, ModelPoints> models;  // logging of pose errors only
@@ -46,8 +54,9 @@ struct Trainer::Impl {
   int64_t samples = 0;
   Timings timings;
 
-  Impl(vulkan::Context& c, const TrainConfig& cfg, std::filesystem::path dir)
-      : ctx(c), config(cfg), run_dir(std::move(dir)), store(cfg, mix_seed(cfg.run.seed, 7)) {}
+  Impl(vulkan::Context& c, const TrainConfig& cfg, std::filesystem::path dir, const DistributedConfig& distributed)
+      : ctx(c), config(cfg), run_dir(std::move(dir)), seed(rank_seed(cfg.run.seed, distributed.rank)),
+        replicas(std::make_unique<DataParallel>(distributed)), store(cfg, mix_seed(seed, 7)) {}
 
   bool imitating() const { return iteration < config.imitation.iterations; }
   // Which action scores this iteration's rollout needs from the environment.
@@ -84,21 +93,20 @@ IterationMetrics Trainer::Impl::iterate() {
   const auto t0 = Clock::now();
   if (env->config().action_scores != scores_needed()) env->set_action_scores(scores_needed());
   const RolloutOptions options{
-      .reset_seed = mix_seed(config.run.seed, uint64_t(iteration)),
+      .reset_seed = mix_seed(seed, uint64_t(iteration)),
       .teacher_share = imitating() ? teacher_share(config.imitation, m.iteration) : 0.0,
       .teacher_targets = scores_needed() != ActionScores::kNone && (imitating() || config.imitation.ppo_coef > 0),
       .head_baselines = !imitating() && config.ppo.head_baselines};
-  generator.set_current_seed(mix_seed(config.run.seed + 1, uint64_t(iteration)));
+  generator.set_current_seed(mix_seed(seed + 1, uint64_t(iteration)));
   Rollout r;
   const RolloutLog log = collect_rollout(*env, net, config, options, generator, r);
   timings.env += log.env_s, timings.inference += log.inference_s;
   timings.rollout_samples += log.samples;
-  samples += log.samples;
   log_rollout(log, m);
   m.rollout_s = since(t0);
 
   const auto t1 = Clock::now();
-  Learner learner{net, *optimizer, config, generator};
+  Learner learner{net, *optimizer, config, generator, replicas.get()};
   int updates = 0;
   const bool imitating_now = imitating();
   if (imitating_now) {
@@ -131,8 +139,12 @@ IterationMetrics Trainer::Impl::iterate() {
   }
   m.update_s = since(t1);
   ++iteration;
+  // Every rank's samples and rate summed; the replicas compared (equal steps keep them equal).
+  samples += int64_t(replicas->sum(double(log.samples)));
   m.samples = samples;
-  m.samples_per_s = double(log.samples) / (m.rollout_s + m.update_s);
+  m.samples_per_s = replicas->sum(double(log.samples) / (m.rollout_s + m.update_s));
+  m.world_size = replicas->world_size();
+  m.replica_max_abs_diff = replicas->max_abs_difference(net->parameters());
   if (config.run.eval_every > 0 && iteration % config.run.eval_every == 0) evaluate(m);
   return m;
 }
@@ -163,10 +175,14 @@ void Trainer::Impl::evaluate(IterationMetrics& m) {
     initial_csv.push_back({a.scene_id, a.im_id, a.obj_id, run.iou_initial[i], starts[i].initial});
     refined_csv.push_back({a.scene_id, a.im_id, a.obj_id, run.iou_final[i], run.final_pose[i]});
   }
-  // Both pose sets as BOP results, for posefree eval's full tables (score = IoU in the reward frame).
-  std::filesystem::create_directories(run_dir);
-  write_bop_results(run_dir / "heldout_initial.csv", initial_csv);
-  write_bop_results(run_dir / "heldout_refined.csv", refined_csv);
+  // Both pose sets as BOP results, for posefree eval's full tables (score = IoU in the reward
+  // frame). Every rank evaluates (the same starts, the same network: the same figures, and no
+  // rank waits on another's evaluation); rank 0 writes.
+  if (replicas->is_root()) {
+    std::filesystem::create_directories(run_dir);
+    write_bop_results(run_dir / "heldout_initial.csv", initial_csv);
+    write_bop_results(run_dir / "heldout_refined.csv", refined_csv);
+  }
   const AccuracyReport after = report(evaluate_estimates(dataset, refined, eval), eval);
   const AccuracyReport before = report(evaluate_estimates(dataset, starts, eval), eval);
   const auto held_out = [&](const Accuracy& a, const Accuracy& b, int obj_id) {
@@ -185,9 +201,8 @@ void Trainer::Impl::evaluate(IterationMetrics& m) {
 }
 
 Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainConfig& config,
-                 const std::filesystem::path& run_dir)
-    : impl_(std::make_unique<Impl>(ctx, config, run_dir)) {
-  validate(config);
+                 const std::filesystem::path& run_dir, const DistributedConfig& distributed)
+    : impl_((validate(config), std::make_unique<Impl>(ctx, config, run_dir, distributed))) {
   Impl& s = *impl_;
   torch::set_num_threads(config.run.threads);
   torch::manual_seed(config.run.seed);
@@ -212,6 +227,9 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
       env_config);
   s.net = PolicyNet(config.network, config.env.observation.width, config.env.observation.height);
   s.optimizer = std::make_unique<torch::optim::Adam>(s.net->parameters(), torch::optim::AdamOptions(config.ppo.lr));
+  s.replicas->broadcast_parameters(s.net->parameters());  // equal already (run.seed); made sure
+  if (distributed.world_size > 1)
+    spdlog::info("rank {} of {}: environment seed {}", distributed.rank, distributed.world_size, s.seed);
   spdlog::info("training objects {}: {} training{} and {} held-out instances, {} network, {} environments{}",
                fmt::join(objects, ", "), s.train_set.size(),
                s.extra_set.empty() ? std::string()
@@ -255,6 +273,7 @@ void Trainer::save_policy(const std::filesystem::path& path) const {
 void Trainer::load_checkpoint(const std::filesystem::path& path) {
   Impl& s = *impl_;
   const CheckpointInfo info = read_checkpoint(path, s.net, *s.optimizer);
+  s.replicas->broadcast_parameters(s.net->parameters());  // every rank read the same file: made sure
   s.iteration = info.iteration;
   s.samples = info.samples;
   auto state = s.store.replay().state();
@@ -264,26 +283,39 @@ void Trainer::load_checkpoint(const std::filesystem::path& path) {
 
 void Trainer::train(bool resume, const std::function<void(const IterationMetrics&)>& on_iteration) {
   Impl& s = *impl_;
-  std::filesystem::create_directories(s.run_dir);
+  DataParallel& ranks = *s.replicas;
+  const bool root = ranks.is_root();  // rank 0 alone writes into the run folder
   const auto checkpoint = s.run_dir / "checkpoint.pt";
   const auto log_path = s.run_dir / "metrics.jsonl";
   double elapsed = 0;  // of the run before this process
   // A run stopped before its first checkpoint has nothing to resume: it starts again, so a job
   // that is always launched with --resume (a preemptible queue) needs no special first launch.
-  if (resume && !std::filesystem::exists(checkpoint)) {
+  // Rank 0 decides for every rank; each then reads the same checkpoint.
+  const bool found = resume && std::filesystem::exists(checkpoint);
+  if (resume && !found && root)
     spdlog::warn("--resume: no checkpoint at {} yet; starting the run from iteration 0", checkpoint.string());
-    resume = false;
-  }
+  resume = ranks.any(root && found);
+  if (resume && !found)
+    throw std::runtime_error(fmt::format(
+        "rank {}: --resume: rank 0 resumes from {}, which this rank cannot read: every rank needs the run "
+        "folder (a shared filesystem, or a copy at the same path)", ranks.rank(), checkpoint.string()));
+  if (root) std::filesystem::create_directories(s.run_dir);
   if (resume) {
     load_checkpoint(checkpoint);
-    const nlohmann::json last = trim_metrics_log(log_path, s.iteration);  // the log matches the checkpoint
-    if (last.is_object()) elapsed = last.value("elapsed_s", 0.0);
-    spdlog::info("resumed {} at iteration {}", checkpoint.string(), s.iteration);
-  } else {
+    if (root) {
+      const nlohmann::json last = trim_metrics_log(log_path, s.iteration);  // the log matches the checkpoint
+      if (last.is_object()) elapsed = last.value("elapsed_s", 0.0);
+      spdlog::info("resumed {} at iteration {}", checkpoint.string(), s.iteration);
+    }
+    elapsed = ranks.sum(root ? elapsed : 0.0);
+  } else if (root) {
     std::ofstream(log_path, std::ios::trunc);
   }
-  write_file_atomically(s.run_dir / "config.toml", to_toml(s.config));
-  std::ofstream log(log_path, std::ios::app);
+  std::optional<std::ofstream> log;
+  if (root) {
+    write_file_atomically(s.run_dir / "config.toml", to_toml(s.config));
+    log.emplace(log_path, std::ios::app);
+  }
   const auto start = Clock::now();
   const double budget_s = 60 * s.config.run.minutes;
   if (budget_s > 0 && elapsed >= budget_s) {
@@ -295,18 +327,20 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
     IterationMetrics m = s.iterate();
     m.elapsed_s = elapsed + since(start);
     // Out of time: this iteration is the run's last, so it is evaluated and checkpointed as the
-    // last of run.iterations would be.
-    m.last = s.iteration == s.config.run.iterations || (budget_s > 0 && m.elapsed_s >= budget_s);
+    // last of run.iterations would be (on every rank once any is out of time).
+    m.last = ranks.any(s.iteration == s.config.run.iterations || (budget_s > 0 && m.elapsed_s >= budget_s));
     if (m.last && !m.evaluated && s.config.run.eval_every > 0) s.evaluate(m);
-    log << to_json(m).dump() << '\n' << std::flush;
-    if (s.iteration % s.config.run.checkpoint_every == 0 || m.last) {
-      save_checkpoint(checkpoint);
-      save_policy(s.run_dir / "policy.pt");
+    if (root) {
+      *log << to_json(m).dump() << '\n' << std::flush;
+      if (s.iteration % s.config.run.checkpoint_every == 0 || m.last) {
+        save_checkpoint(checkpoint);
+        save_policy(s.run_dir / "policy.pt");
+      }
     }
     if (on_iteration) on_iteration(m);
     if (m.last) break;
   }
-  if (budget_s > 0 && s.iteration < s.config.run.iterations)
+  if (budget_s > 0 && s.iteration < s.config.run.iterations && root)
     spdlog::info("run.minutes = {}: stopped at iteration {} of {} ({:.1f} min)", s.config.run.minutes, s.iteration,
                  s.config.run.iterations, (elapsed + since(start)) / 60);
 }

@@ -28,6 +28,7 @@
 
 #include "envs/bop_dataset.h"
 #include "train/config.h"
+#include "train/distributed_config.h"
 
 namespace posefree {
 
@@ -42,8 +43,10 @@ struct HeldOut {
 struct IterationMetrics {
   int iteration = 0;
   std::string phase;              // "imitation" or "ppo"
-  int64_t samples = 0;            // valid environment steps so far
-  double samples_per_s = 0;       // of this iteration, rollout and updates together
+  int world_size = 1;             // ranks of the run (docs/distributed.md)
+  int64_t samples = 0;            // valid environment steps so far, all ranks
+  double samples_per_s = 0;       // of this iteration, rollout and updates together, all ranks
+  double replica_max_abs_diff = 0;  // largest difference of a parameter between ranks: 0
   double elapsed_s = 0;           // wall time of the run so far, evaluations and resumes included
   double rollout_s = 0, update_s = 0;
   int episodes = 0;               // episodes that ended in this rollout
@@ -74,9 +77,12 @@ class Trainer {
  public:
   // Trains one policy on config.run.objects of `dataset` together (all with a mesh when empty;
   // its images split by config.run.test_fraction, the held-out part for evaluation only).
-  // Writes into `run_dir`.
+  // Writes into `run_dir`. With distributed.world_size > 1 this is one rank of a data-parallel
+  // run (docs/distributed.md): it meets the other ranks first; each has its own environments
+  // and seeds, all take the same averaged steps, and rank 0 alone writes into run_dir (which
+  // every rank must be able to read, for --resume).
   Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainConfig& config,
-          const std::filesystem::path& run_dir);
+          const std::filesystem::path& run_dir, const DistributedConfig& distributed = {});
   ~Trainer();
 
   // Runs iterations up to config.run.iterations, from the checkpoint in run_dir when `resume`.

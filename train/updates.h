@@ -13,12 +13,26 @@
 
 namespace posefree {
 
+class DataParallel;
+
 // What the updates are applied with.
 struct Learner {
   PolicyNet& net;
   torch::optim::Optimizer& optimizer;
   const TrainConfig& config;
   torch::Generator& generator;  // minibatch order and sampling
+  // The run's other ranks (train/distributed.h), or none: every minibatch step's gradients are
+  // averaged over them before clipping, and every rank takes the same number of steps.
+  DataParallel* replicas = nullptr;
+
+  // After backward(): the gradients averaged over the ranks, clipped to ppo.max_grad_norm, and
+  // the optimizer's step.
+  void step();
+  // How many minibatch steps every rank takes, from this rank's own count: their mean over the
+  // ranks, rounded up (the ranks' rollouts have different numbers of valid steps).
+  int64_t agreed_count(int64_t own) const;
+  // True on every rank when `own` is true on any.
+  bool any(bool own) const;
 };
 
 struct PpoMetrics {

@@ -72,16 +72,19 @@ VtraceMetrics vtrace_update(Learner& learner, RolloutStore& store, int count) {
       priorities[s] = count_valid ? err / count_valid : 0.0;
     }
     const auto keep = torch::from_blob(mask.data(), {S * n}).nonzero().squeeze(1);
-    if (keep.numel() == 0) continue;
-    const auto loss = vtrace_value_loss(values.narrow(1, 0, n).reshape({-1}).index_select(0, keep),
-                                        torch::from_blob(targets.data(), {S * n}).index_select(0, keep),
-                                        config.ppo.value_coef);
+    // A rank whose segments hold no valid step still joins the others' step, with no gradient.
+    const bool has_loss = keep.numel() > 0;
+    if (!learner.any(has_loss)) continue;
     learner.optimizer.zero_grad();
-    loss.backward();
-    torch::nn::utils::clip_grad_norm_(net->parameters(), config.ppo.max_grad_norm);
-    learner.optimizer.step();
+    if (has_loss) {
+      const auto loss = vtrace_value_loss(values.narrow(1, 0, n).reshape({-1}).index_select(0, keep),
+                                          torch::from_blob(targets.data(), {S * n}).index_select(0, keep),
+                                          config.ppo.value_coef);
+      loss.backward();
+      loss_sum += loss.item<double>();
+    }
+    learner.step();
     store.replay().update(slots, priorities);
-    loss_sum += loss.item<double>();
     ++m.updates;
     m.samples += S * (n + 1);
   }
