@@ -5,8 +5,10 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
 #include <set>
 #include <stdexcept>
+#include <thread>
 #include <vector>
 
 namespace posefree {
@@ -33,14 +35,20 @@ TEST(ParallelFor, ZeroThreadsMeansTheHardwareConcurrency) {
 }
 
 TEST(ParallelFor, ExceptionFromABodyReachesTheCallerAndStopsTheRest) {
+  // Each item takes at least 50 us, so the other worker alone needs a second for the rest: it
+  // stops long before unless the throwing worker is descheduled for most of that second. (With
+  // instant items, a worker preempted between claiming item 10 and throwing let the other
+  // finish all 100,000 on a loaded machine: this test failed once in CI that way.)
+  constexpr size_t kItems = 20000;
   std::atomic<int> done{0};
-  EXPECT_THROW(parallel_for(100000, 2, 1,
+  EXPECT_THROW(parallel_for(kItems, 2, 1,
                             [&](int, size_t i) {
                               if (i == 10) throw std::runtime_error("item 10 failed");
+                              std::this_thread::sleep_for(std::chrono::microseconds(50));
                               ++done;
                             }),
                std::runtime_error);
-  EXPECT_LT(done.load(), 100000 - 1);  // the workers stopped early
+  EXPECT_LT(done.load(), int(kItems / 2));  // the workers stopped early
 }
 
 }  // namespace
