@@ -14,10 +14,7 @@ if [ ! -d "$lmo/models" ] || [ ! -d "$lmo/test" ]; then
     "tools/build.sh -DPOSEFREE_LMO_DIR=<path> (README)"
   exit 77
 fi
-out=$(mktemp -d)
-trap 'rm -rf "$out"' EXIT
-fail() { echo "FAIL: $*" >&2; exit 1; }
-run() { "$@" >"$out/log" 2>&1 || { cat "$out/log"; fail "exit status of: $*"; }; }
+source "$(dirname "$0")/cli_lib.sh"  # $out, fail, run
 
 run "$bin" refine --dataset "$lmo" --objects 1,5 --min-visib 0.8 --max-poses 6 --steps 8 \
   --frame-width 96 --frame-height 72 --seed 3 --out "$out/results.csv" --trajectory-dir "$out/steps"

@@ -5,9 +5,7 @@
 set -euo pipefail
 bin=$1
 assets=$2
-out=$(mktemp -d)
-trap 'rm -rf "$out"' EXIT
-fail() { echo "FAIL: $*" >&2; exit 1; }
+source "$(dirname "$0")/cli_lib.sh"  # $out, fail, run
 
 "$bin" render --mesh "$assets/toy_figure.ply" --poses "$assets/example_poses.json" --out "$out/r" \
   --lod auto >"$out/log" 2>&1 || { cat "$out/log"; fail "render exited non-zero"; }

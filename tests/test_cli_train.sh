@@ -5,10 +5,7 @@
 # too. Usage: test_cli_train.sh POSEFREE_BINARY
 set -euo pipefail
 bin=$1
-out=$(mktemp -d)
-trap 'rm -rf "$out"' EXIT
-fail() { echo "FAIL: $*" >&2; exit 1; }
-run() { "$@" >"$out/log" 2>&1 || { cat "$out/log"; fail "exit status of: $*"; }; }
+source "$(dirname "$0")/cli_lib.sh"  # $out, fail, run
 
 run "$bin" synth --out "$out/data" --images 24 --width 320 --height 240 --seed 2
 cp "$(dirname "$0")/../assets/tiny_train.toml" "$out/tiny.toml"  # 2 iterations, checkpoint every one

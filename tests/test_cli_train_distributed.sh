@@ -6,10 +6,7 @@
 # torchrun variables are refused naming them. Usage: test_cli_train_distributed.sh POSEFREE_BINARY
 set -euo pipefail
 bin=$1
-out=$(mktemp -d)
-trap 'rm -rf "$out"' EXIT
-fail() { echo "FAIL: $*" >&2; exit 1; }
-run() { "$@" >"$out/log" 2>&1 || { cat "$out/log"; fail "exit status of: $*"; }; }
+source "$(dirname "$0")/cli_lib.sh"  # $out, fail, run
 
 run "$bin" synth --out "$out/data" --images 24 --width 320 --height 240 --seed 2
 tiny="$(dirname "$0")/../assets/tiny_train.toml"  # 2 iterations, checkpoint every one

@@ -150,14 +150,14 @@ void DataParallel::broadcast_parameters(const std::vector<torch::Tensor>& parame
 
 double DataParallel::max_abs_difference(const std::vector<torch::Tensor>& parameters) {
   if (world_size() == 1) return 0.0;
-  const torch::Tensor mine = flatten(parameters, false).contiguous();
-  std::vector<torch::Tensor> high{mine.clone()}, low{mine.clone()};
+  const torch::Tensor mine = flatten(parameters, false).contiguous();  // a fresh tensor: reduced in place
+  std::vector<torch::Tensor> high{mine}, low{mine.clone()};
   c10d::AllreduceOptions max_options, min_options;
   max_options.reduceOp = c10d::ReduceOp::MAX;
   min_options.reduceOp = c10d::ReduceOp::MIN;
   impl_->wait(impl_->group->allreduce(high, max_options), "comparing the replicas");
   impl_->wait(impl_->group->allreduce(low, min_options), "comparing the replicas");
-  return mine.numel() ? (high[0] - low[0]).max().item<double>() : 0.0;
+  return high[0].numel() ? (high[0] - low[0]).max().item<double>() : 0.0;
 }
 
 double DataParallel::sum(double value) {

@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cmath>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -58,6 +59,15 @@ inline std::vector<Pose> poses_from(const Doubles& R, const Doubles& t) {
                                         "t finite, in mm)", i));
   }
   return poses;
+}
+
+// A target given as a pose, the tuple (R [3, 3], t [3]); nullopt for anything else (a mask).
+// ValueError, naming `what`, for a tuple of another length or an invalid pose.
+inline std::optional<Pose> target_pose(const py::object& target, const std::string& what) {
+  if (!py::isinstance<py::tuple>(target)) return std::nullopt;  // a list is a mask, as numpy would take it
+  const auto pair = target.cast<py::tuple>();
+  if (pair.size() != 2) throw py::value_error(what + ": a target pose is a pair (R [3, 3], t [3])");
+  return poses_from(pair[0].cast<Doubles>(), pair[1].cast<Doubles>())[0];
 }
 
 // 9 numbers of a row-major OpenCV K as intrinsics; ValueError unless finite with positive focal lengths.

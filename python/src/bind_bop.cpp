@@ -15,6 +15,13 @@
 namespace posefree::python {
 namespace {
 
+// The kept image (scene_id, im_id), or KeyError.
+const BopImage& image_of(const BopDataset& d, int scene_id, int im_id) {
+  const BopImage* image = d.find_image(scene_id, im_id);
+  if (!image) throw py::key_error(fmt::format("no kept image ({}, {})", scene_id, im_id));
+  return *image;
+}
+
 py::dict annotations_dict(const std::vector<const BopAnnotation*>& list) {
   const size_t n = list.size();
   std::vector<Pose> poses;
@@ -129,16 +136,10 @@ fraction is at least this (scene_gt_info.json).)doc")
 Every kept annotation, ordered by (scene_id, im_id, gt_index), as arrays: scene_id, im_id, obj_id,
 gt_index, R [N, 3, 3], t [N, 3] (mm), visib_fract (-1 without scene_gt_info), bbox_visib [N, 4], and
 mask_visib (a list of the visible-mask files, "" where there is none).)doc")
-      .def("camera", [](const BopDataset& d, int scene_id, int im_id) {
-             const BopImage* image = d.find_image(scene_id, im_id);
-             if (!image) throw py::key_error(fmt::format("no kept image ({}, {})", scene_id, im_id));
-             return to_array(image->K);
-           }, py::arg("scene_id"), py::arg("im_id"), "K [3, 3] of an image")
-      .def("image_path", [](const BopDataset& d, int scene_id, int im_id) {
-             const BopImage* image = d.find_image(scene_id, im_id);
-             if (!image) throw py::key_error(fmt::format("no kept image ({}, {})", scene_id, im_id));
-             return image->rgb;
-           }, py::arg("scene_id"), py::arg("im_id"))
+      .def("camera", [](const BopDataset& d, int scene_id, int im_id) { return to_array(image_of(d, scene_id, im_id).K); },
+           py::arg("scene_id"), py::arg("im_id"), "K [3, 3] of an image")
+      .def("image_path", [](const BopDataset& d, int scene_id, int im_id) { return image_of(d, scene_id, im_id).rgb; },
+           py::arg("scene_id"), py::arg("im_id"))
       .def_property_readonly("objects", [](const BopDataset& d) {
              py::dict out;
              for (const auto& [id, o] : d.objects())

@@ -103,8 +103,10 @@ class Env {
     std::vector<DiscreteAction> steps(static_cast<size_t>(b));
     for (int i = 0; i < b; ++i) {
       const int64_t r = a.data()[2 * i], t = a.data()[2 * i + 1];
-      if (r < 0 || r >= 13 || t < 0 || t >= 13)
-        throw py::value_error(fmt::format("actions[{}] = ({}, {}): each index must be in [0, 13)", i, r, t));
+      // Checked here, before the narrowing to int and before any episode moves.
+      if (r < 0 || r >= kNumDiscreteActions || t < 0 || t >= kNumDiscreteActions)
+        throw py::value_error(fmt::format("actions[{}] = ({}, {}): each index must be in [0, {})", i, r, t,
+                                          kNumDiscreteActions));
       steps[size_t(i)] = {int(r), int(t)};
     }
     py::gil_scoped_release release;
@@ -117,7 +119,8 @@ class Env {
     const auto& o = env_->config().observation;
     const auto states = env_->observations();
     return py::array(py::dtype::of<uint8_t>(),
-                     {py::ssize_t(env_->num_envs()), py::ssize_t(o.height), py::ssize_t(o.width), py::ssize_t(8)},
+                     {py::ssize_t(env_->num_envs()), py::ssize_t(o.height), py::ssize_t(o.width),
+                      py::ssize_t(kStateChannels)},
                      states.data(), self);
   }
 
@@ -136,14 +139,10 @@ class Env {
     d["steps"] = col([](const StepInfo& s) { return int32_t(s.steps); });
     d["reset"] = col([](const StepInfo& s) { return s.reset; });
     d["episode"] = col([](const StepInfo& s) { return s.episode; });
-    std::vector<int32_t> obj(n), scene(n), image(n);
-    for (size_t i = 0; i < n; ++i) {
-      const BopAnnotation* a = env_->start(int(i)).annotation;
-      obj[i] = a->obj_id, scene[i] = a->scene_id, image[i] = a->im_id;
-    }
-    d["obj_id"] = py::array_t<int32_t>(py::ssize_t(n), obj.data());
-    d["scene_id"] = py::array_t<int32_t>(py::ssize_t(n), scene.data());
-    d["im_id"] = py::array_t<int32_t>(py::ssize_t(n), image.data());
+    const auto annotation = [&](size_t i) { return env_->start(int(i)).annotation; };
+    d["obj_id"] = column(n, [&](size_t i) { return int32_t(annotation(i)->obj_id); });
+    d["scene_id"] = column(n, [&](size_t i) { return int32_t(annotation(i)->scene_id); });
+    d["im_id"] = column(n, [&](size_t i) { return int32_t(annotation(i)->im_id); });
     if (env_->config().action_scores != ActionScores::kNone) {
       const int k = action_score_count(env_->config().action_scores);
       d["action_scores"] = py::array_t<float>({py::ssize_t(n), py::ssize_t(k)}, env_->action_scores().data());
@@ -192,7 +191,7 @@ void bind_env(py::module_& m) {
       .def_property_readonly("max_steps", [](const Env& e) { return e.env().config().max_steps; })
       .def_property_readonly("state_shape", [](const Env& e) {
         const auto& o = e.env().config().observation;
-        return py::make_tuple(o.height, o.width, 8);
+        return py::make_tuple(o.height, o.width, kStateChannels);
       })
       .def_property_readonly("action_scores", [](const Env& e) { return to_string(e.env().config().action_scores); });
 }

@@ -38,13 +38,10 @@ class Renderer {
 
   // target: a [H, W] mask (bool or uint8, nonzero = object) or a pose, the tuple (R [3, 3], t [3]).
   void set_target(const py::object& target, const Doubles& K) {
-    if (py::isinstance<py::tuple>(target)) {  // a list is a mask, as numpy would take it
-      const auto pair = target.cast<py::tuple>();
-      if (pair.size() != 2) throw py::value_error("a target pose is a pair (R [3, 3], t [3])");
-      const Pose pose = poses_from(pair[0].cast<Doubles>(), pair[1].cast<Doubles>())[0];
+    if (const std::optional<Pose> pose = target_pose(target, "target")) {
       const Intrinsics k = intrinsics_from(K);
       py::gil_scoped_release release;
-      renderer_.set_target_pose(pose, k);
+      renderer_.set_target_pose(*pose, k);
       return;
     }
     const auto mask = py::array_t<uint8_t, py::array::c_style | py::array::forcecast>::ensure(target);

@@ -52,10 +52,8 @@ class SearchRefiner {
         throw py::value_error(fmt::format("mesh[{}] = {}: there are {} meshes", i, m, meshes_.size()));
       episodes[i] = {.target = {.mesh = int(m), .K = cameras[i]}, .initial = initial[i]};
       const py::object target = targets[i];
-      if (py::isinstance<py::tuple>(target)) {
-        const auto pair = target.cast<py::tuple>();
-        if (pair.size() != 2) throw py::value_error(fmt::format("targets[{}]: a pose is (R [3, 3], t [3])", i));
-        episodes[i].target.pose = poses_from(pair[0].cast<Doubles>(), pair[1].cast<Doubles>())[0];
+      if (const std::optional<Pose> pose = target_pose(target, fmt::format("targets[{}]", i))) {
+        episodes[i].target.pose = *pose;
       } else {
         masks.push_back(Bytes::ensure(target));
         const Bytes& a = masks.back();
@@ -74,23 +72,13 @@ class SearchRefiner {
     std::vector<Pose> refined;
     for (const SearchResult& r : results) refined.push_back(r.pose);
     const py::tuple Rt = to_arrays(refined);
-    const auto count = py::ssize_t(n);
-    py::array_t<double> iou_initial(count), iou(count);
-    py::array_t<int32_t> moved(count);
-    py::array_t<int64_t> renders(count);
-    for (size_t i = 0; i < n; ++i) {
-      iou_initial.mutable_data()[i] = results[i].iou_initial;
-      iou.mutable_data()[i] = results[i].iou;
-      moved.mutable_data()[i] = results[i].steps;
-      renders.mutable_data()[i] = results[i].renders;
-    }
     py::dict d;
     d["R"] = Rt[0];
     d["t"] = Rt[1];
-    d["iou_initial"] = iou_initial;
-    d["iou"] = iou;
-    d["steps"] = moved;
-    d["renders"] = renders;
+    d["iou_initial"] = column(n, [&](size_t i) { return double(results[i].iou_initial); });
+    d["iou"] = column(n, [&](size_t i) { return double(results[i].iou); });
+    d["steps"] = column(n, [&](size_t i) { return int32_t(results[i].steps); });
+    d["renders"] = column(n, [&](size_t i) { return int64_t(results[i].renders); });
     return d;
   }
 
