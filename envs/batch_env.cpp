@@ -92,6 +92,8 @@ BatchEnv::BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Object
   if (config.num_envs <= 0 || config.max_steps <= 0)
     throw std::invalid_argument(fmt::format("environment: num_envs ({}) and max_steps ({}) must be "
                                             "positive", config.num_envs, config.max_steps));
+  if (config.first_slot < 0)
+    throw std::invalid_argument(fmt::format("environment: first_slot ({}) must not be negative", config.first_slot));
   if (dataset.images().empty()) throw std::invalid_argument("environment: the dataset has no images");
   image_width_ = dataset.images().front().width;
   image_height_ = dataset.images().front().height;
@@ -106,7 +108,7 @@ BatchEnv::BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Object
                                                        image_width_, image_height_,
                                                        &scorer_->target_masks());
   episodes_.resize(config.num_envs);
-  for (int i = 0; i < config.num_envs; ++i) episodes_[i].rng.seed(mix_seed(config.seed, i));
+  for (int i = 0; i < config.num_envs; ++i) episodes_[i].rng.seed(mix_seed(config.seed, uint64_t(config.first_slot + i)));
   rewards_.assign(config.num_envs, 0.f);
   terminated_.assign(config.num_envs, 0);
   truncated_.assign(config.num_envs, 0);
@@ -146,7 +148,7 @@ void BatchEnv::reset(std::optional<uint64_t> seed) {
   std::vector<int> all(config_.num_envs);
   for (int i = 0; i < config_.num_envs; ++i) {
     all[i] = i;
-    if (seed) episodes_[i].rng.seed(mix_seed(*seed, i));
+    if (seed) episodes_[i].rng.seed(mix_seed(*seed, uint64_t(config_.first_slot + i)));
   }
   begin_episodes(all);
   finish_step(all);
@@ -206,7 +208,10 @@ void BatchEnv::step_impl(std::span<const Action> actions, Update&& update) {
     throw std::invalid_argument(fmt::format("environment: {} actions for {} episodes",
                                             actions.size(), config_.num_envs));
   const auto t0 = Clock::now();
-  std::vector<int> started;
+  // Every new pose first, then the commit: an action that is refused leaves every episode as it
+  // was, so the caller can correct it and step again.
+  std::vector<int> started, stepped;
+  std::vector<Pose> poses;
   for (int i = 0; i < config_.num_envs; ++i) {
     Episode& e = episodes_[i];
     if (!e.start) continue;
@@ -215,11 +220,15 @@ void BatchEnv::step_impl(std::span<const Action> actions, Update&& update) {
       continue;
     }
     try {
-      e.pose = update(actions[i], e);  // the new pose (from e.pose)
+      poses.push_back(update(actions[i], e));  // the new pose (from e.pose)
     } catch (const std::invalid_argument& error) {
       throw std::invalid_argument(fmt::format("environment: episode {}: {}", i, error.what()));
     }
-    ++e.steps;
+    stepped.push_back(i);
+  }
+  for (size_t k = 0; k < stepped.size(); ++k) {
+    episodes_[stepped[k]].pose = poses[k];
+    ++episodes_[stepped[k]].steps;
   }
   begin_episodes(started);
   finish_step(started);

@@ -71,6 +71,10 @@ struct EnvConfig {
   int num_envs = 64;   // B: episodes stepped together
   int max_steps = 50;  // truncation: steps per episode (paper: 50 in training)
   uint64_t seed = 0;
+  // The global index of slot 0: slot i's episodes draw from stream mix_seed(seed, first_slot + i).
+  // A data-parallel rank's environments are slots [rank B, (rank + 1) B) of one batch of
+  // world_size x B, so that N ranks' episodes are those of one process with N times the batch.
+  int64_t first_slot = 0;
   ObservationConfig observation;  // state size, and what its target channel shows
   ScorerConfig frame;             // reward frame: raster size and scale
   ZoomConfig zoom;

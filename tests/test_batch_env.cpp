@@ -311,8 +311,14 @@ TEST_F(BatchEnvTest, BadInputGetsAClearError) {
   BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(anns), small_config(2));
   env.reset(0);
   EXPECT_NE(message([&] { env.step(noops(3)); }).find("3 actions for 2 episodes"), std::string::npos);
-  EXPECT_NE(message([&] { env.step(std::vector<DiscreteAction>{{0, 0}, {13, 0}}); }).find("episode 1"),
+  const Pose before = env.pose(0);
+  EXPECT_NE(message([&] { env.step(std::vector<DiscreteAction>{{1, 0}, {13, 0}}); }).find("episode 1"),
             std::string::npos);
+  // Refused as a whole: episode 0's valid action was not applied either.
+  EXPECT_TRUE(env.pose(0).R == before.R && env.pose(0).t == before.t);
+  EXPECT_EQ(env.infos()[0].steps, 0);
+  env.step(noops(2));
+  EXPECT_EQ(env.infos()[0].steps, 1);
   EXPECT_NE(message([&] {
               env.step(std::vector<ContinuousAction>{{{1, 0, 0, 0}, {std::nan(""), 0, 0}}, {}});
             }).find("episode 0"), std::string::npos);

@@ -3,7 +3,8 @@
 # loopback (docs/distributed.md): every iteration's log says 2 ranks and replicas equal to the
 # last bit, rank 1's samples count, rank 0 alone writes, and the 2-rank run resumes from its
 # checkpoint; a rank killed mid-run makes the run exit with an error within 60 s, not hang; bad
-# torchrun variables are refused naming them. Usage: test_cli_train_distributed.sh POSEFREE_BINARY
+# torchrun variables are refused naming them; posefree bench train --nproc 1 2 prints its table.
+# Usage: test_cli_train_distributed.sh POSEFREE_BINARY
 set -euo pipefail
 bin=$1
 source "$(dirname "$0")/cli_lib.sh"  # $out, fail, run
@@ -63,4 +64,8 @@ rc=0; RANK=2 WORLD_SIZE=2 "$bin" train --config "$tiny" --dataset "$out/data" --
 grep -q "RANK=2 is not in \[0, WORLD_SIZE=2)" "$out/log" || { cat "$out/log"; fail "the message should name RANK"; }
 rc=0; WORLD_SIZE=2 RANK=0 "$bin" train --nproc 2 --config "$tiny" --dataset "$out/data" --out "$out/bad" >"$out/log" 2>&1 || rc=$?
 [ "$rc" = 1 ] && grep -q "drop --nproc" "$out/log" || { cat "$out/log"; fail "--nproc inside a launched rank should be refused"; }
-echo "train --nproc 2: equal replicas, resume, a dead rank's error: OK"
+run "$bin" bench train --nproc 1 2 --config "$tiny" --dataset "$out/data" --iterations 1 --out "$out/bench"
+grep -qE "^ +2 +[0-9]+ +[0-9.]+x +[0-9]+ +[0-9.]+% +[0-9.]+$" "$out/log" || { cat "$out/log"; fail "bench train should print a row for 2 ranks"; }
+python3 -c "import json, sys; rows = json.load(open(sys.argv[1])); assert [r['world_size'] for r in rows] == [1, 2], rows" \
+  "$out/bench/bench_train.json" || fail "bench train's JSON should hold both rows"
+echo "train --nproc 2: equal replicas, resume, a dead rank's error, bench train --nproc 1 2: OK"

@@ -1,8 +1,9 @@
-// Data-parallel primitives (train/distributed.h) across real processes on loopback: two ranks
-// of the policy network that average their gradients take the same steps (replicas equal
-// exactly) and the steps of one process on both ranks' batches together (to float tolerance); a
-// rank that dies is an error on the other within the timeout; the environment's variables are
-// read as torchrun sets them.
+// Data-parallel training (train/distributed.h) across real processes on loopback: two ranks of
+// the policy network that average their gradients take the same steps (replicas equal exactly)
+// and the steps of one process on both ranks' batches together (to float tolerance); two ranks
+// of the trainer, B environments each, train the policy one process with 2 B environments and
+// the same seeds trains; a rank that dies is an error on the other within the timeout; the
+// environment's variables are read as torchrun sets them.
 //
 // The parent test starts this executable again as each rank (run_local_ranks, as posefree train
 // --nproc does: --gtest_filter on the worker test, POSEFREE_TEST_WORKER naming the scenario), so
@@ -18,11 +19,15 @@
 
 #include <fmt/format.h>
 
+#include "envs/synth.h"
 #include "tests/error_message.h"
 #include "tests/scratch_dir.h"
+#include "tests/tiny_train_config.h"
+#include "tests/vk_test_env.h"
 #include "train/distributed.h"
 #include "train/local_ranks.h"
 #include "train/policy.h"
+#include "train/trainer.h"
 
 namespace posefree {
 namespace {
@@ -59,6 +64,48 @@ std::vector<float> values(const std::vector<torch::Tensor>& parameters) {
   return v;
 }
 
+void write_values(const std::filesystem::path& path, const std::vector<float>& v) {
+  std::ofstream(path, std::ios::binary)
+      .write(reinterpret_cast<const char*>(v.data()), std::streamsize(v.size() * sizeof(float)));
+}
+
+// The `n` values a rank wrote (write_values), or a failure.
+std::vector<float> read_values(const std::filesystem::path& path, size_t n) {
+  std::ifstream in(path, std::ios::binary);
+  std::vector<float> v(n);
+  in.read(reinterpret_cast<char*>(v.data()), std::streamsize(n * sizeof(float)));
+  EXPECT_EQ(in.gcount(), std::streamsize(n * sizeof(float))) << path;
+  return v;
+}
+
+double max_abs_difference(const std::vector<float>& a, const std::vector<float>& b) {
+  double worst = a.size() == b.size() ? 0.0 : INFINITY;
+  for (size_t i = 0; i < std::min(a.size(), b.size()); ++i) worst = std::max(worst, double(std::abs(a[i] - b[i])));
+  return worst;
+}
+
+constexpr int kTrainerIterations = 2;
+
+// The trainer's equivalence run: PPO with every valid step of a rollout in its one minibatch and
+// advantages left unnormalised (each rank would normalise its own half), no V-trace (each rank
+// samples its own replay): then N ranks of B environments are one process of N B environments.
+TrainConfig equivalence_config(int num_envs) {
+  TrainConfig c = testing::tiny_train_config();
+  c.env.num_envs = num_envs;
+  c.ppo.batch = 4096;
+  c.ppo.normalize_advantages = false;
+  c.vtrace.on_off_ratio = 0;
+  c.run.iterations = kTrainerIterations;
+  c.run.threads = 1;
+  c.run.seed = 3;
+  return c;
+}
+
+const BopDataset& open_toy(const std::filesystem::path& dir) {
+  static const BopDataset d = BopDataset::open({.root = dir, .split = "train", .min_visib_fract = 0.5});
+  return d;
+}
+
 // What each rank does, by scenario (POSEFREE_TEST_WORKER); skipped when run as a plain test.
 TEST(DistributedWorker, Run) {
   const char* worker = std::getenv("POSEFREE_TEST_WORKER");
@@ -83,9 +130,16 @@ TEST(DistributedWorker, Run) {
       ASSERT_EQ(dp.max_abs_difference(parameters), 0.0) << "step " << step;
     }
     ASSERT_EQ(dp.sum(config.rank + 1.0), 3.0);
-    const auto v = values(parameters);
-    std::ofstream(out / fmt::format("rank{}.bin", config.rank), std::ios::binary)
-        .write(reinterpret_cast<const char*>(v.data()), std::streamsize(v.size() * sizeof(float)));
+    write_values(out / fmt::format("rank{}.bin", config.rank), values(parameters));
+  } else if (scenario == "trainer") {
+    Trainer trainer(testing::shared_context(), open_toy(std::getenv("POSEFREE_TEST_DATA")), equivalence_config(4),
+                    out / fmt::format("run{}", config.rank), config);
+    for (int k = 1; k <= kTrainerIterations; ++k) {
+      const IterationMetrics m = trainer.iterate();
+      ASSERT_EQ(m.world_size, 2);
+      ASSERT_EQ(m.replica_max_abs_diff, 0.0) << "iteration " << k;
+      write_values(out / fmt::format("rank{}_iteration{}.bin", config.rank, k), trainer.parameters());
+    }
   } else if (scenario == "die") {
     DataParallel dp(config);
     if (config.rank == 1) std::_Exit(3);  // dies after the rendezvous, before the first collective
@@ -114,14 +168,40 @@ TEST(DataParallel, TwoRanksTakeTheStepsOfOneProcessOnBothBatches) {
     optimizer.step();
   }
   const std::vector<float> expected = values(parameters);
-  for (int rank = 0; rank < 2; ++rank) {
-    std::ifstream in(dir.path() / fmt::format("rank{}.bin", rank), std::ios::binary);
-    std::vector<float> got(expected.size());
-    in.read(reinterpret_cast<char*>(got.data()), std::streamsize(got.size() * sizeof(float)));
-    ASSERT_EQ(in.gcount(), std::streamsize(got.size() * sizeof(float)));
-    double worst = 0;
-    for (size_t i = 0; i < got.size(); ++i) worst = std::max(worst, double(std::abs(got[i] - expected[i])));
-    EXPECT_LT(worst, 1e-5) << "rank " << rank;
+  for (int rank = 0; rank < 2; ++rank)
+    EXPECT_LT(max_abs_difference(read_values(dir.path() / fmt::format("rank{}.bin", rank), expected.size()), expected),
+              1e-5)
+        << "rank " << rank;
+}
+
+TEST(DataParallel, TwoTrainerRanksTrainAsOneProcessWithTheirEnvironmentsTogether) {
+  const testing::ScratchDir dir("distributed_trainer");
+  vulkan::Context& ctx = testing::shared_context();
+  write_synthetic_dataset(ctx, {.mesh = std::string(POSEFREE_ASSETS_DIR) + "/toy_figure.ply", .out = dir.path() / "data",
+                                .overwrite = true, .images = 16, .seed = 5});
+  const RankExits r = run_local_ranks({"/proc/self/exe", "--gtest_filter=DistributedWorker.Run"}, 2,
+                                      {"POSEFREE_TEST_WORKER=trainer", "POSEFREE_TEST_OUT=" + dir.path().string(),
+                                       "POSEFREE_TEST_DATA=" + (dir.path() / "data").string()},
+                                      std::nullopt, std::chrono::seconds(300));
+  ASSERT_EQ(r.codes, (std::vector<int>{0, 0}));
+  const BopDataset& data = open_toy(dir.path() / "data");
+  Trainer one(ctx, data, equivalence_config(8), dir.path() / "one");  // slots 0-3 rank 0's, 4-7 rank 1's
+  Trainer half(ctx, data, equivalence_config(4), dir.path() / "half");  // rank 0's alone
+  const std::vector<float> initial = one.parameters();
+  for (int k = 1; k <= kTrainerIterations; ++k) {
+    one.iterate();
+    half.iterate();
+    const std::vector<float> expected = one.parameters();
+    const double moved = max_abs_difference(expected, initial);
+    const double off_by_half = max_abs_difference(half.parameters(), expected);
+    for (int rank = 0; rank < 2; ++rank) {
+      const auto got = read_values(dir.path() / fmt::format("rank{}_iteration{}.bin", rank, k), expected.size());
+      // Float rounding differs (sums over other batch shapes), Adam's first steps are about lr
+      // each, so 1e-5 is a few percent of a step; half the batch alone is a different step.
+      EXPECT_LT(max_abs_difference(got, expected), 1e-5) << "rank " << rank << ", iteration " << k;
+    }
+    EXPECT_GT(moved, 1e-4) << "iteration " << k;
+    EXPECT_GT(off_by_half, 1e-4) << "iteration " << k;
   }
 }
 

@@ -11,6 +11,7 @@
 #include "tests/error_message.h"
 #include "tests/lmo_data.h"
 #include "tests/scratch_dir.h"
+#include "tests/tiny_train_config.h"
 #include "tests/vk_test_env.h"
 #include "train/checkpoint.h"
 #include "train/losses.h"
@@ -34,6 +35,33 @@ TEST(Distributions, CategoricalLogProbAndEntropy) {
   EXPECT_NEAR(entropy(out, torch::Tensor(), true).item<float>(), 2 * 0.562335, 1e-5);
   // A uniform 13-way head has entropy ln 13.
   EXPECT_NEAR(categorical_entropy(torch::zeros({1, 13})).item<float>(), std::log(13.0), 1e-5);
+}
+
+TEST(Distributions, SlotNoiseIsEachSlotsOwnAndSamplesTheDistributions) {
+  // An episode's draws depend on its global slot, not on the batch it is in.
+  const auto whole = slot_uniforms(7, 0, 8, 3, 4);
+  EXPECT_TRUE(torch::equal(slot_uniforms(7, 4, 4, 3, 4), whole.narrow(0, 4, 4)));
+  EXPECT_FALSE(torch::equal(slot_uniforms(7, 0, 8, 4, 4), whole));  // another step
+  EXPECT_FALSE(torch::equal(slot_uniforms(8, 0, 8, 3, 4), whole));  // another seed
+  // The discrete heads draw each action with its probability, the Gaussian N(mean, std).
+  constexpr int64_t kRows = 40000;
+  const auto u = slot_uniforms(1, 0, kRows, 0, action_draws(false));
+  EXPECT_GT(u.min().item<double>(), 0.0);
+  EXPECT_LT(u.max().item<double>(), 1.0);
+  const auto probs = torch::tensor({0.5f, 0.0f, 0.2f, 0.3f});
+  const PolicyOutput d{probs.log().expand({kRows, 4}), torch::tensor({0.9f, 0.1f}).log().expand({kRows, 2}),
+                       torch::zeros({kRows})};
+  const ActionSample s = sample_actions(d, torch::Tensor(), true, u.narrow(1, 0, action_draws(true)));
+  const auto counts = torch::bincount(s.actions.select(1, 0), {}, 4).to(torch::kFloat64) / kRows;
+  for (int k = 0; k < 4; ++k) EXPECT_NEAR(counts[k].item<double>(), probs[k].item<double>(), 0.01) << k;
+  EXPECT_NEAR(s.actions.select(1, 1).to(torch::kFloat64).mean().item<double>(), 0.1, 0.01);
+  EXPECT_TRUE(torch::allclose(s.log_prob, log_prob(d, torch::Tensor(), true, s.actions)));
+  const PolicyOutput c{torch::full({kRows, 4}, 1.0f), torch::zeros({kRows, 3}), torch::zeros({kRows})};
+  const auto log_std = torch::full({kContinuousActionSize}, std::log(2.0f));
+  const auto a = sample_actions(c, log_std, false, u).actions;
+  EXPECT_NEAR(a.narrow(1, 0, 4).mean().item<double>(), 1.0, 0.02);
+  EXPECT_NEAR((a - torch::cat({c.rotation, c.translation}, 1)).std().item<double>(), 2.0, 0.02);
+  EXPECT_EQ(greedy_actions(d, true)[0][0].item<int64_t>(), 0);
 }
 
 TEST(Losses, PpoTermsMatchHandComputedValues) {
@@ -138,8 +166,7 @@ TEST(Network, HeadsHaveTheDocumentedShapes) {
   const PolicyOutput c = continuous->forward(states);
   EXPECT_EQ(c.rotation.sizes(), (std::vector<int64_t>{3, 4}));
   EXPECT_EQ(c.translation.sizes(), (std::vector<int64_t>{3, 3}));
-  auto gen = at::detail::createCPUGenerator(1);
-  const ActionSample s = sample_actions(c, continuous->log_std, false, false, gen);
+  const ActionSample s = sample_actions(c, continuous->log_std, false, slot_uniforms(1, 0, 3, 0, action_draws(false)));
   EXPECT_EQ(s.actions.sizes(), (std::vector<int64_t>{3, 7}));
   EXPECT_TRUE(torch::isfinite(s.log_prob).all().item<bool>());
 }
@@ -161,23 +188,7 @@ class TrainerTest : public testing::VulkanTest {
     static const BopDataset d = BopDataset::open({.root = dataset_dir(), .split = "train", .min_visib_fract = 0.5});
     return d;
   }
-  static TrainConfig tiny() {
-    TrainConfig c;
-    c.env.num_envs = 4;
-    c.env.max_steps = 8;
-    c.env.observation = {.width = 32, .height = 24};
-    c.env.frame = {.width = 64, .height = 48};
-    c.ppo.rollout_steps = 8;
-    c.ppo.batch = 16;
-    c.ppo.epochs = 2;
-    c.vtrace.n_steps = 3;
-    c.vtrace.batch = 8;
-    c.vtrace.replay_rollouts = 1;  // the replay then holds only the current rollout, as after a resume
-    c.vtrace.on_off_ratio = 2;
-    c.run.eval_every = 0;
-    c.run.iterations = 2;
-    return c;
-  }
+  static TrainConfig tiny() { return testing::tiny_train_config(); }
 };
 
 TEST_F(TrainerTest, CheckpointResumesToTheSameNextUpdate) {

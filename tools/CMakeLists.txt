@@ -10,6 +10,8 @@ add_executable(posefree
   refine_parts.cpp
   cmd_eval.cpp
   cmd_train.cpp
+  cmd_bench_train.cpp
+  train_options.cpp
   overlay.cpp
   cmd_viz.cpp
 )

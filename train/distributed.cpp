@@ -1,6 +1,7 @@
 #include "train/distributed.h"
 
 #include <charconv>
+#include <chrono>
 #include <cstdlib>
 #include <stdexcept>
 
@@ -79,12 +80,15 @@ struct DataParallel::Impl {
   DistributedConfig config;
   c10::intrusive_ptr<c10d::Store> store;
   c10::intrusive_ptr<c10d::ProcessGroupGloo> group;
+  mutable double communication_s = 0;
 
   // Waits for `work`, turning Gloo's and c10d's errors (a closed connection, a timeout) into one
   // message that says what to do.
   void wait(const c10::intrusive_ptr<c10d::Work>& work, const char* what) const {
+    const auto start = std::chrono::steady_clock::now();
     try {
       work->wait(config.timeout);
+      communication_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     } catch (const std::exception& e) {
       throw std::runtime_error(fmt::format(
           "distributed training: {} on rank {} of {} failed: another rank died or did not answer within {} s "
@@ -129,14 +133,19 @@ DataParallel::DataParallel(const DistributedConfig& config) : impl_(std::make_un
 DataParallel::~DataParallel() = default;
 
 int DataParallel::rank() const { return impl_->config.rank; }
+double DataParallel::communication_s() const { return impl_->communication_s; }
 int DataParallel::world_size() const { return impl_->config.world_size; }
 
-void DataParallel::average_gradients(const std::vector<torch::Tensor>& parameters) {
+void DataParallel::average_gradients(const std::vector<torch::Tensor>& parameters, double weight) {
   if (world_size() == 1) return;
-  std::vector<torch::Tensor> flat{flatten(parameters, true).contiguous()};
+  const torch::Tensor gradients = flatten(parameters, true);
+  const int64_t n = gradients.numel();
+  std::vector<torch::Tensor> flat{torch::cat({gradients * float(weight), torch::full({1}, float(weight))})};
   impl_->wait(impl_->group->allreduce(flat), "averaging the gradients");
-  flat[0].div_(world_size());
-  unflatten(flat[0], parameters, true);
+  const float total = flat[0][n].item<float>();
+  if (!(total > 0))
+    throw std::logic_error(fmt::format("distributed training: the ranks' gradient weights sum to {}", total));
+  unflatten(flat[0].narrow(0, 0, n).div_(total), parameters, true);
 }
 
 void DataParallel::broadcast_parameters(const std::vector<torch::Tensor>& parameters) {

@@ -29,10 +29,13 @@ class DataParallel {
   int world_size() const;
   bool is_root() const { return rank() == 0; }
 
-  // Replaces each parameter's gradient by its mean over the ranks (one all-reduce of all of them
-  // together; a parameter without a gradient counts as zero and gets one). Call after backward()
-  // and before clipping and the optimizer step: then every rank takes the same step.
-  void average_gradients(const std::vector<torch::Tensor>& parameters);
+  // Replaces each parameter's gradient g by the ranks' weighted mean sum_r w_r g_r / sum_r w_r
+  // (one all-reduce of all of them and the weight together; a parameter without a gradient
+  // counts as zero and gets one). With w the samples a loss mean was taken over, that is the
+  // gradient of the mean over all ranks' samples, as one process would take it; a rank with
+  // nothing to learn from joins with w = 0. Call after backward() and before clipping and the
+  // optimizer step: then every rank takes the same step. Throws when the weights sum to 0.
+  void average_gradients(const std::vector<torch::Tensor>& parameters, double weight = 1.0);
   // Sets every rank's parameters to rank 0's: the start of a run, and after a resume.
   void broadcast_parameters(const std::vector<torch::Tensor>& parameters);
   // The largest difference between two ranks' values of any parameter (0: the replicas agree).
@@ -41,6 +44,8 @@ class DataParallel {
   double sum(double value);
   // True on every rank when `own` is true on any: decisions all ranks must take together.
   bool any(bool own);
+  // Wall time this rank has spent in the collectives so far (waiting for slower ranks included).
+  double communication_s() const;
 
  private:
   struct Impl;

@@ -31,7 +31,6 @@ GreedyRun run_greedy(vulkan::Context& ctx, const BopDataset& dataset, const Obje
   env_config.action_scores = ActionScores::kNone;
   BatchEnv env(ctx, dataset, meshes, EpisodeSource::fixed({starts.begin(), starts.end()}), env_config);
   env.reset();
-  torch::Generator generator = at::detail::createCPUGenerator(0);
   std::vector<int> slot_start(env.num_envs(), -1);
   std::map<const BopAnnotation*, size_t> used;
   auto bind = [&](int i) {
@@ -55,7 +54,7 @@ GreedyRun run_greedy(vulkan::Context& ctx, const BopDataset& dataset, const Obje
     {
       torch::NoGradGuard no_grad;
       const PolicyOutput out = net->forward(state_tensor(env));
-      actions = sample_actions(out, net->log_std, discrete, true, generator).actions.contiguous();
+      actions = greedy_actions(out, discrete).contiguous();
     }
     if (discrete) {
       std::vector<DiscreteAction> d(size_t(env.num_envs()));
@@ -64,7 +63,7 @@ GreedyRun run_greedy(vulkan::Context& ctx, const BopDataset& dataset, const Obje
       env.step(d);
     } else {
       std::vector<ContinuousAction> c(size_t(env.num_envs()));
-      for (size_t i = 0; i < c.size(); ++i) c[i] = continuous_action(actions.data_ptr<float>() + 7 * i);
+      for (size_t i = 0; i < c.size(); ++i) c[i] = continuous_action(actions.data_ptr<float>() + kContinuousActionSize * i);
       env.step(c);
     }
     ++step_calls;

@@ -54,7 +54,7 @@ ImitationMetrics imitation_update(Learner& learner, const RolloutStore& store, i
     }
     learner.optimizer.zero_grad();
     total.backward();
-    learner.step();
+    learner.step(n);
     ++m.updates;
     m.samples += n;
     m.loss += il.total.item<double>();

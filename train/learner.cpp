@@ -7,9 +7,9 @@
 
 namespace posefree {
 
-void Learner::step() {
+void Learner::step(int64_t samples) {
   const auto parameters = net->parameters();
-  if (replicas) replicas->average_gradients(parameters);
+  if (replicas) replicas->average_gradients(parameters, double(samples));
   torch::nn::utils::clip_grad_norm_(parameters, config.ppo.max_grad_norm);
   optimizer.step();
 }

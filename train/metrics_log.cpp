@@ -21,6 +21,7 @@ nlohmann::json to_json(const IterationMetrics& m) {
   nlohmann::json j{{"iteration", m.iteration}, {"phase", m.phase}, {"world_size", m.world_size},
                    {"replica_max_abs_diff", m.replica_max_abs_diff}, {"samples", m.samples},
                    {"samples_per_s", m.samples_per_s}, {"elapsed_s", m.elapsed_s}, {"rollout_s", m.rollout_s}, {"update_s", m.update_s},
+                   {"communication_s", m.communication_s},
                    {"episodes", m.episodes}, {"episode_return", m.episode_return}, {"final_iou", m.final_iou},
                    {"goal_rate", m.goal_rate}, {"mean_iou", m.mean_iou},
                    {"final_rotation_error_deg", m.final_rotation_deg}, {"final_proj2d_px", m.final_proj2d_px}};

@@ -1,7 +1,10 @@
 #include "train/policy.h"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
+
+#include "envs/episode_source.h"  // mix_seed
 
 namespace posefree {
 namespace {
@@ -123,20 +126,44 @@ torch::Tensor categorical_entropy(const torch::Tensor& logits) {
   return -(logp.exp() * logp).sum(-1);
 }
 
+torch::Tensor slot_uniforms(uint64_t seed, int64_t first_slot, int64_t B, int64_t step, int64_t draws) {
+  auto u = torch::empty({B, draws}, torch::kFloat64);
+  auto a = u.accessor<double, 2>();
+  for (int64_t b = 0; b < B; ++b) {
+    const uint64_t stream = mix_seed(mix_seed(seed, uint64_t(first_slot + b)), uint64_t(step));
+    for (int64_t j = 0; j < draws; ++j)  // the top 53 bits, centred in their interval: never 0 or 1
+      a[b][j] = (double(mix_seed(stream, uint64_t(j)) >> 11) + 0.5) * 0x1.0p-53;
+  }
+  return u;
+}
+
+int64_t action_draws(bool discrete) { return discrete ? 2 : 2 * kContinuousActionSize; }
+
 ActionSample sample_actions(const PolicyOutput& out, const torch::Tensor& log_std, bool discrete,
-                            bool greedy, torch::Generator& generator) {
+                            const torch::Tensor& uniforms) {
   torch::Tensor actions;
   if (discrete) {
-    auto pick = [&](const torch::Tensor& logits) {
-      return greedy ? logits.argmax(-1)
-                    : torch::multinomial(torch::softmax(logits, -1), 1, false, generator).squeeze(-1);
+    // The index whose CDF interval holds u: the count of CDF values below u (of the last, so
+    // that rounding in the sum never leaves u above every value).
+    auto pick = [&](const torch::Tensor& logits, int64_t column) {
+      const auto cdf = torch::softmax(logits.to(torch::kFloat64), -1).cumsum(-1);
+      const auto u = uniforms.select(1, column).unsqueeze(1) * cdf.select(1, -1).unsqueeze(1);
+      return (cdf < u).sum(-1).clamp_max(logits.size(-1) - 1);
     };
-    actions = torch::stack({pick(out.rotation), pick(out.translation)}, 1);
+    actions = torch::stack({pick(out.rotation, 0), pick(out.translation, 1)}, 1);
   } else {
     const auto mean = torch::cat({out.rotation, out.translation}, 1);
-    actions = greedy ? mean : mean + torch::exp(log_std) * at::normal(0.0, 1.0, mean.sizes(), generator);
+    const int64_t d = mean.size(1);
+    const auto u1 = uniforms.narrow(1, 0, d), u2 = uniforms.narrow(1, d, d);
+    const auto normal = (torch::sqrt(-2.0 * torch::log(u1)) * torch::cos(2 * M_PI * u2)).to(mean.scalar_type());
+    actions = mean + torch::exp(log_std) * normal;
   }
   return {actions, log_prob(out, log_std, discrete, actions)};
+}
+
+torch::Tensor greedy_actions(const PolicyOutput& out, bool discrete) {
+  if (discrete) return torch::stack({out.rotation.argmax(-1), out.translation.argmax(-1)}, 1);
+  return torch::cat({out.rotation, out.translation}, 1);
 }
 
 torch::Tensor log_prob(const PolicyOutput& out, const torch::Tensor& log_std, bool discrete,

@@ -42,8 +42,9 @@ class PolicyNetImpl : public torch::nn::Module {
 };
 TORCH_MODULE(PolicyNet);
 
-// Actions as tensors: discrete [N][2] int64 (rotation, translation index); continuous [N][7]
-// float (quaternion offsets 4, translation 3; see continuous_action()).
+// Actions as tensors: discrete [N][2] int64 (rotation, translation index); continuous
+// [N][kContinuousActionSize] float (quaternion offsets 4, translation 3; see continuous_action()).
+constexpr int64_t kContinuousActionSize = 7;
 // The mask head's output size for a state size: a quarter, at least 1.
 int mask_head_size(int state_size);
 
@@ -57,9 +58,20 @@ torch::Tensor categorical_log_prob(const torch::Tensor& logits, const torch::Ten
 // -sum p log p per row.
 torch::Tensor categorical_entropy(const torch::Tensor& logits);
 
-// Samples (or with greedy, takes the most likely) actions and their log-probabilities.
+// Exploration noise: uniforms in (0, 1), [B][draws], row b belonging to the episode in global
+// slot first_slot + b. Each number is a hash of (seed, slot, step, draw), so an episode's actions
+// do not depend on the batch it shares: the slots of a data-parallel run's ranks are one
+// process's batch cut in pieces, and explore as it would (docs/distributed.md).
+torch::Tensor slot_uniforms(uint64_t seed, int64_t first_slot, int64_t B, int64_t step, int64_t draws);
+// Uniforms sample_actions() takes per row: one per discrete head, two per Gaussian dimension.
+int64_t action_draws(bool discrete);
+
+// Samples actions and their log-probabilities from row-wise uniforms ([N][action_draws],
+// slot_uniforms()): each discrete head by inverting its CDF, the Gaussian by Box-Muller.
 ActionSample sample_actions(const PolicyOutput& out, const torch::Tensor& log_std, bool discrete,
-                            bool greedy, torch::Generator& generator);
+                            const torch::Tensor& uniforms);
+// The most likely actions: each head's argmax, or the Gaussian's mean.
+torch::Tensor greedy_actions(const PolicyOutput& out, bool discrete);
 // Log-probability [N] of given actions and the entropy [N] of the distributions.
 torch::Tensor log_prob(const PolicyOutput& out, const torch::Tensor& log_std, bool discrete,
                        const torch::Tensor& actions);

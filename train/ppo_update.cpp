@@ -84,7 +84,7 @@ PpoMetrics ppo_update(Learner& learner, const Rollout& r, double imitation_coef)
       }
       learner.optimizer.zero_grad();
       total.backward();
-      learner.step();
+      learner.step(idx.size(0));
       ++m.updates;
       m.policy_loss += loss.policy.item<double>();
       m.value_loss += loss.value.item<double>();

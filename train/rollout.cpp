@@ -63,7 +63,7 @@ torch::Tensor state_tensor(const BatchEnv& env) {
 }
 
 RolloutLog collect_rollout(BatchEnv& env, PolicyNet& net, const TrainConfig& config,
-                           const RolloutOptions& options, torch::Generator& generator, Rollout& r) {
+                           const RolloutOptions& options, Rollout& r) {
   allocate(r, config, options);
   const int T = r.T, B = r.B;
   const bool discrete = config.network.discrete;
@@ -111,17 +111,20 @@ RolloutLog collect_rollout(BatchEnv& env, PolicyNet& net, const TrainConfig& con
       const PolicyOutput out = net->forward(states);
       std::copy_n(out.value.contiguous().data_ptr<float>(), B, r.values.begin() + size_t(t) * B);
       if (t < T) {
-        ActionSample s = sample_actions(out, net->log_std, discrete, false, generator);
+        // The policy's draws and DAgger's coin, from each episode's own slot.
+        const int64_t draws = action_draws(discrete);
+        const auto u = slot_uniforms(options.exploration_seed, env.config().first_slot, B, t, draws + 1);
+        ActionSample s = sample_actions(out, net->log_std, discrete, u.narrow(1, 0, draws));
         if (options.teacher_share > 0) {
           // Labelled steps take the teacher's action with probability `share`; the behaviour is
           // the mixture mu(a) = share [a = teacher's] + (1 - share) pi(a).
-          const auto coin = torch::rand({B}, generator);
+          const auto coin = u.accessor<double, 2>();
           auto a = s.actions.accessor<int64_t, 2>();
           std::vector<float> share(B, 0.f), is_teachers(B, 0.f);
           for (int b = 0; b < B; ++b) {
             if (!r.labelled[r.index(t, b)]) continue;
             share[b] = float(options.teacher_share);
-            if (coin[b].item<float>() < share[b]) {
+            if (coin[b][draws] < share[b]) {
               a[b][0] = best_rotation[b], a[b][1] = best_translation[b];
               ++teacher_steps;
             }

@@ -46,6 +46,9 @@ struct EndedEpisode {
 
 struct RolloutOptions {
   uint64_t reset_seed = 0;      // the rollout starts from env.reset(reset_seed)
+  // Seed of the exploration noise (slot_uniforms() of the environment's global slots: the
+  // policy's samples and DAgger's coin), so that each episode's noise is its slot's own.
+  uint64_t exploration_seed = 0;
   // DAgger's mixing: each labelled step takes the teacher's action with this probability
   // instead of the policy's sample. The behaviour log-probability is then the mixture's.
   double teacher_share = 0;
@@ -65,7 +68,7 @@ struct RolloutLog {
 // returns with config.ppo's gamma and lambda included). Teacher targets and head baselines need
 // the environment's action scores on (discrete actions).
 RolloutLog collect_rollout(BatchEnv& env, PolicyNet& net, const TrainConfig& config,
-                           const RolloutOptions& options, torch::Generator& generator, Rollout& r);
+                           const RolloutOptions& options, Rollout& r);
 
 // The environment's state batch as a [B][H][W][8] uint8 tensor over its own memory (no copy).
 torch::Tensor state_tensor(const BatchEnv& env);

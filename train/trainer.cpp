@@ -29,8 +29,9 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// Rank r's seed of environments, minibatches and replay: rank 0 keeps run.seed, so that a
-// one-rank run is the single-process run.
+// Rank r's seed of minibatch order and replay sampling: rank 0 keeps run.seed, so that a
+// one-rank run is the single-process run. Episodes and exploration are seeded by run.seed and
+// the global slot on every rank (EnvConfig::first_slot, slot_uniforms()).
 uint64_t rank_seed(uint64_t seed, int rank) { return rank == 0 ? seed : mix_seed(seed, 1'000'003 + uint64_t(rank)); }
 
 }  // namespace
@@ -40,7 +41,7 @@ struct Trainer::Impl {
   BopDataset dataset;  // with run.extra_datasets merged in
   TrainConfig config;
   std::filesystem::path run_dir;
-  uint64_t seed;                          // this rank's (rank_seed)
+  uint64_t seed;                          // this rank's minibatches and replay (rank_seed)
   std::unique_ptr<DataParallel> replicas;  // the run's ranks; one: every call is the identity
   ObjectMeshes meshes;
   std::vector<const BopAnnotation*> train_set, extra_set, test_set;
@@ -93,13 +94,14 @@ IterationMetrics Trainer::Impl::iterate() {
   const auto t0 = Clock::now();
   if (env->config().action_scores != scores_needed()) env->set_action_scores(scores_needed());
   const RolloutOptions options{
-      .reset_seed = mix_seed(seed, uint64_t(iteration)),
+      .reset_seed = mix_seed(config.run.seed, uint64_t(iteration)),
+      .exploration_seed = mix_seed(config.run.seed + 2, uint64_t(iteration)),
       .teacher_share = imitating() ? teacher_share(config.imitation, m.iteration) : 0.0,
       .teacher_targets = scores_needed() != ActionScores::kNone && (imitating() || config.imitation.ppo_coef > 0),
       .head_baselines = !imitating() && config.ppo.head_baselines};
   generator.set_current_seed(mix_seed(seed + 1, uint64_t(iteration)));
   Rollout r;
-  const RolloutLog log = collect_rollout(*env, net, config, options, generator, r);
+  const RolloutLog log = collect_rollout(*env, net, config, options, r);
   timings.env += log.env_s, timings.inference += log.inference_s;
   timings.rollout_samples += log.samples;
   log_rollout(log, m);
@@ -145,6 +147,8 @@ IterationMetrics Trainer::Impl::iterate() {
   m.samples_per_s = replicas->sum(double(log.samples) / (m.rollout_s + m.update_s));
   m.world_size = replicas->world_size();
   m.replica_max_abs_diff = replicas->max_abs_difference(net->parameters());
+  m.communication_s = replicas->communication_s() - timings.communication;
+  timings.communication = replicas->communication_s();
   if (config.run.eval_every > 0 && iteration % config.run.eval_every == 0) evaluate(m);
   return m;
 }
@@ -220,6 +224,7 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
   EnvConfig env_config = config.env;
   env_config.action_scores = s.scores_needed();
   env_config.observation.target_crops = config.network.mask_head;  // the mask head's label
+  env_config.first_slot = int64_t(distributed.rank) * config.env.num_envs;
   s.env = std::make_unique<BatchEnv>(
       ctx, s.dataset, s.meshes,
       EpisodeSource::noisy_ground_truth(s.train_set, config.noise, config.train_noise_min_scale, s.extra_set,
@@ -229,7 +234,9 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
   s.optimizer = std::make_unique<torch::optim::Adam>(s.net->parameters(), torch::optim::AdamOptions(config.ppo.lr));
   s.replicas->broadcast_parameters(s.net->parameters());  // equal already (run.seed); made sure
   if (distributed.world_size > 1)
-    spdlog::info("rank {} of {}: environment seed {}", distributed.rank, distributed.world_size, s.seed);
+    spdlog::info("rank {} of {}: environment slots {}-{} of {}, minibatch and replay seed {}", distributed.rank,
+                 distributed.world_size, env_config.first_slot, env_config.first_slot + config.env.num_envs - 1,
+                 int64_t(distributed.world_size) * config.env.num_envs, s.seed);
   spdlog::info("training objects {}: {} training{} and {} held-out instances, {} network, {} environments{}",
                fmt::join(objects, ", "), s.train_set.size(),
                s.extra_set.empty() ? std::string()

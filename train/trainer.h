@@ -49,6 +49,7 @@ struct IterationMetrics {
   double replica_max_abs_diff = 0;  // largest difference of a parameter between ranks: 0
   double elapsed_s = 0;           // wall time of the run so far, evaluations and resumes included
   double rollout_s = 0, update_s = 0;
+  double communication_s = 0;     // this rank's time in collectives (gradient averages, agreements, checks)
   int episodes = 0;               // episodes that ended in this rollout
   double episode_return = 0;      // mean return of those
   double final_iou = 0;           // mean IoU at their end
@@ -107,6 +108,7 @@ class Trainer {
   // imitation and off-policy updates.
   struct Timings {
     double env = 0, inference = 0, ppo = 0, imitation = 0, vtrace = 0;
+    double communication = 0;  // in the collectives of data-parallel training (part of the updates)
     int64_t rollout_samples = 0, update_samples = 0;
   };
   const Timings& timings() const;

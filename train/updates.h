@@ -25,9 +25,10 @@ struct Learner {
   // averaged over them before clipping, and every rank takes the same number of steps.
   DataParallel* replicas = nullptr;
 
-  // After backward(): the gradients averaged over the ranks, clipped to ppo.max_grad_norm, and
-  // the optimizer's step.
-  void step();
+  // After backward() of a loss that is a mean over `samples` samples: the gradients averaged over
+  // the ranks weighted by their samples (so the step is the one on all ranks' samples together),
+  // clipped to ppo.max_grad_norm, and the optimizer's step.
+  void step(int64_t samples);
   // How many minibatch steps every rank takes, from this rank's own count: their mean over the
   // ranks, rounded up (the ranks' rollouts have different numbers of valid steps).
   int64_t agreed_count(int64_t own) const;

@@ -23,7 +23,7 @@ VtraceMetrics vtrace_update(Learner& learner, RolloutStore& store, int count) {
     const int64_t S = int64_t(slots.size());
     // Each segment's n + 1 states, n actions and behaviour log-probabilities.
     auto states = torch::empty({S, n + 1, o.height, o.width, kStateChannels}, torch::kUInt8);
-    auto actions = torch::empty({S, n, discrete ? 2 : 7}, discrete ? torch::kInt64 : torch::kFloat32);
+    auto actions = torch::empty({S, n, discrete ? 2 : kContinuousActionSize}, discrete ? torch::kInt64 : torch::kFloat32);
     auto behaviour = torch::empty({S, n});
     std::vector<RolloutStore::Segment> where(S);
     for (int64_t s = 0; s < S; ++s) {
@@ -83,7 +83,7 @@ VtraceMetrics vtrace_update(Learner& learner, RolloutStore& store, int count) {
       loss.backward();
       loss_sum += loss.item<double>();
     }
-    learner.step();
+    learner.step(keep.numel());
     store.replay().update(slots, priorities);
     ++m.updates;
     m.samples += S * (n + 1);
