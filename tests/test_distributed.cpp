@@ -101,6 +101,7 @@ TrainConfig equivalence_config(int num_envs) {
   return c;
 }
 
+// The synthetic dataset at `dir`, opened on the first call (each process of the test uses one).
 const BopDataset& open_toy(const std::filesystem::path& dir) {
   static const BopDataset d = BopDataset::open({.root = dir, .split = "train", .min_visib_fract = 0.5});
   return d;
