@@ -34,9 +34,9 @@ void measure(const TrainOptions& o) {
   config.run.eval_every = 0;
   const DistributedConfig distributed = distributed_config_from_environment();
   const bool root = distributed.rank == 0;
-  if (!root) spdlog::set_level(spdlog::level::warn);
+  quiet_unless_root(distributed);
   const BopDataset dataset = open_training_dataset(o.dataset, config);
-  vulkan::Context ctx({.device = device_of_rank(o.device, distributed.world_size, distributed.local_rank)});
+  vulkan::Context ctx({.device = device_of_rank(o.device, distributed)});
   Trainer trainer(ctx, dataset, config, o.out, distributed);
   const IterationMetrics warm = trainer.iterate();  // allocations, first LOD and pipeline use
   const auto before = trainer.timings();

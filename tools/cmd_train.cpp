@@ -62,9 +62,9 @@ void run_train(const TrainOptions& o) {
                         "; --resume continues from the last checkpoint");
   }
   const bool root = distributed.rank == 0;
-  if (!root) spdlog::set_level(spdlog::level::warn);  // one rank tells the run's story
+  quiet_unless_root(distributed);
   const BopDataset dataset = open_training_dataset(o.dataset, config);
-  vulkan::Context ctx({.device = device_of_rank(o.device, distributed.world_size, distributed.local_rank)});
+  vulkan::Context ctx({.device = device_of_rank(o.device, distributed)});
   Trainer trainer(ctx, dataset, config, o.out, distributed);
   std::optional<Progress> bar;
   trainer.train(o.resume, [&](const IterationMetrics& m) {

@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
+#include <spdlog/spdlog.h>
 
 #include "engine/vk/context.h"
 #include "train/local_ranks.h"
@@ -29,12 +30,16 @@ void add_common_options(CLI::App* cmd, TrainOptions& o) {
   cmd->add_option("--device", o.device, "Vulkan device index or name");
 }
 
-std::string device_of_rank(const std::string& device, int world_size, int local_rank) {
-  if (!device.empty() || world_size == 1 || std::getenv("POSEFREE_DEVICE")) return device;
+std::string device_of_rank(const std::string& device, const DistributedConfig& distributed) {
+  if (!device.empty() || distributed.world_size == 1 || std::getenv("POSEFREE_DEVICE")) return device;
   std::vector<uint32_t> gpus;
   for (const auto& info : vulkan::list_devices())
     if (info.type == "discrete" || info.type == "integrated") gpus.push_back(info.index);
-  return gpus.empty() ? std::string() : std::to_string(gpus[size_t(local_rank) % gpus.size()]);
+  return gpus.empty() ? std::string() : std::to_string(gpus[size_t(distributed.local_rank) % gpus.size()]);
+}
+
+void quiet_unless_root(const DistributedConfig& distributed) {
+  if (distributed.rank != 0) spdlog::set_level(spdlog::level::warn);
 }
 
 std::vector<std::string> rank_command(const std::vector<std::string>& drop, const std::vector<std::string>& add) {

@@ -9,6 +9,7 @@
 #include <CLI/CLI.hpp>
 
 #include "train/config.h"
+#include "train/distributed_config.h"
 
 namespace posefree::cli {
 
@@ -31,7 +32,9 @@ void add_common_options(CLI::App* cmd, TrainOptions& o);
 
 // The Vulkan device of a rank: --device or POSEFREE_DEVICE when given; with several ranks on a
 // machine of several GPUs, GPU LOCAL_RANK modulo their number; else the default choice.
-std::string device_of_rank(const std::string& device, int world_size, int local_rank);
+std::string device_of_rank(const std::string& device, const DistributedConfig& distributed);
+// Ranks other than 0 log warnings only: one rank tells the run's story.
+void quiet_unless_root(const DistributedConfig& distributed);
 
 // This process's command line without the options `drop` name (each with all its values: the
 // tokens up to the next option) and with `add` appended: the command each rank runs.
