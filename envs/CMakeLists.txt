@@ -6,6 +6,7 @@ add_library(posefree_envs
   evaluation.cpp
   batch_env.cpp
   image_cache.cpp
+  instance_masks.cpp
   mask_scorer.cpp
   object_meshes.cpp
   observation.cpp

@@ -25,6 +25,24 @@ TargetSource parse_target_source(const std::string& name) {
   throw std::invalid_argument("unknown target source '" + name + "' (use render, mask_visib or mask)");
 }
 
+const std::filesystem::path& target_mask_file(const BopAnnotation& a, TargetSource source) {
+  const auto& path = source == TargetSource::kMaskVisib ? a.mask_visib : a.mask;
+  if (source == TargetSource::kRender || path.empty())
+    throw std::invalid_argument(fmt::format(
+        "scene {} image {} object {} has no {} file: {}", a.scene_id, a.im_id, a.obj_id, to_string(source),
+        a.has_ground_truth ? "render the targets from the ground truth (target render)"
+                           : "no mask file's box overlaps its initial pose's box (docs/refining_your_data.md)"));
+  return path;
+}
+
+void check_target_mask(const Image8& mask, const BopAnnotation& a, const std::filesystem::path& file) {
+  if (std::none_of(mask.pixels.begin(), mask.pixels.end(), [](uint8_t v) { return v != 0; }))
+    throw std::invalid_argument(fmt::format(
+        "scene {} image {} object {}: its target mask {} is empty (the instance is hidden entirely); leave "
+        "such instances out (refine and train: a minimum visible fraction such as --min-visib 0.05) or "
+        "remove the mask and its estimate", a.scene_id, a.im_id, a.obj_id, file.string()));
+}
+
 std::string to_string(TargetSource source) {
   switch (source) {
     case TargetSource::kRender: return "render";
@@ -181,14 +199,15 @@ void BatchEnv::begin_episodes(std::span<const int> slots) {
       e.mesh = m->second;
     }
     if (config_.target == TargetSource::kRender) {
+      if (!a.has_ground_truth)
+        throw std::invalid_argument(fmt::format(
+            "environment: scene {} image {} object {} has no ground truth to render a target from; use "
+            "target masks from files (mask_visib or mask)", a.scene_id, a.im_id, a.obj_id));
       targets.push_back({.slot = i, .mesh = e.mesh, .K = e.image->K, .pose = a.pose});
     } else {
-      const auto& path = config_.target == TargetSource::kMaskVisib ? a.mask_visib : a.mask;
-      if (path.empty())
-        throw std::invalid_argument(fmt::format(
-            "environment: scene {} image {} object {} has no {} file; use the render target source "
-            "(masks from the ground-truth poses)", a.scene_id, a.im_id, a.obj_id, to_string(config_.target)));
+      const auto& path = target_mask_file(a, config_.target);
       masks.push_back(images_.get(path, 1));
+      check_target_mask(*masks.back(), a, path);
       targets.push_back({.slot = i, .mesh = e.mesh, .K = e.image->K,
                          .mask = {masks.back()->pixels, masks.back()->width, masks.back()->height}});
     }

@@ -45,6 +45,13 @@ enum class TargetSource {
 TargetSource parse_target_source(const std::string& name);  // "render" | "mask_visib" | "mask"
 std::string to_string(TargetSource source);
 
+// An annotation's target mask file for `source` (mask_visib or mask); std::invalid_argument
+// naming the instance, and what to do, when it has none.
+const std::filesystem::path& target_mask_file(const BopAnnotation& a, TargetSource source);
+// std::invalid_argument naming the instance and `file` when its target mask has no pixel set (an
+// instance hidden entirely, BOP's visib_fract 0), which no episode can refine towards.
+void check_target_mask(const Image8& mask, const BopAnnotation& a, const std::filesystem::path& file);
+
 // What the state's box channel shows.
 enum class BoxSource {
   kTarget,   // the target mask's box: training (the paper's), or a 2D detection at test time

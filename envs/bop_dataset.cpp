@@ -256,6 +256,12 @@ Intrinsics read_intrinsics(const json& camera, const Where& where) {
   return intrinsics_from_K(K);
 }
 
+// The camera of one image from its scene's parsed scene_camera.json (`where` names the file).
+void read_camera(BopImage& image, const json& camera, const CameraDefaults& defaults, const Where& where) {
+  image.K = read_intrinsics(camera, where);
+  image.depth_scale = camera.contains("depth_scale") ? number(camera, "depth_scale", where) : defaults.depth_scale;
+}
+
 // BOP stores colour images as PNG (LM-O, rendered splits) or JPEG (some real splits).
 fs::path find_rgb(const fs::path& scene_dir, int scene_id, int im_id) {
   const fs::path stem = scene_dir / "rgb" / fmt::format("{:06d}", im_id);
@@ -265,8 +271,8 @@ fs::path find_rgb(const fs::path& scene_dir, int scene_id, int im_id) {
     if (fs::exists(path)) return path;
   }
   throw BopError(
-      fmt::format("{}.png (or .jpg) not found: scene {} image {} is annotated in "
-                  "scene_gt.json, so its colour image must be there",
+      fmt::format("{}.png (or .jpg) not found: scene {} image {} is annotated (scene_gt.json, or "
+                  "the estimates refined), so its colour image must be there",
                   stem.string(), scene_id, im_id));
 }
 
@@ -359,10 +365,7 @@ class SceneReader {
       camera_where.fail(
           "no entry for this image, which scene_gt.json annotates: both files must "
           "list the same images");
-    image.K = read_intrinsics(*camera->second, camera_where);
-    image.depth_scale = camera->second->contains("depth_scale")
-                            ? number(*camera->second, "depth_scale", camera_where)
-                            : camera_.depth_scale;
+    read_camera(image, *camera->second, camera_, camera_where);
 
     const Where gt_where{.file = &f.gt_path, .scene_id = scene_id, .im_id = im_id};
     if (!gt_list.is_array())
@@ -454,6 +457,70 @@ uint64_t mix(uint64_t x) {
 
 }  // namespace
 
+bool split_has_ground_truth(const fs::path& root, const std::string& split) {
+  const std::map<int, fs::path> scenes = scene_folders(root / split);
+  return std::any_of(scenes.begin(), scenes.end(), [](const auto& s) { return fs::exists(s.second / "scene_gt.json"); });
+}
+
+BopDataset BopDataset::open_estimates(const BopDatasetOptions& options, std::span<const BopResult> estimates) {
+  check_options(options);
+  if (options.min_visib_fract > 0)
+    throw std::invalid_argument("a minimum visible fraction needs ground truth (scene_gt_info.json); "
+                                "data without it is refined whole (min_visib_fract 0)");
+  const std::map<int, BopObjectInfo> with_mesh = read_objects(options.root);
+  BopDataset dataset;
+  dataset.has_ground_truth_ = false;
+  dataset.objects_ = select_objects(with_mesh, options.objects, options.root);
+  const CameraDefaults defaults = read_camera_defaults(options.root);
+  const std::map<int, fs::path> scenes = scene_folders(options.root / options.split);
+
+  std::map<std::pair<int, int>, BopImage> images;
+  // Per scene, read when first needed: its parsed scene_camera.json and the entries by image id
+  // (pointers into the parsed document, which a std::map node keeps in place).
+  std::map<int, json> camera_files;
+  std::map<int, std::map<int, const json*>> cameras;
+  std::set<int> without_mesh;
+  for (const BopResult& r : estimates) {
+    if (!dataset.objects_.contains(r.obj_id)) {
+      if (!with_mesh.contains(r.obj_id)) without_mesh.insert(r.obj_id);
+      continue;
+    }
+    const auto scene = scenes.find(r.scene_id);
+    if (scene == scenes.end())
+      throw BopError(fmt::format("results line {}: scene {} has no folder in {}", r.line, r.scene_id,
+                                 (options.root / options.split).string()));
+    const fs::path camera_path = scene->second / "scene_camera.json";
+    if (!cameras.contains(r.scene_id)) {
+      const json& file = camera_files[r.scene_id] =
+          read_json(camera_path, "every scene of a BOP split needs its cameras there");
+      cameras.emplace(r.scene_id, entries_by_id(file, {.file = &camera_path, .scene_id = r.scene_id}));
+    }
+    auto [it, added] = images.try_emplace({r.scene_id, r.im_id});
+    BopImage& image = it->second;
+    if (added) {
+      const Where where{.file = &camera_path, .scene_id = r.scene_id, .im_id = r.im_id};
+      const auto& camera = cameras.at(r.scene_id);
+      const auto entry = camera.find(r.im_id);
+      if (entry == camera.end())
+        where.fail(fmt::format("no entry for this image, which results line {} estimates", r.line));
+      image = {.scene_id = r.scene_id, .im_id = r.im_id};
+      read_camera(image, *entry->second, defaults, where);
+      image.rgb = find_rgb(scene->second, r.scene_id, r.im_id);
+      set_image_size(image, defaults);
+    }
+    image.annotations.push_back({.scene_id = r.scene_id, .im_id = r.im_id, .obj_id = r.obj_id,
+                                 .gt_index = int(image.annotations.size()), .pose = r.pose,
+                                 .has_ground_truth = false, .score = r.score});
+  }
+  for (const int obj_id : without_mesh)
+    spdlog::warn("object {} has no mesh in {}: its estimates are skipped", obj_id, (options.root / "models").string());
+  if (images.empty())
+    throw BopError(fmt::format("none of the {} estimates is of an object kept in {} (objects with a mesh, "
+                               "and the ones asked for)", estimates.size(), options.root.string()));
+  for (auto& [key, image] : images) dataset.images_.push_back(std::move(image));  // (scene, image) order
+  return dataset;
+}
+
 const BopImage* BopDataset::find_image(int scene_id, int im_id) const {
   const auto it = std::lower_bound(images_.begin(), images_.end(), std::pair{scene_id, im_id},
                                    [](const BopImage& im, const std::pair<int, int>& key) {
@@ -473,6 +540,11 @@ BopDataset BopDataset::open(const BopDatasetOptions& options) {
   BopDataset dataset;
   dataset.objects_ = select_objects(with_mesh, options.objects, options.root);
   SceneReader reader(options, with_mesh, dataset.objects_, read_camera_defaults(options.root));
+  if (!split_has_ground_truth(options.root, options.split))
+    throw BopError((options.root / options.split).string() +
+                   " has no ground truth (no scene folder holds a scene_gt.json): accuracy, training and "
+                   "targets rendered from the ground truth need it; posefree refine --init FILE.csv refines "
+                   "estimates on data without it (docs/refining_your_data.md)");
   for (const auto& [scene_id, dir] : scene_folders(options.root / options.split))
     reader.read_scene(scene_id, dir, dataset.images_);
   reader.log_skipped();
@@ -496,6 +568,7 @@ void BopDataset::merge(const BopDataset& other) {
     return std::pair{a.scene_id, a.im_id} < std::pair{b.scene_id, b.im_id};
   });
   objects_.insert(other.objects_.begin(), other.objects_.end());  // keeps existing ids
+  has_ground_truth_ = has_ground_truth_ && other.has_ground_truth_;
 }
 
 Split split_annotations(const std::vector<const BopAnnotation*>& annotations, double test_fraction,

@@ -1,12 +1,15 @@
 // Reader for datasets in the BOP format (bop.felk.cvut.cz): the object models with their
 // models_info.json, and per scene the ground-truth poses (scene_gt.json), their visibility
 // statistics (scene_gt_info.json, optional) and the cameras (scene_camera.json). It reads only
-// the JSON files and checks which image and mask files exist; it decodes no image.
+// the JSON files and checks which image and mask files exist; it decodes no image. A user's own
+// frames, without ground truth, open with open_estimates: the instances are then the estimates
+// of a detector or another method, and nothing reads scene_gt.json.
 #pragma once
 
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -15,6 +18,7 @@
 
 #include "engine/geometry.h"
 #include "engine/mask_stats.h"
+#include "envs/bop_results.h"
 
 namespace posefree {
 
@@ -45,11 +49,16 @@ struct BopObjectInfo {
   std::vector<ContinuousSymmetry> symmetries_continuous;
 };
 
-// One ground-truth object instance in one image.
+// One object instance in one image: a ground-truth annotation, or (BopDataset::open_estimates,
+// data without ground truth) an estimate standing for the instance it is of.
 struct BopAnnotation {
   int scene_id = 0, im_id = 0, obj_id = 0;
   int gt_index = 0;  // position in the image's scene_gt.json list: BOP names mask files by it
-  Pose pose;         // object-to-camera, mm
+  Pose pose;         // object-to-camera, mm: the ground truth, or the estimate where there is none
+  // False for an estimate of open_estimates: `pose` is then no ground truth, and whatever needs
+  // one (rendered targets, accuracy, training starts) refuses the annotation.
+  bool has_ground_truth = true;
+  double score = 0;  // the estimate's score (open_estimates); 0 for ground truth
   BoundingBox bbox_obj, bbox_visib;  // from scene_gt_info.json; all zero when it is absent
   double visib_fract = -1;           // visible fraction of the silhouette; -1: no scene_gt_info
   std::filesystem::path mask, mask_visib;  // mask/, mask_visib/ PNGs; empty when absent
@@ -80,6 +89,15 @@ class BopDataset {
   // Reads and checks every JSON file of the split. Throws BopError for the dataset, and
   // std::invalid_argument for a min_visib_fract outside [0, 1].
   static BopDataset open(const BopDatasetOptions& options);
+  // A split without ground truth (a user's own frames: rgb/ and scene_camera.json in each scene;
+  // scene_gt.json and scene_gt_info.json are not read): one annotation per estimate of a kept
+  // object, `has_ground_truth` false, with the estimate's pose and score, in file order within
+  // each image; gt_index is its place in that order. Mask files are not attached (their names
+  // are ground-truth indices): match_mask_files (envs/instance_masks.h) attaches them.
+  // options.min_visib_fract must be 0 (visibility is ground truth). Throws BopError naming the
+  // results line of an estimate whose image scene_camera.json does not list, and for no
+  // estimate of a kept object.
+  static BopDataset open_estimates(const BopDatasetOptions& options, std::span<const BopResult> estimates);
 
   // Sorted by (scene_id, im_id).
   const std::vector<BopImage>& images() const { return images_; }
@@ -92,6 +110,12 @@ class BopDataset {
   // Every kept annotation, ordered by (scene_id, im_id, gt_index). The pointers stay valid for
   // the life of this dataset, moves included, until merge().
   std::vector<const BopAnnotation*> annotations() const;
+  // False when opened by open_estimates.
+  bool has_ground_truth() const { return has_ground_truth_; }
+  // The images, to attach what was found elsewhere to their annotations (their mask files:
+  // envs/instance_masks.h). Adding or removing images or annotations is not allowed (pointers
+  // from annotations() stay valid).
+  std::vector<BopImage>& images_to_update() { return images_; }
 
   // Adds the images and objects of `other` (training on several datasets at once, e.g. real
   // frames and synthetic ones of the same objects). An object both hold keeps this dataset's
@@ -102,7 +126,13 @@ class BopDataset {
  private:
   std::vector<BopImage> images_;
   std::map<int, BopObjectInfo> objects_;
+  bool has_ground_truth_ = true;
 };
+
+// Whether a split's scenes hold ground truth: true when any scene folder of ROOT/SPLIT has a
+// scene_gt.json (BopDataset::open then needs it in every scene), false when none has (a user's
+// own frames: BopDataset::open_estimates). Throws BopError when the split is no BOP split.
+bool split_has_ground_truth(const std::filesystem::path& root, const std::string& split);
 
 struct Split {
   std::vector<const BopAnnotation*> train, test;  // each in the input's order

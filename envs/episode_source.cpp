@@ -29,6 +29,12 @@ EpisodeSource EpisodeSource::noisy_ground_truth(std::vector<const BopAnnotation*
     throw std::invalid_argument(fmt::format("episode source: noise min_scale {} is not in (0, 1]", min_scale));
   if (!(extra_share >= 0 && extra_share <= 1))
     throw std::invalid_argument(fmt::format("episode source: extra share {} is not in [0, 1]", extra_share));
+  for (const auto* pool : {&annotations, &extra})
+    for (const BopAnnotation* a : *pool)
+      if (!a->has_ground_truth)
+        throw std::invalid_argument(fmt::format(
+            "episode source: scene {} image {} object {} has no ground truth to start episodes around "
+            "(training needs a dataset with scene_gt.json)", a->scene_id, a->im_id, a->obj_id));
   EpisodeSource s;
   s.random_ = true;
   s.annotations_ = std::move(annotations);
@@ -71,7 +77,19 @@ std::vector<EpisodeStart> noisy_starts(std::span<const BopAnnotation* const> ann
                                        const InitNoiseConfig& noise, uint64_t seed) {
   std::mt19937_64 rng(seed);
   std::vector<EpisodeStart> starts;
-  for (const BopAnnotation* a : annotations) starts.push_back({a, perturb_pose(a->pose, noise, rng)});
+  for (const BopAnnotation* a : annotations) {
+    if (!a->has_ground_truth)
+      throw std::invalid_argument(fmt::format(
+          "initial poses: scene {} image {} object {} has no ground truth to add noise to (give the "
+          "initial poses as a results file instead)", a->scene_id, a->im_id, a->obj_id));
+    starts.push_back({a, perturb_pose(a->pose, noise, rng)});
+  }
+  return starts;
+}
+
+std::vector<EpisodeStart> starts_at_estimates(std::span<const BopAnnotation* const> annotations) {
+  std::vector<EpisodeStart> starts;
+  for (const BopAnnotation* a : annotations) starts.push_back({a, a->pose});
   return starts;
 }
 

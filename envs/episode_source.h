@@ -33,7 +33,8 @@ class EpisodeSource {
   // annotations (e.g. synthetic images beside real ones), each episode comes from `extra` with
   // probability extra_share and from `annotations` otherwise, uniformly within each (no extra:
   // the same draws as without). Throws std::invalid_argument when `annotations` is empty,
-  // min_scale is not in (0, 1] or extra_share not in [0, 1].
+  // min_scale is not in (0, 1] or extra_share not in [0, 1], or for an annotation without
+  // ground truth.
   static EpisodeSource noisy_ground_truth(std::vector<const BopAnnotation*> annotations,
                                           const InitNoiseConfig& noise = {}, double min_scale = 1.0,
                                           std::vector<const BopAnnotation*> extra = {},
@@ -59,9 +60,14 @@ class EpisodeSource {
 };
 
 // Fixed starts at ground truth + noise, one per annotation, drawn from `seed`: the same
-// perturbed poses for every method evaluated with that seed.
+// perturbed poses for every method evaluated with that seed. Throws std::invalid_argument for
+// an annotation without ground truth.
 std::vector<EpisodeStart> noisy_starts(std::span<const BopAnnotation* const> annotations,
                                        const InitNoiseConfig& noise, uint64_t seed);
+
+// Data without ground truth (BopDataset::open_estimates): each annotation is an estimate and
+// starts at its own pose.
+std::vector<EpisodeStart> starts_at_estimates(std::span<const BopAnnotation* const> annotations);
 
 // Which estimates of an image and object become starts when a results file holds several.
 enum class Estimates {

@@ -344,7 +344,11 @@ TEST_F(BopDatasetErrors, MissingSplit) {
 }
 
 TEST_F(BopDatasetErrors, MissingSceneGt) {
+  // A split without any ground truth says what opens it (refine --init); one scene without it
+  // among scenes with it names the file.
   fs::remove(root_ / "test/000001/scene_gt.json");
+  expect_error({"test has no ground truth", "refine --init"});
+  write("test/000002/scene_gt.json", R"({"0": [)" + annotation(kIdentity) + "]}");
   expect_error({"test/000001/scene_gt.json not found"});
 }
 

@@ -1,6 +1,9 @@
 // posefree refine: refines initial poses of a BOP dataset's objects and writes BOP results.
-//   --method search: the batched search refiner (envs/search_refiner.h), which needs target
-//   masks: rendered from the ground truth (--target render) or the dataset's mask files.
+//   --method search: the batched search refiner (envs/search_refiner.h); --method policy: a
+//   trained policy (train/policy_refiner.h). Both need target masks: rendered from the ground
+//   truth (--target render) or mask files. On data without ground truth (no scene_gt.json: a
+//   user's own frames) the instances are the estimates of --init and their masks are matched to
+//   them by box (envs/instance_masks.h): the split's own mask files or --masks DIR.
 #include <chrono>
 #include <filesystem>
 #include <map>
@@ -14,6 +17,7 @@
 #include "envs/batch_env.h"
 #include "envs/bop_results.h"
 #include "envs/episode_source.h"
+#include "envs/instance_masks.h"
 #include "envs/object_meshes.h"
 #include "envs/pose_metrics.h"
 #include "envs/search_refiner.h"
@@ -40,7 +44,8 @@ struct RefineOptions {
   std::filesystem::path trajectory_dir;  // step_XXX.csv per step when set
   std::filesystem::path summary;         // the printed table as JSON, when set
   std::filesystem::path heldout_of;      // a checkpoint: refine only the frames its run held out
-  std::string target = "render";
+  std::string target = "auto";  // render with ground truth (and no --masks), else mask_visib
+  std::filesystem::path masks;   // instance masks DIR/SCENE/IMAGE_K.png, matched by box
   std::string box = "target";  // --method policy: the state's box channel
   std::string keep = "last";    // --method policy: last or best-iou pose of the trajectory
   std::string candidates = "joint";
@@ -54,14 +59,20 @@ struct RefineOptions {
 // Per-object accumulators of the printed summary.
 struct Summary {
   int n = 0;
+  int with_gt = 0;  // poses with ground truth: Proj.2D's denominator
   double iou0 = 0, iou = 0, proj0 = 0, proj = 0, steps = 0, seconds = 0, renders = 0;
 };
 
 // Means per pose; the cost per pose and per step asked for (the test-time budget of a method).
+// Proj.2D is null without ground truth.
 nlohmann::json to_json(const Summary& s, int steps) {
   const double per_step = double(std::max(1, steps)) * s.n;
+  const auto percent = [&](double count) -> nlohmann::json {
+    if (s.with_gt == 0) return nullptr;
+    return 100 * count / s.with_gt;
+  };
   return {{"poses", s.n}, {"iou_initial", s.iou0 / s.n}, {"iou", s.iou / s.n},
-          {"proj2d_5px_initial", 100 * s.proj0 / s.n}, {"proj2d_5px", 100 * s.proj / s.n},
+          {"proj2d_5px_initial", percent(s.proj0)}, {"proj2d_5px", percent(s.proj)},
           {"mean_steps", s.steps / s.n}, {"ms_per_pose_per_step", 1000 * s.seconds / per_step},
           {"renders_per_pose_per_step", s.renders / per_step}};
 }
@@ -110,15 +121,16 @@ nlohmann::json run_description(const RefineOptions& o) {
   return {{"method", o.method}, {"checkpoint", file(o.checkpoint)}, {"dataset", fs::absolute(o.dataset).string()},
           {"split", o.split}, {"objects", o.objects}, {"min_visib", o.min_visib}, {"heldout_of", file(o.heldout_of)},
           {"init", o.init == "noise" ? nlohmann::json("noise") : file(o.init)}, {"seed", o.seed},
-          {"steps", o.search.steps}, {"max_poses", o.max_poses}, {"target", o.target}, {"box", o.box},
+          {"steps", o.search.steps}, {"max_poses", o.max_poses}, {"target", o.target},
+          {"masks", o.masks.empty() ? nlohmann::json(nullptr) : nlohmann::json(fs::absolute(o.masks).string())},
+          {"box", o.box},
           {"keep", o.keep}, {"candidates", o.candidates}, {"lod", o.lod},
           {"frame", {o.search.frame.width, o.search.frame.height}}, {"batch_images", o.batch_images}};
 }
 
 std::vector<SearchResult> refine_batch_by_search(vulkan::Context& ctx, const BopDataset& dataset,
                                                  const MeshTable& meshes, std::span<const EpisodeStart> starts,
-                                                 const SearchConfig& cfg, TargetSource target,
-                                                 const RefineOptions& o, Progress& bar) {
+                                                 const SearchConfig& cfg, TargetSource target, Progress& bar) {
   std::vector<std::shared_ptr<const Image8>> masks;
   std::vector<SearchEpisode> episodes;
   for (const EpisodeStart& st : starts) {
@@ -127,11 +139,9 @@ std::vector<SearchResult> refine_batch_by_search(vulkan::Context& ctx, const Bop
     if (target == TargetSource::kRender) {
       e.target.pose = a.pose;
     } else {
-      const auto& path = target == TargetSource::kMaskVisib ? a.mask_visib : a.mask;
-      if (path.empty())
-        throw std::invalid_argument(fmt::format("refine: scene {} image {} object {} has no {} file; "
-                                                "use --target render", a.scene_id, a.im_id, a.obj_id, o.target));
+      const auto& path = target_mask_file(a, target);
       masks.push_back(std::make_shared<const Image8>(read_image(path, 1)));
+      check_target_mask(*masks.back(), a, path);
       e.target.mask = {masks.back()->pixels, masks.back()->width, masks.back()->height};
     }
     episodes.push_back(e);
@@ -156,6 +166,84 @@ std::vector<SearchResult> refine_batch_with_policy(const PolicyRefiner& policy, 
   return refined;
 }
 
+// What a run refines: the dataset (with its ground truth, or opened from the estimates of
+// --init where it has none), one start per pose to refine, and the target source.
+struct Instances {
+  BopDataset dataset;  // the starts point into it (its annotations stay in place when moved)
+  std::vector<EpisodeStart> starts;
+  TargetSource target = TargetSource::kRender;
+};
+
+Instances open_instances(const RefineOptions& o) {
+  // Data without ground truth (no scene_gt.json: a user's own frames) refines the estimates of
+  // --init against mask files; nothing on that path reads a ground truth.
+  const bool ground_truth = split_has_ground_truth(o.dataset, o.split);
+  const std::string where = fmt::format("{} split '{}'", o.dataset.string(), o.split);
+  if (!ground_truth) {
+    if (o.init == "noise")
+      throw std::invalid_argument(fmt::format(
+          "refine: {} has no scene_gt.json, so there is no ground truth to add noise to: give the "
+          "initial poses with --init FILE.csv (a detector's or another method's estimates, BOP results)", where));
+    if (!o.heldout_of.empty())
+      throw std::invalid_argument(fmt::format("refine: --heldout-of needs the run's dataset with its ground truth; {} "
+                                              "has no scene_gt.json", where));
+    if (o.min_visib > 0)
+      throw std::invalid_argument(fmt::format("refine: --min-visib needs the visible fractions of ground truth "
+                                              "(scene_gt_info.json); {} has none", where));
+  }
+  const std::string target_name =
+      o.target != "auto" ? o.target : ground_truth && o.masks.empty() ? "render" : "mask_visib";
+  const TargetSource target = parse_target_source(target_name);
+  if (target == TargetSource::kRender && !ground_truth)
+    throw std::invalid_argument(fmt::format(
+        "refine: {} has no ground truth to render target masks from: use the scenes' mask files (--target "
+        "mask_visib or mask) or your own (--masks DIR)", where));
+  if (!o.masks.empty() && target != TargetSource::kMaskVisib)
+    throw std::invalid_argument("refine: --masks gives the visible part of each instance, i.e. --target mask_visib, "
+                                "not " + target_name);
+
+  // --heldout-of: the frames a training run held out, opened as the run opened its dataset.
+  std::optional<TrainConfig> run;
+  if (!o.heldout_of.empty()) {
+    run = checkpoint_training_config(o.heldout_of);
+    if (!o.objects.empty()) run->run.objects = o.objects;
+  }
+  const std::vector<BopResult> estimates = o.init == "noise" ? std::vector<BopResult>{} : read_bop_results(o.init);
+  const BopDatasetOptions options{.root = o.dataset, .split = o.split, .objects = o.objects,
+                                  .min_visib_fract = o.min_visib};
+  Instances in{.dataset = run            ? open_training_dataset(o.dataset, *run)
+                          : ground_truth ? BopDataset::open(options)
+                                         : BopDataset::open_estimates(options, estimates),
+               .target = target};
+  BopDataset& dataset = in.dataset;
+  // Mask files that no ground truth indexes, matched to the instances by box.
+  const bool visible = target == TargetSource::kMaskVisib;
+  if (!o.masks.empty()) {
+    match_mask_files(dataset, [&](int scene) { return o.masks / fmt::format("{:06d}", scene); }, true);
+  } else if (!ground_truth) {
+    match_mask_files(dataset, [&](int scene) {
+      return o.dataset / o.split / fmt::format("{:06d}", scene) / (visible ? "mask_visib" : "mask");
+    }, visible);
+  }
+  const auto annotations = run ? training_split(dataset, *run).test : dataset.annotations();
+  if (annotations.empty())
+    throw std::invalid_argument(
+        run ? fmt::format("refine: the run of {} held out no annotation of {}", o.heldout_of.string(), o.dataset.string())
+            : fmt::format("refine: no annotations in {} after the filters (objects, --min-visib {})", where,
+                          o.min_visib));
+  std::vector<EpisodeStart>& starts = in.starts;
+  starts = !ground_truth        ? starts_at_estimates(annotations)
+           : o.init == "noise" ? noisy_starts(annotations, InitNoiseConfig{}, o.seed)
+                               : starts_from_results(annotations, estimates);
+  if (starts.empty())
+    throw std::invalid_argument("refine: " + o.init + " holds no estimate for the dataset's objects");
+  if (o.max_poses > 0 && starts.size() > o.max_poses) starts.resize(o.max_poses);
+  if (!ground_truth)
+    spdlog::info("{} has no ground truth: refining the {} estimates of {} against {} masks; no accuracy is printed",
+                 where, starts.size(), o.init, o.masks.empty() ? target_name + " file" : o.masks.string());
+  return in;
+}
+
 void run_refine(const RefineOptions& o) {
   if (o.method != "search" && o.method != "policy")
     throw std::invalid_argument("refine: --method is search or policy, not '" + o.method + "'");
@@ -164,28 +252,10 @@ void run_refine(const RefineOptions& o) {
                                 "improve the IoU, so its last is its best)");
   if (o.method == "policy" && o.checkpoint.empty())
     throw std::invalid_argument("refine: --method policy needs --checkpoint RUN/checkpoint.pt (from posefree train)");
-  // --heldout-of: the frames a training run held out, opened as the run opened its dataset.
-  std::optional<TrainConfig> run;
-  if (!o.heldout_of.empty()) {
-    run = checkpoint_training_config(o.heldout_of);
-    if (!o.objects.empty()) run->run.objects = o.objects;
-  }
-  const BopDataset dataset = run ? open_training_dataset(o.dataset, *run)
-                                 : BopDataset::open({.root = o.dataset, .split = o.split, .objects = o.objects,
-                                                     .min_visib_fract = o.min_visib});
-  const auto annotations = run ? training_split(dataset, *run).test : dataset.annotations();
-  if (annotations.empty())
-    throw std::invalid_argument(
-        run ? fmt::format("refine: the run of {} held out no annotation of {}", o.heldout_of.string(), o.dataset.string())
-            : fmt::format("refine: no annotations in {} split '{}' after the filters (objects, --min-visib {})",
-                          o.dataset.string(), o.split, o.min_visib));
-  std::vector<EpisodeStart> starts =
-      o.init == "noise" ? noisy_starts(annotations, InitNoiseConfig{}, o.seed)
-                        : starts_from_results(annotations, read_bop_results(o.init));
-  if (starts.empty())
-    throw std::invalid_argument("refine: " + o.init + " holds no estimate for the dataset's objects");
-  if (o.max_poses > 0 && starts.size() > o.max_poses) starts.resize(o.max_poses);
-  const TargetSource target = parse_target_source(o.target);
+  Instances in = open_instances(o);
+  const BopDataset& dataset = in.dataset;
+  std::vector<EpisodeStart>& starts = in.starts;
+  const TargetSource target = in.target;
   SearchConfig cfg = o.search;
   if (o.candidates != "joint" && o.candidates != "single")
     throw std::invalid_argument("refine: --candidates is joint or single, not " + o.candidates);
@@ -226,7 +296,7 @@ void run_refine(const RefineOptions& o) {
       const auto t0 = std::chrono::steady_clock::now();
       done.emplace();
       done->results = policy ? refine_batch_with_policy(*policy, batch, cfg, bar)
-                             : refine_batch_by_search(ctx, dataset, search_meshes, batch, cfg, target, o, bar);
+                             : refine_batch_by_search(ctx, dataset, search_meshes, batch, cfg, target, bar);
       done->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       parts.save(k, batch, *done);
     }
@@ -240,16 +310,19 @@ void run_refine(const RefineOptions& o) {
   std::map<int, ModelPoints> models;
   for (size_t i = 0; i < starts.size(); ++i) {
     const BopAnnotation& a = *starts[i].annotation;
-    if (!models.count(a.obj_id)) models.emplace(a.obj_id, ModelPoints::of(dataset.objects().at(a.obj_id)));
-    const auto points = models.at(a.obj_id).points();
-    const Intrinsics& K = dataset.image_of(a).K;
     Summary& s = summary[a.obj_id];
     ++s.n;
     s.seconds += seconds_of[i];
     s.iou0 += refined[i].iou_initial;
     s.iou += refined[i].iou;
-    s.proj0 += proj2d_error(points, starts[i].initial, a.pose, K) < 5.0;
-    s.proj += proj2d_error(points, refined[i].pose, a.pose, K) < 5.0;
+    if (a.has_ground_truth) {
+      if (!models.count(a.obj_id)) models.emplace(a.obj_id, ModelPoints::of(dataset.objects().at(a.obj_id)));
+      const auto points = models.at(a.obj_id).points();
+      const Intrinsics& K = dataset.image_of(a).K;
+      ++s.with_gt;
+      s.proj0 += proj2d_error(points, starts[i].initial, a.pose, K) < 5.0;
+      s.proj += proj2d_error(points, refined[i].pose, a.pose, K) < 5.0;
+    }
     s.steps += refined[i].steps;
     s.renders += double(refined[i].renders);
   }
@@ -259,15 +332,19 @@ void run_refine(const RefineOptions& o) {
   Summary all;
   const auto row = [&](const std::string& name, const Summary& s) {
     const double per_step = double(std::max(1, cfg.steps)) * s.n;
-    fmt::print("{:>6} {:>6} {:>7.3f} -> {:>6.3f} {:>9.1f} -> {:>9.1f} {:>10.1f} {:>13.2f} {:>14.1f}\n", name, s.n,
-               s.iou0 / s.n, s.iou / s.n, 100 * s.proj0 / s.n, 100 * s.proj / s.n, s.steps / s.n,
+    // Without ground truth there is no Proj.2D: a dash.
+    const auto percent = [&](double count) {
+      return s.with_gt > 0 ? fmt::format("{:.1f}", 100 * count / s.with_gt) : std::string("-");
+    };
+    fmt::print("{:>6} {:>6} {:>7.3f} -> {:>6.3f} {:>9} -> {:>9} {:>10.1f} {:>13.2f} {:>14.1f}\n", name, s.n,
+               s.iou0 / s.n, s.iou / s.n, percent(s.proj0), percent(s.proj), s.steps / s.n,
                1000 * s.seconds / per_step, s.renders / per_step);
   };
   nlohmann::json json{{"method", o.method}, {"steps", cfg.steps}, {"objects", nlohmann::json::object()}};
   for (const auto& [obj_id, s] : summary) {
     row(std::to_string(obj_id), s);
     json["objects"][std::to_string(obj_id)] = to_json(s, cfg.steps);
-    all.n += s.n, all.iou0 += s.iou0, all.iou += s.iou, all.proj0 += s.proj0, all.proj += s.proj,
+    all.n += s.n, all.with_gt += s.with_gt, all.iou0 += s.iou0, all.iou += s.iou, all.proj0 += s.proj0, all.proj += s.proj,
         all.steps += s.steps, all.seconds += s.seconds, all.renders += s.renders;
   }
   row("all", all);
@@ -297,8 +374,10 @@ void add_refine_command(CLI::App& app) {
   auto o = std::make_shared<RefineOptions>();
   auto* cmd = app.add_subcommand(
       "refine",
-      "Refine initial poses of a BOP dataset's objects and write BOP results (CSV). "
-      "Accuracy with the ground truth is printed per object (IoU in the reward frame, Proj.2D@5px).");
+      "Refine initial poses of a BOP dataset's objects and write BOP results (CSV). Per object: the IoU "
+      "with the target masks and, where the dataset has ground truth, Proj.2D@5px. Data without ground "
+      "truth (no scene_gt.json: your own frames) needs --init FILE.csv and masks (the scenes' mask_visib/ "
+      "or --masks DIR), matched to the estimates by box.");
   cmd->add_option("--method", o->method,
                   "search: greedy batched search over the discrete actions; policy: a trained policy "
                   "(--checkpoint), greedy")->capture_default_str();
@@ -327,7 +406,14 @@ void add_refine_command(CLI::App& app) {
                   "Also write the printed table as JSON (per object and all: IoU, Proj.2D@5px, steps, "
                   "ms and renders per pose per step)");
   cmd->add_option("--target", o->target,
-                  "Target masks: render (from the ground-truth poses), mask_visib or mask (files)")->capture_default_str();
+                  "Target masks: render (from the ground-truth poses), mask_visib or mask (the dataset's files); "
+                  "auto: render where there is ground truth and no --masks, else mask_visib")
+      ->capture_default_str()->check(CLI::IsMember({"auto", "render", "mask_visib", "mask"}));
+  cmd->add_option("--masks", o->masks,
+                  "Your own instance masks (the visible part, e.g. a segmentation's): DIR/SCENE/IMAGE_K.png, "
+                  "SCENE and IMAGE 6-digit ids, K any number; each is matched to the initial pose whose box "
+                  "overlaps it most")
+      ->check(CLI::ExistingDirectory);
   cmd->add_option("--keep", o->keep,
                   "--method policy: the pose returned: last (the policy's last step) or best-iou (the step whose "
                   "render best overlaps the target mask; for users who have the mask, at no extra cost)")
