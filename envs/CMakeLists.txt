@@ -7,6 +7,7 @@ add_library(posefree_envs
   batch_env.cpp
   image_cache.cpp
   instance_masks.cpp
+  vsd.cpp
   mask_scorer.cpp
   object_meshes.cpp
   observation.cpp

@@ -276,6 +276,12 @@ fs::path find_rgb(const fs::path& scene_dir, int scene_id, int im_id) {
                   stem.string(), scene_id, im_id));
 }
 
+// The image's depth map, or an empty path when the scene has none.
+fs::path find_depth(const fs::path& scene_dir, int im_id) {
+  fs::path path = scene_dir / "depth" / fmt::format("{:06d}.png", im_id);
+  return fs::exists(path) ? path : fs::path{};
+}
+
 void set_image_size(BopImage& image, const CameraDefaults& camera) {
   if (camera.width > 0) {
     image.width = camera.width;
@@ -341,6 +347,7 @@ class SceneReader {
       BopImage image = read_image(files, scene_id, im_id, *gt_list);
       if (image.annotations.empty()) continue;
       image.rgb = find_rgb(dir, scene_id, im_id);
+      image.depth = find_depth(dir, im_id);
       set_image_size(image, camera_);
       images.push_back(std::move(image));
     }
@@ -506,6 +513,7 @@ BopDataset BopDataset::open_estimates(const BopDatasetOptions& options, std::spa
       image = {.scene_id = r.scene_id, .im_id = r.im_id};
       read_camera(image, *entry->second, defaults, where);
       image.rgb = find_rgb(scene->second, r.scene_id, r.im_id);
+      image.depth = find_depth(scene->second, r.im_id);
       set_image_size(image, defaults);
     }
     image.annotations.push_back({.scene_id = r.scene_id, .im_id = r.im_id, .obj_id = r.obj_id,

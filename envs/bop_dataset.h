@@ -70,6 +70,7 @@ struct BopImage {
   Intrinsics K;                            // scene_camera.json cam_K
   double depth_scale = 1;                  // depth PNG value * depth_scale = mm
   std::filesystem::path rgb;               // rgb/XXXXXX.png or .jpg, whichever exists
+  std::filesystem::path depth;             // depth/XXXXXX.png (16-bit, x depth_scale = mm); empty when absent
   int width = 0, height = 0;               // camera.json's, else read from the rgb file's header
   std::vector<BopAnnotation> annotations;  // the kept ones, in gt_index order; never empty
 };

@@ -1,10 +1,13 @@
 #include "envs/evaluation.h"
 
+#include <algorithm>
 #include <map>
 #include <stdexcept>
 #include <string>
 
 #include <nlohmann/json.hpp>
+
+#include "envs/object_meshes.h"
 
 namespace posefree {
 
@@ -23,12 +26,37 @@ std::vector<EstimateErrors> evaluate_estimates(const BopDataset& dataset,
     if (image.width <= 0)
       throw std::invalid_argument("eval: the size of image " + std::to_string(image.im_id) + " of scene " +
                                   std::to_string(image.scene_id) + " is unknown (MSPD needs its width)");
-    EstimateErrors x{.annotation = &a, .errors = pose_errors(model->second, e.initial, a.pose, image.K),
+    EstimateErrors x{.annotation = &a, .estimate = e.initial, .errors = pose_errors(model->second, e.initial, a.pose, image.K),
                      .diameter_mm = object.diameter_mm, .image_width = image.width};
     x.add_or_adds_mm = config.symmetric.count(a.obj_id) ? x.errors.adds_mm : x.errors.add_mm;
     out.push_back(x);
   }
   return out;
+}
+
+bool images_have_depth(const BopDataset& dataset, std::span<const EstimateErrors> errors) {
+  return std::all_of(errors.begin(), errors.end(),
+                     [&](const EstimateErrors& e) { return !dataset.image_of(*e.annotation).depth.empty(); });
+}
+
+void add_vsd_errors(vulkan::Context& ctx, const BopDataset& dataset, std::span<EstimateErrors> errors) {
+  if (errors.empty()) return;
+  std::vector<int> objects;
+  for (const EstimateErrors& e : errors) objects.push_back(e.annotation->obj_id);
+  const int resolution = std::max(dataset.image_of(*errors[0].annotation).width, dataset.image_of(*errors[0].annotation).height);
+  const MeshTable table = mesh_table(load_object_meshes(ctx, dataset, objects, "none", resolution));
+  const GpuMeshTable meshes(ctx, table.meshes);
+  // The estimates of each image together (one depth map read, one renderer).
+  std::map<const BopImage*, std::vector<size_t>> by_image;
+  for (size_t i = 0; i < errors.size(); ++i) by_image[&dataset.image_of(*errors[i].annotation)].push_back(i);
+  for (const auto& [image, indices] : by_image) {
+    std::vector<VsdCase> cases;
+    for (const size_t i : indices)
+      cases.push_back({.mesh = table.entry.at(errors[i].annotation->obj_id), .estimate = errors[i].estimate,
+                       .truth = errors[i].annotation->pose, .diameter_mm = errors[i].diameter_mm});
+    const auto vsd = vsd_errors_in_image(ctx, meshes, *image, cases);
+    for (size_t k = 0; k < indices.size(); ++k) errors[indices[k]].vsd = vsd[k];
+  }
 }
 
 Accuracy summarize(std::span<const EstimateErrors> errors, const EvalConfig& config) {
@@ -56,6 +84,13 @@ Accuracy summarize(std::span<const EstimateErrors> errors, const EvalConfig& con
       a.ar_mspd += mspd_640 < bop19_mspd_threshold_px(k);
     }
   }
+  if (std::all_of(errors.begin(), errors.end(), [](const EstimateErrors& e) { return e.vsd.has_value(); })) {
+    double correct = 0;
+    for (const EstimateErrors& e : errors)
+      for (const double error : *e.vsd)
+        for (int k = 0; k < kBop19Thresholds; ++k) correct += error < bop19_vsd_tau(k);
+    a.ar_vsd = correct / (double(a.n) * kVsdTaus * kBop19Thresholds);
+  }
   const double n = double(a.n);
   for (int k = 0; k < 3; ++k) {
     a.add[k] *= 100 / n, a.proj2d[k] *= 100 / n, a.axis_acc[k] *= 100 / n, a.angle_acc[k] *= 100 / n;
@@ -64,7 +99,7 @@ Accuracy summarize(std::span<const EstimateErrors> errors, const EvalConfig& con
   a.rotation_deg /= n;
   a.translation_mm /= n;
   a.ar_mssd /= n * kBop19Thresholds, a.ar_mspd /= n * kBop19Thresholds;
-  a.ar = (a.ar_mssd + a.ar_mspd) / 2;
+  a.ar = a.ar_vsd ? (*a.ar_vsd + a.ar_mssd + a.ar_mspd) / 3 : (a.ar_mssd + a.ar_mspd) / 2;
   return a;
 }
 
@@ -87,7 +122,7 @@ nlohmann::json to_json(const Accuracy& a) {
           {"inplane_error_deg", a.angle_deg[2]},
           {"x_acc", a.axis_acc[0]}, {"y_acc", a.axis_acc[1]}, {"z_acc", a.axis_acc[2]},
           {"azimuth_acc", a.angle_acc[0]}, {"elevation_acc", a.angle_acc[1]}, {"inplane_acc", a.angle_acc[2]},
-          {"ar", a.ar}, {"ar_mssd", a.ar_mssd}, {"ar_mspd", a.ar_mspd}, {"ar_vsd", nullptr}};
+          {"ar", a.ar}, {"ar_mssd", a.ar_mssd}, {"ar_mspd", a.ar_mspd}, {"ar_vsd", a.ar_vsd ? nlohmann::json(*a.ar_vsd) : nlohmann::json(nullptr)}};
 }
 
 nlohmann::json to_json(const AccuracyReport& r) {

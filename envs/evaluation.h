@@ -5,7 +5,9 @@
 // its error is strictly below the threshold (BOP: e < theta).
 #pragma once
 
+#include <array>
 #include <map>
+#include <optional>
 #include <set>
 #include <span>
 #include <vector>
@@ -14,6 +16,7 @@
 
 #include "envs/episode_source.h"
 #include "envs/pose_metrics.h"
+#include "envs/vsd.h"
 
 namespace posefree {
 
@@ -31,14 +34,17 @@ inline constexpr double kProj2dPixels[3] = {2.0, 5.0, 10.0};
 inline constexpr int kBop19Thresholds = 10;
 inline double bop19_mssd_threshold(int k) { return 0.05 + k * 0.05; }  // as numpy's arange(0.05, 0.51, 0.05)
 inline double bop19_mspd_threshold_px(int k) { return 5.0 + k * 5.0; }
+static_assert(kVsdTaus == kBop19Thresholds);  // VSD: ten taus x the same ten thresholds (envs/vsd.h)
 
 // The errors of one estimate against its annotation.
 struct EstimateErrors {
   const BopAnnotation* annotation = nullptr;
+  Pose estimate;
   PoseErrors errors;
   double add_or_adds_mm = 0;  // ADD-S for symmetric objects, else ADD
   double diameter_mm = 0;
   int image_width = 0;  // px, for MSPD's scaling to BOP's 640
+  std::optional<std::array<double, kVsdTaus>> vsd;  // at the ten taus; add_vsd_errors fills it
 };
 
 // Accuracies in percent, mean errors in the units named.
@@ -52,8 +58,10 @@ struct Accuracy {
   double axis_acc[3] = {0, 0, 0};     // % with axis error < axis_threshold_mm
   double angle_acc[3] = {0, 0, 0};    // % with angle error < angle_threshold_deg
   // BOP19 average recalls as the BOP toolkit reports them, fractions in [0, 1], over these n
-  // estimates: AR_MSSD, AR_MSPD, and AR, their mean (BOP19's AR also averages AR_VSD in, which
-  // needs depth maps and is not computed yet: docs/method.md).
+  // estimates: AR_VSD (the recall averaged over the ten taus and the ten thresholds; only when
+  // every estimate has its VSD errors, which need the test images' depth maps), AR_MSSD,
+  // AR_MSPD, and AR, the mean of the three (of the two without VSD).
+  std::optional<double> ar_vsd;
   double ar_mssd = 0, ar_mspd = 0, ar = 0;
 };
 
@@ -62,6 +70,13 @@ struct Accuracy {
 std::vector<EstimateErrors> evaluate_estimates(const BopDataset& dataset,
                                                std::span<const EpisodeStart> estimates,
                                                const EvalConfig& config);
+
+// Fills each estimate's VSD errors: both poses rendered by the engine (the full meshes) at its
+// image's camera and compared with the image's depth map (envs/vsd.h). Throws
+// std::invalid_argument naming an image without a depth map; see images_have_depth.
+void add_vsd_errors(vulkan::Context& ctx, const BopDataset& dataset, std::span<EstimateErrors> errors);
+// Whether every estimate's image has a depth map (VSD can be computed).
+bool images_have_depth(const BopDataset& dataset, std::span<const EstimateErrors> errors);
 
 Accuracy summarize(std::span<const EstimateErrors> errors, const EvalConfig& config);
 

@@ -32,6 +32,9 @@
 namespace posefree {
 namespace {
 
+// The depth maps' unit (scene_camera.json's depth_scale): 0.1 mm, so 16 bits reach 6.5 m.
+constexpr double kSynthDepthScale = 0.1;
+
 namespace fs = std::filesystem;
 // Insertion order keeps image ids in numeric order ("2" before "10"), as BOP's own files have it.
 using json = nlohmann::ordered_json;
@@ -468,7 +471,7 @@ void prepare_output(const SynthConfig& c) {
   fs::remove_all(c.out / "models");
   fs::remove_all(c.out / "train");
   fs::create_directories(c.out / "models");
-  for (const char* folder : {"rgb", "mask", "mask_visib"}) fs::create_directories(scene_dir(c) / folder);
+  for (const char* folder : {"rgb", "depth", "mask", "mask_visib"}) fs::create_directories(scene_dir(c) / folder);
 }
 
 // The whole mesh file, read before prepare_output in case it lives in the models/ it empties.
@@ -493,7 +496,7 @@ void write_models(const SynthConfig& c, const std::vector<SynthObject>& objects,
         {"size_z", double(b.max.z) - b.min.z}};
   }
   write_json(c.out / "models" / "models_info.json", info);
-  write_json(c.out / "camera.json", {{"cx", c.K.cx}, {"cy", c.K.cy}, {"depth_scale", 1.0},
+  write_json(c.out / "camera.json", {{"cx", c.K.cx}, {"cy", c.K.cy}, {"depth_scale", kSynthDepthScale},
                                       {"fx", c.K.fx}, {"fy", c.K.fy}, {"height", c.height},
                                       {"width", c.width}});
 }
@@ -512,7 +515,7 @@ void write_scene_files(const SynthConfig& c, const std::vector<SynthAnnotation>&
     gt[id].push_back({{"cam_R_m2c", rotation_to_bop(a.pose.R)},
                       {"cam_t_m2c", {a.pose.t.x, a.pose.t.y, a.pose.t.z}},
                       {"obj_id", a.obj_id}});
-    camera[id] = {{"cam_K", K}, {"depth_scale", 1.0}};
+    camera[id] = {{"cam_K", K}, {"depth_scale", kSynthDepthScale}};
     info[id].push_back({{"bbox_obj", bbox_json(a.bbox_obj)},
                         {"bbox_visib", bbox_json(a.bbox_visib)},
                         {"px_count_all", a.px_count_all},
@@ -584,7 +587,7 @@ void paint_ellipse(std::vector<glm::vec3>& px, int w, int h, std::mt19937& rng) 
 
 // ---- composition ----
 
-// What one instance's renders give: its mask, depth (empty when it is alone in its image) and
+// What one instance's renders give: its mask, depth (camera Z in mm, 0 outside it) and
 // colour in the image, and its whole silhouette's statistics (the padded render).
 struct InstanceRender {
   std::span<const uint8_t> mask;
@@ -705,18 +708,16 @@ void add_noise(Image8& rgb, int amplitude, std::mt19937& rng) {
 // ---- rendering ----
 
 // Both renders of a batch of scenes in one submission, every instance its own hypothesis,
-// scene after scene: the image (mask, depth when scenes hold several instances, and colour
-// exported) and the padded raster (only its statistics read back).
+// scene after scene: the image (mask, depth and colour exported) and the padded raster (only its statistics read back).
 class SynthRenderer {
  public:
-  SynthRenderer(vulkan::Context& ctx, const SynthConfig& c, const PaddedRaster& p, int hypotheses,
-                bool depth)
+  SynthRenderer(vulkan::Context& ctx, const SynthConfig& c, const PaddedRaster& p, int hypotheses)
       : ctx_(ctx),
         c_(c),
         p_(p),
         image_(ctx, {.width = c.width, .height = c.height, .max_batch = hypotheses}),
         padded_(ctx, {.width = p.width, .height = p.height, .max_batch = hypotheses}),
-        exporter_(ctx, image_, {.mask = true, .depth = depth, .color = true}),
+        exporter_(ctx, image_, {.mask = true, .depth = true, .color = true}),
         whole_(ctx, padded_, nullptr) {}
 
   // Each scene's colour under its light of `lights`, or all under the headlight when it is empty.
@@ -770,8 +771,7 @@ std::vector<InstanceRender> instance_renders(const ImageBatchView& images,
                                              size_t count) {
   std::vector<InstanceRender> out;
   for (int h = first; h < first + int(count); ++h)
-    out.push_back({images.mask_of(h), count > 1 ? images.depth_of(h) : std::span<const float>(),
-                   images.color_of(h), whole[h]});
+    out.push_back({images.mask_of(h), images.depth_of(h), images.color_of(h), whole[h]});
   return out;
 }
 
@@ -819,6 +819,11 @@ std::vector<SynthAnnotation> write_image(const SynthConfig& c, const PaddedRaste
   const Composite image = compose(c, im_id, instances, light);
   const fs::path dir = scene_dir(c);
   write_png(dir / "rgb" / fmt::format("{:06d}.png", im_id), image.rgb.pixels, c.width, c.height, 3);
+  std::vector<uint16_t> depth(image.owner.size(), 0);  // in kSynthDepthScale units; 0: no measurement
+  for (size_t px = 0; px < depth.size(); ++px)
+    if (image.owner[px])
+      depth[px] = uint16_t(std::clamp(std::lround(instances[image.owner[px] - 1].depth[px] / kSynthDepthScale), 0l, 65535l));
+  write_png16(dir / "depth" / fmt::format("{:06d}.png", im_id), depth, c.width, c.height);
   std::vector<SynthAnnotation> annotations;
   std::vector<uint8_t> visible(image.owner.size());
   for (size_t j = 0; j < instances.size(); ++j) {
@@ -877,7 +882,7 @@ std::vector<SynthAnnotation> write_synthetic_dataset(vulkan::Context& ctx, const
   const int per_image = std::min(config.per_image, int(objects.size()));
   const int batch = batch_size(ctx, config, padded, per_image);
   GpuMeshTable table(ctx, meshes);
-  SynthRenderer renderer(ctx, config, padded, batch * per_image, per_image > 1);
+  SynthRenderer renderer(ctx, config, padded, batch * per_image);
   std::vector<std::string> plys;
   for (const SynthObject& o : objects) plys.push_back(read_bytes(o.mesh));
   prepare_output(config);

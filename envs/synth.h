@@ -4,16 +4,20 @@
 // light and rotations like those of a real dataset.
 //
 // Layout written under SynthConfig::out (readable by BopDataset::open({out, "train"})):
-//   camera.json                                    image size, intrinsics, depth_scale 1
+//   camera.json                                    image size, intrinsics, depth_scale 0.1
 //   models/obj_XXXXXX.ply, models/models_info.json every object's mesh (a copy) and its diameter
 //                                                  and bounds (computed from the mesh)
 //   train/000001/rgb/IIIIII.png                    the objects composited over the background
 //   train/000001/mask/IIIIII_GGGGGG.png            instance G's whole silhouette in the image,
 //                                                  as if nothing hid it, 0/255
 //   train/000001/mask_visib/IIIIII_GGGGGG.png      the part of it that is seen, 0/255
+//   train/000001/depth/IIIIII.png                  the depth map, 16-bit, in units of
+//                                                  scene_camera's depth_scale (0.1 mm)
 //   train/000001/scene_gt.json, scene_camera.json, scene_gt_info.json
-// Image ids I run from 0; G is the instance's position in its image's scene_gt.json list. No
-// depth images are written (scene_camera's depth_scale is 1 regardless).
+// Image ids I run from 0; G is the instance's position in its image's scene_gt.json list. The
+// depth map holds the camera Z of the nearest instance where one is seen and 0 (no measurement,
+// as a depth sensor leaves it) on the background and on the occluders, which are paint, not
+// geometry: BOP's VSD counts an object visible where the test depth is missing.
 //
 // Objects: one mesh (SynthConfig::mesh, obj_id), or (mesh, id) pairs (meshes), or the objects
 // of a BOP models folder (models, optionally a subset of its ids: objects). Each image holds

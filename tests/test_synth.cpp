@@ -476,7 +476,7 @@ TEST_F(SynthScenesTest, SeedDecidesEveryFileWithEveryOption) {
   write_synthetic_dataset(ctx(), a);
   write_synthetic_dataset(ctx(), b);
   const auto x = files_under(a.out), y = files_under(b.out);
-  EXPECT_EQ(x.size(), 1u + 5 + 3 + 4 * (1 + 3 + 3));  // camera, models, scene files, images
+  EXPECT_EQ(x.size(), 1u + 5 + 3 + 4 * (1 + 1 + 3 + 3));  // camera, models, scene files; per image rgb, depth, masks
   for (const auto& [name, bytes] : x) {
     ASSERT_TRUE(y.count(name)) << name;
     EXPECT_TRUE(bytes == y.at(name)) << name;
@@ -486,16 +486,25 @@ TEST_F(SynthScenesTest, SeedDecidesEveryFileWithEveryOption) {
 
 // One object per image, as before scenes had several: the poses and cameras are those the
 // generator drew for this seed before (the hashes of scene_gt.json and scene_camera.json, which
-// depend on no device, were recorded with it), and mask/ equals mask_visib/.
+// depend on no device, were recorded with it; scene_camera.json's again when its depth_scale
+// became 0.1 for the depth maps), and mask/ equals mask_visib/, and the depth map is the mask's
+// depth.
 TEST_F(SynthTest, OneObjectDatasetIsUnchanged) {
   SynthConfig c = small("one");
   write_synthetic_dataset(ctx(), c);
   const fs::path scene = c.out / "train" / "000001";
   EXPECT_EQ(fnv1a(read_bytes(scene / "scene_gt.json")), 0xb174839f4095e931ull);
-  EXPECT_EQ(fnv1a(read_bytes(scene / "scene_camera.json")), 0x199cb3820a85c6c1ull);
+  EXPECT_EQ(fnv1a(read_bytes(scene / "scene_camera.json")), 0xc8dead6357b37051ull);
   for (int i = 0; i < c.images; ++i) {
     const std::string name = fmt::format("{:06d}_000000.png", i);
     EXPECT_EQ(read_bytes(scene / "mask" / name), read_bytes(scene / "mask_visib" / name)) << name;
+    int w = 0, h = 0;
+    const auto depth = read_png16(scene / "depth" / fmt::format("{:06d}.png", i), w, h);
+    const Image8 mask = read_image(scene / "mask_visib" / name, 1);
+    ASSERT_EQ(depth.size(), mask.pixels.size());
+    size_t disagree = 0;
+    for (size_t p = 0; p < depth.size(); ++p) disagree += (depth[p] > 0) != (mask.pixels[p] > 0);
+    EXPECT_EQ(disagree, 0u) << name;  // the object's depth where it is seen, 0 elsewhere
   }
 }
 

@@ -4,11 +4,13 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <regex>
 #include <set>
 #include <sstream>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
@@ -29,6 +31,8 @@ struct EvalOptions {
   std::filesystem::path results, init, steps_dir;
   std::filesystem::path out = "out/eval";
   std::vector<int> symmetric = linemod_symmetric_objects();
+  std::string vsd = "auto";  // auto: where every image evaluated has a depth map; on; off
+  std::string device;
 };
 
 // The estimates of a results file (`results`, read from `path`), matched to the dataset's annotations.
@@ -65,8 +69,12 @@ void print_table(const std::string& title, const AccuracyReport& r) {
   fmt::print("  per axis (all): accuracy x {:.1f} y {:.1f} z {:.1f} % (< 1 cm), azimuth {:.1f} elevation "
              "{:.1f} in-plane {:.1f} % (< 5 deg)\n", a.axis_acc[0], a.axis_acc[1], a.axis_acc[2],
              a.angle_acc[0], a.angle_acc[1], a.angle_acc[2]);
-  fmt::print("  BOP19 (all): AR_MSSD {:.3f} AR_MSPD {:.3f} AR {:.3f} (AR_VSD not computed: AR is the mean of "
-             "the two)\n", a.ar_mssd, a.ar_mspd, a.ar);
+  if (a.ar_vsd)
+    fmt::print("  BOP19 (all): AR_VSD {:.3f} AR_MSSD {:.3f} AR_MSPD {:.3f} AR {:.3f}\n", *a.ar_vsd, a.ar_mssd,
+               a.ar_mspd, a.ar);
+  else
+    fmt::print("  BOP19 (all): AR_MSSD {:.3f} AR_MSPD {:.3f} AR {:.3f} (AR_VSD not computed: it needs the test "
+               "images' depth maps; AR is the mean of the two)\n", a.ar_mssd, a.ar_mspd, a.ar);
 }
 
 void append_csv(std::ostream& csv, const std::string& poses, const AccuracyReport& r) {
@@ -126,10 +134,25 @@ nlohmann::json steps_report(const BopDataset& dataset, const EvalOptions& o, con
   return rows;
 }
 
+// The estimates' errors, with VSD as --vsd asks (a Vulkan device made the first time it is needed).
+std::vector<EstimateErrors> errors_of(const BopDataset& dataset, std::span<const EpisodeStart> estimates,
+                                      const EvalConfig& config, const EvalOptions& o,
+                                      std::optional<vulkan::Context>& ctx) {
+  std::vector<EstimateErrors> errors = evaluate_estimates(dataset, estimates, config);
+  const bool depth = images_have_depth(dataset, errors);
+  if (o.vsd == "on" && !depth)
+    throw std::invalid_argument("eval: --vsd on, but not every image evaluated has a depth map (SCENE/depth/IMAGE.png)");
+  if (o.vsd == "off" || !depth) return errors;
+  if (!ctx) ctx.emplace(vulkan::ContextOptions{.device = o.device});
+  add_vsd_errors(*ctx, dataset, errors);
+  return errors;
+}
+
 void run_eval(const EvalOptions& o) {
   const BopDataset dataset = BopDataset::open(
       {.root = o.dataset, .split = o.split, .objects = o.objects, .min_visib_fract = o.min_visib});
   const EvalConfig config{.symmetric = {o.symmetric.begin(), o.symmetric.end()}};
+  std::optional<vulkan::Context> ctx;
   std::filesystem::create_directories(o.out);
   nlohmann::json metrics;
   std::ostringstream csv;
@@ -145,24 +168,25 @@ void run_eval(const EvalOptions& o) {
       spdlog::warn("{} of the dataset's {} object instances (after its filters) have no estimate in {}; "
                    "accuracies are over the {} that do", missing, dataset.annotations().size(),
                    o.results.string(), estimates.size());
-    const auto errors = evaluate_estimates(dataset, estimates, config);
+    const auto errors = errors_of(dataset, estimates, config, o, ctx);
     const AccuracyReport refined = report(errors, config);
     print_table("Estimates: " + o.results.string(), refined);
     metrics = to_json(refined);
     append_csv(csv, "estimates", refined);
 
     std::ostringstream per;
-    per << "scene_id,im_id,obj_id,add_mm,adds_mm,proj2d_px,rotation_deg,translation_mm,mssd_mm,mspd_px\n";
+    // vsd: the ten errors at tau = 0.05, 0.10, ..., 0.50 d, space-separated (empty without depth maps).
+    per << "scene_id,im_id,obj_id,add_mm,adds_mm,proj2d_px,rotation_deg,translation_mm,mssd_mm,mspd_px,vsd\n";
     for (const EstimateErrors& e : errors)
-      per << fmt::format("{},{},{},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f}\n", e.annotation->scene_id,
+      per << fmt::format("{},{},{},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{}\n", e.annotation->scene_id,
                          e.annotation->im_id, e.annotation->obj_id, e.errors.add_mm, e.errors.adds_mm,
                          e.errors.proj2d_px, e.errors.rotation_deg, e.errors.translation_mm, e.errors.mssd_mm,
-                         e.errors.mspd_px);
+                         e.errors.mspd_px, e.vsd ? fmt::format("{:.4f}", fmt::join(*e.vsd, " ")) : "");
     write_file_atomically(o.out / "errors.csv", per.str());
   }
   if (!o.init.empty()) {
     const auto initial = load_estimates(dataset, o.init, read_bop_results(o.init), o.objects);
-    const AccuracyReport r = report(evaluate_estimates(dataset, initial, config), config);
+    const AccuracyReport r = report(errors_of(dataset, initial, config, o, ctx), config);
     print_table("Initial poses: " + o.init.string(), r);
     metrics["initial"] = to_json(r);
     append_csv(csv, "initial", r);
@@ -181,8 +205,8 @@ void add_eval_command(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "eval",
       "Accuracy of pose estimates against a BOP dataset's ground truth: ADD(-S)@0.02/0.05/0.1d, "
-      "Proj.2D@2/5/10px, rotation and translation errors, per-axis errors, BOP19's AR_MSSD and "
-      "AR_MSPD (with models_info's symmetries); per object and overall, "
+      "Proj.2D@2/5/10px, rotation and translation errors, per-axis errors, BOP19's AR_VSD (where the "
+      "test images have depth maps), AR_MSSD and AR_MSPD (with models_info's symmetries); per object and overall, "
       "beside the initial poses (--init) and per refinement step (--steps-dir). Writes "
       "OUT/metrics.json, metrics.csv, errors.csv and accuracy_vs_steps.png");
   cmd->add_option("--dataset", o->dataset, "BOP dataset folder")->required()->check(CLI::ExistingDirectory);
@@ -198,6 +222,11 @@ void add_eval_command(CLI::App& app) {
       ->capture_default_str()->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--symmetric", o->symmetric, "Objects scored with ADD-S (default: LINEMOD's 3, 7, 10, 11)")
       ->delimiter(',')->capture_default_str();
+  cmd->add_option("--vsd", o->vsd,
+                  "BOP19's VSD (renders both poses on the GPU, compares them with the depth maps): auto (when "
+                  "every image evaluated has SCENE/depth/IMAGE.png), on (an error without) or off")
+      ->capture_default_str()->check(CLI::IsMember({"auto", "on", "off"}));
+  cmd->add_option("--device", o->device, "Vulkan device index or name for VSD (default: POSEFREE_DEVICE, else best)");
   cmd->callback([o] {
     if (o->results.empty() && o->init.empty() && o->steps_dir.empty())
       throw std::invalid_argument("eval: give --results, --init or --steps-dir");
