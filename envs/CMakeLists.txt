@@ -2,6 +2,7 @@
 add_library(posefree_envs
   bop_dataset.cpp
   bop_results.cpp
+  bop_targets.cpp
   episode_source.cpp
   evaluation.cpp
   batch_env.cpp

@@ -59,9 +59,13 @@ void add_vsd_errors(vulkan::Context& ctx, const BopDataset& dataset, std::span<E
   }
 }
 
-Accuracy summarize(std::span<const EstimateErrors> errors, const EvalConfig& config) {
+Accuracy summarize(std::span<const EstimateErrors> errors, const EvalConfig& config, int targets) {
   Accuracy a;
   a.n = int(errors.size());
+  a.targets = targets < 0 ? a.n : targets;
+  if (a.targets < a.n)
+    throw std::invalid_argument("evaluation: " + std::to_string(a.n) + " estimates counted for " +
+                                std::to_string(a.targets) + " target instances");
   if (errors.empty()) return a;
   for (const EstimateErrors& e : errors) {
     for (int k = 0; k < 3; ++k) {
@@ -89,7 +93,7 @@ Accuracy summarize(std::span<const EstimateErrors> errors, const EvalConfig& con
     for (const EstimateErrors& e : errors)
       for (const double error : *e.vsd)
         for (int k = 0; k < kBop19Thresholds; ++k) correct += error < bop19_vsd_tau(k);
-    a.ar_vsd = correct / (double(a.n) * kVsdTaus * kBop19Thresholds);
+    a.ar_vsd = correct / (double(a.targets) * kVsdTaus * kBop19Thresholds);
   }
   const double n = double(a.n);
   for (int k = 0; k < 3; ++k) {
@@ -98,17 +102,25 @@ Accuracy summarize(std::span<const EstimateErrors> errors, const EvalConfig& con
   }
   a.rotation_deg /= n;
   a.translation_mm /= n;
-  a.ar_mssd /= n * kBop19Thresholds, a.ar_mspd /= n * kBop19Thresholds;
+  a.ar_mssd /= a.targets * kBop19Thresholds, a.ar_mspd /= a.targets * kBop19Thresholds;
   a.ar = a.ar_vsd ? (*a.ar_vsd + a.ar_mssd + a.ar_mspd) / 3 : (a.ar_mssd + a.ar_mspd) / 2;
   return a;
 }
 
-AccuracyReport report(std::span<const EstimateErrors> errors, const EvalConfig& config) {
+AccuracyReport report(std::span<const EstimateErrors> errors, const EvalConfig& config,
+                      const std::map<int, int>* targets) {
   std::map<int, std::vector<EstimateErrors>> by_object;
+  if (targets)
+    for (const auto& [obj_id, count] : *targets) by_object[obj_id];
   for (const EstimateErrors& e : errors) by_object[e.annotation->obj_id].push_back(e);
   AccuracyReport r;
-  for (const auto& [obj_id, list] : by_object) r.objects[obj_id] = summarize(list, config);
-  r.all = summarize(errors, config);
+  int all_targets = 0;
+  for (const auto& [obj_id, list] : by_object) {
+    const int count = targets && targets->count(obj_id) ? targets->at(obj_id) : -1;
+    r.objects[obj_id] = summarize(list, config, count);
+    all_targets += r.objects[obj_id].targets;
+  }
+  r.all = summarize(errors, config, targets ? all_targets : -1);
   return r;
 }
 
@@ -122,7 +134,8 @@ nlohmann::json to_json(const Accuracy& a) {
           {"inplane_error_deg", a.angle_deg[2]},
           {"x_acc", a.axis_acc[0]}, {"y_acc", a.axis_acc[1]}, {"z_acc", a.axis_acc[2]},
           {"azimuth_acc", a.angle_acc[0]}, {"elevation_acc", a.angle_acc[1]}, {"inplane_acc", a.angle_acc[2]},
-          {"ar", a.ar}, {"ar_mssd", a.ar_mssd}, {"ar_mspd", a.ar_mspd}, {"ar_vsd", a.ar_vsd ? nlohmann::json(*a.ar_vsd) : nlohmann::json(nullptr)}};
+          {"ar", a.ar}, {"ar_mssd", a.ar_mssd}, {"ar_mspd", a.ar_mspd}, {"ar_vsd", a.ar_vsd ? nlohmann::json(*a.ar_vsd) : nlohmann::json(nullptr)},
+          {"targets", a.targets}};
 }
 
 nlohmann::json to_json(const AccuracyReport& r) {

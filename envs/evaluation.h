@@ -61,6 +61,9 @@ struct Accuracy {
   // estimates: AR_VSD (the recall averaged over the ten taus and the ten thresholds; only when
   // every estimate has its VSD errors, which need the test images' depth maps), AR_MSSD,
   // AR_MSPD, and AR, the mean of the three (of the two without VSD).
+  // The recalls' denominator: n, or with BOP's test targets (envs/bop_targets.h) the target
+  // instances, so that an instance without an estimate counts as missed, as BOP counts it.
+  int targets = 0;
   std::optional<double> ar_vsd;
   double ar_mssd = 0, ar_mspd = 0, ar = 0;
 };
@@ -78,20 +81,25 @@ void add_vsd_errors(vulkan::Context& ctx, const BopDataset& dataset, std::span<E
 // Whether every estimate's image has a depth map (VSD can be computed).
 bool images_have_depth(const BopDataset& dataset, std::span<const EstimateErrors> errors);
 
-Accuracy summarize(std::span<const EstimateErrors> errors, const EvalConfig& config);
+// `targets` < 0: the recalls are over the n estimates; else over that many target instances
+// (at least n).
+Accuracy summarize(std::span<const EstimateErrors> errors, const EvalConfig& config, int targets = -1);
 
 // Per object (by obj_id) and over all estimates.
 struct AccuracyReport {
   std::map<int, Accuracy> objects;
   Accuracy all;
 };
-AccuracyReport report(std::span<const EstimateErrors> errors, const EvalConfig& config);
+// With `targets` (obj_id -> target instances, BOP's test targets), every object of it gets a row
+// and the recalls are over its instances; without, over the estimates.
+AccuracyReport report(std::span<const EstimateErrors> errors, const EvalConfig& config,
+                      const std::map<int, int>* targets = nullptr);
 
 // {"n": .., "add_0.02d": .., "add_0.05d": .., "add_0.1d": .., "proj2d_2px": .., "proj2d_5px": ..,
 //  "proj2d_10px": .., "rotation_error_deg": .., "translation_error_mm": .., "x_error_cm": ..,
 //  "y_error_cm", "z_error_cm", "azimuth_error_deg", "elevation_error_deg", "inplane_error_deg",
 //  "x_acc", "y_acc", "z_acc", "azimuth_acc", "elevation_acc", "inplane_acc", "ar", "ar_mssd",
-//  "ar_mspd", "ar_vsd" (null: not computed)}
+//  "ar_mspd", "ar_vsd" (null: not computed), "targets"}
 nlohmann::json to_json(const Accuracy& accuracy);
 // {"all": {...}, "objects": {"1": {...}, ...}}
 nlohmann::json to_json(const AccuracyReport& report);

@@ -1,4 +1,5 @@
 #include "envs/bop_dataset.h"
+#include "envs/bop_targets.h"
 
 #include "engine/image_io.h"
 
@@ -13,7 +14,9 @@
 #include <algorithm>
 #include <chrono>
 #include <fstream>
+#include <map>
 #include <set>
+#include <tuple>
 #include <string>
 #include <unistd.h>
 
@@ -396,6 +399,29 @@ TEST_F(BopDatasetErrors, SceneGtInfoThatDoesNotMatchSceneGt) {
 TEST_F(BopDatasetErrors, MissingRgbImage) {
   fs::remove(root_ / "test/000001/rgb/000000.png");
   expect_error({"test/000001/rgb/000000.png (or .jpg) not found", "scene 1 image 0"});
+}
+
+TEST_F(BopDatasetErrors, TestTargetsCountTheInstancesTheDatasetHolds) {
+  // Two targets: this image's object 1 (inst_count 3, but the dataset holds one instance) and an
+  // image the dataset lacks; and a malformed file.
+  write("targets.json", R"([{"scene_id": 1, "im_id": 0, "obj_id": 1, "inst_count": 3},)"
+                        R"( {"scene_id": 1, "im_id": 7, "obj_id": 1, "inst_count": 1}])");
+  const BopDataset d = BopDataset::open({.root = root_});
+  const TargetSet set = target_set(d, read_bop_targets(root_ / "targets.json"));
+  EXPECT_EQ(set.keys, (std::set<std::tuple<int, int, int>>{{1, 0, 1}}));
+  EXPECT_EQ(set.instances, (std::map<int, int>{{1, 1}}));
+  std::vector<EpisodeStart> estimates{{d.annotations()[0], d.annotations()[0]->pose}};
+  EXPECT_EQ(keep_targets(estimates, set), 0u);
+  EXPECT_EQ(keep_targets(estimates, TargetSet{}), 1u);
+  EXPECT_TRUE(estimates.empty());
+  write("targets.json", R"([{"scene_id": 1, "im_id": -2, "obj_id": 1, "inst_count": 1}])");
+  try {
+    read_bop_targets(root_ / "targets.json");
+    ADD_FAILURE() << "no error";
+  } catch (const BopError& e) {
+    EXPECT_NE(std::string(e.what()).find("target 0: \"im_id\" must be a non-negative integer"), std::string::npos)
+        << e.what();
+  }
 }
 
 TEST_F(BopDatasetErrors, MergeAddsAnotherDatasetsImagesAndRefusesSharedOnes) {

@@ -2,7 +2,8 @@
 # BOP19's VSD end to end on a synthetic dataset with depth maps (posefree synth writes them):
 # `posefree eval` renders both poses on the GPU and reports AR_VSD beside AR_MSSD and AR_MSPD;
 # the ground truth scores 1, poses wrong only in depth by 0.3 of the diameter fail the small taus
-# almost everywhere, --vsd off and data without depth maps leave it null.
+# almost everywhere, --vsd off and data without depth maps leave it null. With BOP's test targets
+# the recalls are over the target instances, a missing estimate counting as missed.
 # Usage: test_cli_eval_vsd.sh POSEFREE_BINARY TOY_MESH
 set -euo pipefail
 bin=$1
@@ -50,6 +51,31 @@ for r in deeper_rows:
     assert e[0] > 0.95 and all(a >= b for a, b in zip(e, e[1:])) and e[-1] < 0.7, r
 assert 0.05 < deeper["ar_vsd"] < deeper["ar_mssd"], deeper
 assert abs(deeper["ar"] - (deeper["ar_vsd"] + deeper["ar_mssd"] + deeper["ar_mspd"]) / 3) < 1e-9, deeper
+PY
+
+# BOP's test targets: every instance is one; with one estimate taken out the recalls are over the
+# 8 targets (7 / 8), where without targets they are over the 7 estimates (1).
+python3 - "$out/data" "$out" <<'PY'
+import json, sys
+data, out = sys.argv[1], sys.argv[2]
+gt = json.load(open(f"{data}/train/000001/scene_gt.json"))
+targets = [{"scene_id": 1, "im_id": int(im), "obj_id": a["obj_id"], "inst_count": 1} for im, l in gt.items() for a in l]
+json.dump(targets, open(f"{out}/targets.json", "w"))
+lines = open(f"{out}/gt.csv").read().splitlines()
+open(f"{out}/seven.csv", "w").write("\n".join(lines[:1] + lines[2:]) + "\n")
+PY
+run "$bin" eval --dataset "$out/data" --split train --results "$out/seven.csv" --targets "$out/targets.json" --out "$out/t"
+grep -q "over 8 test targets" "$out/log" || { cat "$out/log"; fail "eval should say the recalls are over the targets"; }
+run "$bin" eval --dataset "$out/data" --split train --results "$out/seven.csv" --out "$out/t_none"
+python3 - "$out" <<'PY' || fail "recalls over BOP's test targets"
+import json, sys
+t = json.load(open(f"{sys.argv[1]}/t/metrics.json"))["all"]
+assert t["n"] == 7 and t["targets"] == 8, t
+for key in ("ar_vsd", "ar_mssd", "ar_mspd", "ar"):
+    assert abs(t[key] - 7 / 8) < 1e-12, (key, t)
+assert t["add_0.1d"] == 100, t  # PFRL's accuracies stay over the estimates
+none = json.load(open(f"{sys.argv[1]}/t_none/metrics.json"))["all"]
+assert none["targets"] == 7 and none["ar"] == 1, none
 PY
 
 run "$bin" eval --dataset "$out/data" --split train --results "$out/gt.csv" --vsd off --out "$out/off"

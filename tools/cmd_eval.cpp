@@ -16,6 +16,7 @@
 
 #include "engine/atomic_file.h"
 #include "envs/bop_results.h"
+#include "envs/bop_targets.h"
 #include "envs/evaluation.h"
 #include "tools/commands.h"
 #include "tools/plot.h"
@@ -32,12 +33,31 @@ struct EvalOptions {
   std::filesystem::path out = "out/eval";
   std::vector<int> symmetric = linemod_symmetric_objects();
   std::string vsd = "auto";  // auto: where every image evaluated has a depth map; on; off
+  std::string targets = "auto";  // BOP's test targets: auto (DATASET/test_targets_bop19.json for the test split), a file, none
   std::string device;
 };
 
-// The estimates of a results file (`results`, read from `path`), matched to the dataset's annotations.
+// BOP's test targets as --targets asks: none for "none", or for "auto" without the file.
+std::optional<TargetSet> load_targets(const BopDataset& dataset, const EvalOptions& o) {
+  std::filesystem::path path = o.targets;
+  if (o.targets == "none") return std::nullopt;
+  if (o.targets == "auto") {
+    path = o.dataset / "test_targets_bop19.json";
+    if (o.split != "test" || !std::filesystem::exists(path)) return std::nullopt;
+  }
+  TargetSet set = target_set(dataset, read_bop_targets(path));
+  int instances = 0;
+  for (const auto& [obj, count] : set.instances) instances += count;
+  spdlog::info("BOP19 recalls over the {} target instances of {} (an instance without an estimate counts as "
+               "missed)", instances, path.string());
+  return set;
+}
+
+// The estimates of a results file (`results`, read from `path`), matched to the dataset's
+// annotations; with targets, those of target instances alone.
 std::vector<EpisodeStart> load_estimates(const BopDataset& dataset, const std::filesystem::path& path,
-                                         std::vector<BopResult> results, const std::vector<int>& objects) {
+                                         std::vector<BopResult> results, const std::vector<int>& objects,
+                                         const std::optional<TargetSet>& targets) {
   if (!objects.empty())
     std::erase_if(results, [&](const BopResult& r) {
       return std::find(objects.begin(), objects.end(), r.obj_id) == objects.end();
@@ -45,11 +65,16 @@ std::vector<EpisodeStart> load_estimates(const BopDataset& dataset, const std::f
   std::set<int> known;
   for (const auto& [id, _] : dataset.objects()) known.insert(id);
   check_objects(results, known, path.string());
+  std::vector<EpisodeStart> estimates;
   try {
-    return starts_from_results(dataset.annotations(), results, Estimates::top_by_score);
+    estimates = starts_from_results(dataset.annotations(), results, Estimates::top_by_score);
   } catch (const BopResultsError& e) {
     throw BopResultsError(path.string() + ": " + e.what());
   }
+  if (targets)
+    if (const size_t dropped = keep_targets(estimates, *targets))
+      spdlog::info("{}: {} estimates of instances that are no test target are not counted", path.string(), dropped);
+  return estimates;
 }
 
 void print_table(const std::string& title, const AccuracyReport& r) {
@@ -69,12 +94,13 @@ void print_table(const std::string& title, const AccuracyReport& r) {
   fmt::print("  per axis (all): accuracy x {:.1f} y {:.1f} z {:.1f} % (< 1 cm), azimuth {:.1f} elevation "
              "{:.1f} in-plane {:.1f} % (< 5 deg)\n", a.axis_acc[0], a.axis_acc[1], a.axis_acc[2],
              a.angle_acc[0], a.angle_acc[1], a.angle_acc[2]);
+  const std::string over = a.targets == a.n ? "" : fmt::format(", over {} test targets", a.targets);
   if (a.ar_vsd)
-    fmt::print("  BOP19 (all): AR_VSD {:.3f} AR_MSSD {:.3f} AR_MSPD {:.3f} AR {:.3f}\n", *a.ar_vsd, a.ar_mssd,
+    fmt::print("  BOP19 (all{}): AR_VSD {:.3f} AR_MSSD {:.3f} AR_MSPD {:.3f} AR {:.3f}\n", over, *a.ar_vsd, a.ar_mssd,
                a.ar_mspd, a.ar);
   else
-    fmt::print("  BOP19 (all): AR_MSSD {:.3f} AR_MSPD {:.3f} AR {:.3f} (AR_VSD not computed: it needs the test "
-               "images' depth maps; AR is the mean of the two)\n", a.ar_mssd, a.ar_mspd, a.ar);
+    fmt::print("  BOP19 (all{}): AR_MSSD {:.3f} AR_MSPD {:.3f} AR {:.3f} (AR_VSD not computed: it needs the test "
+               "images' depth maps; AR is the mean of the two)\n", over, a.ar_mssd, a.ar_mspd, a.ar);
 }
 
 void append_csv(std::ostream& csv, const std::string& poses, const AccuracyReport& r) {
@@ -89,7 +115,13 @@ void append_csv(std::ostream& csv, const std::string& poses, const AccuracyRepor
 }
 
 // Accuracy after each recorded step of `posefree refine --trajectory-dir`.
-nlohmann::json steps_report(const BopDataset& dataset, const EvalOptions& o, const EvalConfig& config) {
+nlohmann::json steps_report(const BopDataset& dataset, const EvalOptions& o, const EvalConfig& config,
+                            const std::optional<TargetSet>& targets) {
+  int instances = -1;  // the recalls' denominator: the estimates, or the target instances
+  if (targets) {
+    instances = 0;
+    for (const auto& [obj, count] : targets->instances) instances += count;
+  }
   std::map<int, std::filesystem::path> files;
   const std::regex name(R"(step_(\d+)\.csv)");
   for (const auto& entry : std::filesystem::directory_iterator(o.steps_dir)) {
@@ -112,8 +144,8 @@ nlohmann::json steps_report(const BopDataset& dataset, const EvalOptions& o, con
              "2D@2 %", "R deg", "ms/image/step");
   for (int step : chosen) {
     const std::vector<BopResult> results = read_bop_results(files[step]);
-    const auto estimates = load_estimates(dataset, files[step], results, o.objects);
-    const Accuracy a = summarize(evaluate_estimates(dataset, estimates, config), config);
+    const auto estimates = load_estimates(dataset, files[step], results, o.objects, targets);
+    const Accuracy a = summarize(evaluate_estimates(dataset, estimates, config), config, instances);
     // The files' time is the whole refinement per image; spread over the steps recorded.
     double seconds = 0;
     std::set<std::pair<int, int>> images;
@@ -153,6 +185,7 @@ void run_eval(const EvalOptions& o) {
       {.root = o.dataset, .split = o.split, .objects = o.objects, .min_visib_fract = o.min_visib});
   const EvalConfig config{.symmetric = {o.symmetric.begin(), o.symmetric.end()}};
   std::optional<vulkan::Context> ctx;
+  const std::optional<TargetSet> targets = load_targets(dataset, o);
   std::filesystem::create_directories(o.out);
   nlohmann::json metrics;
   std::ostringstream csv;
@@ -162,14 +195,15 @@ void run_eval(const EvalOptions& o) {
   csv << '\n';
 
   if (!o.results.empty()) {
-    const auto estimates = load_estimates(dataset, o.results, read_bop_results(o.results), o.objects);
+    const auto estimates = load_estimates(dataset, o.results, read_bop_results(o.results), o.objects, targets);
     const size_t missing = dataset.annotations().size() - estimates.size();
     if (missing > 0)
       spdlog::warn("{} of the dataset's {} object instances (after its filters) have no estimate in {}; "
-                   "accuracies are over the {} that do", missing, dataset.annotations().size(),
-                   o.results.string(), estimates.size());
+                   "accuracies are over the {} that do{}", missing, dataset.annotations().size(),
+                   o.results.string(), estimates.size(),
+                   targets ? " (the BOP19 recalls over the test targets, a target without one missed)" : "");
     const auto errors = errors_of(dataset, estimates, config, o, ctx);
-    const AccuracyReport refined = report(errors, config);
+    const AccuracyReport refined = report(errors, config, targets ? &targets->instances : nullptr);
     print_table("Estimates: " + o.results.string(), refined);
     metrics = to_json(refined);
     append_csv(csv, "estimates", refined);
@@ -185,13 +219,14 @@ void run_eval(const EvalOptions& o) {
     write_file_atomically(o.out / "errors.csv", per.str());
   }
   if (!o.init.empty()) {
-    const auto initial = load_estimates(dataset, o.init, read_bop_results(o.init), o.objects);
-    const AccuracyReport r = report(errors_of(dataset, initial, config, o, ctx), config);
+    const auto initial = load_estimates(dataset, o.init, read_bop_results(o.init), o.objects, targets);
+    const AccuracyReport r = report(errors_of(dataset, initial, config, o, ctx), config,
+                                    targets ? &targets->instances : nullptr);
     print_table("Initial poses: " + o.init.string(), r);
     metrics["initial"] = to_json(r);
     append_csv(csv, "initial", r);
   }
-  if (!o.steps_dir.empty()) metrics["steps"] = steps_report(dataset, o, config);
+  if (!o.steps_dir.empty()) metrics["steps"] = steps_report(dataset, o, config, targets);
   write_file_atomically(o.out / "metrics.csv", csv.str());
   write_file_atomically(o.out / "metrics.json", metrics.dump(2) + '\n');
   spdlog::info("wrote {}/metrics.json, metrics.csv{}{}", o.out.string(), o.results.empty() ? "" : ", errors.csv",
@@ -226,6 +261,10 @@ void add_eval_command(CLI::App& app) {
                   "BOP19's VSD (renders both poses on the GPU, compares them with the depth maps): auto (when "
                   "every image evaluated has SCENE/depth/IMAGE.png), on (an error without) or off")
       ->capture_default_str()->check(CLI::IsMember({"auto", "on", "off"}));
+  cmd->add_option("--targets", o->targets,
+                  "BOP's test targets: the BOP19 recalls are over their instances, one without an estimate counting "
+                  "as missed (the leaderboard's way); auto: DATASET/test_targets_bop19.json with --split test, when "
+                  "it exists; a file; or none (over the estimates)")->capture_default_str();
   cmd->add_option("--device", o->device, "Vulkan device index or name for VSD (default: POSEFREE_DEVICE, else best)");
   cmd->callback([o] {
     if (o->results.empty() && o->init.empty() && o->steps_dir.empty())

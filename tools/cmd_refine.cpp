@@ -175,18 +175,22 @@ struct Instances {
 };
 
 Instances open_instances(const RefineOptions& o) {
+  // --heldout-of: the frames a training run held out, opened as the run opened its dataset (its
+  // split, which has ground truth: training needs it).
+  std::optional<TrainConfig> run;
+  if (!o.heldout_of.empty()) {
+    run = checkpoint_training_config(o.heldout_of);
+    if (!o.objects.empty()) run->run.objects = o.objects;
+  }
   // Data without ground truth (no scene_gt.json: a user's own frames) refines the estimates of
   // --init against mask files; nothing on that path reads a ground truth.
-  const bool ground_truth = split_has_ground_truth(o.dataset, o.split);
+  const bool ground_truth = run || split_has_ground_truth(o.dataset, o.split);
   const std::string where = fmt::format("{} split '{}'", o.dataset.string(), o.split);
   if (!ground_truth) {
     if (o.init == "noise")
       throw std::invalid_argument(fmt::format(
           "refine: {} has no scene_gt.json, so there is no ground truth to add noise to: give the "
           "initial poses with --init FILE.csv (a detector's or another method's estimates, BOP results)", where));
-    if (!o.heldout_of.empty())
-      throw std::invalid_argument(fmt::format("refine: --heldout-of needs the run's dataset with its ground truth; {} "
-                                              "has no scene_gt.json", where));
     if (o.min_visib > 0)
       throw std::invalid_argument(fmt::format("refine: --min-visib needs the visible fractions of ground truth "
                                               "(scene_gt_info.json); {} has none", where));
@@ -202,12 +206,6 @@ Instances open_instances(const RefineOptions& o) {
     throw std::invalid_argument("refine: --masks gives the visible part of each instance, i.e. --target mask_visib, "
                                 "not " + target_name);
 
-  // --heldout-of: the frames a training run held out, opened as the run opened its dataset.
-  std::optional<TrainConfig> run;
-  if (!o.heldout_of.empty()) {
-    run = checkpoint_training_config(o.heldout_of);
-    if (!o.objects.empty()) run->run.objects = o.objects;
-  }
   const std::vector<BopResult> estimates = o.init == "noise" ? std::vector<BopResult>{} : read_bop_results(o.init);
   const BopDatasetOptions options{.root = o.dataset, .split = o.split, .objects = o.objects,
                                   .min_visib_fract = o.min_visib};
