@@ -519,13 +519,16 @@ void run_bench_render(BenchRenderConfig cfg) {
         sets.push_back(std::move(mixed));
       }
     for (const RowSet& set : sets) bench_rows(ctx, cfg, full_table, fulls, set, rows);
-    // Breakdown at the headline setting: 256 per submission (or the largest batch asked for), for
-    // the first mesh and the mix.
+    // Breakdown at the headline setting: 256 per submission (or the largest batch asked for that
+    // the visibility buffer holds at this size), for the first mesh and the mix.
     if (wants(cfg, "vulkan")) {
-      const int batch = std::find(cfg.batches.begin(), cfg.batches.end(), 256) != cfg.batches.end()
-                            ? 256 : cfg.batches.back();
+      const int fit = BatchRenderer::max_batch_for(ctx, per_mesh[0].width, per_mesh[0].height);
+      int batch = 0;
+      for (const int b : cfg.batches)
+        if (b <= fit) batch = std::max(batch, b);
+      if (std::find(cfg.batches.begin(), cfg.batches.end(), 256) != cfg.batches.end() && 256 <= fit) batch = 256;
       for (const RowSet& set : sets)
-        if (set.object == fulls[0].name || set.object == "mixed")
+        if (batch > 0 && (set.object == fulls[0].name || set.object == "mixed"))
           print_breakdown(ctx, GpuMeshTable(ctx, set.meshes), set.job, batch,
                           (set.object == "mixed" ? "mixed " : "") + set.kind + " mesh", breakdowns);
     }
