@@ -30,6 +30,12 @@ std::vector<BopTarget> read_bop_targets(const std::filesystem::path& path);
 struct TargetSet {
   std::set<std::tuple<int, int, int>> keys;
   std::map<int, int> instances;  // obj_id -> target instances
+
+  int total() const {  // target instances of every object
+    int n = 0;
+    for (const auto& [obj_id, count] : instances) n += count;
+    return n;
+  }
 };
 TargetSet target_set(const BopDataset& dataset, std::span<const BopTarget> targets);
 

@@ -46,10 +46,8 @@ std::optional<TargetSet> load_targets(const BopDataset& dataset, const EvalOptio
     if (o.split != "test" || !std::filesystem::exists(path)) return std::nullopt;
   }
   TargetSet set = target_set(dataset, read_bop_targets(path));
-  int instances = 0;
-  for (const auto& [obj, count] : set.instances) instances += count;
   spdlog::info("BOP19 recalls over the {} target instances of {} (an instance without an estimate counts as "
-               "missed)", instances, path.string());
+               "missed)", set.total(), path.string());
   return set;
 }
 
@@ -117,11 +115,7 @@ void append_csv(std::ostream& csv, const std::string& poses, const AccuracyRepor
 // Accuracy after each recorded step of `posefree refine --trajectory-dir`.
 nlohmann::json steps_report(const BopDataset& dataset, const EvalOptions& o, const EvalConfig& config,
                             const std::optional<TargetSet>& targets) {
-  int instances = -1;  // the recalls' denominator: the estimates, or the target instances
-  if (targets) {
-    instances = 0;
-    for (const auto& [obj, count] : targets->instances) instances += count;
-  }
+  const int instances = targets ? targets->total() : -1;  // the recalls' denominator (-1: the estimates)
   std::map<int, std::filesystem::path> files;
   const std::regex name(R"(step_(\d+)\.csv)");
   for (const auto& entry : std::filesystem::directory_iterator(o.steps_dir)) {
