@@ -35,12 +35,9 @@ const std::filesystem::path& target_mask_file(const BopAnnotation& a, TargetSour
   return path;
 }
 
-void check_target_mask(const Image8& mask, const BopAnnotation& a, const std::filesystem::path& file) {
-  if (std::none_of(mask.pixels.begin(), mask.pixels.end(), [](uint8_t v) { return v != 0; }))
-    throw std::invalid_argument(fmt::format(
-        "scene {} image {} object {}: its target mask {} is empty (the instance is hidden entirely); leave "
-        "such instances out (refine and train: a minimum visible fraction such as --min-visib 0.05) or "
-        "remove the mask and its estimate", a.scene_id, a.im_id, a.obj_id, file.string()));
+std::string target_name(const BopAnnotation& a, const std::filesystem::path& file) {
+  return fmt::format("scene {} image {} object {}{}", a.scene_id, a.im_id, a.obj_id,
+                     file.empty() ? "" : " (" + file.string() + ")");
 }
 
 std::string to_string(TargetSource source) {
@@ -203,13 +200,13 @@ void BatchEnv::begin_episodes(std::span<const int> slots) {
         throw std::invalid_argument(fmt::format(
             "environment: scene {} image {} object {} has no ground truth to render a target from; use "
             "target masks from files (mask_visib or mask)", a.scene_id, a.im_id, a.obj_id));
-      targets.push_back({.slot = i, .mesh = e.mesh, .K = e.image->K, .pose = a.pose});
+      targets.push_back({.slot = i, .mesh = e.mesh, .K = e.image->K, .pose = a.pose, .name = target_name(a)});
     } else {
       const auto& path = target_mask_file(a, config_.target);
       masks.push_back(images_.get(path, 1));
-      check_target_mask(*masks.back(), a, path);
       targets.push_back({.slot = i, .mesh = e.mesh, .K = e.image->K,
-                         .mask = {masks.back()->pixels, masks.back()->width, masks.back()->height}});
+                         .mask = {masks.back()->pixels, masks.back()->width, masks.back()->height},
+                         .name = target_name(a, path)});
     }
     const auto rgb = images_.get(e.image->rgb, 3);
     if (rgb->width != image_width_ || rgb->height != image_height_)

@@ -48,9 +48,8 @@ std::string to_string(TargetSource source);
 // An annotation's target mask file for `source` (mask_visib or mask); std::invalid_argument
 // naming the instance, and what to do, when it has none.
 const std::filesystem::path& target_mask_file(const BopAnnotation& a, TargetSource source);
-// std::invalid_argument naming the instance and `file` when its target mask has no pixel set (an
-// instance hidden entirely, BOP's visib_fract 0), which no episode can refine towards.
-void check_target_mask(const Image8& mask, const BopAnnotation& a, const std::filesystem::path& file);
+// How messages name an annotation's target: "scene S image I object O", and the file if any.
+std::string target_name(const BopAnnotation& a, const std::filesystem::path& file = {});
 
 // What the state's box channel shows.
 enum class BoxSource {

@@ -462,11 +462,15 @@ uint64_t mix(uint64_t x) {
   return x ^ (x >> 31);
 }
 
+// Whether any of a split's scene folders holds a scene_gt.json.
+bool any_ground_truth(const std::map<int, fs::path>& scenes) {
+  return std::any_of(scenes.begin(), scenes.end(), [](const auto& s) { return fs::exists(s.second / "scene_gt.json"); });
+}
+
 }  // namespace
 
 bool split_has_ground_truth(const fs::path& root, const std::string& split) {
-  const std::map<int, fs::path> scenes = scene_folders(root / split);
-  return std::any_of(scenes.begin(), scenes.end(), [](const auto& s) { return fs::exists(s.second / "scene_gt.json"); });
+  return any_ground_truth(scene_folders(root / split));
 }
 
 BopDataset BopDataset::open_estimates(const BopDatasetOptions& options, std::span<const BopResult> estimates) {
@@ -548,13 +552,13 @@ BopDataset BopDataset::open(const BopDatasetOptions& options) {
   BopDataset dataset;
   dataset.objects_ = select_objects(with_mesh, options.objects, options.root);
   SceneReader reader(options, with_mesh, dataset.objects_, read_camera_defaults(options.root));
-  if (!split_has_ground_truth(options.root, options.split))
+  const std::map<int, fs::path> scenes = scene_folders(options.root / options.split);
+  if (!any_ground_truth(scenes))
     throw BopError((options.root / options.split).string() +
                    " has no ground truth (no scene folder holds a scene_gt.json): accuracy, training and "
                    "targets rendered from the ground truth need it; posefree refine --init FILE.csv refines "
                    "estimates on data without it (docs/refining_your_data.md)");
-  for (const auto& [scene_id, dir] : scene_folders(options.root / options.split))
-    reader.read_scene(scene_id, dir, dataset.images_);
+  for (const auto& [scene_id, dir] : scenes) reader.read_scene(scene_id, dir, dataset.images_);
   reader.log_skipped();
   return dataset;
 }

@@ -43,18 +43,21 @@ void add_vsd_errors(vulkan::Context& ctx, const BopDataset& dataset, std::span<E
   if (errors.empty()) return;
   std::vector<int> objects;
   for (const EstimateErrors& e : errors) objects.push_back(e.annotation->obj_id);
-  const int resolution = std::max(dataset.image_of(*errors[0].annotation).width, dataset.image_of(*errors[0].annotation).height);
-  const MeshTable table = mesh_table(load_object_meshes(ctx, dataset, objects, "none", resolution));
+  const BopImage& first = dataset.image_of(*errors[0].annotation);
+  const MeshTable table = mesh_table(load_object_meshes(ctx, dataset, objects, "none", std::max(first.width, first.height)));
   const GpuMeshTable meshes(ctx, table.meshes);
-  // The estimates of each image together (one depth map read, one renderer).
+  // The estimates of each image together (one depth map read); one renderer while the size stays.
   std::map<const BopImage*, std::vector<size_t>> by_image;
   for (size_t i = 0; i < errors.size(); ++i) by_image[&dataset.image_of(*errors[i].annotation)].push_back(i);
+  std::optional<VsdRenderer> renderer;
   for (const auto& [image, indices] : by_image) {
+    if (!renderer || renderer->width() != image->width || renderer->height() != image->height)
+      renderer.emplace(ctx, image->width, image->height);
     std::vector<VsdCase> cases;
     for (const size_t i : indices)
       cases.push_back({.mesh = table.entry.at(errors[i].annotation->obj_id), .estimate = errors[i].estimate,
                        .truth = errors[i].annotation->pose, .diameter_mm = errors[i].diameter_mm});
-    const auto vsd = vsd_errors_in_image(ctx, meshes, *image, cases);
+    const auto vsd = renderer->errors(meshes, *image, cases);
     for (size_t k = 0; k < indices.size(); ++k) errors[indices[k]].vsd = vsd[k];
   }
 }

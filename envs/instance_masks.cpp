@@ -58,19 +58,22 @@ std::vector<int> match_boxes(std::span<const BoundingBox> instances, std::span<c
 
 namespace {
 
-// The image's mask files in `folder` (IMAGE_K.png), by K.
-std::map<int, fs::path> mask_files_of(const fs::path& folder, int im_id) {
-  std::map<int, fs::path> out;
+// The mask files of `folder` (IMAGE_K.png, both numbers), by image id, then by K.
+std::map<int, std::map<int, fs::path>> mask_files_in(const fs::path& folder) {
+  std::map<int, std::map<int, fs::path>> out;
   if (!fs::is_directory(folder)) return out;
-  const std::string prefix = fmt::format("{:06d}_", im_id);
+  const auto number = [](const std::string& text) {
+    const bool ok = !text.empty() && text.size() < 9 &&
+                    std::all_of(text.begin(), text.end(), [](char c) { return c >= '0' && c <= '9'; });
+    return ok ? std::stoi(text) : -1;
+  };
   for (const auto& entry : fs::directory_iterator(folder)) {
-    const std::string name = entry.path().filename().string();
-    if (name.size() <= prefix.size() + 4 || name.compare(0, prefix.size(), prefix) != 0 ||
-        entry.path().extension() != ".png")
-      continue;
-    const std::string k = name.substr(prefix.size(), name.size() - prefix.size() - 4);
-    if (!k.empty() && std::all_of(k.begin(), k.end(), [](char c) { return c >= '0' && c <= '9'; }) && k.size() < 9)
-      out.emplace(std::stoi(k), entry.path());
+    if (entry.path().extension() != ".png") continue;
+    const std::string stem = entry.path().stem().string();
+    const size_t underscore = stem.find('_');
+    if (underscore == std::string::npos) continue;
+    const int im_id = number(stem.substr(0, underscore)), k = number(stem.substr(underscore + 1));
+    if (im_id >= 0 && k >= 0) out[im_id].emplace(k, entry.path());
   }
   return out;
 }
@@ -81,11 +84,16 @@ size_t match_mask_files(BopDataset& dataset, const std::function<fs::path(int sc
                         bool visible) {
   size_t matched = 0, unmatched = 0;
   std::string first_unmatched;
+  std::map<int, std::map<int, std::map<int, fs::path>>> listed;  // scene -> its folder's files, listed once
   for (BopImage& image : dataset.images_to_update()) {
     const fs::path folder = folder_of_scene(image.scene_id);
+    auto scene = listed.find(image.scene_id);
+    if (scene == listed.end()) scene = listed.emplace(image.scene_id, mask_files_in(folder)).first;
+    static const std::map<int, fs::path> none;
+    const auto of_image = scene->second.find(image.im_id);
     std::vector<fs::path> files;
     std::vector<BoundingBox> mask_boxes;
-    for (const auto& [k, path] : mask_files_of(folder, image.im_id)) {
+    for (const auto& [k, path] : of_image == scene->second.end() ? none : of_image->second) {
       files.push_back(path);
       const Image8 mask = read_image(path, 1);
       // An empty mask's box is empty and overlaps nothing.

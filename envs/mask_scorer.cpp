@@ -225,8 +225,11 @@ void MaskScorer::set_given_target(const TargetRequest& r) {
     for (int x = 0; x < m.width; ++x)
       if (m.pixels[size_t(y) * m.width + x]) x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
   if (x1 < 0)
-    throw std::invalid_argument(fmt::format("mask scorer: the target mask of slot {} is empty; an "
-                                            "episode needs a target with at least one pixel", r.slot));
+    throw std::invalid_argument(fmt::format(
+        "mask scorer: the target mask of {} is empty (the instance is hidden entirely); an episode needs a "
+        "target with at least one pixel: leave such instances out (refine and train: a minimum visible "
+        "fraction such as --min-visib 0.05) or remove the mask and its estimate",
+        r.name.empty() ? fmt::format("slot {}", r.slot) : r.name));
   TargetFrame f;
   f.mesh = r.mesh;
   f.window = frame_around({x0, y0, x1 - x0 + 1, y1 - y0 + 1}, config_.scale);

@@ -16,6 +16,7 @@
 #include <memory>
 #include <optional>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "engine/batch_renderer.h"
@@ -51,6 +52,9 @@ struct TargetRequest {
   Intrinsics K;              // of the full image
   std::optional<Pose> pose;  // render the target at this pose ...
   MaskView mask;             // ... or use this mask (when pose is empty)
+  // What the target is, for messages (e.g. "scene 1 image 2 object 5 (its mask file)");
+  // empty: "slot N".
+  std::string name;
 };
 
 // The reward frame of a slot and its target's statistics.

@@ -6,8 +6,6 @@
 
 #include <fmt/format.h>
 
-#include "engine/batch_renderer.h"
-#include "engine/image_export.h"
 #include "engine/image_io.h"
 
 namespace posefree {
@@ -45,11 +43,29 @@ std::array<double, kVsdTaus> vsd_errors(DepthView test, DepthView estimate, Dept
   return errors;
 }
 
-std::vector<std::array<double, kVsdTaus>> vsd_errors_in_image(vulkan::Context& ctx, const GpuMeshTable& meshes,
-                                                              const BopImage& image, std::span<const VsdCase> cases) {
+namespace {
+// Both renders of a case go in one batch; as many cases per submission as the device holds, up to 32.
+int cases_per_batch(const vulkan::Context& ctx, int width, int height) {
+  return std::max(1, std::min(32, BatchRenderer::max_batch_for(ctx, width, height) / 2));
+}
+}  // namespace
+
+VsdRenderer::VsdRenderer(vulkan::Context& ctx, int width, int height)
+    : ctx_(ctx),
+      width_(width),
+      height_(height),
+      cases_per_batch_(cases_per_batch(ctx, width, height)),
+      renderer_(ctx, {.width = width, .height = height, .max_batch = 2 * cases_per_batch_}),
+      exporter_(ctx, renderer_, {.mask = false, .depth = true}) {}
+
+std::vector<std::array<double, kVsdTaus>> VsdRenderer::errors(const GpuMeshTable& meshes, const BopImage& image,
+                                                              std::span<const VsdCase> cases) {
   if (image.depth.empty())
     throw std::invalid_argument(fmt::format("VSD: scene {} image {} has no depth map (depth/{:06d}.png)",
                                             image.scene_id, image.im_id, image.im_id));
+  if (image.width != width_ || image.height != height_)
+    throw std::invalid_argument(fmt::format("VSD: scene {} image {} is {}x{}, this renderer {}x{}", image.scene_id,
+                                            image.im_id, image.width, image.height, width_, height_));
   int width = 0, height = 0;
   const std::vector<uint16_t> raw = read_png16(image.depth, width, height);
   if (width != image.width || height != image.height)
@@ -59,23 +75,19 @@ std::vector<std::array<double, kVsdTaus>> vsd_errors_in_image(vulkan::Context& c
   for (size_t p = 0; p < raw.size(); ++p) test_mm[p] = float(raw[p] * image.depth_scale);
   const DepthView test{test_mm, width, height};
 
-  // Both renders of a case in one batch; as many cases per submission as the device holds.
-  const int per_batch = std::max(1, std::min<int>(32, BatchRenderer::max_batch_for(ctx, width, height) / 2));
-  BatchRenderer renderer(ctx, {.width = width, .height = height, .max_batch = 2 * per_batch});
-  ImageExporter exporter(ctx, renderer, {.mask = false, .depth = true});
   std::vector<std::array<double, kVsdTaus>> out;
-  for (size_t first = 0; first < cases.size(); first += size_t(per_batch)) {
-    const auto batch = cases.subspan(first, std::min(cases.size() - first, size_t(per_batch)));
+  for (size_t first = 0; first < cases.size(); first += size_t(cases_per_batch_)) {
+    const auto batch = cases.subspan(first, std::min(cases.size() - first, size_t(cases_per_batch_)));
     std::vector<Hypothesis> hypotheses;
     for (const VsdCase& c : batch) {
       hypotheses.push_back({c.estimate, image.K, -1, c.mesh});
       hypotheses.push_back({c.truth, image.K, -1, c.mesh});
     }
-    ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
-      renderer.record(cmd, meshes, hypotheses);
-      exporter.record(cmd);
+    ctx_.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+      renderer_.record(cmd, meshes, hypotheses);
+      exporter_.record(cmd);
     });
-    const ImageBatchView depth = exporter.images();
+    const ImageBatchView depth = exporter_.images();
     for (size_t i = 0; i < batch.size(); ++i)
       out.push_back(vsd_errors(test, {depth.depth_of(int(2 * i)), width, height},
                                {depth.depth_of(int(2 * i + 1)), width, height}, image.K, batch[i].diameter_mm));

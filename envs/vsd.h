@@ -10,7 +10,9 @@
 #include <vector>
 
 #include "engine/geometry.h"
+#include "engine/batch_renderer.h"
 #include "engine/gpu_mesh_table.h"
+#include "engine/image_export.h"
 #include "engine/vk/context.h"
 #include "envs/bop_dataset.h"
 
@@ -48,11 +50,26 @@ struct VsdCase {
   double diameter_mm = 0;
 };
 
-// Renders both poses of each case at the image's camera on the GPU, a few cases per submission,
-// and computes their errors against the image's depth map (its file, scaled by depth_scale).
-// Throws std::invalid_argument when the image has no depth map, ImageError for one that cannot
-// be read or whose size is not the image's.
-std::vector<std::array<double, kVsdTaus>> vsd_errors_in_image(vulkan::Context& ctx, const GpuMeshTable& meshes,
-                                                              const BopImage& image, std::span<const VsdCase> cases);
+// Renders both poses of each case at an image's camera on the GPU, a few cases per submission,
+// and computes their errors against the image's depth map. One renderer for every image of its
+// size, so that a dataset's images share the device buffers.
+class VsdRenderer {
+ public:
+  VsdRenderer(vulkan::Context& ctx, int width, int height);
+  int width() const { return width_; }
+  int height() const { return height_; }
+
+  // The errors of `cases` in `image` (this renderer's size) against its depth map (its file,
+  // scaled by depth_scale). Throws std::invalid_argument when the image has no depth map or
+  // another size, ImageError for a depth map that cannot be read or is not the image's size.
+  std::vector<std::array<double, kVsdTaus>> errors(const GpuMeshTable& meshes, const BopImage& image,
+                                                   std::span<const VsdCase> cases);
+
+ private:
+  vulkan::Context& ctx_;
+  int width_, height_, cases_per_batch_;
+  BatchRenderer renderer_;
+  ImageExporter exporter_;
+};
 
 }  // namespace posefree

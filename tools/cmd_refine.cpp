@@ -135,13 +135,14 @@ std::vector<SearchResult> refine_batch_by_search(vulkan::Context& ctx, const Bop
   std::vector<SearchEpisode> episodes;
   for (const EpisodeStart& st : starts) {
     const BopAnnotation& a = *st.annotation;
-    SearchEpisode e{.target = {.mesh = meshes.entry.at(a.obj_id), .K = dataset.image_of(a).K}, .initial = st.initial};
+    SearchEpisode e{.target = {.mesh = meshes.entry.at(a.obj_id), .K = dataset.image_of(a).K, .name = target_name(a)},
+                    .initial = st.initial};
     if (target == TargetSource::kRender) {
       e.target.pose = a.pose;
     } else {
       const auto& path = target_mask_file(a, target);
       masks.push_back(std::make_shared<const Image8>(read_image(path, 1)));
-      check_target_mask(*masks.back(), a, path);
+      e.target.name = target_name(a, path);
       e.target.mask = {masks.back()->pixels, masks.back()->width, masks.back()->height};
     }
     episodes.push_back(e);
