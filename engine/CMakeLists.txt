@@ -3,6 +3,7 @@ add_library(posefree_engine
   geometry.cpp
   mask_stats.cpp
   mesh.cpp
+  ply_file.cpp
   mesh_lod.cpp
   cpu_raster.cpp
   image_io.cpp

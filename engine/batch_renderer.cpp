@@ -111,11 +111,6 @@ BatchRenderer::BatchRenderer(vulkan::Context& ctx, const RendererOptions& option
     throw std::invalid_argument("renderer: max_batch " + std::to_string(options.max_batch) +
                                 " exceeds the device's dispatch limit of " +
                                 std::to_string(std::min({groups[0], groups[1], groups[2]})));
-  // The reductions sum pixel coordinates in 32 bits: W * H * max(W, H) must fit.
-  if (double(options.width) * options.height * std::max(options.width, options.height) >= 4294967296.0)
-    throw std::invalid_argument("renderer: " + std::to_string(options.width) + "x" +
-                                std::to_string(options.height) +
-                                " is too large for the 32-bit mask reductions (max about 1600x1600)");
   const vk::DeviceSize words = vk::DeviceSize(options.width) * options.height * options.max_batch;
   const vk::DeviceSize limit = ctx.limits().maxStorageBufferRange;
   if (words * sizeof(uint64_t) > limit)
@@ -213,6 +208,7 @@ void BatchRenderer::write_hypotheses(const GpuMeshTable& meshes, std::span<const
     out[i] = to_gpu(h, tile);
   }
   hypotheses_.flush();
+  if (options_.rasterizer == Rasterizer::kCompute) meshes.check_loop_budget(*ctx_, batch_meshes_, "render");
   batch_size_ = int(hypotheses.size());
   max_target_ = max_target;
 }

@@ -10,6 +10,23 @@
 #include <fmt/format.h>
 
 namespace posefree {
+
+void GpuMeshTable::check_loop_budget(const vulkan::Context& ctx, std::span<const int> meshes,
+                                     const char* pass) const {
+  if (!ctx.is_cpu_device()) return;
+  for (const int i : meshes) {
+    if (vertex_count(i) <= kCpuDeviceMaxMeshElements && triangle_count(i) <= kCpuDeviceMaxMeshElements)
+      continue;
+    throw std::invalid_argument(fmt::format(
+        "{}: mesh '{}' has {} triangles and {} vertices; on a CPU Vulkan device (lavapipe) the "
+        "compute passes draw meshes of at most {} exactly (llvmpipe stops shader loops after "
+        "65,535 iterations; docs/engine.md, \"Limits\"): in posefree render use --raster pipeline, "
+        "elsewhere a simplified mesh of the object (e.g. meshoptimizer's, or MeshLab's quadric "
+        "decimation)",
+        pass, name(i), triangle_count(i), vertex_count(i), kCpuDeviceMaxMeshElements));
+  }
+}
+
 namespace {
 
 template <typename T>

@@ -69,6 +69,16 @@ class GpuMeshTable {
   const vulkan::Buffer& mesh_entries() const { return mesh_entries_; }  // [size()] MeshEntryGpu
   const vulkan::Image& texture() const { return texture_; }  // 2D array view, layers above
   vk::DeviceSize memory_bytes() const;
+  // The compute passes that loop over a mesh's vertices and triangles (the compute rasteriser,
+  // the fused silhouette statistics) draw meshes of up to kCpuDeviceMaxMeshElements vertices and
+  // triangles exactly on a CPU device: llvmpipe ends any shader loop after 65,535 iterations
+  // in all (Mesa's LP_MAX_TGSI_LOOP_ITERATIONS), and beyond about 500,000 triangles the passes
+  // silently dropped triangles (docs/engine.md, "Limits"). Throws std::invalid_argument naming
+  // the mesh, its size and what to use instead when one of `meshes` used by a batch is larger.
+  void check_loop_budget(const vulkan::Context& ctx, std::span<const int> meshes,
+                         const char* pass) const;
+  static constexpr size_t kCpuDeviceMaxMeshElements = 400000;
+
   // Unique for the process lifetime: renderers remember which table their descriptors point at
   // by this, not by address, since a new table can be allocated where a destroyed one was.
   uint64_t id() const { return id_; }

@@ -8,11 +8,14 @@
 #include <csetjmp>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <memory>
 #include <string>
 
-// stb_image decodes read_image's files and mesh textures (PNG, JPEG, TGA, BMP, PNM, ...). This
-// is the one translation unit in the project that holds its implementation.
+// stb_image decodes read_image's JPEG files and mesh textures (PNG, JPEG, TGA, BMP, PNM, ...);
+// read_image's PNG files go through libpng (fuzzing found undefined behaviour in stb_image's
+// PNG path; docs/reliability.md). This is the one translation unit in the project that holds
+// stb_image's implementation.
 #define STB_IMAGE_IMPLEMENTATION
 #define STBI_FAILURE_USERMSG
 #include <stb/stb_image.h>
@@ -137,10 +140,15 @@ class PngReader {
   PngReader(const PngReader&) = delete;
   PngReader& operator=(const PngReader&) = delete;
 
-  // Reads the header and sets up the output: samples below 8 bits unpack to one byte each
-  // with their stored values (not rescaled), 16-bit samples come out in host byte order.
-  // Returns false on a libpng error.
-  bool read_header() {
+  // How samples come out; 16-bit ones always in host byte order. `Stored`: samples below 8 bits
+  // unpack to one byte each with their stored values (not rescaled). `Expanded`, as stb_image
+  // decodes: palettes expand to RGB, a tRNS chunk to an alpha channel, gray below 8 bits scales
+  // to 0-255.
+  enum class Samples { Stored, Expanded };
+
+  // Reads the header and sets up the output. Returns false on a libpng error; `too_large` is
+  // set (and nothing decoded) for an image over kMaxImagePixels.
+  bool read_header(Samples samples) {
     if (!info_) return false;
     if (setjmp(png_jmpbuf(png_))) return false;
     png_read_info(png_, info_);
@@ -148,11 +156,20 @@ class PngReader {
     height = int(png_get_image_height(png_, info_));
     bit_depth = png_get_bit_depth(png_, info_);
     color_type = png_get_color_type(png_, info_);
-    if (bit_depth < 8) png_set_packing(png_);
+    too_large = int64_t(width) * int64_t(height) > kMaxImagePixels;
+    if (too_large) return true;
+    if (samples == Samples::Stored) {
+      if (bit_depth < 8) png_set_packing(png_);
+    } else {
+      if (color_type == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png_);
+      if (png_get_valid(png_, info_, PNG_INFO_tRNS)) png_set_tRNS_to_alpha(png_);
+      if (color_type == PNG_COLOR_TYPE_GRAY && bit_depth < 8) png_set_expand_gray_1_2_4_to_8(png_);
+    }
     if (bit_depth == 16 && std::endian::native == std::endian::little) png_set_swap(png_);
     passes = png_set_interlace_handling(png_);
     png_read_update_info(png_, info_);
     row_bytes = png_get_rowbytes(png_, info_);
+    channels = png_get_channels(png_, info_);
     return true;
   }
 
@@ -166,7 +183,8 @@ class PngReader {
     return true;
   }
 
-  int width = 0, height = 0, bit_depth = 0, color_type = 0, passes = 1;
+  int width = 0, height = 0, bit_depth = 0, color_type = 0, passes = 1, channels = 0;
+  bool too_large = false;
   size_t row_bytes = 0;
 
  private:
@@ -201,6 +219,96 @@ int png_color_type(int channels) {
   }
 }
 
+std::string too_large_message(int width, int height) {
+  return "cannot decode image: " + std::to_string(width) + "x" + std::to_string(height) +
+         " is larger than posefree reads (" + std::to_string(kMaxImagePixels) + " pixels at most)";
+}
+
+// Converts interleaved 8- or 16-bit samples from `from` to `to` channels as stb_image's
+// stbi__convert_format(16) does, so that PNG and JPEG files convert alike: gray replicates,
+// colour to gray takes stb's luma, a missing alpha is the maximum.
+template <typename T>
+std::vector<T> convert_channels(const std::vector<T>& in, int from, int to) {
+  if (from == to || to == 0) return in;
+  const size_t pixels = in.size() / size_t(from);
+  std::vector<T> out(pixels * size_t(to));
+  for (size_t i = 0; i < pixels; ++i) {
+    const T* p = &in[i * size_t(from)];
+    T* q = &out[i * size_t(to)];
+    const bool colour = from >= 3;
+    const T gray = colour ? T((int(p[0]) * 77 + int(p[1]) * 150 + int(p[2]) * 29) >> 8) : p[0];
+    const T alpha = from == 2 ? p[1] : from == 4 ? p[3] : std::numeric_limits<T>::max();
+    if (to <= 2) {
+      q[0] = gray;
+    } else {
+      for (int c = 0; c < 3; ++c) q[c] = colour ? p[c] : gray;
+    }
+    if (to == 2) q[1] = alpha;
+    if (to == 4) q[3] = alpha;
+  }
+  return out;
+}
+
+// read_image's PNG path. Like stb_image, 16-bit files convert their channels at 16 bits and
+// then keep each sample's high byte.
+Image8 read_png8(std::FILE* file, const fs::path& path, int want_channels) {
+  PngError error;
+  PngReader reader(file, error);
+  if (!reader.read_header(PngReader::Samples::Expanded))
+    fail(path, std::string("cannot decode image: ") + error.message);
+  if (reader.too_large) fail(path, too_large_message(reader.width, reader.height));
+  Image8 image{reader.width, reader.height, want_channels ? want_channels : reader.channels, {}};
+  const size_t samples = size_t(reader.width) * size_t(reader.height) * size_t(reader.channels);
+  if (reader.bit_depth == 16) {
+    std::vector<uint16_t> wide(samples);
+    if (!reader.read_rows(reinterpret_cast<uint8_t*>(wide.data())))
+      fail(path, std::string("cannot decode image: ") + error.message);
+    wide = convert_channels(wide, reader.channels, want_channels);
+    image.pixels.resize(wide.size());
+    std::transform(wide.begin(), wide.end(), image.pixels.begin(), [](uint16_t v) { return uint8_t(v >> 8); });
+  } else {
+    image.pixels.resize(samples);
+    if (!reader.read_rows(image.pixels.data()))
+      fail(path, std::string("cannot decode image: ") + error.message);
+    image.pixels = convert_channels(image.pixels, reader.channels, want_channels);
+  }
+  return image;
+}
+
+// stb_image's JPEG decoder writes past its 257-entry code-size table when a Huffman table
+// declares more than 256 codes (found by fuzzing: docs/reliability.md). Such a table is corrupt
+// (JPEG's limit is 256 symbols), so the segments are checked before stb_image sees the file.
+void check_jpeg_huffman_tables(const std::string& bytes, const fs::path& path) {
+  const auto at = [&](size_t i) { return i < bytes.size() ? uint8_t(bytes[i]) : uint8_t(0); };
+  size_t i = 2;  // after SOI
+  while (i + 4 <= bytes.size()) {
+    if (at(i) != 0xFF) {  // entropy-coded data after a scan: find the next marker
+      ++i;
+      continue;
+    }
+    const uint8_t marker = at(i + 1);
+    if (marker == 0xFF || marker == 0x00 || (marker >= 0xD0 && marker <= 0xD7) || marker == 0x01) {
+      ++i;  // fill byte, stuffed zero, restart marker or TEM: no length
+      continue;
+    }
+    if (marker == 0xD9) return;  // EOI
+    const size_t length = size_t(at(i + 2)) << 8 | at(i + 3);
+    if (length < 2) fail(path, "cannot decode image: a JPEG segment with length " + std::to_string(length));
+    if (marker == 0xC4) {  // DHT: tables of 1 + 16 count bytes and their symbols
+      const size_t end = std::min(bytes.size(), i + 2 + length);
+      for (size_t t = i + 4; t + 17 <= end;) {
+        size_t codes = 0;
+        for (size_t k = 1; k <= 16; ++k) codes += at(t + k);
+        if (codes > 256)
+          fail(path, "cannot decode image: a JPEG Huffman table declares " + std::to_string(codes) +
+                         " codes (at most 256): the file is corrupt");
+        t += 17 + codes;
+      }
+    }
+    i += 2 + length;
+  }
+}
+
 }  // namespace
 
 Image8 read_image(const fs::path& path, int want_channels) {
@@ -216,14 +324,19 @@ Image8 read_image(const fs::path& path, int want_channels) {
   const bool jpeg = got >= 3 && magic[0] == 0xFF && magic[1] == 0xD8 && magic[2] == 0xFF;
   if (!png && !jpeg) fail(path, "cannot decode image: not a PNG or JPEG file");
   std::rewind(file.get());
+  if (png) return read_png8(file.get(), path, want_channels);
+  std::string bytes;
+  for (char buffer[1 << 16]; const size_t n = std::fread(buffer, 1, sizeof buffer, file.get());)
+    bytes.append(buffer, n);
+  check_jpeg_huffman_tables(bytes, path);
+  const auto* data = reinterpret_cast<const stbi_uc*>(bytes.data());
+  const int size_in = int(std::min<size_t>(bytes.size(), size_t(std::numeric_limits<int>::max())));
   int width = 0, height = 0, file_channels = 0;
-  if (stbi_info_from_file(file.get(), &width, &height, &file_channels) &&
+  if (stbi_info_from_memory(data, size_in, &width, &height, &file_channels) &&
       int64_t(width) * int64_t(height) > kMaxImagePixels)
-    fail(path, "cannot decode image: " + std::to_string(width) + "x" + std::to_string(height) +
-                   " is larger than posefree reads (" + std::to_string(kMaxImagePixels) + " pixels at most)");
-  // stbi_info_from_file has put the file back where it found it: at the start.
+    fail(path, too_large_message(width, height));
   std::unique_ptr<stbi_uc, void (*)(void*)> decoded(
-      stbi_load_from_file(file.get(), &width, &height, &file_channels, want_channels), stbi_image_free);
+      stbi_load_from_memory(data, size_in, &width, &height, &file_channels, want_channels), stbi_image_free);
   if (!decoded) fail(path, std::string("cannot decode image: ") + stbi_failure_reason());
   Image8 image{width, height, want_channels ? want_channels : file_channels, {}};
   const size_t size = size_t(width) * size_t(height) * size_t(image.channels);
@@ -250,7 +363,9 @@ std::vector<uint16_t> read_png16(const fs::path& path, int& width, int& height) 
   if (!has_png_signature(file.get())) fail(path, "not a PNG file");
   PngError error;
   PngReader reader(file.get(), error);
-  if (!reader.read_header()) fail(path, std::string("PNG read failed: ") + error.message);
+  if (!reader.read_header(PngReader::Samples::Stored))
+    fail(path, std::string("PNG read failed: ") + error.message);
+  if (reader.too_large) fail(path, too_large_message(reader.width, reader.height));
   if (reader.color_type != PNG_COLOR_TYPE_GRAY)
     fail(path, "expected a grayscale PNG, got " + describe_format(reader.color_type, reader.bit_depth));
 

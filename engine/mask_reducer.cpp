@@ -1,5 +1,6 @@
 #include "engine/mask_reducer.h"
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 
@@ -20,6 +21,12 @@ MaskReducer::MaskReducer(vulkan::Context& ctx, const BatchRenderer& renderer,
                          const TargetMasks* targets)
     : renderer_(renderer), targets_(targets) {
   const auto& opt = renderer.options();
+  // The reductions sum pixel coordinates in 32 bits: W * H * max(W, H) must fit. Renders
+  // without reductions (depth and colour exports, VSD) have no such limit.
+  if (double(opt.width) * opt.height * std::max(opt.width, opt.height) >= 4294967296.0)
+    throw std::invalid_argument("mask reducer: " + std::to_string(opt.width) + "x" +
+                                std::to_string(opt.height) +
+                                " is too large for the 32-bit mask reductions (max about 1600x1600)");
   if (targets && (targets->width() != opt.width || targets->height() != opt.height))
     throw std::invalid_argument("mask reducer: targets are " + std::to_string(targets->width()) +
                                 "x" + std::to_string(targets->height()) + " but the renderer is " +

@@ -1,15 +1,12 @@
 #include "engine/mesh.h"
 
 #include <algorithm>
-#include <charconv>
 #include <cctype>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <functional>
 #include <limits>
-#include <map>
-#include <sstream>
 
 #include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
@@ -24,6 +21,7 @@
 #include <tiny_gltf.h>
 
 #include "engine/parallel_for.h"
+#include "engine/ply_file.h"
 
 namespace posefree {
 namespace {
@@ -163,9 +161,10 @@ Mesh finish_mesh(Gathered g, const fs::path& path, float scale) {
   return std::move(g.mesh);
 }
 
-// --- assimp (PLY, OBJ, STL, ...) -----------------------------------------------------------------
+// --- assimp (OBJ, STL, ...) ---------------------------------------------------------------------
 
-// Loads the diffuse texture an OBJ material names, relative to the model file. A missing image
+// Loads the texture a mesh file names (an OBJ material, a PLY TextureFile comment), relative to
+// the model file. A missing image
 // is not fatal: the mesh is still usable with vertex colours.
 void load_texture_file(const fs::path& model_path, const std::string& name, Texture& out) {
   const fs::path image_path = model_path.parent_path() / fs::path(name);
@@ -195,7 +194,7 @@ void append_assimp_mesh(const aiScene& scene, const aiMesh& src, const fs::path&
                             ? glm::vec3(src.mNormals[i].x, src.mNormals[i].y, src.mNormals[i].z)
                             : glm::vec3(0.0f));
     if (src.HasVertexColors(0)) {
-      // assimp already maps PLY uchar colours to [0, 1]; clamp float colours from other formats.
+      // Float colours from some formats may leave [0, 1].
       const aiColor4D& c = src.mColors[0][i];
       m.colors.push_back(glm::clamp(glm::vec3(c.r, c.g, c.b), 0.0f, 1.0f));
     } else {
@@ -221,102 +220,13 @@ void append_assimp_mesh(const aiScene& scene, const aiMesh& src, const fs::path&
     load_texture_file(path, texture_name.C_Str(), m.texture);
 }
 
-// --- PLY header check -----------------------------------------------------------------------------
-
-// Bytes of one PLY scalar type, or 0 for an unknown name.
-int ply_type_size(const std::string& type) {
-  static const std::map<std::string, int> sizes = {
-      {"char", 1},   {"uchar", 1},  {"int8", 1},   {"uint8", 1},    {"short", 2},   {"ushort", 2},
-      {"int16", 2},  {"uint16", 2}, {"int", 4},    {"uint", 4},     {"int32", 4},   {"uint32", 4},
-      {"float", 4},  {"float32", 4}, {"double", 8}, {"float64", 8}};
-  const auto it = sizes.find(type);
-  return it == sizes.end() ? 0 : it->second;
-}
-
-// Checks a PLY file's header against the format (paulbourke.net/dataformats/ply) and its element
-// counts against the file's size before assimp reads it: Debian's assimp 5.2 loops forever on
-// some malformed headers and allocates whatever a count claims (both found by fuzzing,
-// docs/reliability.md). Throws MeshError naming the header line and what was expected.
-void check_ply_header(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  const auto file_size = static_cast<uint64_t>(fs::file_size(path));
-  const auto fail = [&](int line, const std::string& what) {
-    throw MeshError(fmt::format("mesh file {}: PLY header line {}: {}", path.string(), line, what));
-  };
-  std::string format;
-  struct Element {
-    uint64_t count = 0;
-    uint64_t min_bytes = 0;  // per row: fixed-size properties, and each list's count field
-    int properties = 0;
-  };
-  std::vector<Element> elements;
-  std::string text;
-  for (int number = 1;; ++number) {
-    if (!std::getline(in, text)) fail(number, "the file ends before end_header");
-    if (!text.empty() && text.back() == '\r') text.pop_back();
-    std::istringstream words(text);
-    std::string keyword;
-    words >> keyword;
-    std::vector<std::string> rest;
-    for (std::string w; words >> w;) rest.push_back(w);
-    if (number == 1) {
-      if (keyword != "ply" || !rest.empty()) fail(1, "expected 'ply' (not a PLY file)");
-    } else if (keyword == "comment" || keyword == "obj_info") {
-    } else if (keyword == "format") {
-      if (rest.size() != 2 || (rest[0] != "ascii" && rest[0] != "binary_little_endian" &&
-                               rest[0] != "binary_big_endian"))
-        fail(number, "expected 'format ascii|binary_little_endian|binary_big_endian VERSION'");
-      format = rest[0];
-    } else if (keyword == "element") {
-      uint64_t count = 0;
-      const auto [end, ec] = rest.size() == 2 ? std::from_chars(rest[1].data(), rest[1].data() + rest[1].size(), count)
-                                              : std::from_chars_result{nullptr, std::errc::invalid_argument};
-      if (ec != std::errc() || end != rest[1].data() + rest[1].size())
-        fail(number, "expected 'element NAME COUNT' with a non-negative integer COUNT");
-      elements.push_back({.count = count});
-    } else if (keyword == "property") {
-      if (elements.empty()) fail(number, "a property before any element");
-      Element& e = elements.back();
-      if (rest.size() == 4 && rest[0] == "list" && ply_type_size(rest[1]) > 0 && ply_type_size(rest[2]) > 0 &&
-          rest[1].find("float") == std::string::npos && rest[1] != "double") {
-        e.min_bytes += ply_type_size(rest[1]);
-      } else if (rest.size() == 2 && ply_type_size(rest[0]) > 0) {
-        e.min_bytes += ply_type_size(rest[0]);
-      } else {
-        fail(number, "expected 'property TYPE NAME' or 'property list COUNT_TYPE TYPE NAME' with PLY types "
-                     "(char, uchar, short, ushort, int, uint, float, double or their sized names)");
-      }
-      ++e.properties;
-    } else if (keyword == "end_header") {
-      if (format.empty()) fail(number, "end_header before a format line");
-      break;
-    } else {
-      fail(number, fmt::format("unknown keyword '{}' (expected element, property, comment, obj_info, "
-                               "format or end_header)", keyword.substr(0, 40)));
-    }
-    if (in.tellg() > std::streampos(1 << 20)) fail(number, "no end_header in the first MiB");
-  }
-  // The smallest body the counts need: binary rows of their fixed sizes; ASCII rows of at least
-  // one character and one separator per property.
-  const auto body = file_size - static_cast<uint64_t>(in.tellg());
-  for (const Element& e : elements) {
-    const uint64_t row = format == "ascii" ? 2ull * e.properties : e.min_bytes;
-    if (row > 0 && e.count > body / row)
-      throw MeshError(fmt::format("mesh file {}: its PLY header declares {} rows of an element, more than "
-                                  "the {} bytes after the header can hold (a truncated or corrupt file)",
-                                  path.string(), e.count, body));
-  }
-}
-
 Mesh load_with_assimp(const fs::path& path, float scale) {
-  if (lower_extension(path) == ".ply") check_ply_header(path);
-  // No aiProcess_JoinIdenticalVertices for PLY: BOP diameters and vertex counts are defined over
-  // the file's vertices. Other formats (OBJ, STL) come de-indexed from assimp, so weld them.
-  // ValidateDataStructure runs first and rejects out-of-range face indices before other steps
-  // read through them. FlipUVs gives the v-down convention of Mesh::texcoords.
-  unsigned flags = aiProcess_ValidateDataStructure | aiProcess_Triangulate |
-                   aiProcess_PreTransformVertices | aiProcess_FlipUVs;
-  if (lower_extension(path) != ".ply") flags |= aiProcess_JoinIdenticalVertices;
+  // OBJ and STL come de-indexed from assimp, so weld them. ValidateDataStructure runs first and
+  // rejects out-of-range face indices before other steps read through them. FlipUVs gives the
+  // v-down convention of Mesh::texcoords.
+  const unsigned flags = aiProcess_ValidateDataStructure | aiProcess_Triangulate |
+                         aiProcess_PreTransformVertices | aiProcess_FlipUVs |
+                         aiProcess_JoinIdenticalVertices;
   Assimp::Importer importer;
   const aiScene* scene = importer.ReadFile(path.string(), flags);
   if (!scene)
@@ -325,6 +235,28 @@ Mesh load_with_assimp(const fs::path& path, float scale) {
   Gathered g;
   for (unsigned i = 0; i < scene->mNumMeshes; ++i)
     append_assimp_mesh(*scene, *scene->mMeshes[i], path, g);
+  return finish_mesh(std::move(g), path, scale);
+}
+
+// --- PLY (engine/ply_file.h) ----------------------------------------------------------------------
+
+Mesh load_ply(const fs::path& path, float scale) {
+  PlyContents ply = read_ply(path);
+  Gathered g;
+  Mesh& m = g.mesh;
+  const size_t n = ply.positions.size();
+  m.positions = std::move(ply.positions);
+  m.normals = ply.normals.empty() ? std::vector<glm::vec3>(n, glm::vec3(0.0f)) : std::move(ply.normals);
+  m.colors.resize(n, kWhite);
+  for (size_t i = 0; i < ply.colors.size(); ++i) m.colors[i] = glm::clamp(ply.colors[i], 0.0f, 1.0f);
+  g.any_texcoords = !ply.texcoords.empty();
+  m.texcoords.resize(n, glm::vec2(0.0f));
+  // Mesh::texcoords run v down into the image; PLY's v runs up.
+  for (size_t i = 0; i < ply.texcoords.size(); ++i)
+    m.texcoords[i] = glm::vec2(ply.texcoords[i].x, 1.0f - ply.texcoords[i].y);
+  m.indices = std::move(ply.triangles);
+  if (g.any_texcoords && !ply.texture_file.empty() && claim_texture(g, ply.texture_file, path))
+    load_texture_file(path, ply.texture_file, m.texture);
   return finish_mesh(std::move(g), path, scale);
 }
 
@@ -568,6 +500,7 @@ Mesh load_mesh(const fs::path& path, float scale) {
     throw MeshError(fmt::format("mesh file {}: scale must be positive and finite, got {}",
                                 path.string(), scale));
   const std::string ext = lower_extension(path);
+  if (ext == ".ply") return load_ply(path, scale);
   return ext == ".gltf" || ext == ".glb" ? load_with_tinygltf(path, scale)
                                          : load_with_assimp(path, scale);
 }

@@ -37,8 +37,8 @@ struct Mesh {
   bool has_texture() const { return !texcoords.empty() && texture.width > 0; }
 };
 
-// Loads PLY (BOP models: mm, normals, vertex colours), OBJ, STL (assimp) and glTF/GLB
-// (tinygltf). `scale` multiplies positions (e.g. 1000 for a file in metres). Throws MeshError.
+// Loads PLY (BOP models: mm, normals, vertex colours; engine/ply_file.h), OBJ, STL (assimp) and
+// glTF/GLB (tinygltf). `scale` multiplies positions (e.g. 1000 for a file in metres). Throws MeshError.
 Mesh load_mesh(const std::filesystem::path& path, float scale = 1.0f);
 
 // Checks the invariants above (sizes, finite values, indices in range, at least one triangle);

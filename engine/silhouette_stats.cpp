@@ -83,6 +83,9 @@ void SilhouetteStats::record(const vk::raii::CommandBuffer& cmd, const GpuMeshTa
     out[i] = to_gpu(hypotheses[i]);
     max_vertices = std::max(max_vertices, uint32_t(meshes.vertex_count(hypotheses[i].mesh)));
   }
+  std::vector<int> used_meshes;
+  for (const Hypothesis& h : hypotheses) used_meshes.push_back(h.mesh);
+  meshes.check_loop_budget(ctx_, used_meshes, "silhouette statistics");
   hypotheses_.flush();
   recorded_in_submission_ = ctx_.submission_count();
   count_ = int(hypotheses.size());

@@ -33,7 +33,7 @@ function(posefree_torch_free_test test target library)
   endif()
 endfunction()
 
-foreach(name test_geometry test_parallel_for test_mask_stats test_mesh test_mesh_lod test_cpu_raster test_image_io
+foreach(name test_geometry test_parallel_for test_mask_stats test_mesh test_ply_file test_mesh_lod test_cpu_raster test_image_io
              test_vk_context test_batch_renderer test_mask_reducer test_image_export
              test_silhouette_stats)
   posefree_unit_test(${name} posefree_engine)
@@ -46,7 +46,7 @@ foreach(name test_bop_dataset test_bop_results test_pose_noise test_pose_update 
 endforeach()
 
 # The trainer: the torch-free maths (fast to build) and the LibTorch parts.
-foreach(name test_returns test_replay test_train_config test_teacher)
+foreach(name test_returns test_replay test_train_config test_teacher test_archive_integrity)
   posefree_unit_test(${name} posefree_rl)
 endforeach()
 # The learning smoke tests run as their own entries: minutes of real training each, without

@@ -393,6 +393,42 @@ TEST_P(BatchRendererTest, MixedTableEqualsOneSubmissionPerMesh) {
 
 // A table's bookkeeping, and the errors: a hypothesis naming no mesh of the table, an empty
 // table, a bad mesh among good ones.
+// llvmpipe ends shader loops after 65,535 iterations, and the compute rasteriser, which loops
+// over a mesh's triangles in one workgroup per hypothesis, silently dropped triangles of meshes
+// beyond about 500,000 (a 1M-triangle sphere lost 13% of its mask; docs/engine.md, "Limits").
+// On a CPU device such a mesh is refused, naming what to use instead; the fixed-function
+// rasterisers draw it.
+TEST_P(BatchRendererTest, MeshesBeyondTheLoopBudgetAreRefusedOnCpuDevices) {
+  if (!ctx().is_cpu_device()) GTEST_SKIP() << "the loop limit is llvmpipe's";
+  Mesh big;
+  big.name = "big";
+  big.positions = {{-10, -10, 0}, {10, -10, 0}, {0, 10, 0}};
+  big.normals.assign(3, {0, 0, -1});
+  big.colors.assign(3, {1, 1, 1});
+  for (size_t t = 0; t <= GpuMeshTable::kCpuDeviceMaxMeshElements; ++t)
+    big.indices.insert(big.indices.end(), {0, 1, 2});
+  GpuMeshTable table(ctx(), big);
+  BatchRenderer renderer(ctx(), {.width = 32, .height = 32, .max_batch = 1, .rasterizer = GetParam()});
+  Hypothesis h;
+  h.pose.t = {0, 0, 500};
+  h.K = {100, 100, 16, 16};
+  const auto draw = [&] {
+    ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) { renderer.record(cmd, table, std::span(&h, 1)); });
+  };
+  if (GetParam() != Rasterizer::kCompute) {
+    EXPECT_NO_THROW(draw());
+    return;
+  }
+  try {
+    draw();
+    FAIL() << "no error";
+  } catch (const std::invalid_argument& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("mesh 'big' has 400001 triangles"), std::string::npos) << message;
+    EXPECT_NE(message.find("--raster pipeline"), std::string::npos) << message;
+  }
+}
+
 TEST_P(BatchRendererTest, BadMeshIndexIsRejectedWithAMessage) {
   POSEFREE_SKIP_WITHOUT_LMO();
   const std::vector<Mesh> meshes{ape(), testing::camera_facing_square()};

@@ -164,5 +164,18 @@ TEST_F(MaskReducerTest, UnknownTargetIsRejected) {
                std::invalid_argument);
 }
 
+// The 32-bit coordinate sums limit the reductions, not the renderer: a 4K frame renders (VSD's
+// depth maps at a BOP test camera need nothing more), but a reducer over it is refused by name.
+TEST_F(MaskReducerTest, ResolutionBeyondTheSumsIsRefusedByTheReducerOnly) {
+  BatchRenderer renderer(ctx(), {.width = 3840, .height = 2160, .max_batch = 1});
+  try {
+    MaskReducer reducer(ctx(), renderer, nullptr);
+    FAIL() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("3840x2160 is too large for the 32-bit mask reductions"),
+              std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace posefree

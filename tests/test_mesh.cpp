@@ -427,8 +427,9 @@ TEST_F(MeshFiles, PlyProblemsAreErrors) {
   expect_mesh_error(write("cloud.ply", cloud));
 }
 
-// The PLY header is checked before assimp reads the file (assimp 5.2 hung on one found by
-// fuzzing: tests/fuzz/regressions/fuzz_mesh_ply). The message names the line and what was expected.
+// The PLY header is checked line by line (assimp 5.2, which read PLY before engine/ply_file.h,
+// hung on one found by fuzzing: tests/fuzz/regressions/fuzz_mesh_ply). The message names the
+// line and what was expected.
 TEST_F(MeshFiles, MalformedPlyHeaderNamesTheLine) {
   const auto message = [&](const std::string& name, const std::string& contents) -> std::string {
     try {

@@ -8,9 +8,11 @@
 # copied to tests/fuzz/regressions/TARGET/, which the normal test suite then replays
 # (ctest -L fuzz_replay), and the script exits 1 once every harness has run. Prints executions and
 # coverage per harness, and writes them to build-fuzz/fuzz_report.tsv. FUZZ_JOBS=N runs N
-# harnesses at a time (default 1).
+# harnesses at a time (default 1). fuzz_checkpoint runs last, by mutation, from the normal build
+# (build/, tools/build.sh), since clang cannot build it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+root=$(pwd)
 if [ $# -lt 1 ] || ! [[ "$1" =~ ^[0-9]+$ ]]; then
   echo "usage: tools/fuzz.sh SECONDS [TARGET...]   (each harness runs SECONDS; see tests/fuzz)" >&2
   exit 2
@@ -76,6 +78,29 @@ for line in "${lines[@]}"; do
   fuzz_one "$target" $seeds &
 done
 wait
+
+# fuzz_checkpoint: LibTorch's headers do not compile with clang, so it is the normal (GCC) build's
+# replay binary with random mutations instead of libFuzzer (tests/fuzz/replay_main.cpp,
+# --mutate; no coverage figures). A crash leaves its input in build-fuzz/mutate/mutate_last_input, copied to the regressions.
+checkpoint=build/tests/fuzz/fuzz_checkpoint
+if { [ $# -eq 0 ] || printf '%s\n' "$@" | grep -qx fuzz_checkpoint; } && [ -x "$checkpoint" ]; then
+  echo "fuzz: fuzz_checkpoint for ${seconds} s by mutation (log: build-fuzz/fuzz_checkpoint.log)"
+  mkdir -p build-fuzz/mutate && status=0
+  (cd build-fuzz/mutate && "$root/$checkpoint" --mutate "$seconds" "$root/tests/fuzz/corpus/fuzz_checkpoint") \
+    > build-fuzz/fuzz_checkpoint.log 2>&1 || status=$?
+  execs=$(grep -oE '^[0-9]+ mutated inputs' build-fuzz/fuzz_checkpoint.log | grep -oE '^[0-9]+' || echo 0)
+  finding=none
+  if [ "$status" -ne 0 ]; then
+    name=crash-mutated-$(sha1sum build-fuzz/mutate/mutate_last_input | cut -c1-12)
+    mkdir -p tests/fuzz/regressions/fuzz_checkpoint
+    cp build-fuzz/mutate/mutate_last_input "tests/fuzz/regressions/fuzz_checkpoint/$name.pt"
+    finding=$name
+    echo "fuzz: fuzz_checkpoint: FINDING (exit $status), kept in tests/fuzz/regressions/fuzz_checkpoint/" >&2
+  fi
+  printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' fuzz_checkpoint "$seconds" "$execs" "$((execs / seconds))" - - 1 \
+    "$finding" > "$rows/fuzz_checkpoint.tsv"
+fi
+
 printf 'target\tseconds\texecs\texecs_per_s\tcoverage\tfeatures\tcorpus\tfinding\n' > "$report"
 cat "$rows"/*.tsv >> "$report" 2>/dev/null || true
 column -t -s $'\t' "$report"

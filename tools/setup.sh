@@ -14,6 +14,7 @@ packages=(
   libplplot-dev plplot-driver-cairo fonts-dejavu-core
   clang llvm libclang-rt-14-dev   # tools/fuzz.sh: libFuzzer and the sanitizers' runtimes, llvm-symbolizer
   python3-dev pybind11-dev python3-numpy python3-pytest python3-torch  # the Python module (docs/python.md)
+  python3-pil  # tools/make_large_inputs.py upscale (docs/reliability.md)
 )
 
 missing=()

@@ -2,6 +2,7 @@
 # the priority replay) so that it compiles and tests in seconds; posefree_train holds everything
 # that includes LibTorch (about 30 s and 1 GB of compiler memory per file: keep them few).
 add_library(posefree_rl
+  archive_integrity.cpp
   config.cpp
   data_split.cpp
   local_ranks.cpp
@@ -12,7 +13,7 @@ add_library(posefree_rl
 )
 target_include_directories(posefree_rl PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(posefree_rl PUBLIC posefree_envs nlohmann_json::nlohmann_json
-                      PRIVATE tomlplusplus::tomlplusplus)
+                      PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB)
 
 add_library(posefree_train
   policy.cpp

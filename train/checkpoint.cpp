@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "engine/atomic_file.h"
+#include "train/archive_integrity.h"
 
 namespace posefree {
 namespace {
@@ -11,6 +12,11 @@ namespace {
 torch::serialize::InputArchive open_archive(const std::filesystem::path& path) {
   if (!std::filesystem::is_regular_file(path))
     throw std::invalid_argument("checkpoint " + path.string() + " does not exist (train with posefree train)");
+  try {
+    check_archive_integrity(path);
+  } catch (const ArchiveError& e) {
+    throw std::invalid_argument(e.what());
+  }
   torch::serialize::InputArchive archive;
   try {
     archive.load_from(path.string());

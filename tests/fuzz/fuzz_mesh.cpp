@@ -1,5 +1,5 @@
-// Mesh files as `posefree render --mesh` and the BOP model reader load them: PLY, OBJ and STL
-// through assimp, glTF and GLB through tinygltf. One target per format (the extension picks the
+// Mesh files as `posefree render --mesh` and the BOP model reader load them: PLY through
+// engine/ply_file.h, OBJ and STL through assimp, glTF and GLB through tinygltf. One target per format (the extension picks the
 // loader): FUZZ_MESH_EXTENSION is ".ply", ".obj", ".stl", ".gltf" or ".glb".
 #include "engine/mesh.h"
 #include "tests/fuzz/fuzz_input.h"

@@ -45,6 +45,18 @@ def ply_files():
             "property float texture_u\nproperty float texture_v\nelement face 1\n"
             "property list uchar int vertex_indices\nend_header\n")
     put("fuzz_mesh_ply", "texcoords.ply", head + "0 0 0 0 0\n1 0 0 1 0\n0 1 0 0 1\n3 0 1 2\n")
+    # Big-endian, double positions, an element the reader skips, a per-face list that is not
+    # the indices, a TextureFile comment and a pentagon.
+    head = ("ply\nformat binary_big_endian 1.0\ncomment TextureFile skin.png\nelement vertex 4\n"
+            "property double x\nproperty double y\nproperty double z\nproperty ushort red\n"
+            "property ushort green\nproperty ushort blue\nproperty float s\nproperty float t\n"
+            "element edge 1\nproperty int vertex1\nproperty int vertex2\n"
+            "element face 2\nproperty list uchar uint vertex_indices\nproperty list uchar float texcoord\n"
+            "end_header\n").encode()
+    verts = b"".join(struct.pack(">3d3H2f", x, y, z, 65535, 0, 300, x / 10, y / 10) for x, y, z in TETRA_V)
+    edges = struct.pack(">2i", 0, 1)
+    faces = struct.pack(">B3IB2f", 3, 0, 2, 1, 2, 0.5, 0.5) + struct.pack(">B5IB", 5, 0, 1, 3, 2, 1, 0)
+    put("fuzz_mesh_ply", "big_endian_polygon.ply", head + verts + edges + faces)
 
 
 def obj_files():
