@@ -295,8 +295,10 @@ void check_jpeg_huffman_tables(const std::string& bytes, const fs::path& path) {
     const size_t length = size_t(at(i + 2)) << 8 | at(i + 3);
     if (length < 2) fail(path, "cannot decode image: a JPEG segment with length " + std::to_string(length));
     if (marker == 0xC4) {  // DHT: tables of 1 + 16 count bytes and their symbols
-      const size_t end = std::min(bytes.size(), i + 2 + length);
-      for (size_t t = i + 4; t + 17 <= end;) {
+      if (i + 2 + length > bytes.size())
+        fail(path, "cannot decode image: a JPEG Huffman table segment runs past the end of the file");
+      const size_t end = i + 2 + length;
+      for (size_t t = i + 4; t < end;) {
         size_t codes = 0;
         for (size_t k = 1; k <= 16; ++k) codes += at(t + k);
         if (codes > 256)

@@ -214,6 +214,7 @@ class BodyReader {
     const char* first = bytes_.data() + pos_;
     const char* last = bytes_.data() + end;
     const std::string token(first, std::min<size_t>(last - first, 40));
+    if (last - first > 1 && *first == '+') ++first;  // from_chars takes no plus sign
     double v = 0;
     if (t.integer) {
       int64_t i = 0;

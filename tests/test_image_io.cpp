@@ -202,6 +202,26 @@ TEST_F(ImageIoTest, OnlyPngAndJpegAreRead) {
   expect_image_error([&] { read_image(path); }, path, "not a PNG or JPEG file");
 }
 
+// stb_image's JPEG decoder wrote past its 257-entry table on Huffman tables of more than 256
+// codes (found by fuzzing: tests/fuzz/regressions/fuzz_png); read_image refuses them first.
+TEST_F(ImageIoTest, CorruptJpegHuffmanTablesAreRefusedBeforeDecoding) {
+  const auto write = [&](const std::string& name, const std::string& bytes) {
+    const auto path = file(name);
+    std::ofstream(path, std::ios::binary) << bytes;
+    return path;
+  };
+  // SOI, then a DHT segment of one table whose counts add up to 16 x 20 = 320 codes.
+  std::string dht = std::string("\xFF\xD8\xFF\xC4", 4);
+  const size_t length = 2 + 17 + 320;
+  dht += char(length >> 8), dht += char(length & 0xFF), dht += char(0x00);
+  dht += std::string(16, char(20)) + std::string(320, char(1)) + std::string("\xFF\xD9", 2);
+  const auto many = write("many.jpg", dht);
+  expect_image_error([&] { read_image(many); }, many, "declares 320 codes (at most 256)");
+  // The 19-byte input the fuzzer found: a DHT segment longer than the file.
+  const auto cut = write("cut.jpg", std::string("\xFF\xD8\xFF\xFF\xFF\xFF\xFF\xFF\xFF\xFF\xFF\xFF\xC4\x00\xFB\x00\x00\x43\xFF", 19));
+  expect_image_error([&] { read_image(cut); }, cut, "runs past the end of the file");
+}
+
 TEST_F(ImageIoTest, TruncatedPngThrows) {
   const auto path = file("cut.png");
   write_png16(path, pattern16(kWidth, kHeight), kWidth, kHeight);

@@ -90,7 +90,7 @@ std::string binary(bool big_endian) {
 
 const std::string kAscii = header("ascii") +
                            "0 0 0.5 0 0 1 255 0 0 255 0 0\n"
-                           "10 0 0.5 0 0 1 0 128 0 255 1 0\n"
+                           "+10 0 0.5 0 0 1 0 128 0 255 1 0\n"  // a plus sign, as some writers put it
                            "0 20 0.5 0 0 1 0 0 51 255 0 0.25\n"
                            "0 1\n"
                            "3 0 1 2 2 0.5 0.5\n";
