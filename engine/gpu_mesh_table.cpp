@@ -11,12 +11,15 @@
 
 namespace posefree {
 
+bool GpuMeshTable::within_loop_budget(const vulkan::Context& ctx, int i) const {
+  return !ctx.is_cpu_device() ||
+         (vertex_count(i) <= kCpuDeviceMaxMeshElements && triangle_count(i) <= kCpuDeviceMaxMeshElements);
+}
+
 void GpuMeshTable::check_loop_budget(const vulkan::Context& ctx, std::span<const int> meshes,
                                      const char* pass) const {
-  if (!ctx.is_cpu_device()) return;
   for (const int i : meshes) {
-    if (vertex_count(i) <= kCpuDeviceMaxMeshElements && triangle_count(i) <= kCpuDeviceMaxMeshElements)
-      continue;
+    if (within_loop_budget(ctx, i)) continue;
     throw std::invalid_argument(fmt::format(
         "{}: mesh '{}' has {} triangles and {} vertices; on a CPU Vulkan device (lavapipe) the "
         "compute passes draw meshes of at most {} exactly (llvmpipe stops shader loops after "

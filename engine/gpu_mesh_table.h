@@ -77,6 +77,8 @@ class GpuMeshTable {
   // the mesh, its size and what to use instead when one of `meshes` used by a batch is larger.
   void check_loop_budget(const vulkan::Context& ctx, std::span<const int> meshes,
                          const char* pass) const;
+  // Whether mesh i is within that budget on `ctx` (always, off CPU devices).
+  bool within_loop_budget(const vulkan::Context& ctx, int i) const;
   static constexpr size_t kCpuDeviceMaxMeshElements = 400000;
 
   // Unique for the process lifetime: renderers remember which table their descriptors point at

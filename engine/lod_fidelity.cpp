@@ -35,10 +35,9 @@ class FidelityMeter {
         keep_all_(fits_one_target_set(ctx, width, height, n_)),
         gpu_full_(ctx, full),
         renderer_(ctx, {.width = width, .height = height, .max_batch = chunk_}),
-
         targets_(ctx, width, height, keep_all_ ? std::max(n_, 1) : chunk_),
         reducer_(ctx, renderer_, &targets_) {
-    if (!within_loop_budget(ctx, gpu_full_))
+    if (!gpu_full_.within_loop_budget(ctx, 0))
       full_by_pipeline_.emplace(ctx, RendererOptions{.width = width, .height = height, .max_batch = chunk_,
                                                      .rasterizer = Rasterizer::kPipeline});
     if (!keep_all_) return;
@@ -70,16 +69,11 @@ class FidelityMeter {
   }
 
  private:
-  // Bytes and bit masks of `count` targets within the device's storage-buffer range.
+  // The byte masks of `count` targets (the larger of a target set's two buffers) within the
+  // device's storage-buffer range.
   static bool fits_one_target_set(vulkan::Context& ctx, int width, int height, int count) {
     const double bytes = double(width) * height * count;
     return bytes <= double(ctx.limits().maxStorageBufferRange);
-  }
-
-  static bool within_loop_budget(const vulkan::Context& ctx, const GpuMeshTable& full) {
-    return !ctx.is_cpu_device() ||
-           (full.max_vertex_count() <= GpuMeshTable::kCpuDeviceMaxMeshElements &&
-            full.max_triangle_count() <= GpuMeshTable::kCpuDeviceMaxMeshElements);
   }
 
   std::vector<Hypothesis> chunk_at(int first) const {

@@ -74,6 +74,7 @@ void SilhouetteStats::record(const vk::raii::CommandBuffer& cmd, const GpuMeshTa
                                 " outside 1.." + std::to_string(max_batch_));
   auto out = hypotheses_.mapped<gpu::HypothesisGpu>();
   uint32_t max_vertices = 1;
+  std::vector<int> used_meshes;
   for (size_t i = 0; i < hypotheses.size(); ++i) {
     check_hypothesis(hypotheses[i], meshes, i);
     if (hypotheses[i].target >= targets_.capacity())
@@ -82,9 +83,8 @@ void SilhouetteStats::record(const vk::raii::CommandBuffer& cmd, const GpuMeshTa
                                   std::to_string(targets_.capacity()) + " target masks");
     out[i] = to_gpu(hypotheses[i]);
     max_vertices = std::max(max_vertices, uint32_t(meshes.vertex_count(hypotheses[i].mesh)));
+    used_meshes.push_back(hypotheses[i].mesh);
   }
-  std::vector<int> used_meshes;
-  for (const Hypothesis& h : hypotheses) used_meshes.push_back(h.mesh);
   meshes.check_loop_budget(ctx_, used_meshes, "silhouette statistics");
   hypotheses_.flush();
   recorded_in_submission_ = ctx_.submission_count();

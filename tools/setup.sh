@@ -9,7 +9,7 @@ packages=(
   glslang-tools spirv-tools
   libglm-dev libtinygltf-dev libassimp-dev libmeshoptimizer-dev libnanoflann-dev libeigen3-dev
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev libstb-dev libpng-dev
-  libtomlplusplus-dev libgtest-dev libbenchmark-dev libtorch-dev libopenblas0-openmp
+  zlib1g-dev libtomlplusplus-dev libgtest-dev libbenchmark-dev libtorch-dev libopenblas0-openmp
   libgloo-dev   # Gloo's headers, which LibTorch's distributed engine (c10d) includes (train/distributed.h)
   libplplot-dev plplot-driver-cairo fonts-dejavu-core
   clang llvm libclang-rt-14-dev   # tools/fuzz.sh: libFuzzer and the sanitizers' runtimes, llvm-symbolizer

@@ -35,7 +35,6 @@ class Reader {
   }
 
   size_t size() const { return bytes_.size(); }
-  const std::string& bytes() const { return bytes_; }
 
  private:
   const std::string& bytes_;
