@@ -161,7 +161,12 @@ TEST(Network, HeadsHaveTheDocumentedShapes) {
     EXPECT_FALSE(d.mask.defined()) << backbone;
     PolicyNet with_mask(NetworkConfig{.backbone = backbone, .mask_head = true}, 64, 48);
     EXPECT_EQ(with_mask->forward(states).mask.sizes(), (std::vector<int64_t>{3, 12, 16})) << backbone;
+    PolicyNet segmenting(NetworkConfig{.backbone = backbone, .segmenter = true}, 64, 48);
+    EXPECT_EQ(segmenting->forward(states).mask.sizes(), (std::vector<int64_t>{3, 48, 64})) << backbone;
   }
+  // Any state size, odd halves included.
+  PolicyNet odd(NetworkConfig{.segmenter = true}, 50, 38);
+  EXPECT_EQ(odd->forward(torch::zeros({2, 38, 50, 8}, torch::kUInt8)).mask.sizes(), (std::vector<int64_t>{2, 38, 50}));
   PolicyNet continuous(NetworkConfig{.discrete = false}, 64, 48);
   const PolicyOutput c = continuous->forward(states);
   EXPECT_EQ(c.rotation.sizes(), (std::vector<int64_t>{3, 4}));
@@ -169,6 +174,32 @@ TEST(Network, HeadsHaveTheDocumentedShapes) {
   const ActionSample s = sample_actions(c, continuous->log_std, false, slot_uniforms(1, 0, 3, 0, action_draws(false)));
   EXPECT_EQ(s.actions.sizes(), (std::vector<int64_t>{3, 7}));
   EXPECT_TRUE(torch::isfinite(s.log_prob).all().item<bool>());
+}
+
+TEST(Network, SegmenterReadsTheObservedChannelsAndOnlyTheMaskLossTrainsIt) {
+  torch::manual_seed(3);
+  PolicyNet net(NetworkConfig{.segmenter = true}, 64, 48);
+  auto states = torch::randint(0, 255, {2, 48, 64, 8}).to(torch::kUInt8);
+  const PolicyOutput before = net->forward(states);
+  // The rendered channels (4-7) do not reach the mask; the observed ones (0-3) do.
+  auto rendered = states.clone();
+  rendered.slice(3, 4, 8).fill_(0);
+  EXPECT_TRUE(torch::equal(net->forward(rendered).mask, before.mask));
+  auto observed = states.clone();
+  observed.slice(3, 0, 3).fill_(0);
+  EXPECT_FALSE(torch::equal(net->forward(observed).mask, before.mask));
+  // The policy's heads read the prediction, but their losses leave the segmenter's weights alone.
+  const auto grad_of_segmenter = [&](const torch::Tensor& loss) {
+    net->zero_grad();
+    loss.backward();
+    double sum = 0;
+    for (const auto& p : net->named_parameters())
+      if (p.key().rfind("segmenter.", 0) == 0 && p.value().grad().defined()) sum += p.value().grad().abs().sum().item<double>();
+    return sum;
+  };
+  EXPECT_EQ(grad_of_segmenter(net->forward(states).rotation.sum() + net->forward(states).value.sum()), 0.0);
+  const auto crops = torch::randint(0, 2, {2, 48, 64}).mul(255).to(torch::kUInt8);
+  EXPECT_GT(grad_of_segmenter(mask_loss(net->forward(states).mask, crops)), 0.0);
 }
 
 class TrainerTest : public testing::VulkanTest {
@@ -276,23 +307,26 @@ TEST_F(TrainerTest, HeadBaselinesChangeTheUpdateNotTheRollout) {
   EXPECT_EQ(b.ppo_updates, 4);
 }
 
-TEST_F(TrainerTest, MaskHeadLearnsTheTargetCropsBesideImitation) {
+TEST_F(TrainerTest, MaskHeadAndSegmenterLearnTheTargetCropsBesideImitation) {
   // tiny(): 32 samples an iteration; minibatches of 16 over 4 epochs: 8 imitation steps each.
-  testing::ScratchDir dir("posefree_mask_head");
-  TrainConfig c = tiny();
-  c.network.mask_head = true;
-  c.imitation = {.iterations = 4, .epochs = 4, .batch = 16};
-  Trainer trainer(ctx(), dataset(), c, dir.path());
-  std::vector<double> losses;
-  for (int i = 0; i < c.imitation.iterations; ++i) {
-    const IterationMetrics m = trainer.iterate();
-    EXPECT_EQ(m.phase, "imitation");
-    losses.push_back(m.mask_loss);
+  for (const bool segmenter : {false, true}) {
+    testing::ScratchDir dir("posefree_mask_head");
+    TrainConfig c = tiny();
+    c.network.mask_head = !segmenter;
+    c.network.segmenter = segmenter;
+    c.imitation = {.iterations = 4, .epochs = 4, .batch = 16};
+    Trainer trainer(ctx(), dataset(), c, dir.path());
+    std::vector<double> losses;
+    for (int i = 0; i < c.imitation.iterations; ++i) {
+      const IterationMetrics m = trainer.iterate();
+      EXPECT_EQ(m.phase, "imitation");
+      losses.push_back(m.mask_loss);
+    }
+    // Binary cross-entropy starts near ln 2 (logits near 0) and falls as the head learns where
+    // the object is; crops that were all zero (no label) would drive it to 0 at once.
+    EXPECT_GT(losses.front(), 0.3) << "segmenter " << segmenter;
+    EXPECT_LT(losses.back(), losses.front() - 0.05) << "segmenter " << segmenter;
   }
-  // Binary cross-entropy starts near ln 2 (logits near 0) and falls as the head learns where the
-  // object is; crops that were all zero (no label) would drive it to 0 at once.
-  EXPECT_GT(losses.front(), 0.3);
-  EXPECT_LT(losses.back(), losses.front() - 0.05);
 }
 
 // The smoke test of learning, on real data: LM-O's ape, trained on part of the frames from the

@@ -143,6 +143,11 @@ TEST(TrainConfig, ErrorsNameTheKey) {
             std::string::npos);
   const std::string mask_head = error_of("[network]\nmask_head = true\n");
   EXPECT_NE(mask_head.find("network.mask_head is trained by the imitation update"), std::string::npos) << mask_head;
+  EXPECT_NE(error_of("[network]\nsegmenter = true\n").find("network.segmenter is trained by the imitation update"),
+            std::string::npos);
+  const std::string both = error_of("[network]\nsegmenter = true\nmask_head = true\n[imitation]\niterations = 5\n");
+  EXPECT_NE(both.find("network.segmenter and network.mask_head are two ways to learn the mask"), std::string::npos)
+      << both;
   EXPECT_NE(error_of("[imitation]\nmask_coef = -1\n").find("imitation.mask_coef"), std::string::npos);
   EXPECT_THROW(load_train_config("/nonexistent/run.toml"), std::invalid_argument);
 }

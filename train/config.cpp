@@ -53,6 +53,7 @@ void for_each_field(Config& c, F&& f) {
   f("network", "hidden", c.network.hidden);
   f("network", "discrete", c.network.discrete);
   f("network", "mask_head", c.network.mask_head);
+  f("network", "segmenter", c.network.segmenter);
   f("ppo", "lr", c.ppo.lr);
   f("ppo", "gamma", c.ppo.gamma);
   f("ppo", "gae_lambda", c.ppo.gae_lambda);
@@ -153,6 +154,10 @@ void validate(const TrainConfig& c) {
   require(im.mask_coef >= 0, "imitation.mask_coef", "must be >= 0");
   require(!c.network.mask_head || im.iterations > 0, "network.mask_head",
           "is trained by the imitation update: set imitation.iterations > 0");
+  require(!c.network.segmenter || im.iterations > 0, "network.segmenter",
+          "is trained by the imitation update: set imitation.iterations > 0");
+  require(!(c.network.segmenter && c.network.mask_head), "network.segmenter",
+          "and network.mask_head are two ways to learn the mask: set one of them");
 }
 
 double teacher_share(const ImitationConfig& c, int iteration) {

@@ -27,6 +27,15 @@ struct NetworkConfig {
   // reads it, so a box-state policy still needs only a box at test time. It makes a box-state
   // network learn to find the object's outline in the RGB channels (docs/training.md).
   bool mask_head = false;
+  // A segmenter in the network (train/policy.h): a small fully convolutional net predicts the
+  // target mask from the observed RGB and the box channel at the state's full size, and the
+  // policy's backbone reads that prediction as a ninth channel beside the eight of the state, so
+  // a box-state policy compares a silhouette with the render as the mask-state policies do. It
+  // is trained like mask_head (imitation.mask_coef, the environment's target crops as labels:
+  // pose-free) and needs only the box state at test time. At most one of the two.
+  bool segmenter = false;
+  // Whether the network has a mask output trained on the target crops (mask_head or segmenter).
+  bool predicts_mask() const { return mask_head || segmenter; }
 };
 
 struct PpoConfig {

@@ -23,7 +23,7 @@ ImitationMetrics imitation_update(Learner& learner, const RolloutStore& store, i
   new_labelled = learner.agreed_count(new_labelled);
   const int64_t steps = std::max<int64_t>(1, (int64_t(im.epochs) * new_labelled + im.batch - 1) / im.batch);
   PolicyNet& net = learner.net;
-  const bool mask_head = config.network.mask_head;
+  const bool mask_head = config.network.predicts_mask();
   for (int64_t u = 0; u < steps; ++u) {
     const int64_t n = std::min<int64_t>(im.batch, int64_t(pool.size()));
     const auto pick = torch::randint(int64_t(pool.size()), {n}, learner.generator, torch::kInt64);

@@ -11,27 +11,28 @@ namespace {
 
 namespace nn = torch::nn;
 
-nn::Sequential conv(nn::Sequential seq, int in, int out, int kernel, int stride) {
-  seq->push_back(nn::Conv2d(nn::Conv2dOptions(in, out, kernel).stride(stride).padding(kernel / 2)));
+nn::Sequential conv(nn::Sequential seq, int in, int out, int kernel, int stride, int dilation = 1) {
+  seq->push_back(nn::Conv2d(
+      nn::Conv2dOptions(in, out, kernel).stride(stride).padding(dilation * (kernel / 2)).dilation(dilation)));
   seq->push_back(nn::LeakyReLU(nn::LeakyReLUOptions().negative_slope(0.1)));
   return seq;
 }
 
 // FlowNet-S's first ten convolutions, as DeepIM uses them (docs/training.md).
-nn::Sequential flownet_backbone() {
+nn::Sequential flownet_backbone(int channels) {
   nn::Sequential s;
-  const int layers[10][4] = {{8, 64, 7, 2},     {64, 128, 5, 2},   {128, 256, 5, 2}, {256, 256, 3, 1},
-                             {256, 512, 3, 2},  {512, 512, 3, 1},  {512, 512, 3, 2}, {512, 512, 3, 1},
-                             {512, 1024, 3, 2}, {1024, 1024, 3, 1}};
+  const int layers[10][4] = {{channels, 64, 7, 2}, {64, 128, 5, 2},  {128, 256, 5, 2}, {256, 256, 3, 1},
+                             {256, 512, 3, 2},    {512, 512, 3, 1},  {512, 512, 3, 2}, {512, 512, 3, 1},
+                             {512, 1024, 3, 2},   {1024, 1024, 3, 1}};
   for (const auto& l : layers) conv(s, l[0], l[1], l[2], l[3]);
   return s;
 }
 
 // Four strided convolutions (1/16 of the state's size, 64 channels): about 100 times fewer
 // multiply-adds than FlowNet-S at the same input, for 2-core CPU runs.
-nn::Sequential light_backbone() {
+nn::Sequential light_backbone(int channels) {
   nn::Sequential s;
-  conv(s, 8, 32, 5, 2);
+  conv(s, channels, 32, 5, 2);
   conv(s, 32, 32, 3, 2);
   conv(s, 32, 64, 3, 2);
   conv(s, 64, 64, 3, 2);
@@ -42,9 +43,9 @@ nn::Sequential light_backbone() {
 // state's size, as light): full-resolution first layers keep the one-pixel offsets between the
 // observed and the rendered channels that precise steps depend on. About ten times light's
 // multiply-adds, a twentieth of FlowNet-S's at the same input.
-nn::Sequential medium_backbone() {
+nn::Sequential medium_backbone(int channels) {
   nn::Sequential s;
-  conv(s, 8, 32, 3, 1);
+  conv(s, channels, 32, 3, 1);
   conv(s, 32, 64, 3, 2);
   conv(s, 64, 64, 3, 1);
   conv(s, 64, 128, 3, 2);
@@ -63,6 +64,39 @@ nn::Sequential mlp(int in, int hidden) {
   return s;
 }
 
+}  // namespace
+
+// Four convolutions down to a quarter of the state's size (two of them dilated: a receptive field
+// of about 60 state pixels, the whole object at the zoom's scale), one back up at half size
+// with the first layer's features (the outline's detail), logits at half size upsampled
+// bilinearly to the state's. About 30 M multiply-adds per 64 x 48 state, three and a half times
+// the light network's.
+SegmenterImpl::SegmenterImpl() {
+  down1 = register_module("down1", conv(nn::Sequential(), 4, 16, 3, 2));
+  down2 = register_module("down2", conv(nn::Sequential(), 16, 32, 3, 2));
+  context = register_module("context", conv(conv(nn::Sequential(), 32, 64, 3, 1, 2), 64, 64, 3, 1, 4));
+  up = register_module("up", conv(nn::Sequential(), 64 + 16, 32, 3, 1));
+  logits = register_module("logits", nn::Conv2d(nn::Conv2dOptions(32, 1, 1)));
+}
+
+torch::Tensor SegmenterImpl::forward(const torch::Tensor& x) {
+  namespace F = torch::nn::functional;
+  const auto half = down1->forward(x);
+  auto y = context->forward(down2->forward(half));
+  y = F::interpolate(y, F::InterpolateFuncOptions()
+                            .size(std::vector<int64_t>{half.size(2), half.size(3)})
+                            .mode(torch::kBilinear)
+                            .align_corners(false));
+  y = logits->forward(up->forward(torch::cat({y, half}, 1)));
+  y = F::interpolate(y, F::InterpolateFuncOptions()
+                            .size(std::vector<int64_t>{x.size(2), x.size(3)})
+                            .mode(torch::kBilinear)
+                            .align_corners(false));
+  return y.squeeze(1);
+}
+
+namespace {
+
 torch::Tensor gaussian_log_prob(const torch::Tensor& mean, const torch::Tensor& log_std,
                                 const torch::Tensor& x) {
   const auto z = (x - mean) * torch::exp(-log_std);
@@ -73,15 +107,19 @@ torch::Tensor gaussian_log_prob(const torch::Tensor& mean, const torch::Tensor& 
 
 PolicyNetImpl::PolicyNetImpl(const NetworkConfig& config, int state_width, int state_height)
     : config_(config) {
-  if (config.backbone == "flownet") backbone = flownet_backbone();
-  else if (config.backbone == "light") backbone = light_backbone();
-  else if (config.backbone == "medium") backbone = medium_backbone();
+  if (config.mask_head && config.segmenter)
+    throw std::invalid_argument("network: mask_head and segmenter are two ways to learn the mask: set one of them");
+  // The segmenter's prediction is a ninth input channel.
+  const int channels = kStateChannels + (config.segmenter ? 1 : 0);
+  if (config.backbone == "flownet") backbone = flownet_backbone(channels);
+  else if (config.backbone == "light") backbone = light_backbone(channels);
+  else if (config.backbone == "medium") backbone = medium_backbone(channels);
   else throw std::invalid_argument("network: unknown backbone '" + config.backbone + "' (light, medium or flownet)");
   register_module("backbone", backbone);
   int64_t features = 0;
   {
     torch::NoGradGuard no_grad;
-    features = backbone->forward(torch::zeros({1, 8, state_height, state_width})).numel();
+    features = backbone->forward(torch::zeros({1, channels, state_height, state_width})).numel();
   }
   rotation_branch = register_module("rotation_branch", mlp(int(features), config.hidden));
   translation_branch = register_module("translation_branch", mlp(int(features), config.hidden));
@@ -95,6 +133,7 @@ PolicyNetImpl::PolicyNetImpl(const NetworkConfig& config, int state_width, int s
     mask_height_ = mask_head_size(state_height), mask_width_ = mask_head_size(state_width);
     mask_head = register_module("mask_head", nn::Linear(features, mask_height_ * mask_width_));
   }
+  if (config.segmenter) segmenter = register_module("segmenter", Segmenter());
   log_std = register_parameter("log_std", torch::full({7}, -0.5), !config.discrete);
   // Small initial heads: the first policy is close to uniform (or to the no-op mean).
   for (auto* head : {&rotation_head, &translation_head}) {
@@ -105,13 +144,21 @@ PolicyNetImpl::PolicyNetImpl(const NetworkConfig& config, int state_width, int s
 }
 
 PolicyOutput PolicyNetImpl::forward(const torch::Tensor& states) {
-  const auto x = states.permute({0, 3, 1, 2}).to(torch::kFloat32).div(255.0).sub(0.5);
+  auto x = states.permute({0, 3, 1, 2}).to(torch::kFloat32).div(255.0).sub(0.5);
+  torch::Tensor mask;
+  if (segmenter) {
+    mask = segmenter->forward(x.slice(1, 0, 4));  // observed RGB and the box
+    // Detached: the policy reads the prediction as the mask policies read a target mask, and
+    // only the mask loss shapes it.
+    x = torch::cat({x, torch::sigmoid(mask.detach()).sub(0.5).unsqueeze(1)}, 1);
+  }
   const auto f = backbone->forward(x).flatten(1);
   const auto r = rotation_branch->forward(f);
   const auto t = translation_branch->forward(f);
   PolicyOutput out{rotation_head->forward(r), translation_head->forward(t),
                    value_head->forward(torch::cat({r, t}, 1)).squeeze(1)};
   if (mask_head) out.mask = mask_head->forward(f).view({-1, mask_height_, mask_width_});
+  if (segmenter) out.mask = mask;
   return out;
 }
 

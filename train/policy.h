@@ -7,6 +7,9 @@
 //   translation branch ─► translation head: 13 logits or 3 Gaussian means (du, dv, v_z)
 //   [rotation features, translation features] ─► value head (2 FC) ─► V(s)
 //   flatten ─► mask head (1 FC, network.mask_head only) ─► target mask logits at 1/4 the state size
+// With network.segmenter, before the backbone:
+//   state channels 0-3 (observed RGB, box) ─► segmenter (5 convolutions) ─► target mask logits at
+//   the state's size ─► sigmoid, a ninth channel of the backbone's input (detached)
 #pragma once
 
 #include <torch/torch.h>
@@ -19,8 +22,23 @@ struct PolicyOutput {
   torch::Tensor rotation;     // [N][13] logits, or [N][4] means
   torch::Tensor translation;  // [N][13] logits, or [N][3] means
   torch::Tensor value;        // [N]
-  torch::Tensor mask;         // [N][H / 4][W / 4] logits of the target mask; undefined without the head
+  // Logits of the target mask: [N][H / 4][W / 4] (mask_head), [N][H][W] (segmenter); undefined
+  // without either.
+  torch::Tensor mask;
 };
+
+// network.segmenter's net: [N][4][H][W] (the scaled observed RGB and box channels) to [N][H][W]
+// target mask logits.
+class SegmenterImpl : public torch::nn::Module {
+ public:
+  SegmenterImpl();
+  torch::Tensor forward(const torch::Tensor& x);
+
+ private:
+  torch::nn::Sequential down1{nullptr}, down2{nullptr}, context{nullptr}, up{nullptr};
+  torch::nn::Conv2d logits{nullptr};
+};
+TORCH_MODULE(Segmenter);
 
 class PolicyNetImpl : public torch::nn::Module {
  public:
@@ -38,6 +56,7 @@ class PolicyNetImpl : public torch::nn::Module {
   torch::nn::Sequential backbone{nullptr};
   torch::nn::Sequential rotation_branch{nullptr}, translation_branch{nullptr}, value_head{nullptr};
   torch::nn::Linear rotation_head{nullptr}, translation_head{nullptr}, mask_head{nullptr};
+  Segmenter segmenter{nullptr};
   int64_t mask_height_ = 0, mask_width_ = 0;
 };
 TORCH_MODULE(PolicyNet);

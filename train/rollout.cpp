@@ -18,7 +18,7 @@ void allocate(Rollout& r, const TrainConfig& config, const RolloutOptions& optio
   const auto& o = config.env.observation;
   const size_t steps = size_t(T) * B;
   r.states = torch::empty({T + 1, B, o.height, o.width, kStateChannels}, torch::kUInt8);
-  r.target_crops = config.network.mask_head ? torch::empty({T + 1, B, o.height, o.width}, torch::kUInt8)
+  r.target_crops = config.network.predicts_mask() ? torch::empty({T + 1, B, o.height, o.width}, torch::kUInt8)
                                             : torch::Tensor();
   r.actions = config.network.discrete ? torch::empty({T, B, 2}, torch::kInt64) : torch::empty({T, B, 7});
   r.log_probs = torch::empty({T, B});
@@ -85,7 +85,7 @@ RolloutLog collect_rollout(BatchEnv& env, PolicyNet& net, const TrainConfig& con
     r.states[t].copy_(states);  // the one copy: the environment reuses its buffer
     if (r.target_crops.defined()) {
       if (env.target_crops().size() != size_t(r.target_crops[t].numel()))
-        throw std::logic_error("rollout: network.mask_head needs the environment's target crops");
+        throw std::logic_error("rollout: network.mask_head / segmenter needs the environment's target crops");
       r.target_crops[t].copy_(torch::from_blob(const_cast<uint8_t*>(env.target_crops().data()),
                                                r.target_crops[t].sizes(), torch::kUInt8));
     }
