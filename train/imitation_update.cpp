@@ -23,14 +23,14 @@ ImitationMetrics imitation_update(Learner& learner, const RolloutStore& store, i
   new_labelled = learner.agreed_count(new_labelled);
   const int64_t steps = std::max<int64_t>(1, (int64_t(im.epochs) * new_labelled + im.batch - 1) / im.batch);
   PolicyNet& net = learner.net;
-  const bool mask_head = config.network.predicts_mask();
+  const bool learns_mask = config.network.predicts_mask();
   for (int64_t u = 0; u < steps; ++u) {
     const int64_t n = std::min<int64_t>(im.batch, int64_t(pool.size()));
     const auto pick = torch::randint(int64_t(pool.size()), {n}, learner.generator, torch::kInt64);
     auto states = torch::empty({n, o.height, o.width, kStateChannels}, torch::kUInt8);
     auto teacher_rotation = torch::empty({n, kNumDiscreteActions});
     auto teacher_translation = torch::empty({n, kNumDiscreteActions});
-    auto crops = mask_head ? torch::empty({n, o.height, o.width}, torch::kUInt8) : torch::Tensor();
+    auto crops = learns_mask ? torch::empty({n, o.height, o.width}, torch::kUInt8) : torch::Tensor();
     std::vector<float> returns(n);
     const int64_t* p = pick.data_ptr<int64_t>();
     for (int64_t j = 0; j < n; ++j) {
@@ -41,13 +41,13 @@ ImitationMetrics imitation_update(Learner& learner, const RolloutStore& store, i
       teacher_rotation[j].copy_(r.teacher_rotation[t][b]);
       teacher_translation[j].copy_(r.teacher_translation[t][b]);
       returns[j] = r.returns[size_t(k)];
-      if (mask_head) crops[j].copy_(r.target_crops[t][b]);
+      if (learns_mask) crops[j].copy_(r.target_crops[t][b]);
     }
     const PolicyOutput out = net->forward(states);
     const ImitationLoss il = imitation_loss(out.rotation, out.translation, teacher_rotation, teacher_translation);
     const auto value_loss = 0.5 * (out.value - torch::from_blob(returns.data(), {n})).pow(2).mean();
     auto total = il.total + config.ppo.value_coef * value_loss;
-    if (mask_head) {
+    if (learns_mask) {
       const auto ml = mask_loss(out.mask, crops);
       total = total + im.mask_coef * ml;
       m.mask_loss += ml.item<double>();
