@@ -197,9 +197,10 @@ TEST(Network, SegmenterReadsTheObservedChannelsAndOnlyTheMaskLossTrainsIt) {
       if (p.key().rfind("segmenter.", 0) == 0 && p.value().grad().defined()) sum += p.value().grad().abs().sum().item<double>();
     return sum;
   };
-  EXPECT_EQ(grad_of_segmenter(net->forward(states).rotation.sum() + net->forward(states).value.sum()), 0.0);
+  const PolicyOutput out = net->forward(states);
+  EXPECT_EQ(grad_of_segmenter(out.rotation.sum() + out.value.sum()), 0.0);
   const auto crops = torch::randint(0, 2, {2, 48, 64}).mul(255).to(torch::kUInt8);
-  EXPECT_GT(grad_of_segmenter(mask_loss(net->forward(states).mask, crops)), 0.0);
+  EXPECT_GT(grad_of_segmenter(mask_loss(out.mask, crops)), 0.0);
 }
 
 class TrainerTest : public testing::VulkanTest {
