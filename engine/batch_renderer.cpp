@@ -72,7 +72,8 @@ uint64_t next_renderer_id() {
 }  // namespace
 
 vk::DeviceSize BatchRenderer::memory_bytes() const {
-  return visibility_.size() + hypotheses_.size() + screen_vertices_.size() + clip_list_.size();
+  return visibility_.size() + hypotheses_.size() + screen_vertices_.size() + clip_list_.size() +
+         large_list_.size();
 }
 
 int BatchRenderer::max_batch_for(const vulkan::Context& ctx, int width, int height) {
@@ -140,15 +141,19 @@ void BatchRenderer::create_compute_rasterizer(vulkan::Context& ctx) {
   const auto storage = [](int n) { return std::vector<DT>(n, DT::eStorageBuffer); };
   transform_ = vulkan::ComputeKernel(ctx, shaders::transform_vertices_comp(), storage(4),
                                      sizeof(gpu::RasterPush));
-  raster_ = vulkan::ComputeKernel(ctx, shaders::raster_triangles_comp(), storage(6),
+  raster_ = vulkan::ComputeKernel(ctx, shaders::raster_triangles_comp(), storage(7),
                                   sizeof(gpu::RasterPush));
-  clip_ = vulkan::ComputeKernel(ctx, shaders::clip_triangles_comp(), storage(6),
+  clip_ = vulkan::ComputeKernel(ctx, shaders::clip_triangles_comp(), storage(7),
                                 sizeof(gpu::RasterPush));
+  large_ = vulkan::ComputeKernel(ctx, shaders::raster_large_comp(), storage(7),
+                                 sizeof(gpu::RasterPush));
   transform_.descriptors().write_buffer(0, hypotheses_);
   raster_.descriptors().write_buffer(1, visibility_);
   raster_.descriptors().write_buffer(4, hypotheses_);
   clip_.descriptors().write_buffer(0, hypotheses_);
   clip_.descriptors().write_buffer(3, visibility_);
+  large_.descriptors().write_buffer(0, hypotheses_);
+  large_.descriptors().write_buffer(3, visibility_);
 }
 
 void BatchRenderer::create_pipeline_rasterizer(vulkan::Context& ctx) {
@@ -236,7 +241,8 @@ void BatchRenderer::record(const vk::raii::CommandBuffer& cmd, const GpuMeshTabl
 
 int BatchRenderer::hypotheses_per_pass(const GpuMeshTable& meshes) {
   // Per hypothesis: its projected vertices, and room for every triangle in the clip list (the
-  // worst case, an object across the near plane at close range, must not drop triangles), as
+  // worst case, an object across the near plane at close range, must not drop triangles) and in
+  // the large list (each triangle is listed at most once, by the raster or the clip pass), as
   // for the largest mesh of the batch.
   const vk::DeviceSize vertex_bytes = vk::DeviceSize(batch_vertices_) * sizeof(gpu::ScreenVertexGpu);
   const vk::DeviceSize clip_bytes = vk::DeviceSize(batch_triangles_) * 2 * sizeof(uint32_t);
@@ -255,6 +261,7 @@ int BatchRenderer::hypotheses_per_pass(const GpuMeshTable& meshes) {
                                       vulkan::Buffer::Memory::kDevice, "projected vertices");
     transform_.descriptors().write_buffer(2, screen_vertices_);
     raster_.descriptors().write_buffer(2, screen_vertices_);
+    large_.descriptors().write_buffer(4, screen_vertices_);
   }
   if (clip_list_.size() < 16 + per_pass * clip_bytes) {
     using U = vk::BufferUsageFlagBits;
@@ -263,6 +270,12 @@ int BatchRenderer::hypotheses_per_pass(const GpuMeshTable& meshes) {
                                 vulkan::Buffer::Memory::kDevice, "clip list");
     raster_.descriptors().write_buffer(3, clip_list_);
     clip_.descriptors().write_buffer(4, clip_list_);
+    large_list_ = vulkan::Buffer(*ctx_, 16 + per_pass * clip_bytes,
+                                 U::eStorageBuffer | U::eIndirectBuffer | U::eTransferDst,
+                                 vulkan::Buffer::Memory::kDevice, "large-triangle list");
+    raster_.descriptors().write_buffer(6, large_list_);
+    clip_.descriptors().write_buffer(6, large_list_);
+    large_.descriptors().write_buffer(5, large_list_);
   }
   if (bound_mesh_id_ != meshes.id()) {
     transform_.descriptors().write_buffer(1, meshes.positions());
@@ -272,6 +285,9 @@ int BatchRenderer::hypotheses_per_pass(const GpuMeshTable& meshes) {
     clip_.descriptors().write_buffer(1, meshes.positions());
     clip_.descriptors().write_buffer(2, meshes.indices());
     clip_.descriptors().write_buffer(5, meshes.mesh_entries());
+    large_.descriptors().write_buffer(1, meshes.positions());
+    large_.descriptors().write_buffer(2, meshes.indices());
+    large_.descriptors().write_buffer(6, meshes.mesh_entries());
     bound_mesh_id_ = meshes.id();
   }
   return per_pass;
@@ -290,13 +306,17 @@ void BatchRenderer::record_compute(const vk::raii::CommandBuffer& cmd, const Gpu
     const gpu::RasterPush push{glm::ivec4(options_.width, options_.height, 0, 0),
                                glm::ivec4(int(triangles), count, first, int(vertices)),
                                glm::vec4(options_.near_mm, 0, 0, 0)};
-    // The previous pass still reads the projected vertices and the clip list.
+    // The previous pass still reads the projected vertices and the lists.
     vulkan::memory_barrier(cmd, S::eComputeShader | S::eDrawIndirect,
                            A::eShaderStorageRead | A::eIndirectCommandRead,
                            S::eComputeShader | S::eAllTransfer,
                            A::eShaderStorageWrite | A::eTransferWrite);
-    const std::array<uint32_t, 4> empty_list{0, 1, 1, 0};  // dispatch (0, 1, 1), count 0
-    cmd.updateBuffer<uint32_t>(clip_list_.handle(), 0, empty_list);
+    const std::array<uint32_t, 4> empty_clip_list{0, 1, 1, 0};  // dispatch (0, 1, 1), count 0
+    cmd.updateBuffer<uint32_t>(clip_list_.handle(), 0, empty_clip_list);
+    // Dispatch (0, 1, 0): each entry adds to x up to a row of entries, each row to z, and y is
+    // the largest entry's groups of units (shaders/large_list.glsl).
+    const std::array<uint32_t, 4> empty_large_list{0, 1, 0, 0};
+    cmd.updateBuffer<uint32_t>(large_list_.handle(), 0, empty_large_list);
     transform_.dispatch(cmd, &push, 1, uint32_t(count));
     vulkan::memory_barrier(cmd, S::eComputeShader | S::eAllTransfer,
                            A::eShaderStorageWrite | A::eTransferWrite, S::eComputeShader,
@@ -306,6 +326,10 @@ void BatchRenderer::record_compute(const vk::raii::CommandBuffer& cmd, const Gpu
                            S::eComputeShader | S::eDrawIndirect,
                            A::eShaderStorageRead | A::eShaderStorageWrite | A::eIndirectCommandRead);
     clip_.dispatch_indirect(cmd, &push, clip_list_);
+    vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite,
+                           S::eComputeShader | S::eDrawIndirect,
+                           A::eShaderStorageRead | A::eShaderStorageWrite | A::eIndirectCommandRead);
+    large_.dispatch_indirect(cmd, &push, large_list_);
   }
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader | S::eCopy,
                          A::eShaderStorageRead | A::eTransferRead);

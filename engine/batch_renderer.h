@@ -7,8 +7,9 @@
 //
 // Two rasterisers fill it, with the same conventions as the CPU reference (engine/cpu_raster.h):
 //  - kCompute: compute passes: one workgroup per hypothesis loops over its mesh's vertices to
-//    transform and project them, another over its triangles to rasterise them, and an indirect
-//    pass takes the few triangles that need clipping. On llvmpipe it is several times faster
+//    transform and project them, another over its triangles to rasterise them, an indirect
+//    pass takes the few triangles that need clipping, and another the large ones, in units
+//    (llvmpipe's loop limit: shaders/raster_fill.glsl). On llvmpipe it is several times faster
 //    than the fixed-function path, whose triangle setup is single-threaded. A mixed batch needs
 //    no sorting: each workgroup reads its own mesh's entry.
 //
@@ -96,9 +97,10 @@ class BatchRenderer {
   vulkan::Buffer visibility_;
   // kCompute
   vulkan::Context* ctx_ = nullptr;
-  vulkan::ComputeKernel transform_, raster_, clip_;
+  vulkan::ComputeKernel transform_, raster_, clip_, large_;
   vulkan::Buffer screen_vertices_;  // [hypotheses per pass][batch_vertices_] ScreenVertexGpu
   vulkan::Buffer clip_list_;        // indirect dispatch args, count, (hypothesis, triangle) pairs
+  vulkan::Buffer large_list_;       // the same for raster_large.comp (shaders/raster_fill.glsl)
   uint64_t bound_mesh_id_ = 0;  // GpuMeshTable::id() the compute descriptors point at
   // kPipeline
   AtlasGeometry atlas_;

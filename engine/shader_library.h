@@ -9,6 +9,7 @@ namespace posefree::shaders {
 std::span<const uint32_t> transform_vertices_comp();
 std::span<const uint32_t> raster_triangles_comp();
 std::span<const uint32_t> clip_triangles_comp();
+std::span<const uint32_t> raster_large_comp();
 std::span<const uint32_t> raster_pipeline_vert();
 std::span<const uint32_t> raster_pipeline_layers_vert();
 std::span<const uint32_t> raster_pipeline_frag();

@@ -125,7 +125,7 @@ std::vector<std::optional<MaskStats>> SilhouetteStats::results() const {
   const auto gpu_stats = stats_.mapped<const gpu::MaskStatsGpu>();
   std::vector<std::optional<MaskStats>> out(count_);
   for (int i = 0; i < count_; ++i)
-    if (!gpu_stats[i].needs_clipping) out[i] = from_gpu(gpu_stats[i]);
+    if (!gpu_stats[i].needs_general_path) out[i] = from_gpu(gpu_stats[i]);
   return out;
 }
 

@@ -5,9 +5,10 @@
 // same coverage rule); only MaskStats come back. It is the fast path for scoring (IoU, centroid,
 // box), which needs no depth, triangle id or image.
 //
-// Triangles crossing the near plane or the guard band are not clipped by this pass: such a
-// hypothesis comes back empty (nullopt), and the caller scores it with the general path
-// (envs/mask_scorer.cpp does).
+// Triangles crossing the near plane or the guard band are not clipped by this pass, and
+// triangles that would take a subgroup beyond llvmpipe's loop limit (many spanning many rows;
+// shaders/raster_fill.glsl) are not filled: such a hypothesis comes back empty (nullopt), and the
+// caller scores it with the general path (envs/mask_scorer.cpp does).
 #pragma once
 
 #include <optional>
@@ -40,7 +41,7 @@ class SilhouetteStats {
   void record(const vk::raii::CommandBuffer& cmd, const GpuMeshTable& meshes,
               std::span<const Hypothesis> hypotheses);
   // After the submission: per hypothesis its statistics, or nullopt where a triangle needs
-  // clipping (score those with BatchRenderer + MaskReducer).
+  // clipping or the loop budget ran out (score those with BatchRenderer + MaskReducer).
   std::vector<std::optional<MaskStats>> results() const;
   // Device memory this pass holds (its projected-vertex scratch grows with the meshes drawn).
   vk::DeviceSize memory_bytes() const { return hypotheses_.size() + stats_.size() + projected_.size(); }

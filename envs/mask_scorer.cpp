@@ -105,7 +105,7 @@ std::vector<MaskStats> MaskScorer::run_fused(std::span<const Hypothesis> hyps) {
   timer_.collect();
   const auto fused = silhouettes_->results();
   std::vector<MaskStats> out(hyps.size());
-  std::vector<Hypothesis> clipped;  // a triangle crosses the near plane or the guard band
+  std::vector<Hypothesis> clipped;  // to clip, or beyond the fused pass's loop budget
   std::vector<size_t> where;
   for (size_t i = 0; i < hyps.size(); ++i) {
     if (fused[i]) {

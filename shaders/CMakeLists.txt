@@ -4,6 +4,7 @@ set(POSEFREE_SHADERS
   transform_vertices.comp
   raster_triangles.comp
   clip_triangles.comp
+  raster_large.comp
   raster_pipeline.vert
   raster_pipeline_layers.vert
   raster_pipeline.frag
@@ -24,6 +25,7 @@ foreach(src ${POSEFREE_SHADERS})
     COMMAND ${GLSLANG_VALIDATOR} --quiet -V --target-env vulkan1.2 -I${CMAKE_CURRENT_SOURCE_DIR}
             --vn spv_${var} -o ${out} ${CMAKE_CURRENT_SOURCE_DIR}/${src}
     DEPENDS ${src} gpu_layouts.h raster_common.glsl clip_space.glsl raster_fill.glsl raster_pipeline_body.glsl
+            clip_polygon.glsl large_list.glsl
             silhouette_span.glsl triangle_setup.glsl
     WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
     COMMENT "glslang: ${src}")

@@ -1,11 +1,13 @@
 #version 460
 // Third pass of the compute rasteriser, dispatched indirectly over the triangles that
-// raster_triangles.comp found crossing the near plane or the guard band: Sutherland-Hodgman in
-// camera space, as the CPU reference does, then a fan of the convex result. The crossing point
-// is always interpolated from the kept vertex, so an edge shared by two triangles clips alike.
+// raster_triangles.comp found crossing the near plane or the guard band: clipped as the CPU
+// reference does (clip_polygon.glsl), then the fan of the convex result filled, unless the fan
+// would take more than this invocation's share of the loop budget (raster_fill.glsl): then the
+// triangle goes to raster_large.comp, which clips it again and fills it in bounded units.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
 #extension GL_EXT_shader_atomic_int64 : require
+#extension GL_KHR_shader_subgroup_basic : require
 #include "gpu_layouts.h"
 #include "raster_common.glsl"
 #include "clip_space.glsl"
@@ -21,16 +23,17 @@ layout(std430, set = 0, binding = 4) readonly buffer ClipList {
   uvec2 entries[];  // (hypothesis, triangle within its mesh)
 } clip_list;
 layout(std430, set = 0, binding = 5) readonly buffer Meshes { MeshEntryGpu meshes[]; };
+layout(std430, set = 0, binding = 6) buffer LargeList {
+  uint dispatch_x, dispatch_y, dispatch_z;
+  uint count;
+  uvec2 entries[];
+} large_list;
 layout(push_constant) uniform Push { RasterPush pc; };
 
 #include "raster_fill.glsl"
+#include "clip_polygon.glsl"
+#include "large_list.glsl"
 
-const int kMaxPolygon = 8;  // a triangle clipped by 5 planes
-
-ScreenVertex project(vec4 K, float near_z, vec3 p) {
-  const ivec2 xy = snapped_edge_coordinates(K, p);
-  return ScreenVertex(int64_t(xy.x), int64_t(xy.y), near_z / p.z);
-}
 
 void main() {
   const uint entry = gl_GlobalInvocationID.x;
@@ -39,42 +42,28 @@ void main() {
   const uint tri = clip_list.entries[entry].y;
   const HypothesisGpu h = hyps[hyp];
   const MeshEntryGpu mesh = meshes[h.tile.z];
-  const float near_z = pc.params.x;
   W = pc.sizes.x;
   H = pc.sizes.y;
   raster_base = hyp * uint(W) * uint(H);
 
-  vec3 poly[kMaxPolygon];
-  vec3 next[kMaxPolygon];
-  uint planes = 0u;
-  for (int k = 0; k < 3; ++k) {
-    const uint v = mesh.first_vertex + indices[mesh.first_index + 3u * tri + uint(k)];
-    poly[k] = to_camera(h, vec3(positions[3u * v], positions[3u * v + 1u], positions[3u * v + 2u]));
-    planes |= outcode(h.intrinsics, near_z, poly[k]);
-  }
-  if ((planes & kInvalid) != 0u) return;
-  int n = 3;
-  for (int k = 0; k < kPlaneCount && n >= 3; ++k) {
-    if ((planes & (1u << k)) == 0u) continue;
-    int m = 0;
-    for (int v = 0; v < n; ++v) {
-      const vec3 p = poly[v];
-      const vec3 q = poly[(v + 1) % n];
-      const float fp = plane_value(k, h.intrinsics, near_z, p);
-      const float fq = plane_value(k, h.intrinsics, near_z, q);
-      if (fp >= 0.0) next[m++] = p;
-      if ((fp >= 0.0) != (fq >= 0.0))
-        next[m++] = fp >= 0.0 ? p + (q - p) * (fp / (fp - fq)) : q + (p - q) * (fq / (fq - fp));
-    }
-    n = m;
-    for (int v = 0; v < n; ++v) poly[v] = next[v];
-  }
-  if (n < 3) return;
-  const ScreenVertex s0 = project(h.intrinsics, near_z, poly[0]);
-  ScreenVertex prev = project(h.intrinsics, near_z, poly[1]);
+  ScreenVertex polygon[kMaxPolygon];
+  const int n = clip_and_project(h, mesh, tri, pc.params.x, polygon);
+  int cost = 0, units = 0;
   for (int v = 2; v < n; ++v) {
-    const ScreenVertex cur = project(h.intrinsics, near_z, poly[v]);
-    fill_triangle(s0, prev, cur, tri);
-    prev = cur;
+    EdgeSetup e;
+    if (!setup_edges(xy(polygon[0]), xy(polygon[v - 1]), xy(polygon[v]), W, H, e)) continue;
+    cost += fill_cost(e);
+    units += unit_count(e);
+  }
+  // A subgroup's iterations are at most the sum of its lanes' own (raster_fill.glsl): each lane
+  // may spend an equal share of 60,000, less what its clipping loops took (under 200).
+  if (cost > 60000 / int(gl_SubgroupSize) - 200) {
+    append_large(hyp | kClippedEntry, tri, units);
+    return;
+  }
+  for (int v = 2; v < n; ++v) {
+    EdgeSetup e;
+    if (setup_edges(xy(polygon[0]), xy(polygon[v - 1]), xy(polygon[v]), W, H, e))
+      fill_box(polygon[0], polygon[v - 1], polygon[v], e, tri);
   }
 }

@@ -58,8 +58,9 @@ POSEFREE_STRUCT MaskStatsGpu {
   uint min_y;
   uint max_x;
   uint max_y;
-  uint needs_clipping;  // silhouette_stats.comp: 1 when a triangle crosses the near plane or the
-                        // guard band, so that the hypothesis must be scored by the general path
+  uint needs_general_path;  // silhouette_stats.comp: 1 when a triangle crosses the near plane or
+                            // the guard band, or the triangles exceed the pass's loop budget, so
+                            // that the hypothesis must be scored by the general path
   uint pad1;
 };
 

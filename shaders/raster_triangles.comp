@@ -1,13 +1,15 @@
 #version 460
 // Second pass of the compute rasteriser: one workgroup per hypothesis, its invocations looping
-// over the triangles of the hypothesis' own mesh. Triangles
-// wholly inside the near plane and the guard band are filled here (raster_fill.glsl); the few
-// that cross a plane are appended to a list that clip_triangles.comp handles. Keeping the
-// clipping code out of this shader matters: on llvmpipe the SIMD lanes pay for every path any
-// lane might take, and inlining the clipper here made every triangle 3x slower.
+// over the triangles of the hypothesis' own mesh. Triangles wholly inside the near plane and the
+// guard band are filled here (raster_fill.glsl); the few that cross a plane are appended to a
+// list that clip_triangles.comp handles, and large ones, or any beyond this invocation's loop
+// budget, to the list that raster_large.comp fills in bounded units. Keeping the clipping code
+// out of this shader matters: on llvmpipe the SIMD lanes pay for every path any lane might take,
+// and inlining the clipper here made every triangle 3x slower.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
 #extension GL_EXT_shader_atomic_int64 : require
+#extension GL_KHR_shader_subgroup_basic : require
 #include "gpu_layouts.h"
 #include "raster_common.glsl"
 
@@ -22,9 +24,15 @@ layout(std430, set = 0, binding = 3) buffer ClipList {
 } clip_list;
 layout(std430, set = 0, binding = 4) readonly buffer Hypotheses { HypothesisGpu hyps[]; };
 layout(std430, set = 0, binding = 5) readonly buffer Meshes { MeshEntryGpu meshes[]; };
+layout(std430, set = 0, binding = 6) buffer LargeList {
+  uint dispatch_x, dispatch_y, dispatch_z;  // indirect dispatch of raster_large.comp
+  uint count;
+  uvec2 entries[];
+} large_list;
 layout(push_constant) uniform Push { RasterPush pc; };
 
 #include "raster_fill.glsl"
+#include "large_list.glsl"
 
 ScreenVertex unpack(ScreenVertexGpu v) {
   return ScreenVertex(int64_t(v.x), int64_t(v.y), uintBitsToFloat(v.d_bits));
@@ -39,6 +47,12 @@ void main() {
   W = pc.sizes.x;
   H = pc.sizes.y;
   raster_base = hyp * uint(W) * uint(H);
+  // What this invocation may spend on fills (raster_fill.glsl, "Loop budget"). A subgroup runs a
+  // loop as long as its longest lane, so its iterations are at most the sum of its lanes' own:
+  // each lane gets an equal share of 60,000 (a margin below the limit), less four per step of
+  // the triangle loop, which every step costs whatever it does.
+  const int steps = int((mesh.triangle_count + gl_WorkGroupSize.x - 1u) / gl_WorkGroupSize.x);
+  int budget = (60000 - 4 * steps) / int(gl_SubgroupSize);
   for (uint tri = gl_LocalInvocationIndex; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
     // Indices are local to the mesh, as are the slots of its projected vertices.
     const uint first = mesh.first_index + 3u * tri;
@@ -52,6 +66,15 @@ void main() {
       clip_list.entries[slot] = uvec2(hyp, tri);
       continue;
     }
-    fill_triangle(unpack(v0), unpack(v1), unpack(v2), tri);
+    const ScreenVertex a = unpack(v0), b = unpack(v1), c = unpack(v2);
+    EdgeSetup e;
+    if (!setup_edges(xy(a), xy(b), xy(c), W, H, e)) continue;
+    const int cost = fill_cost(e);
+    if (e.rows * e.columns > kLargeSamples || cost > budget) {
+      append_large(hyp, tri, unit_count(e));
+      continue;
+    }
+    budget -= cost;
+    fill_box(a, b, c, e, tri);
   }
 }

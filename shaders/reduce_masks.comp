@@ -59,7 +59,7 @@ void main() {
     s.area = s_area; s.target_area = s_target; s.intersection = s_inter; s.union_area = s_union;
     s.sum_x = s_sum_x; s.sum_y = s_sum_y;
     s.min_x = s_min_x; s.min_y = s_min_y; s.max_x = s_max_x; s.max_y = s_max_y;
-    s.needs_clipping = 0; s.pad1 = 0;
+    s.needs_general_path = 0; s.pad1 = 0;
     stats[hyp] = s;
   }
 }

@@ -9,11 +9,14 @@
 //
 // Coverage is exactly raster_fill.glsl's (triangle_setup.glsl, the CPU reference's rule: snapped
 // vertices, exact integer edge functions, top-left fill rule). A triangle that crosses the near
-// plane or the guard band is not clipped here: the hypothesis is flagged (needs_clipping) and the
+// plane or the guard band is not clipped here: the hypothesis is flagged (needs_general_path) and the
 // caller scores it with the general rasteriser. Keeping the clipper out keeps the SIMD lanes on one
-// code path (docs/engine.md).
+// code path (docs/engine.md). So is a hypothesis whose triangles would make a subgroup loop
+// beyond llvmpipe's limit (raster_fill.glsl, "Loop budget"; many triangles spanning many rows):
+// the general rasteriser fills any triangle within it.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
+#extension GL_KHR_shader_subgroup_basic : require
 #include "gpu_layouts.h"
 #include "raster_common.glsl"
 #include "clip_space.glsl"
@@ -38,15 +41,13 @@ shared uint s_mask[kMaxMaskWords];
 // Meshes of up to kSharedVertices vertices (LOD meshes) keep them in shared memory instead.
 const uint kSharedVertices = 2048u;
 shared ivec2 s_projected[kSharedVertices];
-shared uint s_needs_clipping;
+shared uint s_needs_general_path;
 shared uint s_area, s_target, s_inter, s_union, s_sum_x, s_sum_y, s_min_x, s_min_y, s_max_x, s_max_y;
 
 #include "triangle_setup.glsl"
 #include "silhouette_span.glsl"
 
-void fill_silhouette(ivec2 a, ivec2 b, ivec2 c) {
-  EdgeSetup e;
-  if (!setup_edges(i64vec2(a), i64vec2(b), i64vec2(c), pc.sizes.x, pc.sizes.y, e)) return;
+void fill_silhouette(EdgeSetup e) {
   if (e.small)
     span32(ivec3(e.row), ivec3(e.step_x), ivec3(e.step_y), e.first, e.columns, e.rows);
   else
@@ -60,7 +61,7 @@ void main() {
   const uint words_per_row = uint(pc.sizes.z);
   const uint words = uint(pc.sizes.y) * words_per_row;
   if (lid == 0u) {
-    s_needs_clipping = 0u;
+    s_needs_general_path = 0u;
     s_area = 0u; s_target = 0u; s_inter = 0u; s_union = 0u; s_sum_x = 0u; s_sum_y = 0u;
     s_min_x = 0xFFFFFFFFu; s_min_y = 0xFFFFFFFFu; s_max_x = 0u; s_max_y = 0u;
   }
@@ -81,6 +82,13 @@ void main() {
   memoryBarrierBuffer();
   barrier();
 
+  // The loop budget (raster_fill.glsl): a subgroup's iterations are at most the sum of its
+  // lanes' own, so each lane gets an equal share of 60,000 (a margin below the limit) less four
+  // per step of every loop over vertices, triangles and words; the rest is for the row spans.
+  const uint group = gl_WorkGroupSize.x;
+  int budget = (60000 - 4 * int((mesh.vertex_count + group - 1u) / group +
+                                (mesh.triangle_count + group - 1u) / group + 2u * ((words + group - 1u) / group))) /
+               int(gl_SubgroupSize);
   for (uint tri = lid; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
     const uint first = mesh.first_index + 3u * tri;
     const uvec3 corner = uvec3(indices[first], indices[first + 1u], indices[first + 2u]);
@@ -95,10 +103,19 @@ void main() {
     const uint o2 = c.x == kOffScreen ? uint(c.y) : 0u;
     if ((o0 & o1 & o2) != 0u) continue;  // wholly beyond one plane
     if ((o0 | o1 | o2) != 0u) {
-      s_needs_clipping = 1u;
+      s_needs_general_path = 1u;
       continue;
     }
-    fill_silhouette(a, b, c);
+    EdgeSetup e;
+    if (!setup_edges(i64vec2(a), i64vec2(b), i64vec2(c), pc.sizes.x, pc.sizes.y, e)) continue;
+    // A triangle costs its rows, each its edge loop (3) and at most the words its box spans.
+    const int cost = e.rows * (4 + ((e.first.x + e.columns - 1) >> 5) - (e.first.x >> 5) + 1);
+    if (cost > budget) {
+      s_needs_general_path = 1u;
+      continue;
+    }
+    budget -= cost;
+    fill_silhouette(e);
   }
   barrier();
 
@@ -140,7 +157,7 @@ void main() {
     s.area = s_area; s.target_area = s_target; s.intersection = s_inter; s.union_area = s_union;
     s.sum_x = s_sum_x; s.sum_y = s_sum_y;
     s.min_x = s_min_x; s.min_y = s_min_y; s.max_x = s_max_x; s.max_y = s_max_y;
-    s.needs_clipping = s_needs_clipping; s.pad1 = 0u;
+    s.needs_general_path = s_needs_general_path; s.pad1 = 0u;
     stats[hyp] = s;
   }
 }

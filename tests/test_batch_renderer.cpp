@@ -175,6 +175,95 @@ TEST_P(BatchRendererTest, HugeTrianglesMatchCpu) {
   }
 }
 
+// A mesh of separate triangles given in camera coordinates (mm); drawn at the identity pose.
+Mesh triangle_soup(const std::vector<std::array<glm::vec3, 3>>& triangles) {
+  Mesh mesh;
+  mesh.name = "soup";
+  for (const auto& t : triangles)
+    for (const glm::vec3& v : t) {
+      mesh.indices.push_back(uint32_t(mesh.positions.size()));
+      mesh.positions.push_back(v);
+    }
+  mesh.normals.assign(mesh.positions.size(), {0, 0, -1});
+  mesh.colors.assign(mesh.positions.size(), {1, 1, 1});
+  return mesh;
+}
+
+// llvmpipe ends a shader's loops after 65,535 iterations per SIMD vector and carries on as if
+// they had finished (shaders/raster_fill.glsl). Before the compute rasteriser bounded its loops,
+// a 286 x 286 px square at 640 x 480 came out 65,079 of 82,082 pixels. Large triangles, at
+// 640 x 480 and 1920 x 1080, are drawn whole and exactly as the CPU reference draws them.
+TEST_P(BatchRendererTest, LargeTrianglesAtFullFrameMatchCpu) {
+  // With f = 1000 px at Z = 1000 mm, X and Y are pixels from the principal point.
+  const auto square = [](float half, float z) {
+    return std::vector<std::array<glm::vec3, 3>>{{glm::vec3(-half, -half, z), glm::vec3(half, -half, z), glm::vec3(half, half, z)},
+                                                 {glm::vec3(-half, -half, z), glm::vec3(half, half, z), glm::vec3(-half, half, z)}};
+  };
+  // A tilted triangle larger than the frame: its depth varies over every pixel.
+  const std::vector<std::array<glm::vec3, 3>> beyond{
+      {glm::vec3(-3000, -2500, 900), glm::vec3(3500, -2000, 1300), glm::vec3(-1000, 3000, 1100)}};
+  Hypothesis h;
+  h.pose.t = {0, 0, 0};
+  for (const auto& [w, hgt] : {std::pair{640, 480}, std::pair{1920, 1080}}) {
+    h.K = {1000, 1000, 0.5 * w - 0.5, 0.5 * hgt - 0.5};
+    for (const Mesh& mesh : {triangle_soup(square(143, 1000)), triangle_soup(beyond)}) {
+      SCOPED_TRACE(std::to_string(w) + "x" + std::to_string(hgt) + ", " +
+                   std::to_string(mesh.triangle_count()) + " triangles");
+      const auto gpu = render(mesh, {h}, w, hgt);
+      const auto cpu = cpu_rasterize(mesh, std::span(&h, 1), w, hgt);
+      const auto agreement = compare_masks(gpu.mask, cpu.mask_of(0));
+      EXPECT_EQ(agreement.differing, 0u) << agreement.union_pixels << " pixels in the union";
+      EXPECT_GT(agreement.union_pixels, 80000u);
+      expect_matches_cpu(mesh, {h}, gpu, 0.0);
+    }
+  }
+}
+
+// Many triangles, each below the large-triangle size, whose fills in one subgroup add up to
+// several times the loop limit (about 30 per invocation, each a 3,600-sample box), at depths
+// that interleave: every one is drawn, and the nearest wins as on the CPU.
+TEST_P(BatchRendererTest, ManyMediumTrianglesBeyondTheLoopBudgetMatchCpu) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> x(-320, 260), y(-240, 180), z(900, 1100);
+  std::vector<std::array<glm::vec3, 3>> triangles;
+  for (int i = 0; i < 64 * 30; ++i) {
+    const float x0 = x(rng), y0 = y(rng);
+    triangles.push_back({glm::vec3(x0, y0, z(rng)), glm::vec3(x0 + 59, y0, z(rng)), glm::vec3(x0, y0 + 59, z(rng))});
+  }
+  const Mesh mesh = triangle_soup(triangles);
+  Hypothesis h;
+  h.pose.t = {0, 0, 0};
+  h.K = {1000, 1000, 319.5, 239.5};
+  const auto gpu = render(mesh, {h}, 640, 480);
+  if (GetParam() == Rasterizer::kCompute) {  // the compute rasteriser applies the CPU's rule exactly
+    const auto cpu = cpu_rasterize(mesh, std::span(&h, 1), 640, 480);
+    EXPECT_EQ(compare_masks(gpu.mask, cpu.mask_of(0)).differing, 0u);
+  }
+  expect_matches_cpu(mesh, {h}, gpu);
+}
+
+// Large triangles across the near plane, clipped to fans whose triangles are larger than the
+// frame, in a batch with unclipped ones.
+TEST_P(BatchRendererTest, LargeClippedTrianglesMatchCpu) {
+  const Mesh floor = triangle_soup({{glm::vec3(-800, 300, 2), glm::vec3(800, 300, 2), glm::vec3(800, 300, 4000)},
+                                    {glm::vec3(-800, 300, 2), glm::vec3(800, 300, 4000), glm::vec3(-800, 300, 4000)}});
+  std::vector<Hypothesis> hyps(3);
+  for (int i = 0; i < 3; ++i) {
+    hyps[i].pose.t = {40.0 * i - 40, -60.0 * i, 0};
+    hyps[i].K = {500, 500, 319.5, 239.5};
+  }
+  const auto gpu = render(floor, hyps, 640, 480);
+  // The compute rasteriser interpolates depth in float from vertices projected up to ~10^5 px
+  // away: up to 0.1 mm off at 4 m (25 ppm), as before large triangles had a pass of their own.
+  expect_matches_cpu(floor, hyps, gpu, 0.002, 0.15);
+  const auto cpu = cpu_rasterize(floor, hyps, 640, 480);
+  for (int i = 0; i < 3; ++i) {
+    const auto agreement = compare_masks(std::span(gpu.mask).subspan(size_t(i) * 640 * 480, 640 * 480), cpu.mask_of(i));
+    EXPECT_GT(agreement.union_pixels, 60000u) << "hypothesis " << i;
+    EXPECT_LE(agreement.differing, 2 + agreement.union_pixels / 10000) << "hypothesis " << i;
+  }
+}
+
 TEST_P(BatchRendererTest, DepthIsCameraZInMillimetres) {
   // A camera-facing square at Z = 500 mm: depth exactly 500 wherever it is drawn.
   const Mesh quad = testing::camera_facing_square();

@@ -187,6 +187,49 @@ TEST_F(SilhouetteStatsTest, TrianglesToClipAreHandedBack) {
   EXPECT_EQ(got[3]->area, want[3].area);
 }
 
+// Triangles that take a subgroup beyond llvmpipe's loop limit (shaders/raster_fill.glsl) are
+// not scored half-drawn: 120 steps of large triangles over the left of the raster (each step
+// about 190 rows of up to 6 words: some 100,000 iterations), then one step of small squares on the
+// right, which the loops never reached before the pass counted its budget. The hypothesis is
+// handed back for the general path, which draws them all; the rest of the batch is scored.
+TEST_F(SilhouetteStatsTest, TrianglesBeyondTheLoopBudgetAreHandedBack) {
+  std::mt19937 rng(13);
+  std::uniform_real_distribution<float> jitter(-4, 4);
+  Mesh heavy;
+  heavy.name = "heavy";
+  const auto add = [&](glm::vec3 a, glm::vec3 b, glm::vec3 c) {
+    for (const glm::vec3& v : {a, b, c}) {
+      heavy.indices.push_back(uint32_t(heavy.positions.size()));
+      heavy.positions.push_back(v);
+    }
+  };
+  for (int i = 0; i < 64 * 120; ++i)  // X, Y: pixels from the raster's centre
+    add({-128 + jitter(rng), -96 + jitter(rng), 0}, {60 + jitter(rng), -96 + jitter(rng), 0},
+        {-128 + jitter(rng), 94 + jitter(rng), 0});
+  for (int i = 0; i < 64; ++i) {
+    const float x = 70 + 7 * (i % 8), y = -90 + 22 * (i / 8);
+    add({x, y, 0}, {x + 5, y, 0}, {x, y + 5, 0});
+  }
+  heavy.normals.assign(heavy.positions.size(), {0, 0, -1});
+  heavy.colors.assign(heavy.positions.size(), {1, 1, 1});
+  const std::vector<Mesh> meshes{heavy, testing::camera_facing_square()};
+  std::vector<Hypothesis> hyps(2);
+  for (int i = 0; i < 2; ++i) {
+    hyps[i].pose.t = {0, 0, 1000};
+    hyps[i].K = {1000, 1000, 127.5, 95.5};
+    hyps[i].mesh = i;
+    hyps[i].target = 0;
+  }
+  TargetMasks targets(ctx(), 256, 192, 1);
+  targets.upload(0, random_targets(1, 256, 192, 14));
+  const auto got = fused(meshes, hyps, targets);
+  const auto want = general(meshes, hyps, targets);
+  EXPECT_FALSE(got[0].has_value()) << "scored " << got[0]->area << " of " << want[0].area << " pixels";
+  ASSERT_TRUE(got[1].has_value());
+  EXPECT_EQ(got[1]->area, want[1].area);
+  EXPECT_EQ(got[1]->intersection, want[1].intersection);
+}
+
 TEST_F(SilhouetteStatsTest, BadInputGetsAClearError) {
   POSEFREE_SKIP_WITHOUT_LMO();
   EXPECT_FALSE(SilhouetteStats::supports(1024, 1024));
