@@ -53,7 +53,7 @@ void main() {
     EdgeSetup e;
     if (!setup_edges(xy(polygon[0]), xy(polygon[v - 1]), xy(polygon[v]), W, H, e)) continue;
     cost += fill_cost(e);
-    units += unit_count(e);
+    units += unit_count(e, kClippedUnitSamples);
   }
   // A subgroup's iterations are at most the sum of its lanes' own (raster_fill.glsl): each lane
   // may spend an equal share of 60,000, less what its clipping loops took (under 200).

@@ -28,8 +28,12 @@ struct ScreenVertex {
 // Triangles whose box holds more samples than this are left to raster_large.comp.
 const int kLargeSamples = 4096;
 // A unit of raster_large.comp: at most kUnitSamples loop iterations (rows + samples), at most
-// kUnitColumns columns wide.
+// kUnitColumns columns wide. The invocations of one subgroup fill units of one triangle, all
+// within its unit's shape, so the subgroup loops no longer than one unit takes, except for a
+// clipped fan: there up to kMaxPolygon - 2 triangles' units of different shapes may share a
+// subgroup, so their units are 8 times smaller (kClippedUnitSamples).
 const int kUnitSamples = 16384;
+const int kClippedUnitSamples = kUnitSamples / 8;
 const int kUnitColumns = 4096;
 // The large list: entries (hypothesis | kClippedEntry, triangle); dispatched as
 // (min(count, kEntriesPerRow), groups of 64 units of the largest entry, rows of entries).
@@ -45,17 +49,18 @@ struct UnitPlan {
   int unit_columns, unit_rows, segments, bands;
 };
 
-UnitPlan plan_units(EdgeSetup e) {
+// `samples`: kUnitSamples, or kClippedUnitSamples for the triangles of a clipped fan.
+UnitPlan plan_units(EdgeSetup e, int samples) {
   UnitPlan p;
-  p.unit_columns = min(e.columns, kUnitColumns);
+  p.unit_columns = min(e.columns, min(kUnitColumns, samples - 1));
   p.segments = (e.columns + p.unit_columns - 1) / p.unit_columns;
-  p.unit_rows = max(1, kUnitSamples / (p.unit_columns + 1));
+  p.unit_rows = max(1, samples / (p.unit_columns + 1));
   p.bands = (e.rows + p.unit_rows - 1) / p.unit_rows;
   return p;
 }
 
-int unit_count(EdgeSetup e) {
-  const UnitPlan p = plan_units(e);
+int unit_count(EdgeSetup e, int samples) {
+  const UnitPlan p = plan_units(e, samples);
   return p.segments * p.bands;
 }
 
@@ -113,9 +118,10 @@ void fill_box(ScreenVertex a, ScreenVertex b, ScreenVertex c, EdgeSetup e, uint 
   fill_region(a, b, c, e, triangle, ivec4(0, 0, e.columns, e.rows));
 }
 
-// Unit `unit` of plan_units(e); nothing when the box has fewer units.
-void fill_unit(ScreenVertex a, ScreenVertex b, ScreenVertex c, EdgeSetup e, uint triangle, int unit) {
-  const UnitPlan p = plan_units(e);
+// Unit `unit` of plan_units(e, samples); nothing when the box has fewer units.
+void fill_unit(ScreenVertex a, ScreenVertex b, ScreenVertex c, EdgeSetup e, uint triangle, int unit,
+               int samples) {
+  const UnitPlan p = plan_units(e, samples);
   if (unit >= p.segments * p.bands) return;
   const int column = (unit % p.segments) * p.unit_columns, row = (unit / p.segments) * p.unit_rows;
   fill_region(a, b, c, e, triangle,

@@ -1,11 +1,11 @@
 #version 460
 // Fourth pass of the compute rasteriser, dispatched indirectly over the large list: triangles
-// whose box is larger than kLargeSamples, or that did not fit their subgroup's loop budget in
-// raster_triangles.comp or clip_triangles.comp (raster_fill.glsl). Workgroup (x, y, z) takes
-// entry x + kEntriesPerRow z, and its invocation i unit 64 y + i of the triangle (of its clipped
-// fan, in fan order): no invocation loops over more than kUnitSamples samples, however large the
-// triangle or the raster. Without this pass llvmpipe silently stopped filling such triangles
-// part-way (a 286 x 286 px square at 640 x 480 came out 65,079 of 82,082 pixels).
+// whose box is larger than kLargeSamples, or that did not fit their invocation's share of the
+// loop budget in raster_triangles.comp or clip_triangles.comp (raster_fill.glsl). Workgroup
+// (x, y, z) takes entry x + kEntriesPerRow z, and its invocation i unit 64 y + i of the triangle
+// (of its clipped fan, in fan order): no subgroup loops over more than kUnitSamples samples,
+// however large the triangle or the raster. Without this pass llvmpipe silently stopped filling
+// such triangles part-way (a 286 x 286 px square at 640 x 480 came out 65,079 of 82,082 pixels).
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
 #extension GL_EXT_shader_atomic_int64 : require
@@ -54,16 +54,16 @@ void main() {
     const ScreenVertex a = unpack(screen[base + indices[first]]);
     const ScreenVertex b = unpack(screen[base + indices[first + 1u]]);
     const ScreenVertex c = unpack(screen[base + indices[first + 2u]]);
-    if (setup_edges(xy(a), xy(b), xy(c), W, H, e)) fill_unit(a, b, c, e, tri, unit);
+    if (setup_edges(xy(a), xy(b), xy(c), W, H, e)) fill_unit(a, b, c, e, tri, unit, kUnitSamples);
     return;
   }
   ScreenVertex polygon[kMaxPolygon];
   const int n = clip_and_project(h, mesh, tri, pc.params.x, polygon);
   for (int v = 2; v < n; ++v) {
     if (!setup_edges(xy(polygon[0]), xy(polygon[v - 1]), xy(polygon[v]), W, H, e)) continue;
-    const int units = unit_count(e);
+    const int units = unit_count(e, kClippedUnitSamples);
     if (unit < units) {
-      fill_unit(polygon[0], polygon[v - 1], polygon[v], e, tri, unit);
+      fill_unit(polygon[0], polygon[v - 1], polygon[v], e, tri, unit, kClippedUnitSamples);
       return;
     }
     unit -= units;

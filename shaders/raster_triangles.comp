@@ -71,7 +71,7 @@ void main() {
     if (!setup_edges(xy(a), xy(b), xy(c), W, H, e)) continue;
     const int cost = fill_cost(e);
     if (e.rows * e.columns > kLargeSamples || cost > budget) {
-      append_large(hyp, tri, unit_count(e));
+      append_large(hyp, tri, unit_count(e, kUnitSamples));
       continue;
     }
     budget -= cost;

@@ -9,11 +9,11 @@
 //
 // Coverage is exactly raster_fill.glsl's (triangle_setup.glsl, the CPU reference's rule: snapped
 // vertices, exact integer edge functions, top-left fill rule). A triangle that crosses the near
-// plane or the guard band is not clipped here: the hypothesis is flagged (needs_general_path) and the
-// caller scores it with the general rasteriser. Keeping the clipper out keeps the SIMD lanes on one
-// code path (docs/engine.md). So is a hypothesis whose triangles would make a subgroup loop
-// beyond llvmpipe's limit (raster_fill.glsl, "Loop budget"; many triangles spanning many rows):
-// the general rasteriser fills any triangle within it.
+// plane or the guard band is not clipped here: the hypothesis is flagged (needs_general_path)
+// and the caller scores it with the general rasteriser. Keeping the clipper out keeps the SIMD
+// lanes on one code path (docs/engine.md). So is a hypothesis whose triangles would make a
+// subgroup loop beyond llvmpipe's limit (raster_fill.glsl, "Loop budget"; many triangles
+// spanning many rows): the general rasteriser fills any triangle within it.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
 #extension GL_KHR_shader_subgroup_basic : require
@@ -86,9 +86,9 @@ void main() {
   // lanes' own, so each lane gets an equal share of 60,000 (a margin below the limit) less four
   // per step of every loop over vertices, triangles and words; the rest is for the row spans.
   const uint group = gl_WorkGroupSize.x;
-  int budget = (60000 - 4 * int((mesh.vertex_count + group - 1u) / group +
-                                (mesh.triangle_count + group - 1u) / group + 2u * ((words + group - 1u) / group))) /
-               int(gl_SubgroupSize);
+  const uint steps = (mesh.vertex_count + group - 1u) / group + (mesh.triangle_count + group - 1u) / group +
+                     2u * ((words + group - 1u) / group);
+  int budget = (60000 - 4 * int(steps)) / int(gl_SubgroupSize);
   for (uint tri = lid; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
     const uint first = mesh.first_index + 3u * tri;
     const uvec3 corner = uvec3(indices[first], indices[first + 1u], indices[first + 2u]);

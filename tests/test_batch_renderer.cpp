@@ -196,8 +196,8 @@ Mesh triangle_soup(const std::vector<std::array<glm::vec3, 3>>& triangles) {
 TEST_P(BatchRendererTest, LargeTrianglesAtFullFrameMatchCpu) {
   // With f = 1000 px at Z = 1000 mm, X and Y are pixels from the principal point.
   const auto square = [](float half, float z) {
-    return std::vector<std::array<glm::vec3, 3>>{{glm::vec3(-half, -half, z), glm::vec3(half, -half, z), glm::vec3(half, half, z)},
-                                                 {glm::vec3(-half, -half, z), glm::vec3(half, half, z), glm::vec3(-half, half, z)}};
+    const glm::vec3 a(-half, -half, z), b(half, -half, z), c(half, half, z), d(-half, half, z);
+    return std::vector<std::array<glm::vec3, 3>>{{a, b, c}, {a, c, d}};
   };
   // A tilted triangle larger than the frame: its depth varies over every pixel.
   const std::vector<std::array<glm::vec3, 3>> beyond{
@@ -228,7 +228,8 @@ TEST_P(BatchRendererTest, ManyMediumTrianglesBeyondTheLoopBudgetMatchCpu) {
   std::vector<std::array<glm::vec3, 3>> triangles;
   for (int i = 0; i < 64 * 30; ++i) {
     const float x0 = x(rng), y0 = y(rng);
-    triangles.push_back({glm::vec3(x0, y0, z(rng)), glm::vec3(x0 + 59, y0, z(rng)), glm::vec3(x0, y0 + 59, z(rng))});
+    triangles.push_back(
+        {glm::vec3(x0, y0, z(rng)), glm::vec3(x0 + 59, y0, z(rng)), glm::vec3(x0, y0 + 59, z(rng))});
   }
   const Mesh mesh = triangle_soup(triangles);
   Hypothesis h;
@@ -245,8 +246,9 @@ TEST_P(BatchRendererTest, ManyMediumTrianglesBeyondTheLoopBudgetMatchCpu) {
 // Large triangles across the near plane, clipped to fans whose triangles are larger than the
 // frame, in a batch with unclipped ones.
 TEST_P(BatchRendererTest, LargeClippedTrianglesMatchCpu) {
-  const Mesh floor = triangle_soup({{glm::vec3(-800, 300, 2), glm::vec3(800, 300, 2), glm::vec3(800, 300, 4000)},
-                                    {glm::vec3(-800, 300, 2), glm::vec3(800, 300, 4000), glm::vec3(-800, 300, 4000)}});
+  // A floor 300 mm below the camera, from 2 mm (inside the 10 mm near plane) to 4 m.
+  const glm::vec3 a(-800, 300, 2), b(800, 300, 2), c(800, 300, 4000), d(-800, 300, 4000);
+  const Mesh floor = triangle_soup({{a, b, c}, {a, c, d}});
   std::vector<Hypothesis> hyps(3);
   for (int i = 0; i < 3; ++i) {
     hyps[i].pose.t = {40.0 * i - 40, -60.0 * i, 0};
@@ -258,7 +260,8 @@ TEST_P(BatchRendererTest, LargeClippedTrianglesMatchCpu) {
   expect_matches_cpu(floor, hyps, gpu, 0.002, 0.15);
   const auto cpu = cpu_rasterize(floor, hyps, 640, 480);
   for (int i = 0; i < 3; ++i) {
-    const auto agreement = compare_masks(std::span(gpu.mask).subspan(size_t(i) * 640 * 480, 640 * 480), cpu.mask_of(i));
+    const size_t pixels = 640 * 480;
+    const auto agreement = compare_masks(std::span(gpu.mask).subspan(i * pixels, pixels), cpu.mask_of(i));
     EXPECT_GT(agreement.union_pixels, 60000u) << "hypothesis " << i;
     EXPECT_LE(agreement.differing, 2 + agreement.union_pixels / 10000) << "hypothesis " << i;
   }
