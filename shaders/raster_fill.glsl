@@ -129,3 +129,8 @@ void fill_unit(ScreenVertex a, ScreenVertex b, ScreenVertex c, EdgeSetup e, uint
 }
 
 i64vec2 xy(ScreenVertex v) { return i64vec2(v.x, v.y); }
+
+// A vertex projected by transform_vertices.comp.
+ScreenVertex unpack(ScreenVertexGpu v) {
+  return ScreenVertex(int64_t(v.x), int64_t(v.y), uintBitsToFloat(v.d_bits));
+}

@@ -30,10 +30,6 @@ layout(push_constant) uniform Push { RasterPush pc; };
 #include "raster_fill.glsl"
 #include "clip_polygon.glsl"
 
-ScreenVertex unpack(ScreenVertexGpu v) {
-  return ScreenVertex(int64_t(v.x), int64_t(v.y), uintBitsToFloat(v.d_bits));
-}
-
 void main() {
   const uint entry = gl_WorkGroupID.x + kEntriesPerRow * gl_WorkGroupID.z;
   if (entry >= large_list.count) return;

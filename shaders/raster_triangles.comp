@@ -34,10 +34,6 @@ layout(push_constant) uniform Push { RasterPush pc; };
 #include "raster_fill.glsl"
 #include "large_list.glsl"
 
-ScreenVertex unpack(ScreenVertexGpu v) {
-  return ScreenVertex(int64_t(v.x), int64_t(v.y), uintBitsToFloat(v.d_bits));
-}
-
 void main() {
   // One workgroup per hypothesis, looping over the triangles (as transform_vertices.comp).
   const uint local = gl_WorkGroupID.y;       // hypothesis within this pass
