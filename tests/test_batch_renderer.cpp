@@ -244,7 +244,7 @@ TEST_P(BatchRendererTest, ManyMediumTrianglesBeyondTheLoopBudgetMatchCpu) {
 }
 
 // Large triangles across the near plane, clipped to fans whose triangles are larger than the
-// frame, in a batch with unclipped ones.
+// frame, three hypotheses in one batch.
 TEST_P(BatchRendererTest, LargeClippedTrianglesMatchCpu) {
   // A floor 300 mm below the camera, from 2 mm (inside the 10 mm near plane) to 4 m.
   const glm::vec3 a(-800, 300, 2), b(800, 300, 2), c(800, 300, 4000), d(-800, 300, 4000);
