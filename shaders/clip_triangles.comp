@@ -48,22 +48,21 @@ void main() {
 
   ScreenVertex polygon[kMaxPolygon];
   const int n = clip_and_project(h, mesh, tri, pc.params.x, polygon);
+  EdgeSetup fan[kMaxPolygon - 2];  // fan[v - 2]: triangle (0, v - 1, v)
+  bool covers[kMaxPolygon - 2];
   int cost = 0, units = 0;
   for (int v = 2; v < n; ++v) {
-    EdgeSetup e;
-    if (!setup_edges(xy(polygon[0]), xy(polygon[v - 1]), xy(polygon[v]), W, H, e)) continue;
-    cost += fill_cost(e);
-    units += unit_count(e, kClippedUnitSamples);
+    covers[v - 2] = setup_edges(xy(polygon[0]), xy(polygon[v - 1]), xy(polygon[v]), W, H, fan[v - 2]);
+    if (!covers[v - 2]) continue;
+    cost += fill_cost(fan[v - 2]);
+    units += unit_count(fan[v - 2], kClippedUnitSamples);
   }
-  // A subgroup's iterations are at most the sum of its lanes' own (raster_fill.glsl): each lane
-  // may spend an equal share of 60,000, less what its clipping loops took (under 200).
-  if (cost > 60000 / int(gl_SubgroupSize) - 200) {
+  // This invocation's share of the loop budget (triangle_setup.glsl), less the clipping loops,
+  // which all lanes run together (under 200 iterations).
+  if (cost > loop_share(200, gl_SubgroupSize)) {
     append_large(hyp | kClippedEntry, tri, units);
     return;
   }
-  for (int v = 2; v < n; ++v) {
-    EdgeSetup e;
-    if (setup_edges(xy(polygon[0]), xy(polygon[v - 1]), xy(polygon[v]), W, H, e))
-      fill_box(polygon[0], polygon[v - 1], polygon[v], e, tri);
-  }
+  for (int v = 2; v < n; ++v)
+    if (covers[v - 2]) fill_box(polygon[0], polygon[v - 1], polygon[v], fan[v - 2], tri);
 }

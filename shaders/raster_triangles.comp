@@ -43,12 +43,10 @@ void main() {
   W = pc.sizes.x;
   H = pc.sizes.y;
   raster_base = hyp * uint(W) * uint(H);
-  // What this invocation may spend on fills (raster_fill.glsl, "Loop budget"). A subgroup runs a
-  // loop as long as its longest lane, so its iterations are at most the sum of its lanes' own:
-  // each lane gets an equal share of 60,000 (a margin below the limit), less four per step of
-  // the triangle loop, which every step costs whatever it does.
+  // What this invocation may spend on fills (triangle_setup.glsl, loop_share): the triangle
+  // loop's steps, four iterations each, are reserved, since every step costs them whatever it does.
   const int steps = int((mesh.triangle_count + gl_WorkGroupSize.x - 1u) / gl_WorkGroupSize.x);
-  int budget = (60000 - 4 * steps) / int(gl_SubgroupSize);
+  int budget = loop_share(4 * steps, gl_SubgroupSize);
   for (uint tri = gl_LocalInvocationIndex; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
     // Indices are local to the mesh, as are the slots of its projected vertices.
     const uint first = mesh.first_index + 3u * tri;

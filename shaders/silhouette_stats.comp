@@ -82,13 +82,12 @@ void main() {
   memoryBarrierBuffer();
   barrier();
 
-  // The loop budget (raster_fill.glsl): a subgroup's iterations are at most the sum of its
-  // lanes' own, so each lane gets an equal share of 60,000 (a margin below the limit) less four
-  // per step of every loop over vertices, triangles and words; the rest is for the row spans.
+  // What this invocation may spend on row spans (triangle_setup.glsl, loop_share): four
+  // iterations per step of every loop over vertices, triangles and words are reserved.
   const uint group = gl_WorkGroupSize.x;
   const uint steps = (mesh.vertex_count + group - 1u) / group + (mesh.triangle_count + group - 1u) / group +
                      2u * ((words + group - 1u) / group);
-  int budget = (60000 - 4 * int(steps)) / int(gl_SubgroupSize);
+  int budget = loop_share(4 * int(steps), gl_SubgroupSize);
   for (uint tri = lid; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
     const uint first = mesh.first_index + 3u * tri;
     const uvec3 corner = uvec3(indices[first], indices[first + 1u], indices[first + 2u]);

@@ -13,6 +13,14 @@ struct EdgeSetup {
   bool swapped;         // b and c were swapped to make the winding positive
 };
 
+// llvmpipe ends a SIMD vector's (a subgroup's) loops after 65,535 iterations in all
+// (raster_fill.glsl, "Loop budget"); the passes keep 60,000, a margin below it. A subgroup runs
+// a loop as long as its longest lane, so its iterations are at most the sum of its lanes' own:
+// each invocation may spend an equal share of what is left after the `reserved` iterations of
+// the loops all lanes run together.
+const int kLoopBudget = 60000;
+int loop_share(int reserved, uint subgroup_size) { return (kLoopBudget - reserved) / int(subgroup_size); }
+
 // False when the triangle covers no sample of a W x H raster (outside it, or degenerate once
 // snapped). Coordinates: edge coordinates x 256, |x|, |y| < 2^28.
 bool setup_edges(i64vec2 a, i64vec2 b, i64vec2 c, int W, int H, out EdgeSetup s) {

@@ -18,6 +18,7 @@ namespace {
 using testing::compare_masks;
 using testing::GpuImages;
 using testing::render_on_gpu;
+using testing::triangle_soup;
 
 // Every test runs with both rasterisers: each must agree with the CPU reference.
 class BatchRendererTest : public testing::VulkanTest,
@@ -173,20 +174,6 @@ TEST_P(BatchRendererTest, HugeTrianglesMatchCpu) {
         << "triangle (" << t[0].x << ", " << t[0].y << "), (" << t[1].x << ", " << t[1].y
         << "), (" << t[2].x << ", " << t[2].y << ")";
   }
-}
-
-// A mesh of separate triangles given in camera coordinates (mm); drawn at the identity pose.
-Mesh triangle_soup(const std::vector<std::array<glm::vec3, 3>>& triangles) {
-  Mesh mesh;
-  mesh.name = "soup";
-  for (const auto& t : triangles)
-    for (const glm::vec3& v : t) {
-      mesh.indices.push_back(uint32_t(mesh.positions.size()));
-      mesh.positions.push_back(v);
-    }
-  mesh.normals.assign(mesh.positions.size(), {0, 0, -1});
-  mesh.colors.assign(mesh.positions.size(), {1, 1, 1});
-  return mesh;
 }
 
 // llvmpipe ends a shader's loops after 65,535 iterations per SIMD vector and carries on as if

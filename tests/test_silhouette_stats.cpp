@@ -195,24 +195,16 @@ TEST_F(SilhouetteStatsTest, TrianglesToClipAreHandedBack) {
 TEST_F(SilhouetteStatsTest, TrianglesBeyondTheLoopBudgetAreHandedBack) {
   std::mt19937 rng(13);
   std::uniform_real_distribution<float> jitter(-4, 4);
-  Mesh heavy;
-  heavy.name = "heavy";
-  const auto add = [&](glm::vec3 a, glm::vec3 b, glm::vec3 c) {
-    for (const glm::vec3& v : {a, b, c}) {
-      heavy.indices.push_back(uint32_t(heavy.positions.size()));
-      heavy.positions.push_back(v);
-    }
-  };
+  std::vector<std::array<glm::vec3, 3>> triangles;
   for (int i = 0; i < 64 * 120; ++i)  // X, Y: pixels from the raster's centre
-    add({-128 + jitter(rng), -96 + jitter(rng), 0}, {60 + jitter(rng), -96 + jitter(rng), 0},
-        {-128 + jitter(rng), 94 + jitter(rng), 0});
+    triangles.push_back({glm::vec3(-128 + jitter(rng), -96 + jitter(rng), 0),
+                         glm::vec3(60 + jitter(rng), -96 + jitter(rng), 0),
+                         glm::vec3(-128 + jitter(rng), 94 + jitter(rng), 0)});
   for (int i = 0; i < 64; ++i) {
     const float x = 70 + 7 * (i % 8), y = -90 + 22 * (i / 8);
-    add({x, y, 0}, {x + 5, y, 0}, {x, y + 5, 0});
+    triangles.push_back({glm::vec3(x, y, 0), glm::vec3(x + 5, y, 0), glm::vec3(x, y + 5, 0)});
   }
-  heavy.normals.assign(heavy.positions.size(), {0, 0, -1});
-  heavy.colors.assign(heavy.positions.size(), {1, 1, 1});
-  const std::vector<Mesh> meshes{heavy, testing::camera_facing_square()};
+  const std::vector<Mesh> meshes{testing::triangle_soup(triangles), testing::camera_facing_square()};
   std::vector<Hypothesis> hyps(2);
   for (int i = 0; i < 2; ++i) {
     hyps[i].pose.t = {0, 0, 1000};

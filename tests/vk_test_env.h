@@ -6,10 +6,12 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "engine/mesh.h"
 #include "engine/vk/context.h"
@@ -60,6 +62,20 @@ inline Mesh camera_facing_square() {
   quad.colors.assign(4, {1, 1, 1});
   quad.indices = {0, 1, 2, 0, 2, 3};
   return quad;
+}
+
+// A mesh of separate triangles, each given by its three positions (mm).
+inline Mesh triangle_soup(const std::vector<std::array<glm::vec3, 3>>& triangles) {
+  Mesh mesh;
+  mesh.name = "soup";
+  for (const auto& t : triangles)
+    for (const glm::vec3& v : t) {
+      mesh.indices.push_back(uint32_t(mesh.positions.size()));
+      mesh.positions.push_back(v);
+    }
+  mesh.normals.assign(mesh.positions.size(), {0, 0, -1});
+  mesh.colors.assign(mesh.positions.size(), {1, 1, 1});
+  return mesh;
 }
 
 }  // namespace posefree::testing

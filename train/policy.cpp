@@ -79,20 +79,24 @@ SegmenterImpl::SegmenterImpl() {
   logits = register_module("logits", nn::Conv2d(nn::Conv2dOptions(32, 1, 1)));
 }
 
-torch::Tensor SegmenterImpl::forward(const torch::Tensor& x) {
+namespace {
+
+// y resized bilinearly to the height and width of `like`.
+torch::Tensor resize_like(const torch::Tensor& y, const torch::Tensor& like) {
   namespace F = torch::nn::functional;
+  return F::interpolate(y, F::InterpolateFuncOptions()
+                               .size(std::vector<int64_t>{like.size(2), like.size(3)})
+                               .mode(torch::kBilinear)
+                               .align_corners(false));
+}
+
+}  // namespace
+
+torch::Tensor SegmenterImpl::forward(const torch::Tensor& x) {
   const auto half = down1->forward(x);
-  auto y = context->forward(down2->forward(half));
-  y = F::interpolate(y, F::InterpolateFuncOptions()
-                            .size(std::vector<int64_t>{half.size(2), half.size(3)})
-                            .mode(torch::kBilinear)
-                            .align_corners(false));
-  y = logits->forward(up->forward(torch::cat({y, half}, 1)));
-  y = F::interpolate(y, F::InterpolateFuncOptions()
-                            .size(std::vector<int64_t>{x.size(2), x.size(3)})
-                            .mode(torch::kBilinear)
-                            .align_corners(false));
-  return y.squeeze(1);
+  const auto context_features = resize_like(context->forward(down2->forward(half)), half);
+  const auto y = logits->forward(up->forward(torch::cat({context_features, half}, 1)));
+  return resize_like(y, x).squeeze(1);
 }
 
 namespace {
