@@ -20,6 +20,7 @@ add_library(posefree_engine
   gpu_records.cpp
   silhouette_stats.cpp
   image_export.cpp
+  mesh_shading.cpp
   mask_readback.cpp
   lod_fidelity.cpp
   pose_renderer.cpp

@@ -184,14 +184,16 @@ GpuMeshTable::GpuMeshTable(vulkan::Context& ctx, std::span<const Mesh> meshes) :
   check_range(ctx, indices.size() * sizeof(uint32_t), what + " indices");
 
   using U = vk::BufferUsageFlagBits;
-  // Storage for the compute passes, vertex/index for the fixed-function rasteriser.
-  const auto vertex = U::eVertexBuffer | U::eStorageBuffer;
+  // Storage for the compute passes, uniform texel for the shading passes (engine/mesh_shading.h),
+  // vertex/index for the fixed-function rasteriser.
+  const auto vertex = U::eVertexBuffer | U::eStorageBuffer | U::eUniformTexelBuffer;
   positions_ = vulkan::upload_buffer(ctx, bytes_of(positions), vertex, what + " positions");
   normals_ = vulkan::upload_buffer(ctx, bytes_of(normals), vertex, what + " normals");
   colors_ = vulkan::upload_buffer(ctx, bytes_of(colors), vertex, what + " colours");
   texcoords_ = vulkan::upload_buffer(ctx, bytes_of(texcoords), vertex, what + " texcoords");
-  indices_ = vulkan::upload_buffer(ctx, bytes_of(indices), U::eIndexBuffer | U::eStorageBuffer,
-                                   what + " indices");
+  indices_ = vulkan::upload_buffer(
+      ctx, bytes_of(indices), U::eIndexBuffer | U::eStorageBuffer | U::eUniformTexelBuffer,
+      what + " indices");
   mesh_entries_ = vulkan::upload_buffer(ctx, bytes_of(entries_), U::eStorageBuffer, what + " entries");
   texture_ = upload_texture_layers(ctx, texture_layers(meshes), what + " texture");
 }

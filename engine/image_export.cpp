@@ -3,6 +3,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "engine/mesh_shading.h"
 #include "engine/shader_library.h"
 #include "shaders/gpu_layouts.h"
 
@@ -18,15 +19,12 @@ vulkan::Buffer output_buffer(vulkan::Context& ctx, vk::DeviceSize bytes, const s
                         vulkan::Buffer::Memory::kHostRead, what);
 }
 
-// Bindings of shaders/export_images.comp.
-enum Binding : uint32_t {
-  kVisibility, kHypotheses, kMaskOut, kDepthOut, kColorOut,
-  kPositions, kNormals, kColors, kTexcoords, kIndices, kTexture, kMeshEntries, kBindingCount
-};
+// Bindings of shaders/export_images.comp; the mesh's shading bindings follow (SHADE_FIRST_BINDING).
+enum Binding : uint32_t { kVisibility, kHypotheses, kMaskOut, kDepthOut, kColorOut, kShading };
 
 vulkan::ComputeKernel make_kernel(vulkan::Context& ctx) {
-  std::vector<DT> types(kBindingCount, DT::eStorageBuffer);
-  types[kTexture] = DT::eCombinedImageSampler;
+  std::vector<DT> types(kShading, DT::eStorageBuffer);
+  MeshShadingBindings::append_types(types);
   return vulkan::ComputeKernel(ctx, shaders::export_images_comp(), types, sizeof(gpu::ExportPush));
 }
 
@@ -34,7 +32,7 @@ vulkan::ComputeKernel make_kernel(vulkan::Context& ctx) {
 
 ImageExporter::ImageExporter(vulkan::Context& ctx, const BatchRenderer& renderer,
                              const ExportSelection& what)
-    : renderer_(renderer), what_(what), kernel_(make_kernel(ctx)) {
+    : renderer_(renderer), what_(what), kernel_(make_kernel(ctx)), shading_(ctx, kShading) {
   const auto& opt = renderer.options();
   const vk::DeviceSize pixels = vk::DeviceSize(opt.width) * opt.height * opt.max_batch;
   const std::string batch = " (" + std::to_string(opt.max_batch) + " at " +
@@ -51,7 +49,7 @@ ImageExporter::ImageExporter(vulkan::Context& ctx, const BatchRenderer& renderer
 
 ImageExporter::ImageExporter(vulkan::Context& ctx, const BatchRenderer& renderer,
                              const vulkan::Buffer& destination)
-    : renderer_(renderer), what_{.mask = true}, kernel_(make_kernel(ctx)) {
+    : renderer_(renderer), what_{.mask = true}, kernel_(make_kernel(ctx)), shading_(ctx, kShading) {
   bind_common(ctx);
   auto& d = kernel_.descriptors();
   d.write_buffer(kMaskOut, destination);
@@ -62,12 +60,6 @@ ImageExporter::ImageExporter(vulkan::Context& ctx, const BatchRenderer& renderer
 void ImageExporter::bind_common(vulkan::Context& ctx) {
   unused_ = vulkan::Buffer(ctx, 16, vk::BufferUsageFlagBits::eStorageBuffer,
                            vulkan::Buffer::Memory::kDevice, "unused export output");
-  sampler_ = vk::raii::Sampler(ctx.device(), vk::SamplerCreateInfo{
-                                                 .magFilter = vk::Filter::eLinear,
-                                                 .minFilter = vk::Filter::eLinear,
-                                                 .addressModeU = vk::SamplerAddressMode::eRepeat,
-                                                 .addressModeV = vk::SamplerAddressMode::eRepeat,
-                                                 .maxLod = 0.0f});
   auto& d = kernel_.descriptors();
   d.write_buffer(kVisibility, renderer_.visibility());
   d.write_buffer(kHypotheses, renderer_.hypotheses());
@@ -82,18 +74,7 @@ void ImageExporter::record_range(const vk::raii::CommandBuffer& cmd, int first, 
                                  const ExportLighting& lighting, int first_slot) {
   const GpuMeshTable* meshes = renderer_.last_mesh();
   if (!meshes) throw std::logic_error("image export: nothing has been rendered yet");
-  // Safe to rebind: every submission is waited for before the next is recorded.
-  if (bound_mesh_id_ != meshes->id()) {
-    auto& d = kernel_.descriptors();
-    d.write_buffer(kPositions, meshes->positions());
-    d.write_buffer(kNormals, meshes->normals());
-    d.write_buffer(kColors, meshes->colors());
-    d.write_buffer(kTexcoords, meshes->texcoords());
-    d.write_buffer(kIndices, meshes->indices());
-    d.write_image(kTexture, meshes->texture().view(), *sampler_, vk::ImageLayout::eShaderReadOnlyOptimal);
-    d.write_buffer(kMeshEntries, meshes->mesh_entries());
-    bound_mesh_id_ = meshes->id();
-  }
+  shading_.bind(kernel_.descriptors(), *meshes);
   count_ = renderer_.batch_size();
   if (first < 0 || count < 1 || first + count > count_)
     throw std::out_of_range("image export: hypotheses " + std::to_string(first) + ".." +
@@ -104,7 +85,9 @@ void ImageExporter::record_range(const vk::raii::CommandBuffer& cmd, int first, 
                              glm::ivec4(what_.mask, what_.depth, what_.color, first),
                              glm::vec4(opt.near_mm, lighting.ambient, lighting.diffuse, 0),
                              glm::vec4(lighting.to_light, 0)};
-  kernel_.dispatch(cmd, &push, (opt.width + 7) / 8, (opt.height + 7) / 8, count);
+  const uint32_t block = gpu::kShadeBlock;
+  kernel_.dispatch(cmd, &push, (opt.width + block - 1) / block, (opt.height + block - 1) / block,
+                   count);
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader | S::eHost,
                          A::eShaderStorageRead | A::eHostRead);
 }

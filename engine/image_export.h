@@ -8,6 +8,7 @@
 #include <string>
 
 #include "engine/batch_renderer.h"
+#include "engine/mesh_shading.h"
 
 namespace posefree {
 
@@ -87,8 +88,7 @@ class ImageExporter {
   int count_ = 0;
   vulkan::Buffer mask_, depth_, color_, unused_;
   vulkan::ComputeKernel kernel_;
-  vk::raii::Sampler sampler_{nullptr};
-  uint64_t bound_mesh_id_ = 0;  // GpuMeshTable::id() the descriptors point at
+  MeshShadingBindings shading_;
 };
 
 }  // namespace posefree

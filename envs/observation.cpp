@@ -22,14 +22,15 @@ using DT = vk::DescriptorType;
 using gpu::ComposePush;
 using gpu::ComposeRequestGpu;
 
-// Bindings of shaders/compose_state.comp.
+// Bindings of shaders/compose_state.comp; the mesh's shading bindings follow (SHADE_FIRST_BINDING).
 enum Binding : uint32_t {
-  kRequests, kRenderedMask, kRenderedColor, kObserved, kStates, kTargets, kTargetCrops, kBindingCount
+  kRequests, kVisibility, kHypotheses, kObserved, kStates, kTargets, kTargetCrops, kShading
 };
 
 vulkan::ComputeKernel make_kernel(const vulkan::Context& ctx) {
-  std::vector<DT> types(kBindingCount, DT::eStorageBuffer);
+  std::vector<DT> types(kShading, DT::eStorageBuffer);
   types[kObserved] = DT::eCombinedImageSampler;
+  MeshShadingBindings::append_types(types);
   return vulkan::ComputeKernel(ctx, shaders::compose_state_comp(), types, sizeof(ComposePush));
 }
 
@@ -103,7 +104,6 @@ ObservationRenderer::ObservationRenderer(vulkan::Context& ctx, const Observation
       state_bytes_(size_t(config.width) * config.height * kStateChannels),
       states_(make_states(ctx, config, capacity)),
       renderer_(ctx, renderer_options(ctx, config, capacity)),
-      exporter_(ctx, renderer_, {.mask = true, .color = true}),
       // The shader samples a 2D array, and a one-layer Image gets a plain 2D view: keep >= 2.
       observed_(ctx, vk::Format::eR8G8B8A8Unorm, uint32_t(image_width), uint32_t(image_height),
                 vk::ImageUsageFlagBits::eSampled | vk::ImageUsageFlagBits::eTransferDst,
@@ -116,6 +116,7 @@ ObservationRenderer::ObservationRenderer(vulkan::Context& ctx, const Observation
                 vk::BufferUsageFlagBits::eStorageBuffer, vulkan::Buffer::Memory::kHostWrite,
                 "state requests"),
       compose_(make_kernel(ctx)),
+      shading_(ctx, kShading),
       no_targets_(ctx, 16, vk::BufferUsageFlagBits::eStorageBuffer, vulkan::Buffer::Memory::kDevice,
                   "no target masks"),
       crops_(ctx, config.target_crops ? vk::DeviceSize(config.width) * config.height * capacity : 16,
@@ -136,8 +137,8 @@ ObservationRenderer::ObservationRenderer(vulkan::Context& ctx, const Observation
                                           .unnormalizedCoordinates = false});
   auto& d = compose_.descriptors();
   d.write_buffer(kRequests, requests_);
-  d.write_buffer(kRenderedMask, exporter_.mask_buffer());
-  d.write_buffer(kRenderedColor, exporter_.color_buffer());
+  d.write_buffer(kVisibility, renderer_.visibility());
+  d.write_buffer(kHypotheses, renderer_.hypotheses());
   d.write_image(kObserved, observed_.view(), *sampler_, vk::ImageLayout::eShaderReadOnlyOptimal);
   d.write_buffer(kStates, states_);
   d.write_buffer(kTargets, uses_targets_ ? targets->buffer() : no_targets_);
@@ -237,20 +238,24 @@ void ObservationRenderer::record_batch(const vk::raii::CommandBuffer& cmd, const
   }
   requests_.flush();
   renderer_.record(cmd, meshes, hypotheses);
-  exporter_.record(cmd);
-  // The exported images before the composer reads them, and the previous batch's state writes
-  // before this batch's (the dispatch counts as writing the whole state buffer). The exporter's
-  // and renderer's own barriers happen to cover both today; this one keeps the composer correct
-  // without relying on them.
+  shading_.bind(compose_.descriptors(), meshes);
+  // The visibility buffer before the composer reads it, and the previous batch's state writes
+  // before this batch's (the dispatch counts as writing the whole state buffer). The renderer's
+  // own barriers happen to cover both today; this one keeps the composer correct without
+  // relying on them.
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader,
                          A::eShaderStorageRead | A::eShaderStorageWrite);
+  // The rendered colour is shaded under the exporter's default light, as every state has been.
+  const ExportLighting light;
   const ComposePush push{
       glm::ivec4(config_.width, config_.height, int(batch.size()),
                  (config_.target_channel == TargetChannel::kMask ? 1 : 0) |
                      (config_.target_crops ? 2 : 0)),
-      glm::vec4(image_width_, image_height_, target_width_, target_height_)};
-  compose_.dispatch(cmd, &push, uint32_t(config_.width + 7) / 8, uint32_t(config_.height + 7) / 8,
-                    uint32_t(batch.size()));
+      glm::vec4(image_width_, image_height_, target_width_, target_height_),
+      glm::vec4(light.ambient, light.diffuse, 0, 0), glm::vec4(light.to_light, 0)};
+  const uint32_t block = gpu::kShadeBlock;
+  compose_.dispatch(cmd, &push, (uint32_t(config_.width) + block - 1) / block,
+                    (uint32_t(config_.height) + block - 1) / block, uint32_t(batch.size()));
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eHost, A::eHostRead);
 }
 
@@ -287,7 +292,7 @@ std::span<const uint8_t> ObservationRenderer::target_crops() const {
 }
 
 vk::DeviceSize ObservationRenderer::memory_bytes() const {
-  return states_.size() + crops_.size() + renderer_.memory_bytes() + exporter_.memory_bytes() +
+  return states_.size() + crops_.size() + renderer_.memory_bytes() +
          observed_.memory_size() + staging_.size() + requests_.size() + no_targets_.size();
 }
 

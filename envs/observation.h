@@ -4,9 +4,10 @@
 // intrinsics (crop_intrinsics), so nothing full-size is rendered or resampled; the observed
 // channels are sampled from the episode's image, which stays on the device for the episode.
 //
-// One render() = per batch of at most the renderer's max batch: rasterise, export mask and
-// colour, compose the states, in one submission; the states stay in host-visible device memory
-// for the trainer to wrap without copying.
+// One render() = per batch of at most the renderer's max batch: rasterise, then compose the
+// states (the rendered mask and colour resolved from the visibility buffer and shaded as
+// ImageExporter shades them, in the same pass), in one submission; the states stay in
+// host-visible device memory for the trainer to wrap without copying.
 #pragma once
 
 #include <cstdint>
@@ -15,7 +16,8 @@
 #include <vector>
 
 #include "engine/batch_renderer.h"
-#include "engine/image_export.h"
+#include "engine/image_export.h"  // ExportLighting
+#include "engine/mesh_shading.h"
 #include "engine/mask_stats.h"
 #include "engine/target_masks.h"
 
@@ -64,7 +66,8 @@ struct StateRequest {
 //    [box.y, box.y + box.height);
 //    TargetChannel::kMask: the slot's target mask (slot `slot` of the TargetMasks, covering
 //    `frame`) sampled bilinearly there as 0-255 (frame pixel k centred at k + 0.5, 0 outside);
-//  - 4-6, 7: ImageExporter's colour and mask of Hypothesis{pose, crop_intrinsics(K, window, W, H)}.
+//  - 4-6, 7: ImageExporter's colour (default ExportLighting) and mask of
+//    Hypothesis{pose, crop_intrinsics(K, window, W, H)}, byte for byte.
 class ObservationRenderer {
  public:
   // `capacity` episode slots; every uploaded observed image is image_width x image_height RGB.
@@ -77,7 +80,7 @@ class ObservationRenderer {
   // message).
   ObservationRenderer(vulkan::Context& ctx, const ObservationConfig& config, int capacity,
                       int image_width, int image_height, const TargetMasks* targets = nullptr);
-  // Its exporter refers to its renderer: not copyable or movable.
+  // Its descriptors refer to its renderer's buffers: not copyable or movable.
   ObservationRenderer(const ObservationRenderer&) = delete;
   ObservationRenderer& operator=(const ObservationRenderer&) = delete;
 
@@ -122,11 +125,11 @@ class ObservationRenderer {
   size_t state_bytes_ = 0;  // one row of states()
   vulkan::Buffer states_;   // first, so that an oversized capacity fails before anything else
   BatchRenderer renderer_;
-  ImageExporter exporter_;
   vulkan::Image observed_;  // RGBA8, one layer per slot
   vulkan::Buffer staging_;  // one observed image, reused by every upload
   vulkan::Buffer requests_;
   vulkan::ComputeKernel compose_;
+  MeshShadingBindings shading_;
   vulkan::Buffer no_targets_;  // bound in place of the target masks (box channel, no crops)
   vulkan::Buffer crops_;       // config.target_crops; else 16 bytes that are bound, never written
   bool uses_targets_ = false;  // kMask or target_crops

@@ -26,7 +26,7 @@ foreach(src ${POSEFREE_SHADERS})
             --vn spv_${var} -o ${out} ${CMAKE_CURRENT_SOURCE_DIR}/${src}
     DEPENDS ${src} gpu_layouts.h raster_common.glsl clip_space.glsl raster_fill.glsl raster_pipeline_body.glsl
             clip_polygon.glsl large_list.glsl
-            silhouette_span.glsl triangle_setup.glsl
+            silhouette_span.glsl triangle_setup.glsl shade.glsl
     WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
     COMMENT "glslang: ${src}")
   list(APPEND headers ${out})

@@ -1,27 +1,32 @@
 #version 460
 // Composes the 8-channel zoomed state of each request of a batch: observed RGB sampled from the
 // episode's uploaded image through the zoom window, the target channel (the filled box, or the
-// slot's target mask sampled from its reward frame), and the rendered RGB and mask that
-// ImageExporter wrote for the same request earlier in the submission. State pixel
+// slot's target mask sampled from its reward frame), and the rendered mask and RGB, resolved
+// here from the visibility buffer that the renderer wrote for the same request earlier in the
+// submission and shaded exactly as ImageExporter shades them (shade.glsl). State pixel
 // (i, j) of request n samples the full-image edge point
 //   (window.x + (i + 0.5) * window.width / W, window.y + (j + 0.5) * window.height / H)
 // and its 8 bytes go to row `slot` of the [capacity][H][W][8] output, as one uvec2 store. With
 // flag bit 1 the target mask sampled there (the mask channel's value, whatever channel 3 shows)
 // also goes to row `slot` of the [capacity][H][W] target crops: a training label beside the box
-// state.
+// state. One pass, so the rendered channels never go through memory on their own.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_shader_8bit_storage : require
-#include "gpu_layouts.h"  // ComposeRequestGpu, ComposePush
+#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
+#include "gpu_layouts.h"  // ComposeRequestGpu, ComposePush, HypothesisGpu
+#include "raster_common.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(std430, set = 0, binding = 0) readonly buffer Requests { ComposeRequestGpu requests[]; };
-layout(std430, set = 0, binding = 1) readonly buffer Masks { uint8_t rendered_mask[]; };
-layout(std430, set = 0, binding = 2) readonly buffer Colors { uint8_t rendered_color[]; };
+layout(std430, set = 0, binding = 1) readonly buffer Visibility { uvec2 visibility[]; };
+layout(std430, set = 0, binding = 2) readonly buffer Hypotheses { HypothesisGpu hyps[]; };
 layout(set = 0, binding = 3) uniform sampler2DArray observed;
 layout(std430, set = 0, binding = 4) writeonly buffer States { uvec2 states[]; };
 layout(std430, set = 0, binding = 5) readonly buffer Targets { uint8_t target_mask[]; };
 layout(std430, set = 0, binding = 6) writeonly buffer Crops { uint8_t target_crops[]; };
 layout(push_constant) uniform Push { ComposePush pc; };
+#define SHADE_FIRST_BINDING 7
+#include "shade.glsl"
 
 // Target mask texel (x, y) of slot s as 0 or 1; 0 outside the frame (the frame holds the whole
 // target).
@@ -42,35 +47,45 @@ float target_at(const ComposeRequestGpu r, vec2 p) {
              mix(target_texel(s, k.x, k.y + 1), target_texel(s, k.x + 1, k.y + 1), f.x), f.y);
 }
 
+// Workgroup (bx, by, n): block (bx, by) of request n (gpu_layouts.h, kShadeBlock).
 void main() {
-  const uint W = uint(pc.sizes.x), H = uint(pc.sizes.y);
-  const uint i = gl_GlobalInvocationID.x, j = gl_GlobalInvocationID.y, n = gl_GlobalInvocationID.z;
-  if (i >= W || j >= H || n >= uint(pc.sizes.z)) return;
+  const uint W = uint(pc.sizes.x), H = uint(pc.sizes.y), n = gl_WorkGroupID.z;
+  if (n >= uint(pc.sizes.z)) return;
   const ComposeRequestGpu r = requests[n];
-  const vec2 p = r.window.xy + (vec2(i, j) + 0.5) * (r.window.zw / vec2(W, H));
-
-  // Normalised coordinates put source pixel k's centre at k + 0.5; the sampler's border is black.
-  const vec3 rgb = textureLod(observed, vec3(p / pc.image.xy, float(r.slot.x)), 0.0).rgb;
-  const uvec3 obs = uvec3(round(clamp(rgb, 0.0, 1.0) * 255.0));
+  const HypothesisGpu h = hyps[n];
+  const MeshEntryGpu mesh = meshes[h.tile.z];
   const bool mask_channel = (pc.sizes.w & 1) != 0, write_crop = (pc.sizes.w & 2) != 0;
-  const uint target_mask_value = mask_channel || write_crop ? uint(round(target_at(r, p) * 255.0)) : 0u;
-  uint target;
-  if (mask_channel) {
-    target = target_mask_value;
-  } else {
-    const bool in_box = all(greaterThanEqual(p, vec2(r.box.xy))) &&
-                        all(lessThan(p, vec2(r.box.xy + r.box.zw)));
-    target = in_box ? 255u : 0u;
-  }
+  const uint x0 = gl_WorkGroupID.x * kShadeBlock, y0 = gl_WorkGroupID.y * kShadeBlock;
+  const uint x1 = min(x0 + kShadeBlock, W), y1 = min(y0 + kShadeBlock, H);
+  for (uint ty = y0; ty < y1; ty += 8u)
+    for (uint tx = x0; tx < x1; tx += 8u) {
+      const uint i = tx + gl_LocalInvocationID.x, j = ty + gl_LocalInvocationID.y;
+      if (i >= x1 || j >= y1) continue;
+      const vec2 p = r.window.xy + (vec2(i, j) + 0.5) * (r.window.zw / vec2(W, H));
 
-  const uint pixel = n * W * H + j * W + i;
-  const uint mask = uint(rendered_mask[pixel]);
-  const uvec3 ren = uvec3(rendered_color[3u * pixel], rendered_color[3u * pixel + 1u],
-                          rendered_color[3u * pixel + 2u]);
-  const uint row_pixel = uint(r.slot.x) * W * H + j * W + i;
-  if (write_crop) target_crops[row_pixel] = uint8_t(target_mask_value);
-  // Little-endian: byte c of the pixel is bits 8c..8c+7 of its word.
-  states[row_pixel] =
-      uvec2(obs.r | (obs.g << 8) | (obs.b << 16) | (target << 24),
-            ren.r | (ren.g << 8) | (ren.b << 16) | (mask << 24));
+      // Normalised coordinates put source pixel k's centre at k + 0.5; the sampler's border is black.
+      const vec3 rgb = textureLod(observed, vec3(p / pc.image.xy, float(r.slot.x)), 0.0).rgb;
+      const uvec3 obs = uvec3(round(clamp(rgb, 0.0, 1.0) * 255.0));
+      const uint target_mask_value = mask_channel || write_crop ? uint(round(target_at(r, p) * 255.0)) : 0u;
+      uint target;
+      if (mask_channel) {
+        target = target_mask_value;
+      } else {
+        const bool in_box = all(greaterThanEqual(p, vec2(r.box.xy))) &&
+                            all(lessThan(p, vec2(r.box.xy + r.box.zw)));
+        target = in_box ? 255u : 0u;
+      }
+
+      const uvec2 v = visibility[n * W * H + j * W + i];
+      const bool covered = v.x != 0u;
+      const uint mask = covered ? 255u : 0u;
+      const uvec3 ren = covered ? shade(h, mesh, v.x - 1u, i, j, pc.shading.x, pc.shading.y, pc.light.xyz)
+                                : uvec3(0u);
+      const uint row_pixel = uint(r.slot.x) * W * H + j * W + i;
+      if (write_crop) target_crops[row_pixel] = uint8_t(target_mask_value);
+      // Little-endian: byte c of the pixel is bits 8c..8c+7 of its word.
+      states[row_pixel] =
+          uvec2(obs.r | (obs.g << 8) | (obs.b << 16) | (target << 24),
+                ren.r | (ren.g << 8) | (ren.b << 16) | (mask << 24));
+    }
 }

@@ -130,11 +130,21 @@ POSEFREE_STRUCT ComposePush {
   ivec4 sizes;  // state width, state height, requests in this batch, flags: bit 0 the target
                 // channel (0 box, 1 mask), bit 1 also write the target crops
   vec4 image;   // observed image width, height; target mask (reward frame) width, height (pixels)
+  vec4 shading; // the rendered colour's ambient term and diffuse intensity (engine/image_export.h's
+                // ExportLighting); z, w unused
+  vec4 light;   // xyz: ExportLighting::to_light (zero: the headlight); w unused
 };
+
+// Pixels per side of the block of one hypothesis that a workgroup of a shading pass covers, in
+// 8 x 8 tiles (export_images.comp, compose_state.comp): the hypothesis, its request and its mesh
+// entry are then loaded once per block rather than once per pixel (on llvmpipe every storage
+// buffer load is a loop over the SIMD lanes), and a block is 64 tiles, far inside llvmpipe's loop
+// budget (triangle_setup.glsl) at any resolution.
+const uint kShadeBlock = 64u;
 
 #ifdef __cplusplus
 static_assert(sizeof(ComposeRequestGpu) == 64);
-static_assert(sizeof(ComposePush) == 32);
+static_assert(sizeof(ComposePush) == 64);
 static_assert(sizeof(HypothesisGpu) == 80);
 static_assert(sizeof(MeshEntryGpu) == 32);
 static_assert(sizeof(ExportPush) == 64);

@@ -39,6 +39,13 @@ void DescriptorSet::write_buffer(uint32_t binding, const Buffer& buffer) {
       {});
 }
 
+void DescriptorSet::write_texel_buffer(uint32_t binding, vk::BufferView view) {
+  device_->updateDescriptorSets(
+      vk::WriteDescriptorSet{.dstSet = *set_, .dstBinding = binding, .descriptorCount = 1,
+                             .descriptorType = types_.at(binding), .pTexelBufferView = &view},
+      {});
+}
+
 void DescriptorSet::write_image(uint32_t binding, vk::ImageView view, vk::Sampler sampler,
                                 vk::ImageLayout layout) {
   const vk::DescriptorImageInfo info{.sampler = sampler, .imageView = view, .imageLayout = layout};

@@ -21,6 +21,7 @@ class DescriptorSet {
                 vk::ShaderStageFlags stages);
 
   void write_buffer(uint32_t binding, const Buffer& buffer);
+  void write_texel_buffer(uint32_t binding, vk::BufferView view);
   void write_image(uint32_t binding, vk::ImageView view, vk::Sampler sampler,
                    vk::ImageLayout layout);
 

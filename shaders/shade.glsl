@@ -1,0 +1,75 @@
+// The colour of a hypothesis' visible triangle at a pixel: vertex colour times texture, times
+// ambient + diffuse x lambert (two lights, see lambert()). One implementation for every pass that
+// shades (export_images.comp, compose_state.comp), so their colours are the same bytes.
+//
+// The includer defines SHADE_FIRST_BINDING; this file declares the mesh table's attribute
+// bindings from there, in the order engine/mesh_shading.h binds them. Needs gpu_layouts.h and
+// raster_common.glsl (to_camera) before it.
+
+// Texel buffers of one 32-bit component per texel (engine/mesh_shading.h says why): the mesh
+// table's float and index arrays as they are.
+layout(set = 0, binding = SHADE_FIRST_BINDING + 0) uniform samplerBuffer positions;
+layout(set = 0, binding = SHADE_FIRST_BINDING + 1) uniform samplerBuffer normals;
+layout(set = 0, binding = SHADE_FIRST_BINDING + 2) uniform samplerBuffer vertex_colors;
+layout(set = 0, binding = SHADE_FIRST_BINDING + 3) uniform samplerBuffer texcoords;
+layout(set = 0, binding = SHADE_FIRST_BINDING + 4) uniform usamplerBuffer indices;
+layout(set = 0, binding = SHADE_FIRST_BINDING + 5) uniform sampler2DArray albedo_texture;
+layout(std430, set = 0, binding = SHADE_FIRST_BINDING + 6) readonly buffer Meshes { MeshEntryGpu meshes[]; };
+
+// Element v of an array of float triples (positions, normals, colours).
+vec3 vec3_at(samplerBuffer array, int v) {
+  return vec3(texelFetch(array, 3 * v).x, texelFetch(array, 3 * v + 1).x, texelFetch(array, 3 * v + 2).x);
+}
+vec2 texcoord_at(int v) { return vec2(texelFetch(texcoords, 2 * v).x, texelFetch(texcoords, 2 * v + 1).x); }
+
+// The diffuse factor at a surface point (camera frame) of normal `normal`. The headlight
+// (light.xyz zero, the default): a light at the camera, two-sided, |n . v| with v towards the
+// camera. A directional light towards light.xyz: the normal of the side the camera sees, and
+// n . l clamped at 0, so that a side turned away from the light gets the ambient term alone.
+float lambert(vec3 normal, vec3 surface, vec3 light) {
+  const vec3 view = normalize(-surface);
+  if (light == vec3(0.0)) return abs(dot(normal, view));
+  const vec3 seen = dot(normal, view) < 0.0 ? -normal : normal;
+  return max(dot(seen, light), 0.0);
+}
+
+// Shading of `triangle` (of `mesh`) at pixel (x, y) under ambient + diffuse x lambert(light):
+// the camera ray through the pixel centre meets the triangle's plane; barycentrics there
+// interpolate the vertex attributes (perspective-correct, and valid for triangles the
+// rasteriser clipped). Returns RGB bytes (0-255).
+uvec3 shade(HypothesisGpu h, MeshEntryGpu mesh, uint triangle, uint x, uint y, float ambient,
+            float diffuse, vec3 light) {
+  const int first = int(mesh.first_index + 3u * triangle);
+  const ivec3 v = int(mesh.first_vertex) + ivec3(texelFetch(indices, first).x, texelFetch(indices, first + 1).x,
+                                                 texelFetch(indices, first + 2).x);
+  const vec3 p0 = to_camera(h, vec3_at(positions, v.x)), p1 = to_camera(h, vec3_at(positions, v.y)),
+             p2 = to_camera(h, vec3_at(positions, v.z));
+  const vec3 ray = vec3((float(x) - h.intrinsics.z) / h.intrinsics.x, (float(y) - h.intrinsics.w) / h.intrinsics.y, 1.0);
+  const vec3 e1 = p1 - p0, e2 = p2 - p0;
+  const vec3 n = cross(e1, e2);
+  const float denom = dot(n, ray);
+  vec3 bary = vec3(1.0 / 3.0);
+  if (abs(denom) > 1e-12 * length(n) * length(ray)) {
+    const vec3 hit = ray * (dot(n, p0) / denom);
+    const float nn = dot(n, n);
+    const float b1 = dot(cross(hit - p0, e2), n) / nn;
+    const float b2 = dot(cross(e1, hit - p0), n) / nn;
+    bary = clamp(vec3(1.0 - b1 - b2, b1, b2), 0.0, 1.0);
+    bary /= max(bary.x + bary.y + bary.z, 1e-12);
+  }
+  const mat3 R = transpose(mat3(h.pose_row0.xyz, h.pose_row1.xyz, h.pose_row2.xyz));
+  const vec3 normal = normalize(R * (bary.x * vec3_at(normals, v.x) + bary.y * vec3_at(normals, v.y) +
+                                     bary.z * vec3_at(normals, v.z)));
+  vec3 albedo = bary.x * vec3_at(vertex_colors, v.x) + bary.y * vec3_at(vertex_colors, v.y) +
+                bary.z * vec3_at(vertex_colors, v.z);
+  if (mesh.textured != 0u) {
+    const vec2 uv = bary.x * texcoord_at(v.x) + bary.y * texcoord_at(v.y) + bary.z * texcoord_at(v.z);
+    albedo *= textureLod(albedo_texture, vec3(uv, float(mesh.texture_layer)), 0.0).rgb;
+  }
+  const vec3 surface = bary.x * p0 + bary.y * p1 + bary.z * p2;
+  const vec3 color = albedo * (ambient + diffuse * lambert(normal, surface, light));
+  return uvec3(round(clamp(color, 0.0, 1.0) * 255.0));
+}
+
+// Passes that shade cover their raster in blocks of kShadeBlock x kShadeBlock pixels
+// (gpu_layouts.h) per workgroup of 8 x 8 invocations, walking the block in 8 x 8 tiles.
