@@ -75,10 +75,6 @@ class ImageExporter {
   // The exported images; call after the submission has completed.
   ImageBatchView images() const;
   vk::DeviceSize memory_bytes() const;
-  // The output buffers themselves, for later passes of the same submission (e.g. the state
-  // composer); empty buffers for channels not exported.
-  const vulkan::Buffer& mask_buffer() const { return mask_; }
-  const vulkan::Buffer& color_buffer() const { return color_; }
 
  private:
   void bind_common(vulkan::Context& ctx);

@@ -79,6 +79,15 @@ TEST(Plot, BadChartsAreRefusedByName) {
   EXPECT_NE(testing::error_message<std::runtime_error>([&] { write_chart(tiny, dir.path() / "d.png"); })
                 .find("too small"),
             std::string::npos);
+  // 28 series would push the axes off the page under their legend (PLplot printed errors and
+  // wrote a broken chart); 27 still fit in three columns.
+  LineChart crowded = two_series();
+  while (crowded.series.size() < 28) crowded.series.push_back(crowded.series[0]);
+  EXPECT_NE(testing::error_message<std::runtime_error>([&] { write_chart(crowded, dir.path() / "e.png"); })
+                .find("28 series are more than its legend holds"),
+            std::string::npos);
+  crowded.series.pop_back();
+  EXPECT_NO_THROW(write_chart(crowded, dir.path() / "f.png"));
   EXPECT_FALSE(std::filesystem::exists(dir.path() / "a.png"));
 }
 

@@ -357,14 +357,51 @@ void print_mixed_summary(const std::vector<Row>& rows) {
   }
 }
 
+// Hypotheses/s against triangles per hypothesis, one chart per resolution: a point per one-mesh
+// row set (every --mesh, full and LOD), a line per backend, at the batch nearest 256 (the CPU
+// reference at its own batch, the conventional path at 1). Several meshes give several points.
+void write_triangle_charts(const BenchRenderConfig& cfg, const std::vector<Row>& rows,
+                           const std::vector<int>& resolutions) {
+  int batch = cfg.batches.front();
+  for (const int b : cfg.batches)
+    if (std::abs(b - 256) < std::abs(batch - 256)) batch = b;
+  for (int res : resolutions) {
+    plot::LineChart chart{
+        fmt::format("Throughput against mesh size at {}x{}, {} per submission", res, res, batch),
+        "triangles per hypothesis", "hypotheses / s", true, true, {}};
+    for (const char* backend : {"silhouette", "vulkan", "pipeline", "layers", "cpu", "conventional"}) {
+      std::vector<std::pair<double, double>> points;
+      for (const Row& r : rows) {
+        const bool batched = r.backend != "cpu" && r.backend != "conventional";
+        if (r.width == res && r.backend == backend && r.object != "mixed" && r.hypotheses_per_s > 0 &&
+            (!batched || r.batch == batch))
+          points.emplace_back(double(r.triangles), r.hypotheses_per_s);
+      }
+      if (points.size() < 2) continue;  // a line needs two meshes (a full mesh and its LOD)
+      std::sort(points.begin(), points.end());
+      plot::Series s{backend, {}, {}};
+      for (const auto& [x, y] : points) s.x.push_back(x), s.y.push_back(y);
+      chart.series.push_back(std::move(s));
+    }
+    if (chart.series.empty()) continue;
+    const auto path = cfg.out / fmt::format("bench_render_triangles_{}px.png", res);
+    plot::write_chart(chart, path);
+    spdlog::info("chart: {}", path.string());
+  }
+}
+
 void write_charts(const BenchRenderConfig& cfg, const std::vector<Row>& rows,
                   const std::vector<int>& resolutions) {
   for (int res : resolutions) {
     plot::LineChart chart{fmt::format("Mask + IoU + centroid throughput at {}x{}", res, res),
                           "hypotheses per submission", "hypotheses / s", true, true, {}};
+    // The first mesh and the mix: a line per backend and mesh of every mesh would be more lines
+    // than a chart can tell apart (the triangle chart below has a point for each mesh).
     std::vector<std::string> objects;
     for (const Row& r : rows)
-      if (std::find(objects.begin(), objects.end(), r.object) == objects.end()) objects.push_back(r.object);
+      if (std::find(objects.begin(), objects.end(), r.object) == objects.end() &&
+          (objects.empty() || r.object == "mixed"))
+        objects.push_back(r.object);
     auto series_for = [&](const std::string& backend, const std::string& kind, const std::string& object) {
       plot::Series s{objects.size() > 1 ? fmt::format("{} ({}, {})", backend, kind, object)
                                         : fmt::format("{} ({})", backend, kind),
@@ -390,6 +427,7 @@ void write_charts(const BenchRenderConfig& cfg, const std::vector<Row>& rows,
     plot::write_chart(chart, path);
     spdlog::info("chart: {}", path.string());
   }
+  write_triangle_charts(cfg, rows, resolutions);
 }
 
 bool wants(const BenchRenderConfig& cfg, const std::string& backend) {
@@ -586,7 +624,8 @@ void add_bench_render_command(CLI::App& bench) {
   cmd->add_option("--min-time", cfg->min_seconds, "Seconds of timing per row")->capture_default_str();
   cmd->add_option("--cpu-batch", cfg->cpu_batch, "Hypotheses per CPU-reference row")->capture_default_str();
   cmd->add_option("--out", cfg->out,
-                  "Folder of the results: bench_render.json and a chart per resolution (bench_render_<res>px.png)")
+                  "Folder of the results: bench_render.json and two charts per resolution, against the batch size "
+                  "(bench_render_<res>px.png) and against triangles (bench_render_triangles_<res>px.png)")
       ->capture_default_str();
   cmd->add_option("--device", cfg->device, "Vulkan device index or name");
   cmd->add_option("--seed", cfg->seed, "Seed of the random poses")->capture_default_str();

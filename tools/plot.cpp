@@ -79,6 +79,14 @@ void draw_chart(const LineChart& chart, const std::filesystem::path& path, const
       for (const auto& [x, y] : run) x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
   }
   if (!(x0 <= x1)) throw std::runtime_error("chart '" + chart.title + "' has no plottable points");
+  // The legend goes below the axes in two columns (three beyond 12 series); its rows take the
+  // bottom of the page, and the axes keep at least 30% of it.
+  const int n = int(chart.series.size());
+  const int columns = n > 12 ? 3 : std::min(n, 2), rows = (n + columns - 1) / std::max(columns, 1);
+  const double legend_height = 0.045 * rows, bottom = 0.17 + legend_height, top = 0.91;
+  if (top - bottom < 0.3)
+    throw std::runtime_error("chart '" + chart.title + "': " + std::to_string(n) +
+                             " series are more than its legend holds (at most 27)");
   const auto [wx0, wx1] = padded(x0, x1);
   const auto [wy0, wy1] = padded(y0, y1);
 
@@ -98,10 +106,6 @@ void draw_chart(const LineChart& chart, const std::filesystem::path& path, const
   plinit();
   pladv(0);
 
-  // The legend goes below the axes, two columns; its rows take the bottom of the page.
-  const int n = int(chart.series.size());
-  const int columns = std::min(n, 2), rows = (n + columns - 1) / std::max(columns, 1);
-  const double legend_height = 0.045 * rows, bottom = 0.17 + legend_height, top = 0.91;
   plvpor(0.10, 0.97, bottom, top);
   plwind(wx0, wx1, wy0, wy1);
   // A log axis labels its decades 1, 10, 100 ("f": fixed point), not 10^k.
