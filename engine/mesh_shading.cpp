@@ -13,6 +13,8 @@ namespace {
 constexpr std::array<vk::Format, 5> kFormats{vk::Format::eR32Sfloat, vk::Format::eR32Sfloat,
                                              vk::Format::eR32Sfloat, vk::Format::eR32Sfloat,
                                              vk::Format::eR32Uint};
+// Then the texture array and the mesh entries.
+static_assert(kFormats.size() + 2 == MeshShadingBindings::kCount);
 
 }  // namespace
 

@@ -1,5 +1,5 @@
 // What a pass that shades a hypothesis' visible triangle (shaders/shade.glsl) binds: the mesh
-// table's positions, normals, colours, texcoords and triangles, its texture array and its mesh
+// table's positions, normals, colours, texcoords and indices, its texture array and its mesh
 // entries, at kCount consecutive bindings from the pass's SHADE_FIRST_BINDING. The image exporter
 // and the state composer both shade through it, so their colours are the same bytes.
 //
@@ -38,7 +38,7 @@ class MeshShadingBindings {
   const vulkan::Context* ctx_ = nullptr;
   uint32_t first_ = 0;
   vk::raii::Sampler albedo_sampler_{nullptr};  // bilinear, repeating
-  std::vector<vk::raii::BufferView> views_;    // of the table bound: positions .. triangles
+  std::vector<vk::raii::BufferView> views_;    // of the table bound: positions .. indices
   uint64_t bound_mesh_id_ = 0;                  // GpuMeshTable::id() the bindings point at
 };
 

@@ -24,7 +24,7 @@ layout(push_constant) uniform Push { ExportPush pc; };
 #define SHADE_FIRST_BINDING 5
 #include "shade.glsl"
 
-// Workgroup (bx, by, k): block (bx, by) of hypothesis pc.what.w + k (shade.glsl, kShadeBlock).
+// Workgroup (bx, by, k): block (bx, by) of hypothesis pc.what.w + k (kShadeBlock, gpu_layouts.h).
 void main() {
   const uint W = uint(pc.sizes.x), H = uint(pc.sizes.y);
   if (gl_WorkGroupID.z >= uint(pc.sizes.z)) return;

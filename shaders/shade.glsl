@@ -4,7 +4,8 @@
 //
 // The includer defines SHADE_FIRST_BINDING; this file declares the mesh table's attribute
 // bindings from there, in the order engine/mesh_shading.h binds them. Needs gpu_layouts.h and
-// raster_common.glsl (to_camera) before it.
+// raster_common.glsl (to_camera) before it. The passes that shade cover their raster in blocks
+// (kShadeBlock, gpu_layouts.h).
 
 // Texel buffers of one 32-bit component per texel (engine/mesh_shading.h says why): the mesh
 // table's float and index arrays as they are.
@@ -70,6 +71,3 @@ uvec3 shade(HypothesisGpu h, MeshEntryGpu mesh, uint triangle, uint x, uint y, f
   const vec3 color = albedo * (ambient + diffuse * lambert(normal, surface, light));
   return uvec3(round(clamp(color, 0.0, 1.0) * 255.0));
 }
-
-// Passes that shade cover their raster in blocks of kShadeBlock x kShadeBlock pixels
-// (gpu_layouts.h) per workgroup of 8 x 8 invocations, walking the block in 8 x 8 tiles.
