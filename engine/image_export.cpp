@@ -85,9 +85,7 @@ void ImageExporter::record_range(const vk::raii::CommandBuffer& cmd, int first, 
                              glm::ivec4(what_.mask, what_.depth, what_.color, first),
                              glm::vec4(opt.near_mm, lighting.ambient, lighting.diffuse, 0),
                              glm::vec4(lighting.to_light, 0)};
-  const uint32_t block = gpu::kShadeBlock;
-  kernel_.dispatch(cmd, &push, (opt.width + block - 1) / block, (opt.height + block - 1) / block,
-                   count);
+  kernel_.dispatch(cmd, &push, shade_blocks(opt.width), shade_blocks(opt.height), count);
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader | S::eHost,
                          A::eShaderStorageRead | A::eHostRead);
 }

@@ -19,6 +19,12 @@
 
 namespace posefree {
 
+// Workgroups along a raster side of `pixels` pixels for a shading pass: one per kShadeBlock
+// (gpu_layouts.h), each walking its block in 8 x 8 tiles.
+inline uint32_t shade_blocks(int pixels) {
+  return (uint32_t(pixels) + gpu::kShadeBlock - 1) / gpu::kShadeBlock;
+}
+
 class MeshShadingBindings {
  public:
   static constexpr uint32_t kCount = 7;

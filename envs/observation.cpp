@@ -253,9 +253,8 @@ void ObservationRenderer::record_batch(const vk::raii::CommandBuffer& cmd, const
                      (config_.target_crops ? 2 : 0)),
       glm::vec4(image_width_, image_height_, target_width_, target_height_),
       glm::vec4(light.ambient, light.diffuse, 0, 0), glm::vec4(light.to_light, 0)};
-  const uint32_t block = gpu::kShadeBlock;
-  compose_.dispatch(cmd, &push, (uint32_t(config_.width) + block - 1) / block,
-                    (uint32_t(config_.height) + block - 1) / block, uint32_t(batch.size()));
+  compose_.dispatch(cmd, &push, shade_blocks(config_.width), shade_blocks(config_.height),
+                    uint32_t(batch.size()));
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eHost, A::eHostRead);
 }
 

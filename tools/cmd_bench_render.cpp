@@ -39,13 +39,16 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// Every backend, in the order of the rows and the charts' legends.
+const std::vector<std::string> kBackends{"silhouette", "vulkan", "pipeline", "layers", "cpu", "conventional"};
+
 struct BenchRenderConfig {
   std::vector<std::filesystem::path> meshes;  // default: the shipped toy figure
   std::filesystem::path poses;             // optional POSES.json: exactly those hypotheses
   std::vector<int> batches{1, 4, 16, 64, 256, 1024};
   std::vector<int> resolutions{64, 128, 256};
   std::string lod = "auto";                // LOD rows: auto, a triangle count, or none (no LOD rows)
-  std::vector<std::string> backends{"silhouette", "vulkan", "pipeline", "layers", "cpu", "conventional"};
+  std::vector<std::string> backends = kBackends;
   double min_seconds = 0.4;                // timing window per row
   int cpu_batch = 256;                     // hypotheses per CPU-reference row
   std::filesystem::path out = "out/bench_render";  // bench_render.json and bench_render_<res>px.png
@@ -369,7 +372,7 @@ void write_triangle_charts(const BenchRenderConfig& cfg, const std::vector<Row>&
     plot::LineChart chart{
         fmt::format("Throughput against mesh size at {}x{}, {} per submission", res, res, batch),
         "triangles per hypothesis", "hypotheses / s", true, true, {}};
-    for (const char* backend : {"silhouette", "vulkan", "pipeline", "layers", "cpu", "conventional"}) {
+    for (const std::string& backend : kBackends) {
       std::vector<std::pair<double, double>> points;
       for (const Row& r : rows) {
         const bool batched = r.backend != "cpu" && r.backend != "conventional";
@@ -390,13 +393,14 @@ void write_triangle_charts(const BenchRenderConfig& cfg, const std::vector<Row>&
   }
 }
 
-void write_charts(const BenchRenderConfig& cfg, const std::vector<Row>& rows,
-                  const std::vector<int>& resolutions) {
+// Hypotheses/s against the batch size, one chart per resolution.
+void write_batch_charts(const BenchRenderConfig& cfg, const std::vector<Row>& rows,
+                        const std::vector<int>& resolutions) {
   for (int res : resolutions) {
     plot::LineChart chart{fmt::format("Mask + IoU + centroid throughput at {}x{}", res, res),
                           "hypotheses per submission", "hypotheses / s", true, true, {}};
     // The first mesh and the mix: a line per backend and mesh of every mesh would be more lines
-    // than a chart can tell apart (the triangle chart below has a point for each mesh).
+    // than a chart can tell apart (write_triangle_charts has a point for each mesh).
     std::vector<std::string> objects;
     for (const Row& r : rows)
       if (std::find(objects.begin(), objects.end(), r.object) == objects.end() &&
@@ -419,7 +423,7 @@ void write_charts(const BenchRenderConfig& cfg, const std::vector<Row>& rows,
       }
       if (!s.x.empty()) chart.series.push_back(std::move(s));
     };
-    for (const char* backend : {"silhouette", "vulkan", "pipeline", "layers", "cpu", "conventional"})
+    for (const std::string& backend : kBackends)
       for (const char* kind : {"lod", "full"})
         for (const std::string& object : objects) series_for(backend, kind, object);
     if (chart.series.empty()) continue;
@@ -427,7 +431,6 @@ void write_charts(const BenchRenderConfig& cfg, const std::vector<Row>& rows,
     plot::write_chart(chart, path);
     spdlog::info("chart: {}", path.string());
   }
-  write_triangle_charts(cfg, rows, resolutions);
 }
 
 bool wants(const BenchRenderConfig& cfg, const std::string& backend) {
@@ -598,7 +601,8 @@ void run_bench_render(BenchRenderConfig cfg) {
   const auto json_path = cfg.out / "bench_render.json";
   write_file_atomically(json_path, j.dump(1) + "\n");
   spdlog::info("results: {}", json_path.string());
-  write_charts(cfg, rows, resolutions);
+  write_batch_charts(cfg, rows, resolutions);
+  write_triangle_charts(cfg, rows, resolutions);
 }
 
 }  // namespace
