@@ -141,7 +141,10 @@ void BatchRenderer::create_compute_rasterizer(vulkan::Context& ctx) {
   const auto storage = [](int n) { return std::vector<DT>(n, DT::eStorageBuffer); };
   transform_ = vulkan::ComputeKernel(ctx, shaders::transform_vertices_comp(), storage(4),
                                      sizeof(gpu::RasterPush));
-  raster_ = vulkan::ComputeKernel(ctx, shaders::raster_triangles_comp(), storage(7),
+  // raster_triangles.comp reads the triangles as texels (GpuMeshTable::triangle_texels).
+  std::vector<DT> raster_bindings = storage(7);
+  raster_bindings[0] = DT::eUniformTexelBuffer;
+  raster_ = vulkan::ComputeKernel(ctx, shaders::raster_triangles_comp(), raster_bindings,
                                   sizeof(gpu::RasterPush));
   clip_ = vulkan::ComputeKernel(ctx, shaders::clip_triangles_comp(), storage(7),
                                 sizeof(gpu::RasterPush));
@@ -280,7 +283,7 @@ int BatchRenderer::hypotheses_per_pass(const GpuMeshTable& meshes) {
   if (bound_mesh_id_ != meshes.id()) {
     transform_.descriptors().write_buffer(1, meshes.positions());
     transform_.descriptors().write_buffer(3, meshes.mesh_entries());
-    raster_.descriptors().write_buffer(0, meshes.indices());
+    raster_.descriptors().write_texel_buffer(0, meshes.triangle_texels());
     raster_.descriptors().write_buffer(5, meshes.mesh_entries());
     clip_.descriptors().write_buffer(1, meshes.positions());
     clip_.descriptors().write_buffer(2, meshes.indices());

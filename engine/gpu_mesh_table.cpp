@@ -185,22 +185,42 @@ GpuMeshTable::GpuMeshTable(vulkan::Context& ctx, std::span<const Mesh> meshes) :
 
   using U = vk::BufferUsageFlagBits;
   // Storage for the compute passes, uniform texel for the shading passes (engine/mesh_shading.h),
-  // vertex/index for the fixed-function rasteriser.
+  // vertex/index for the fixed-function rasteriser; the triangle records below for the passes
+  // that loop over triangles or shade.
   const auto vertex = U::eVertexBuffer | U::eStorageBuffer | U::eUniformTexelBuffer;
   positions_ = vulkan::upload_buffer(ctx, bytes_of(positions), vertex, what + " positions");
   normals_ = vulkan::upload_buffer(ctx, bytes_of(normals), vertex, what + " normals");
   colors_ = vulkan::upload_buffer(ctx, bytes_of(colors), vertex, what + " colours");
   texcoords_ = vulkan::upload_buffer(ctx, bytes_of(texcoords), vertex, what + " texcoords");
   indices_ = vulkan::upload_buffer(
-      ctx, bytes_of(indices), U::eIndexBuffer | U::eStorageBuffer | U::eUniformTexelBuffer,
+      ctx, bytes_of(indices), U::eIndexBuffer | U::eStorageBuffer,
       what + " indices");
   mesh_entries_ = vulkan::upload_buffer(ctx, bytes_of(entries_), U::eStorageBuffer, what + " entries");
   texture_ = upload_texture_layers(ctx, texture_layers(meshes), what + " texture");
+  max_texels_ = ctx.limits().maxTexelBufferElements;
+  if (triangle_count() <= max_texels_) {
+    std::vector<glm::uvec4> triangles(triangle_count());
+    for (size_t t = 0; t < triangles.size(); ++t)
+      triangles[t] = glm::uvec4(indices[3 * t], indices[3 * t + 1], indices[3 * t + 2], 0u);
+    triangles_ = vulkan::upload_buffer(ctx, bytes_of(triangles), U::eUniformTexelBuffer, what + " triangles");
+    triangle_view_ = vk::raii::BufferView(ctx.device(), vk::BufferViewCreateInfo{.buffer = triangles_.handle(),
+                                                                                 .format = vk::Format::eR32G32B32A32Uint,
+                                                                                 .offset = 0,
+                                                                                 .range = VK_WHOLE_SIZE});
+  }
+}
+
+vk::BufferView GpuMeshTable::triangle_texels() const {
+  if (!*triangle_view_)
+    throw vulkan::VulkanError(fmt::format(
+        "mesh table '{}' holds {} triangles but the device reads at most {} through a texel buffer: "
+        "use fewer or smaller meshes (a LOD)", name_, triangle_count(), max_texels_));
+  return *triangle_view_;
 }
 
 vk::DeviceSize GpuMeshTable::memory_bytes() const {
   return positions_.size() + normals_.size() + colors_.size() + texcoords_.size() +
-         indices_.size() + mesh_entries_.size() + texture_.memory_size();
+         indices_.size() + triangles_.size() + mesh_entries_.size() + texture_.memory_size();
 }
 
 }  // namespace posefree

@@ -67,6 +67,13 @@ class GpuMeshTable {
   const vulkan::Buffer& texcoords() const { return texcoords_; }
   const vulkan::Buffer& indices() const { return indices_; }
   const vulkan::Buffer& mesh_entries() const { return mesh_entries_; }  // [size()] MeshEntryGpu
+  // The triangles as an RGBA32_UINT uniform texel buffer, one texel (i0, i1, i2, 0) per triangle
+  // in table order (mesh i's first is entry(i).first_index / 3), how the passes that loop over
+  // triangles or shade read them: one fetch per triangle, and a texel fetch is a vector gather on
+  // llvmpipe where a storage-buffer load is a loop over the SIMD lanes (docs/engine.md). Throws
+  // vulkan::VulkanError, naming the sizes, when the table holds more triangles than the device's
+  // maxTexelBufferElements (128M on lavapipe and desktop GPUs, 65,536 at the least).
+  vk::BufferView triangle_texels() const;
   const vulkan::Image& texture() const { return texture_; }  // 2D array view, layers above
   vk::DeviceSize memory_bytes() const;
   // The compute passes that loop over a mesh's vertices and triangles (the compute rasteriser,
@@ -94,6 +101,9 @@ class GpuMeshTable {
   uint32_t index_count_ = 0;
   int texture_layers_ = 0;  // textured meshes
   vulkan::Buffer positions_, normals_, colors_, texcoords_, indices_, mesh_entries_;
+  vulkan::Buffer triangles_;                     // [triangle_count()] uvec4, for triangle_view_
+  vk::raii::BufferView triangle_view_{nullptr};  // null beyond the device's texel-buffer limit
+  uint32_t max_texels_ = 0;
   vulkan::Image texture_;
 };
 

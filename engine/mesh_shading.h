@@ -1,10 +1,11 @@
 // What a pass that shades a hypothesis' visible triangle (shaders/shade.glsl) binds: the mesh
-// table's positions, normals, colours, texcoords and indices, its texture array and its mesh
+// table's positions, normals, colours, texcoords and triangles, its texture array and its mesh
 // entries, at kCount consecutive bindings from the pass's SHADE_FIRST_BINDING. The image exporter
 // and the state composer both shade through it, so their colours are the same bytes.
 //
-// The attributes and indices are bound as uniform texel buffers (R32 views of the table's own
-// arrays), not storage buffers: the shading passes fetch three vertices per pixel, and llvmpipe
+// The attributes and triangles are bound as uniform texel buffers (R32 views of the table's own
+// float arrays, and its RGBA32UI triangle records), not storage buffers: the shading passes fetch
+// a triangle and its three vertices per pixel, and llvmpipe
 // turns a texel fetch into one vector gather where a storage-buffer load is a loop over the SIMD
 // lanes with a branch per lane and component (docs/engine.md, "The state pass"). The values are
 // the same floats either way.
@@ -44,7 +45,7 @@ class MeshShadingBindings {
   const vulkan::Context* ctx_ = nullptr;
   uint32_t first_ = 0;
   vk::raii::Sampler albedo_sampler_{nullptr};  // bilinear, repeating
-  std::vector<vk::raii::BufferView> views_;    // of the table bound: positions .. indices
+  std::vector<vk::raii::BufferView> views_;    // of the table bound: positions .. texcoords
   uint64_t bound_mesh_id_ = 0;                  // GpuMeshTable::id() the bindings point at
 };
 

@@ -16,9 +16,9 @@ using A = vk::AccessFlagBits2;
 using DT = vk::DescriptorType;
 
 constexpr int kMaxMaskWords = 3072;  // silhouette_stats.comp's shared bit mask
-// and all of its shared memory: the mask, 2,048 projected vertices and the reduction's sums.
-constexpr uint32_t kSharedBytes = kMaxMaskWords * 4 + 2048 * 8 + 11 * 4;
-// Projected vertices of the workgroups of one dispatch; larger batches take several dispatches.
+// and all of its shared memory: the mask and the reduction's sums.
+constexpr uint32_t kSharedBytes = kMaxMaskWords * 4 + 11 * 4;
+// Projected vertices of one dispatch; larger batches take several dispatches.
 constexpr vk::DeviceSize kProjectedBudget = 64ull << 20;
 
 }  // namespace
@@ -54,10 +54,13 @@ SilhouetteStats::SilhouetteStats(vulkan::Context& ctx, const TargetMasks& target
                                vulkan::Buffer::Memory::kHostWrite, "silhouette hypotheses");
   stats_ = vulkan::Buffer(ctx, sizeof(gpu::MaskStatsGpu) * max_batch, vk::BufferUsageFlagBits::eStorageBuffer,
                           vulkan::Buffer::Memory::kHostRead, "silhouette statistics");
+  // The compute rasteriser's own vertex pass (BatchRenderer): one projection rule, one shader.
+  transform_ = vulkan::ComputeKernel(ctx, shaders::transform_vertices_comp(),
+                                     std::vector<DT>(4, DT::eStorageBuffer), sizeof(gpu::RasterPush));
+  transform_.descriptors().write_buffer(0, hypotheses_);
   kernel_ = vulkan::ComputeKernel(ctx, shaders::silhouette_stats_comp(),
-                                  {DT::eStorageBuffer, DT::eStorageBuffer, DT::eStorageBuffer,
-                                   DT::eStorageBuffer, DT::eStorageBuffer, DT::eStorageBuffer,
-                                   DT::eStorageBuffer},
+                                  {DT::eStorageBuffer, DT::eUniformTexelBuffer, DT::eUniformTexelBuffer,
+                                   DT::eStorageBuffer, DT::eStorageBuffer, DT::eStorageBuffer},
                                   sizeof(gpu::SilhouettePush));
   auto& d = kernel_.descriptors();
   d.write_buffer(0, hypotheses_);
@@ -87,37 +90,63 @@ void SilhouetteStats::record(const vk::raii::CommandBuffer& cmd, const GpuMeshTa
   }
   meshes.check_loop_budget(ctx_, used_meshes, "silhouette statistics");
   hypotheses_.flush();
-  recorded_in_submission_ = ctx_.submission_count();
   count_ = int(hypotheses.size());
-  // Every submission is waited for before the next is recorded, so buffers may be replaced here.
-  const vk::DeviceSize per_hypothesis = vk::DeviceSize(max_vertices) * 2 * sizeof(int32_t);
-  const vk::DeviceSize budget = std::min<vk::DeviceSize>(kProjectedBudget, ctx_.limits().maxStorageBufferRange);
-  const int per_dispatch = int(std::clamp<vk::DeviceSize>(budget / per_hypothesis, 1, vk::DeviceSize(count_)));
-  if (projected_.size() < per_dispatch * per_hypothesis) {
-    projected_ = vulkan::Buffer(ctx_, per_dispatch * per_hypothesis, vk::BufferUsageFlagBits::eStorageBuffer,
-                                vulkan::Buffer::Memory::kDevice, "silhouette projected vertices");
-    kernel_.descriptors().write_buffer(6, projected_);
-  }
-  if (bound_mesh_id_ != meshes.id()) {
-    auto& d = kernel_.descriptors();
-    d.write_buffer(1, meshes.positions());
-    d.write_buffer(2, meshes.indices());
-    d.write_buffer(3, meshes.mesh_entries());
-    bound_mesh_id_ = meshes.id();
-  }
+  bind(meshes, max_vertices);
+  recorded_in_submission_ = ctx_.submission_count();
   // Earlier passes may have written the target bits (a store in this submission).
   vulkan::memory_barrier(cmd, S::eComputeShader | S::eAllTransfer, A::eShaderStorageWrite | A::eTransferWrite,
                          S::eComputeShader, A::eShaderStorageRead);
-  for (int first = 0; first < count_; first += per_dispatch) {
-    if (first > 0)  // the previous dispatch's workgroups still use the projected vertices
-      vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageRead | A::eShaderStorageWrite,
-                             S::eComputeShader, A::eShaderStorageWrite);
+  for (int first = 0; first < count_; first += per_dispatch_) {
+    const int count = std::min(per_dispatch_, count_ - first);
+    if (first > 0)  // the previous dispatch still reads the projected vertices
+      vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderSampledRead, S::eComputeShader,
+                             A::eShaderStorageWrite);
+    const gpu::RasterPush project{glm::ivec4(targets_.width(), targets_.height(), 0, 0),
+                                  glm::ivec4(0, count, first, int(max_vertices)),
+                                  glm::vec4(near_mm_, 0, 0, 0)};
+    transform_.dispatch(cmd, &project, 1, uint32_t(count));
+    vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader,
+                           A::eShaderSampledRead);
     const gpu::SilhouettePush push{
         glm::ivec4(targets_.width(), targets_.height(), targets_.words_per_row(), targets_.capacity()),
         glm::ivec4(first, int(max_vertices), 0, 0), glm::vec4(near_mm_, 0, 0, 0)};
-    kernel_.dispatch(cmd, &push, uint32_t(std::min(per_dispatch, count_ - first)));
+    kernel_.dispatch(cmd, &push, uint32_t(count));
   }
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eHost, A::eHostRead);
+}
+
+void SilhouetteStats::bind(const GpuMeshTable& meshes, uint32_t max_vertices) {
+  // Every submission is waited for before the next is recorded, so buffers may be replaced here.
+  // A dispatch's projected vertices are one texel buffer: within the scratch budget and the
+  // device's texel-buffer limit (128M texels on lavapipe and desktop GPUs, 65,536 at the least).
+  const vk::DeviceSize per_hypothesis = vk::DeviceSize(max_vertices) * sizeof(gpu::ScreenVertexGpu);
+  const vk::DeviceSize texels = ctx_.limits().maxTexelBufferElements;
+  if (max_vertices > texels)
+    throw vulkan::VulkanError("silhouette statistics: a mesh of '" + meshes.name() + "' has " +
+                              std::to_string(max_vertices) + " vertices but the device reads at most " +
+                              std::to_string(texels) + " through a texel buffer: use a LOD");
+  const vk::DeviceSize budget = std::min<vk::DeviceSize>(
+      {kProjectedBudget, ctx_.limits().maxStorageBufferRange, texels * sizeof(gpu::ScreenVertexGpu)});
+  per_dispatch_ = int(std::clamp<vk::DeviceSize>(budget / per_hypothesis, 1, vk::DeviceSize(count_)));
+  if (projected_.size() < per_dispatch_ * per_hypothesis) {
+    using U = vk::BufferUsageFlagBits;
+    projected_ = vulkan::Buffer(ctx_, per_dispatch_ * per_hypothesis, U::eStorageBuffer | U::eUniformTexelBuffer,
+                                vulkan::Buffer::Memory::kDevice, "silhouette projected vertices");
+    transform_.descriptors().write_buffer(2, projected_);
+    projected_view_ = vk::raii::BufferView(
+        ctx_.device(), vk::BufferViewCreateInfo{.buffer = projected_.handle(),
+                                                .format = vk::Format::eR32G32B32A32Sint,
+                                                .offset = 0,
+                                                .range = VK_WHOLE_SIZE});
+    kernel_.descriptors().write_texel_buffer(1, *projected_view_);
+  }
+  if (bound_mesh_id_ != meshes.id()) {
+    transform_.descriptors().write_buffer(1, meshes.positions());
+    transform_.descriptors().write_buffer(3, meshes.mesh_entries());
+    kernel_.descriptors().write_texel_buffer(2, meshes.triangle_texels());
+    kernel_.descriptors().write_buffer(3, meshes.mesh_entries());
+    bound_mesh_id_ = meshes.id();
+  }
 }
 
 std::vector<std::optional<MaskStats>> SilhouetteStats::results() const {

@@ -1,9 +1,10 @@
-// The reward's statistics of a batch without a visibility buffer: one fused pass
-// (shaders/silhouette_stats.comp) in which one workgroup per hypothesis rasterises its mesh's
-// silhouette into a bit mask in shared memory and reduces it against the hypothesis' target (a
-// TargetMasks slot, read as bits). The numbers equal BatchRenderer + MaskReducer's exactly (the
-// same coverage rule); only MaskStats come back. It is the fast path for scoring (IoU, centroid,
-// box), which needs no depth, triangle id or image.
+// The reward's statistics of a batch without a visibility buffer: after the compute rasteriser's
+// vertex pass (shaders/transform_vertices.comp), one fused pass (shaders/silhouette_stats.comp)
+// in which one workgroup per hypothesis rasterises its mesh's silhouette into a bit mask in
+// shared memory and reduces it against the hypothesis' target (a TargetMasks slot, read as bits).
+// The numbers equal BatchRenderer + MaskReducer's exactly (the same coverage rule); only
+// MaskStats come back. It is the fast path for scoring (IoU, centroid, box), which needs no
+// depth, triangle id or image.
 //
 // Triangles crossing the near plane or the guard band are not clipped by this pass, and
 // triangles that would take a subgroup beyond llvmpipe's loop limit (many spanning many rows;
@@ -26,8 +27,8 @@ class SilhouetteStats {
   // Whether a width x height raster fits the pass's shared bit mask (up to 3072 words of 32
   // pixels: 256x256, 384x256, ...).
   static bool supports(int width, int height);
-  // And whether this device has the pass's 28 KiB of shared memory (every desktop GPU and lavapipe
-  // do; the Vulkan minimum is 16 KiB).
+  // And whether this device has the pass's 12 KiB of shared memory (every Vulkan device does: the
+  // minimum is 16 KiB).
   static bool supports(const vulkan::Context& ctx, int width, int height);
 
   // Scores against `targets` (its size is the raster's), at most max_batch hypotheses per record.
@@ -55,8 +56,13 @@ class SilhouetteStats {
   uint64_t recorded_in_submission_ = ~uint64_t(0);
   uint64_t bound_mesh_id_ = 0;
   vulkan::Buffer hypotheses_, stats_;
-  vulkan::Buffer projected_;  // per workgroup of a dispatch: its mesh's projected vertices
-  vulkan::ComputeKernel kernel_;
+  // Sizes the projected vertices for count_ hypotheses and points the descriptors at them and at
+  // `meshes`.
+  void bind(const GpuMeshTable& meshes, uint32_t max_vertices);
+  int per_dispatch_ = 1;      // hypotheses per dispatch (the projected vertices' budget)
+  vulkan::Buffer projected_;  // [per_dispatch_][vertices] ScreenVertexGpu
+  vk::raii::BufferView projected_view_{nullptr};  // of projected_, as RGBA32I texels
+  vulkan::ComputeKernel transform_, kernel_;
 };
 
 }  // namespace posefree

@@ -5,7 +5,11 @@
 // list that clip_triangles.comp handles, and large ones, or any beyond this invocation's loop
 // budget, to the list that raster_large.comp fills in bounded units. Keeping the clipping code
 // out of this shader matters: on llvmpipe the SIMD lanes pay for every path any lane might take,
-// and inlining the clipper here made every triangle 3x slower.
+// and inlining the clipper here made every triangle 3x slower. A triangle's corners are one
+// fetch from the mesh table's triangle texels (GpuMeshTable::triangle_texels) instead of three
+// storage-buffer loads: llvmpipe runs a storage-buffer load as a loop over the SIMD lanes. The
+// projected vertices stay a storage buffer, which measured faster here than a texel view
+// (docs/engine.md, "Scoring without a visibility buffer").
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
 #extension GL_EXT_shader_atomic_int64 : require
@@ -14,7 +18,7 @@
 #include "raster_common.glsl"
 
 layout(local_size_x = 64) in;
-layout(std430, set = 0, binding = 0) readonly buffer Indices { uint indices[]; };
+layout(set = 0, binding = 0) uniform utextureBuffer triangles;  // the mesh table's (i0, i1, i2, 0)
 layout(std430, set = 0, binding = 1) buffer Visibility { uint64_t visibility[]; };
 layout(std430, set = 0, binding = 2) readonly buffer Screen { ScreenVertexGpu screen[]; };
 layout(std430, set = 0, binding = 3) buffer ClipList {
@@ -39,7 +43,8 @@ void main() {
   const uint local = gl_WorkGroupID.y;       // hypothesis within this pass
   const uint hyp = uint(pc.counts.z) + local;
   const MeshEntryGpu mesh = meshes[hyps[hyp].tile.z];
-  const uint base = local * uint(pc.counts.w);
+  const int base = int(local) * pc.counts.w;
+  const int first_triangle = int(mesh.first_index / 3u);
   W = pc.sizes.x;
   H = pc.sizes.y;
   raster_base = hyp * uint(W) * uint(H);
@@ -49,10 +54,8 @@ void main() {
   int budget = loop_share(4 * steps, gl_SubgroupSize);
   for (uint tri = gl_LocalInvocationIndex; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
     // Indices are local to the mesh, as are the slots of its projected vertices.
-    const uint first = mesh.first_index + 3u * tri;
-    const ScreenVertexGpu v0 = screen[base + indices[first]];
-    const ScreenVertexGpu v1 = screen[base + indices[first + 1u]];
-    const ScreenVertexGpu v2 = screen[base + indices[first + 2u]];
+    const ivec3 corner = base + ivec3(texelFetch(triangles, first_triangle + int(tri)).xyz);
+    const ScreenVertexGpu v0 = screen[corner.x], v1 = screen[corner.y], v2 = screen[corner.z];
     if ((v0.outcode & v1.outcode & v2.outcode) != 0u) continue;  // wholly beyond one plane
     if ((v0.outcode | v1.outcode | v2.outcode) != 0u) {
       const uint slot = atomicAdd(clip_list.count, 1u);

@@ -7,13 +7,13 @@
 // raster_common.glsl (to_camera) before it. The passes that shade cover their raster in blocks
 // (kShadeBlock, gpu_layouts.h).
 
-// Texel buffers of one 32-bit component per texel (engine/mesh_shading.h says why): the mesh
-// table's float and index arrays as they are.
+// Texel buffers (engine/mesh_shading.h says why): the mesh table's float arrays as they are, one
+// 32-bit component per texel, and its triangles, one RGBA32UI texel each (GpuMeshTable).
 layout(set = 0, binding = SHADE_FIRST_BINDING + 0) uniform samplerBuffer positions;
 layout(set = 0, binding = SHADE_FIRST_BINDING + 1) uniform samplerBuffer normals;
 layout(set = 0, binding = SHADE_FIRST_BINDING + 2) uniform samplerBuffer vertex_colors;
 layout(set = 0, binding = SHADE_FIRST_BINDING + 3) uniform samplerBuffer texcoords;
-layout(set = 0, binding = SHADE_FIRST_BINDING + 4) uniform usamplerBuffer indices;
+layout(set = 0, binding = SHADE_FIRST_BINDING + 4) uniform usamplerBuffer triangles;  // (i0, i1, i2, 0)
 layout(set = 0, binding = SHADE_FIRST_BINDING + 5) uniform sampler2DArray albedo_texture;
 layout(std430, set = 0, binding = SHADE_FIRST_BINDING + 6) readonly buffer Meshes { MeshEntryGpu meshes[]; };
 
@@ -40,9 +40,7 @@ float lambert(vec3 normal, vec3 surface, vec3 light) {
 // rasteriser clipped). Returns RGB bytes (0-255).
 uvec3 shade(HypothesisGpu h, MeshEntryGpu mesh, uint triangle, uint x, uint y, float ambient,
             float diffuse, vec3 light) {
-  const int first = int(mesh.first_index + 3u * triangle);
-  const ivec3 v = int(mesh.first_vertex) + ivec3(texelFetch(indices, first).x, texelFetch(indices, first + 1).x,
-                                                 texelFetch(indices, first + 2).x);
+  const ivec3 v = int(mesh.first_vertex) + ivec3(texelFetch(triangles, int(mesh.first_index / 3u + triangle)).xyz);
   const vec3 p0 = to_camera(h, vec3_at(positions, v.x)), p1 = to_camera(h, vec3_at(positions, v.y)),
              p2 = to_camera(h, vec3_at(positions, v.z));
   const vec3 ray = vec3((float(x) - h.intrinsics.z) / h.intrinsics.x, (float(y) - h.intrinsics.w) / h.intrinsics.y, 1.0);

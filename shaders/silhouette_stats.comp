@@ -1,11 +1,17 @@
 #version 460
-// The reward's statistics in one pass (engine/silhouette_stats.h): one workgroup per hypothesis
-// projects its mesh's vertices, rasterises the silhouette into a bit mask in shared memory and
-// reduces it against the hypothesis' packed target: area, intersection, union, centroid sums,
-// box. A silhouette needs no depth and no triangle id, so nothing is cleared in device memory
-// and nothing leaves the pass but 48 bytes of statistics; the invocations loop over vertices,
-// triangles and words instead of being one each (on llvmpipe an invocation costs far more than
-// a loop iteration).
+// The reward's statistics without a visibility buffer (engine/silhouette_stats.h): one workgroup
+// per hypothesis rasterises its mesh's silhouette into a bit mask in shared memory and reduces it
+// against the hypothesis' packed target: area, intersection, union, centroid sums, box. A
+// silhouette needs no depth and no triangle id, so nothing is cleared in device memory and
+// nothing leaves the pass but 48 bytes of statistics; the invocations loop over triangles and
+// words instead of being one each (on llvmpipe an invocation costs far more than a loop
+// iteration). The vertices were projected once per hypothesis by transform_vertices.comp, the
+// compute rasteriser's own first pass, in the same submission.
+//
+// The triangles' indices and projected corners are read through uniform texel buffers: llvmpipe
+// turns a texel fetch into one vector gather, where a storage-buffer or shared-memory load whose
+// address differs between lanes is a loop over the SIMD lanes with a branch per lane
+// (docs/engine.md, "Scoring without a visibility buffer").
 //
 // Coverage is exactly raster_fill.glsl's (triangle_setup.glsl, the CPU reference's rule: snapped
 // vertices, exact integer edge functions, top-left fill rule). A triangle that crosses the near
@@ -18,29 +24,21 @@
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
 #extension GL_KHR_shader_subgroup_basic : require
 #include "gpu_layouts.h"
-#include "raster_common.glsl"
-#include "clip_space.glsl"
 
 layout(local_size_x = 64) in;
 layout(std430, set = 0, binding = 0) readonly buffer Hypotheses { HypothesisGpu hyps[]; };
-layout(std430, set = 0, binding = 1) readonly buffer Positions { float positions[]; };
-layout(std430, set = 0, binding = 2) readonly buffer Indices { uint indices[]; };
+// [hypotheses of this dispatch][counts.y] ScreenVertexGpu (x, y, d_bits, outcode) as RGBA32I.
+layout(set = 0, binding = 1) uniform itextureBuffer screen_vertices;
+layout(set = 0, binding = 2) uniform utextureBuffer triangles;  // the mesh table's (i0, i1, i2, 0)
 layout(std430, set = 0, binding = 3) readonly buffer Meshes { MeshEntryGpu meshes[]; };
 layout(std430, set = 0, binding = 4) readonly buffer Targets { uint target_bits[]; };
 layout(std430, set = 0, binding = 5) writeonly buffer Stats { MaskStatsGpu stats[]; };
-// Per workgroup, its mesh's vertices projected once (a mesh has about half as many vertices as
-// triangles): snapped edge coordinates, or (kOffScreen, outcode) for a vertex outside a plane.
-layout(std430, set = 0, binding = 6) buffer Projected { ivec2 projected[]; };
 layout(push_constant) uniform Push { SilhouettePush pc; };
 
-// Shared memory: 28 KiB in all (engine/silhouette_stats.cpp checks the device holds it).
-// Largest raster: kMaxMaskWords words of 32 pixels (12 KiB).
+// Shared memory: 12 KiB in all, within every device's (the Vulkan minimum is 16 KiB).
+// Largest raster: kMaxMaskWords words of 32 pixels.
 const uint kMaxMaskWords = 3072u;
-const int kOffScreen = int(0x80000000u);  // never a snapped coordinate (|x| < 2^28)
 shared uint s_mask[kMaxMaskWords];
-// Meshes of up to kSharedVertices vertices (LOD meshes) keep them in shared memory instead.
-const uint kSharedVertices = 2048u;
-shared ivec2 s_projected[kSharedVertices];
 shared uint s_needs_general_path;
 shared uint s_area, s_target, s_inter, s_union, s_sum_x, s_sum_y, s_min_x, s_min_y, s_max_x, s_max_y;
 
@@ -69,44 +67,27 @@ void main() {
 
   const HypothesisGpu h = hyps[hyp];
   const MeshEntryGpu mesh = meshes[h.tile.z];
-  const uint base = local * uint(pc.counts.y);
-  const bool in_shared = mesh.vertex_count <= kSharedVertices;
-  for (uint v = lid; v < mesh.vertex_count; v += gl_WorkGroupSize.x) {
-    const uint k = mesh.first_vertex + v;
-    const vec3 p = to_camera(h, vec3(positions[3u * k], positions[3u * k + 1u], positions[3u * k + 2u]));
-    const uint code = outcode(h.intrinsics, pc.params.x, p);
-    const ivec2 q = code == 0u ? snapped_edge_coordinates(h.intrinsics, p) : ivec2(kOffScreen, int(code));
-    if (in_shared) s_projected[v] = q;
-    else projected[base + v] = q;
-  }
-  memoryBarrierBuffer();
+  const int base = int(local) * pc.counts.y;
+  const int first_triangle = int(mesh.first_index / 3u);
   barrier();
 
   // What this invocation may spend on row spans (triangle_setup.glsl, loop_share): four
-  // iterations per step of every loop over vertices, triangles and words are reserved.
+  // iterations per step of every loop over triangles and words are reserved.
   const uint group = gl_WorkGroupSize.x;
-  const uint steps = (mesh.vertex_count + group - 1u) / group + (mesh.triangle_count + group - 1u) / group +
-                     2u * ((words + group - 1u) / group);
+  const uint steps = (mesh.triangle_count + group - 1u) / group + 2u * ((words + group - 1u) / group);
   int budget = loop_share(4 * int(steps), gl_SubgroupSize);
   for (uint tri = lid; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
-    const uint first = mesh.first_index + 3u * tri;
-    const uvec3 corner = uvec3(indices[first], indices[first + 1u], indices[first + 2u]);
-    ivec2 a, b, c;
-    if (in_shared) {
-      a = s_projected[corner.x]; b = s_projected[corner.y]; c = s_projected[corner.z];
-    } else {
-      a = projected[base + corner.x]; b = projected[base + corner.y]; c = projected[base + corner.z];
-    }
-    const uint o0 = a.x == kOffScreen ? uint(a.y) : 0u;
-    const uint o1 = b.x == kOffScreen ? uint(b.y) : 0u;
-    const uint o2 = c.x == kOffScreen ? uint(c.y) : 0u;
+    const ivec3 corner = base + ivec3(texelFetch(triangles, first_triangle + int(tri)).xyz);
+    const ivec4 a = texelFetch(screen_vertices, corner.x), b = texelFetch(screen_vertices, corner.y),
+                c = texelFetch(screen_vertices, corner.z);
+    const uint o0 = uint(a.w), o1 = uint(b.w), o2 = uint(c.w);  // outcodes
     if ((o0 & o1 & o2) != 0u) continue;  // wholly beyond one plane
     if ((o0 | o1 | o2) != 0u) {
       s_needs_general_path = 1u;
       continue;
     }
     EdgeSetup e;
-    if (!setup_edges(i64vec2(a), i64vec2(b), i64vec2(c), pc.sizes.x, pc.sizes.y, e)) continue;
+    if (!setup_edges(i64vec2(a.xy), i64vec2(b.xy), i64vec2(c.xy), pc.sizes.x, pc.sizes.y, e)) continue;
     // A triangle costs its rows, each its edge loop (3) and at most the words its box spans.
     const int cost = e.rows * (4 + ((e.first.x + e.columns - 1) >> 5) - (e.first.x >> 5) + 1);
     if (cost > budget) {

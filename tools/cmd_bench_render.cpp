@@ -12,6 +12,7 @@
 // cpu (CPU reference, all cores), conventional.
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <filesystem>
 #include <span>
@@ -123,20 +124,38 @@ Job mixed_job(std::span<const Workload> per_mesh) {
   return job;
 }
 
+// CPU time of the whole process so far, all threads (lavapipe's and the CPU reference's
+// included), in seconds.
+double process_cpu_seconds() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
+
+// What a row measured: hypotheses per wall-clock second, and CPU time per hypothesis. On a
+// shared machine the second is steadier: another tenant's load stretches the wall clock but not
+// the cycles this process itself spends (lavapipe runs the "device" on the same cores).
+struct Rate {
+  double per_s = 0;
+  double cpu_us = 0;  // per hypothesis
+};
+
 // Repeats `step` (one submission of `per_step` hypotheses) for at least min_seconds after one
-// warm-up, and returns hypotheses per second.
+// warm-up.
 template <typename Step>
-double rate_of(Step&& step, int per_step, double min_seconds) {
+Rate rate_of(Step&& step, int per_step, double min_seconds) {
   step();
   int reps = 0;
   const auto start = Clock::now();
+  const double cpu_start = process_cpu_seconds();
   double elapsed = 0;
   do {
     step();
     ++reps;
     elapsed = std::chrono::duration<double>(Clock::now() - start).count();
   } while (elapsed < min_seconds || reps < 2);
-  return double(per_step) * reps / elapsed;
+  const double hypotheses = double(per_step) * reps;
+  return {hypotheses / elapsed, 1e6 * (process_cpu_seconds() - cpu_start) / hypotheses};
 }
 
 struct Row {
@@ -145,15 +164,22 @@ struct Row {
   int batch = 0, width = 0, height = 0;
   size_t triangles = 0;
   double hypotheses_per_s = 0, fidelity_iou = 1.0;
+  double cpu_us_per_hypothesis = 0;  // process CPU time, all threads (Rate)
   double device_memory_bytes = 0;
   uint64_t checksum = 0;  // sum of areas: keeps the work observable
+
+  void set(const Rate& r) {
+    hypotheses_per_s = r.per_s;
+    cpu_us_per_hypothesis = r.cpu_us;
+  }
 };
 
 nlohmann::json to_json(const Row& r) {
   return {{"backend", r.backend},     {"mesh", r.mesh_kind},     {"object", r.object},
           {"batch", r.batch},         {"width", r.width},
           {"height", r.height},       {"triangles", r.triangles},
-          {"hypotheses_per_s", r.hypotheses_per_s}, {"fidelity_iou", r.fidelity_iou},
+          {"hypotheses_per_s", r.hypotheses_per_s}, {"cpu_us_per_hypothesis", r.cpu_us_per_hypothesis},
+          {"fidelity_iou", r.fidelity_iou},
           {"device_memory_bytes", r.device_memory_bytes}, {"area_checksum", r.checksum}};
 }
 
@@ -182,7 +208,7 @@ Row bench_batched(vulkan::Context& ctx, const GpuMeshTable& full_meshes, const G
   store_targets(ctx, renderer, full_meshes, job, targets);
   const auto hyps = take(w, batch);
   Row row;
-  row.hypotheses_per_s = rate_of(
+  row.set(rate_of(
       [&] {
         ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
           renderer.record(cmd, meshes, hyps);
@@ -191,7 +217,7 @@ Row bench_batched(vulkan::Context& ctx, const GpuMeshTable& full_meshes, const G
         row.checksum = 0;
         for (const MaskStats& s : reducer.results()) row.checksum += s.area;
       },
-      batch, min_seconds);
+      batch, min_seconds));
   row.device_memory_bytes = double(renderer.memory_bytes() + meshes.memory_bytes() +
                                    sizeof(gpu::MaskStatsGpu) * batch +
                                    double(w.width) * w.height * job.targets.size());
@@ -213,14 +239,14 @@ Row bench_silhouette(vulkan::Context& ctx, const GpuMeshTable& full_meshes, cons
   SilhouetteStats silhouettes(ctx, targets, batch);
   const auto hyps = take(w, batch);
   Row row;
-  row.hypotheses_per_s = rate_of(
+  row.set(rate_of(
       [&] {
         ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) { silhouettes.record(cmd, meshes, hyps); });
         row.checksum = 0;
         for (const auto& s : silhouettes.results())
           if (s) row.checksum += s->area;
       },
-      batch, min_seconds);
+      batch, min_seconds));
   row.device_memory_bytes = double(meshes.memory_bytes() + silhouettes.memory_bytes() +
                                    targets.buffer().size() + targets.bits().size());
   return row;
@@ -243,7 +269,7 @@ Row bench_conventional(vulkan::Context& ctx, const GpuMeshTable& mesh, const Job
   const std::vector<uint8_t> target = readback.mask(0);
   Row row;
   size_t next = 0;
-  row.hypotheses_per_s = rate_of(
+  row.set(rate_of(
       [&] {
         const Hypothesis& h = w.hypotheses[next++ % w.hypotheses.size()];
         ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
@@ -252,7 +278,7 @@ Row bench_conventional(vulkan::Context& ctx, const GpuMeshTable& mesh, const Job
         });
         row.checksum += compute_mask_stats(readback.mask(0), target, w.width, w.height).area;
       },
-      1, min_seconds);
+      1, min_seconds));
   row.device_memory_bytes = double(renderer.memory_bytes() + mesh.memory_bytes());
   return row;
 }
@@ -264,7 +290,7 @@ Row bench_cpu(std::span<const Mesh> meshes, std::span<const Mesh> full_meshes, c
   const auto targets = cpu_rasterize(full_meshes, job.targets, w.width, w.height, {.depth = false});
   const auto hyps = take(w, batch);
   Row row;
-  row.hypotheses_per_s = rate_of(
+  row.set(rate_of(
       [&] {
         const auto out = cpu_rasterize(meshes, hyps, w.width, w.height, {.depth = false});
         row.checksum = 0;
@@ -272,7 +298,7 @@ Row bench_cpu(std::span<const Mesh> meshes, std::span<const Mesh> full_meshes, c
           row.checksum += compute_mask_stats(out.mask_of(i), targets.mask_of(hyps[i].target), w.width,
                                              w.height).area;
       },
-      batch, min_seconds);
+      batch, min_seconds));
   return row;
 }
 
@@ -289,7 +315,7 @@ void print_breakdown(vulkan::Context& ctx, const GpuMeshTable& mesh, const Job& 
   auto hyps = take(w, batch);
   auto offscreen = hyps;
   for (auto& h : offscreen) h.pose.t.x += 1e4;  // projects far to the right of every tile
-  auto ms_per = [&](auto&& step) { return 1000.0 / rate_of(step, 1, 0.5); };
+  auto ms_per = [&](auto&& step) { return 1000.0 / rate_of(step, 1, 0.5).per_s; };
   const double submit = ms_per([&] { ctx.submit_and_wait([](const vk::raii::CommandBuffer&) {}); });
   const double vertex = ms_per([&] {
     ctx.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) { renderer.record(cmd, mesh, offscreen); });
@@ -322,12 +348,12 @@ void print_breakdown(vulkan::Context& ctx, const GpuMeshTable& mesh, const Job& 
 }
 
 void print_table(const std::vector<Row>& rows) {
-  fmt::print("\n{:<13} {:<12} {:<5} {:>6} {:>9} {:>10} {:>14} {:>9} {:>11}\n", "backend", "object",
-             "mesh", "batch", "size", "triangles", "hypotheses/s", "fidelity", "memory MiB");
+  fmt::print("\n{:<13} {:<12} {:<5} {:>6} {:>9} {:>10} {:>14} {:>11} {:>9} {:>11}\n", "backend", "object",
+             "mesh", "batch", "size", "triangles", "hypotheses/s", "CPU us/hyp", "fidelity", "memory MiB");
   for (const Row& r : rows)
-    fmt::print("{:<13} {:<12} {:<5} {:>6} {:>9} {:>10} {:>14.0f} {:>9.4f} {:>11.1f}\n", r.backend,
+    fmt::print("{:<13} {:<12} {:<5} {:>6} {:>9} {:>10} {:>14.0f} {:>11.1f} {:>9.4f} {:>11.1f}\n", r.backend,
                r.object, r.mesh_kind, r.batch, fmt::format("{}x{}", r.width, r.height), r.triangles,
-               r.hypotheses_per_s, r.fidelity_iou, r.device_memory_bytes / 1048576.0);
+               r.hypotheses_per_s, r.cpu_us_per_hypothesis, r.fidelity_iou, r.device_memory_bytes / 1048576.0);
 }
 
 // A mixed row against the same hypotheses rendered as one-mesh batches of the same size: those
