@@ -93,7 +93,8 @@ POSEFREE_STRUCT ReducePush {
 // Push constants of silhouette_stats.comp.
 POSEFREE_STRUCT SilhouettePush {
   ivec4 sizes;   // raster width, raster height, 32-bit words per mask row, target count
-  ivec4 counts;  // first hypothesis of this dispatch, projected vertices per workgroup, unused x2
+  ivec4 counts;  // first hypothesis of this dispatch, projected vertices per hypothesis (the
+                 // stride of transform_vertices.comp's output), unused x2
   vec4 params;   // near plane (mm), unused x3
 };
 

@@ -8,10 +8,11 @@
 // iteration). The vertices were projected once per hypothesis by transform_vertices.comp, the
 // compute rasteriser's own first pass, in the same submission.
 //
-// The triangles' indices and projected corners are read through uniform texel buffers: llvmpipe
-// turns a texel fetch into one vector gather, where a storage-buffer or shared-memory load whose
-// address differs between lanes is a loop over the SIMD lanes with a branch per lane
-// (docs/engine.md, "Scoring without a visibility buffer").
+// A triangle's record (its three indices) and its projected corners are read through uniform
+// texel buffers: llvmpipe turns a texel fetch into one vector gather, where a storage-buffer or
+// shared-memory load whose address differs between lanes is a loop over the SIMD lanes. Measured,
+// that was no slower, and with full meshes a little faster (docs/engine.md, "Scoring without a
+// visibility buffer"); most of this pass's time is the row spans' loop (same section).
 //
 // Coverage is exactly raster_fill.glsl's (triangle_setup.glsl, the CPU reference's rule: snapped
 // vertices, exact integer edge functions, top-left fill rule). A triangle that crosses the near
