@@ -67,6 +67,12 @@ mkdir "$out/cwd"
 [ -z "$(ls -A "$out/cwd")" ] || fail "bench render wrote into the current folder: $(ls -A "$out/cwd")"
 [ -s "$out/bench/bench_render.json" ] && [ -s "$out/bench/bench_render_64px.png" ] || fail "bench render --out files"
 grep -q "hypotheses/s" "$out/bench.stdout" || { cat "$out/bench.stdout"; fail "bench render table on stdout"; }
+# Every row has its rate and the CPU time per hypothesis that went into it (all threads).
+python3 - "$out/bench/bench_render.json" <<'PY' || fail "bench render rows: rate and CPU time"
+import json, sys
+rows = json.load(open(sys.argv[1]))["rows"]
+assert rows and all(r["hypotheses_per_s"] > 0 and r["cpu_us_per_hypothesis"] > 0 for r in rows), rows
+PY
 grep -q "results: " "$out/bench.stderr" || fail "bench render log on stderr"
 ! grep -q "results: " "$out/bench.stdout" || fail "log lines on stdout"
 
