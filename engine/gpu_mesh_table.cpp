@@ -203,10 +203,7 @@ GpuMeshTable::GpuMeshTable(vulkan::Context& ctx, std::span<const Mesh> meshes) :
     for (size_t t = 0; t < triangles.size(); ++t)
       triangles[t] = glm::uvec4(indices[3 * t], indices[3 * t + 1], indices[3 * t + 2], 0u);
     triangles_ = vulkan::upload_buffer(ctx, bytes_of(triangles), U::eUniformTexelBuffer, what + " triangles");
-    triangle_view_ = vk::raii::BufferView(ctx.device(), vk::BufferViewCreateInfo{.buffer = triangles_.handle(),
-                                                                                 .format = vk::Format::eR32G32B32A32Uint,
-                                                                                 .offset = 0,
-                                                                                 .range = VK_WHOLE_SIZE});
+    triangle_view_ = vulkan::texel_view(ctx, triangles_, vk::Format::eR32G32B32A32Uint);
   }
 }
 

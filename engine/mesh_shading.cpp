@@ -47,11 +47,7 @@ void MeshShadingBindings::bind(vulkan::DescriptorSet& d, const GpuMeshTable& mes
         meshes.name(), needed, texels));
   views_.clear();
   for (size_t k = 0; k < buffers.size(); ++k) {
-    views_.emplace_back(ctx_->device(),
-                        vk::BufferViewCreateInfo{.buffer = buffers[k]->handle(),
-                                                 .format = kFormats[k],
-                                                 .offset = 0,
-                                                 .range = VK_WHOLE_SIZE});
+    views_.push_back(vulkan::texel_view(*ctx_, *buffers[k], kFormats[k]));
     d.write_texel_buffer(first_ + uint32_t(k), *views_.back());
   }
   d.write_texel_buffer(first_ + 4, meshes.triangle_texels());

@@ -133,11 +133,7 @@ void SilhouetteStats::bind(const GpuMeshTable& meshes, uint32_t max_vertices) {
     projected_ = vulkan::Buffer(ctx_, per_dispatch_ * per_hypothesis, U::eStorageBuffer | U::eUniformTexelBuffer,
                                 vulkan::Buffer::Memory::kDevice, "silhouette projected vertices");
     transform_.descriptors().write_buffer(2, projected_);
-    projected_view_ = vk::raii::BufferView(
-        ctx_.device(), vk::BufferViewCreateInfo{.buffer = projected_.handle(),
-                                                .format = vk::Format::eR32G32B32A32Sint,
-                                                .offset = 0,
-                                                .range = VK_WHOLE_SIZE});
+    projected_view_ = vulkan::texel_view(ctx_, projected_, vk::Format::eR32G32B32A32Sint);
     kernel_.descriptors().write_texel_buffer(1, *projected_view_);
   }
   if (bound_mesh_id_ != meshes.id()) {

@@ -169,6 +169,13 @@ void upload_into(Context& ctx, const Buffer& destination, vk::DeviceSize offset,
   });
 }
 
+vk::raii::BufferView texel_view(const Context& ctx, const Buffer& buffer, vk::Format format) {
+  return vk::raii::BufferView(ctx.device(), vk::BufferViewCreateInfo{.buffer = buffer.handle(),
+                                                                     .format = format,
+                                                                     .offset = 0,
+                                                                     .range = VK_WHOLE_SIZE});
+}
+
 Buffer upload_buffer(Context& ctx, std::span<const std::byte> bytes, vk::BufferUsageFlags usage,
                      const std::string& what) {
   Buffer buffer(ctx, bytes.size(), usage | vk::BufferUsageFlagBits::eTransferDst,

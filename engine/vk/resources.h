@@ -85,6 +85,10 @@ void memory_barrier(const vk::raii::CommandBuffer& cmd, vk::PipelineStageFlags2 
 std::string format_bytes(double bytes);
 
 
+// A view of all of `buffer` as texels of `format`, for a uniform texel buffer binding (the
+// buffer was created with eUniformTexelBuffer usage and holds at most maxTexelBufferElements).
+vk::raii::BufferView texel_view(const Context& ctx, const Buffer& buffer, vk::Format format);
+
 // A device-local buffer holding `bytes`, filled through a staging buffer (one blocking submit).
 Buffer upload_buffer(Context& ctx, std::span<const std::byte> bytes, vk::BufferUsageFlags usage,
                      const std::string& what);
