@@ -6,10 +6,12 @@
 // MaskStats come back. It is the fast path for scoring (IoU, centroid, box), which needs no
 // depth, triangle id or image.
 //
-// Triangles crossing the near plane or the guard band are not clipped by this pass, and
-// triangles that would take a subgroup beyond llvmpipe's loop limit (many spanning many rows;
-// shaders/raster_fill.glsl) are not filled: such a hypothesis comes back empty (nullopt), and the
-// caller scores it with the general path (envs/mask_scorer.cpp does).
+// The pass sets triangles up in 32-bit integers only, and so leaves three kinds of hypothesis
+// to the general path: one with a triangle 128 px or more across (its box, in either direction),
+// one with a triangle crossing the near plane or the guard band (not clipped here), and one whose
+// triangles would take a subgroup beyond llvmpipe's loop limit (many spanning many rows;
+// shaders/raster_fill.glsl). Such a hypothesis comes back empty (nullopt), and the caller scores
+// it with the general path (envs/mask_scorer.cpp does).
 #pragma once
 
 #include <optional>
@@ -41,8 +43,9 @@ class SilhouetteStats {
   // One record() per submission.
   void record(const vk::raii::CommandBuffer& cmd, const GpuMeshTable& meshes,
               std::span<const Hypothesis> hypotheses);
-  // After the submission: per hypothesis its statistics, or nullopt where a triangle needs
-  // clipping or the loop budget ran out (score those with BatchRenderer + MaskReducer).
+  // After the submission: per hypothesis its statistics, or nullopt where a triangle is 128 px
+  // or more across or needs clipping, or the loop budget ran out (score those with
+  // BatchRenderer + MaskReducer).
   std::vector<std::optional<MaskStats>> results() const;
   // Device memory this pass holds (its projected-vertex scratch grows with the meshes drawn).
   vk::DeviceSize memory_bytes() const { return hypotheses_.size() + stats_.size() + projected_.size(); }

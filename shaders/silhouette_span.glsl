@@ -1,13 +1,21 @@
 // Row spans of one snapped triangle OR-ed into the shared bit mask of silhouette_stats.comp.
 // The rule is raster_fill.glsl's, solved per row instead of tested per pixel: with the edge
-// functions E_e(i) = row_e + i * step_e over the row's samples i in [0, columns) (top-left bias
-// already in row_e), the covered samples are those where all three are >= 0, an interval.
-// `first` is the box's first sample (column, row).
+// functions E_e(i) = row_e + i * s_e over the row's samples i in [0, columns) (top-left bias
+// already in row_e, s_e = step_x), the covered samples are those where all three are >= 0, an
+// interval. An edge with s_e > 0 bounds it below (the first i with E_e(i) >= 0), one with
+// s_e < 0 above (the last), one with s_e = 0 (level) takes the whole row or none of it.
 //
-// span32: every edge-function value over the box fits in 32 bits (nearly every triangle). Each
-// end is estimated by a float quotient (off by at most one), then settled by evaluating E exactly
-// at it: llvmpipe has no vector integer division, so exact quotients would run lane by lane.
-// span64: the rest, with exact 64-bit quotients.
+// Each bound is the root q = -row_e / s_e rounded (up for a lower bound, down for an upper),
+// estimated in float from a reciprocal set up once per triangle, and settled by evaluating E_e
+// exactly at the estimate: llvmpipe has no vector integer division. The estimate is within one
+// sample: |row_e| < 2^31 (triangle_setup.glsl, setup_edges32), so the float quotient's relative
+// error is below 2^-21, under half a sample wherever |q| < 2^20; beyond that (and beyond the
+// box, where q is clamped to) it is on the same side of the box as q, where the clamped sample
+// decides alike. One step on (E_e < 0 there) or one step back (E_e >= |s_e| there: the sample
+// before it is covered too) gives the exact bound.
+//
+// The edges are handled as vectors with selects, not branches: llvmpipe runs every branch of a
+// shader whichever lanes take it, so a branch per edge direction costs all of them.
 
 void or_row_span(int y, int x_lo, int x_hi) {
   const uint row_word = uint(y) * uint(pc.sizes.z);
@@ -17,45 +25,28 @@ void or_row_span(int y, int x_lo, int x_hi) {
   }
 }
 
-void span32(ivec3 row, ivec3 step_x, ivec3 step_y, ivec2 first, int columns, int rows) {
-  for (int j = 0; j < rows; ++j) {
-    int lo = 0, hi = columns - 1;
-    for (int e = 0; e < 3; ++e) {
-      const int r = row[e], s = step_x[e];
-      if (s > 0) {         // E rises along the row: the first i with E(i) >= 0
-        int i = clamp(int(ceil(float(-r) / float(s))), 0, columns - 1);
-        if (r + i * s < 0) ++i;
-        else if (i > 0 && r + (i - 1) * s >= 0) --i;
-        lo = max(lo, i);
-      } else if (s < 0) {  // E falls: the last i with E(i) >= 0
-        int i = clamp(int(floor(float(r) / float(-s))), 0, columns - 1);
-        if (r + i * s < 0) --i;
-        else if (i < columns - 1 && r + (i + 1) * s >= 0) ++i;
-        hi = min(hi, i);
-      } else if (r < 0) {
-        hi = -1;
-      }
-    }
-    if (lo <= hi) or_row_span(first.y + j, first.x + lo, first.x + hi);
-    row += step_y;
-  }
-}
+bvec3 both(bvec3 a, bvec3 b) { return bvec3(uvec3(a) & uvec3(b)); }
 
-void span64(i64vec3 row, i64vec3 step_x, i64vec3 step_y, ivec2 first, int columns, int rows) {
-  for (int j = 0; j < rows; ++j) {
-    int64_t lo = 0, hi = columns - 1;
-    for (int e = 0; e < 3; ++e) {
-      // With one sample per row the step is never taken (and not bounded): E(0) decides.
-      const int64_t r = row[e], s = columns > 1 ? step_x[e] : int64_t(0);
-      if (s > 0) {
-        if (r < 0) lo = max(lo, (-r - 1) / s + 1);  // ceil(-r / s)
-      } else if (s < 0) {
-        hi = r < 0 ? int64_t(-1) : min(hi, r / -s);
-      } else if (r < 0) {
-        hi = -1;
-      }
-    }
-    if (lo <= hi) or_row_span(first.y + j, first.x + int(lo), first.x + int(hi));
-    row += step_y;
+void fill_spans(EdgeSetup32 t) {
+  const ivec3 s = t.step_x;
+  const bvec3 rising = greaterThan(s, ivec3(0)), level = equal(s, ivec3(0));
+  const ivec3 toward_inside = sign(s), reach = abs(s);
+  const vec3 inverse = mix(vec3(1.0) / vec3(s), vec3(0.0), level);
+  const int last = t.columns - 1;
+  ivec3 row = t.row;
+  for (int j = 0; j < t.rows; ++j) {
+    const vec3 q = clamp(vec3(-row) * inverse, -1.0, float(t.columns));
+    ivec3 i = clamp(ivec3(mix(floor(q), ceil(q), rising)), 0, last);
+    const ivec3 e = row + i * s;
+    const ivec3 back = i - toward_inside;
+    const bvec3 back_covered =
+        both(greaterThanEqual(e, reach), both(greaterThanEqual(back, ivec3(0)), lessThanEqual(back, ivec3(last))));
+    i = mix(mix(i, back, back_covered), i + toward_inside, lessThan(e, ivec3(0)));
+    const ivec3 whole_or_none = mix(ivec3(t.columns), ivec3(0), greaterThanEqual(row, ivec3(0)));
+    const ivec3 lower = mix(mix(ivec3(0), i, rising), whole_or_none, level);
+    const ivec3 upper = mix(i, ivec3(last), bvec3(uvec3(rising) | uvec3(level)));
+    const int lo = max(lower.x, max(lower.y, lower.z)), hi = min(upper.x, min(upper.y, upper.z));
+    if (lo <= hi) or_row_span(t.first.y + j, t.first.x + lo, t.first.x + hi);
+    row += t.step_y;
   }
 }

@@ -15,12 +15,16 @@
 // visibility buffer"); most of this pass's time is the row spans' loop (same section).
 //
 // Coverage is exactly raster_fill.glsl's (triangle_setup.glsl, the CPU reference's rule: snapped
-// vertices, exact integer edge functions, top-left fill rule). A triangle that crosses the near
-// plane or the guard band is not clipped here: the hypothesis is flagged (needs_general_path)
-// and the caller scores it with the general rasteriser. Keeping the clipper out keeps the SIMD
-// lanes on one code path (docs/engine.md). So is a hypothesis whose triangles would make a
+// vertices, exact integer edge functions, top-left fill rule), in 32-bit integers only
+// (setup_edges32): llvmpipe 22 runs every branch of a shader whichever lanes take it, so the
+// 64-bit set-up and spans that huge triangles need cost every triangle as long as they are in
+// the shader (docs/engine.md, "32-bit only"). Three kinds of hypothesis are flagged
+// (needs_general_path) and scored by the caller with the general rasteriser, which fills any
+// triangle: one with a triangle 128 px or more across (its edge functions may not fit 32 bits),
+// one with a triangle that crosses the near plane or the guard band (not clipped here: keeping
+// the clipper out keeps the SIMD lanes on one code path), and one whose triangles would make a
 // subgroup loop beyond llvmpipe's limit (raster_fill.glsl, "Loop budget"; many triangles
-// spanning many rows): the general rasteriser fills any triangle within it.
+// spanning many rows).
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
 #extension GL_KHR_shader_subgroup_basic : require
@@ -45,13 +49,6 @@ shared uint s_area, s_target, s_inter, s_union, s_sum_x, s_sum_y, s_min_x, s_min
 
 #include "triangle_setup.glsl"
 #include "silhouette_span.glsl"
-
-void fill_silhouette(EdgeSetup e) {
-  if (e.small)
-    span32(ivec3(e.row), ivec3(e.step_x), ivec3(e.step_y), e.first, e.columns, e.rows);
-  else
-    span64(e.row, e.step_x, e.step_y, e.first, e.columns, e.rows);
-}
 
 void main() {
   const uint local = gl_WorkGroupID.x;  // hypothesis within this dispatch
@@ -87,16 +84,21 @@ void main() {
       s_needs_general_path = 1u;
       continue;
     }
-    EdgeSetup e;
-    if (!setup_edges(i64vec2(a.xy), i64vec2(b.xy), i64vec2(c.xy), pc.sizes.x, pc.sizes.y, e)) continue;
-    // A triangle costs its rows, each its edge loop (3) and at most the words its box spans.
+    EdgeSetup32 e;
+    const int setup = setup_edges32(a.xy, b.xy, c.xy, pc.sizes.x, pc.sizes.y, e);
+    if (setup == kNoSamples) continue;
+    if (setup == kTooLarge) {  // 64-bit edge functions: the general rasteriser has them
+      s_needs_general_path = 1u;
+      continue;
+    }
+    // A triangle costs its rows, each at most the words its box spans and four more.
     const int cost = e.rows * (4 + ((e.first.x + e.columns - 1) >> 5) - (e.first.x >> 5) + 1);
     if (cost > budget) {
       s_needs_general_path = 1u;
       continue;
     }
     budget -= cost;
-    fill_silhouette(e);
+    fill_spans(e);
   }
   barrier();
 

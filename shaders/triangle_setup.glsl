@@ -1,7 +1,8 @@
-// Coverage set-up of one snapped triangle, shared by raster_fill.glsl (per pixel, with depth) and
-// silhouette_stats.comp (row spans into a bit mask), so that both apply exactly the CPU
-// reference's rule (engine/cpu_raster.cpp): pixel (i, j) samples the fixed-point point
-// (256 i + 128, 256 j + 128); exact integer edge functions with the top-left rule; no culling.
+// Coverage set-up of one snapped triangle, for raster_fill.glsl (per pixel, with depth, any
+// triangle: setup_edges) and silhouette_stats.comp (row spans into a bit mask, triangles under
+// 128 px across: setup_edges32), so that both apply exactly the CPU reference's rule
+// (engine/cpu_raster.cpp): pixel (i, j) samples the fixed-point point (256 i + 128, 256 j + 128);
+// exact integer edge functions with the top-left rule; no culling.
 
 struct EdgeSetup {
   ivec2 first;          // the box's first sample: column, row
@@ -57,4 +58,51 @@ bool setup_edges(i64vec2 a, i64vec2 b, i64vec2 c, int W, int H, out EdgeSetup s)
   const int64_t kLimit = int64_t(1) << 31;
   s.small = bound.x < kLimit && bound.y < kLimit && bound.z < kLimit;
   return true;
+}
+
+// setup_edges in 32-bit integers, for triangles whose box is under 128 px both ways; the same
+// rule and the same values. Every sample of the box and every vertex lie within the triangle's
+// box [lo, hi], so each factor of E_e = dx (p.y - start.y) - dy (p.x - start.x) - bias is at most
+// the box's extent: |E_e| <= 2 (2^15 - 1)^2 + 1 < 2^31 at every sample, and so are the doubled
+// area and |step_x|, |step_y| (at most 256 (2^15 - 1)). No 64-bit operation is left: llvmpipe
+// emulates 64-bit vectors, and it runs every branch of a shader whichever lanes take it, so a
+// 64-bit fallback beside this would cost every triangle its price.
+struct EdgeSetup32 {
+  ivec2 first;        // the box's first sample: column, row
+  int columns, rows;  // samples of the box (clamped to the raster)
+  ivec3 row;          // E_e at the first sample, -1 on edges that are neither top nor left
+  ivec3 step_x;       // E_e's change per sample along a row
+  ivec3 step_y;       // and down a column
+};
+
+const int kNoSamples = 0;  // outside the raster, or degenerate once snapped
+const int kSetUp = 1;
+const int kTooLarge = 2;   // its box holds samples but is 128 px or more across: setup_edges
+                           // takes any triangle
+
+// Coordinates: edge coordinates x 256, |x|, |y| < 2^28.
+int setup_edges32(ivec2 a, ivec2 b, ivec2 c, int W, int H, out EdgeSetup32 s) {
+  const ivec2 lo = min(a, min(b, c)), hi = max(a, max(b, c));
+  const int i0 = max(0, (lo.x - 128 + 255) >> 8), i1 = min(W - 1, (hi.x - 128) >> 8);
+  const int j0 = max(0, (lo.y - 128 + 255) >> 8), j1 = min(H - 1, (hi.y - 128) >> 8);
+  if (i0 > i1 || j0 > j1) return kNoSamples;
+  if (any(greaterThanEqual(hi - lo, ivec2(32768)))) return kTooLarge;
+  const int area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+  if (area2 == 0) return kNoSamples;
+  if (area2 < 0) {  // no culling: both windings drawn
+    const ivec2 t = b; b = c; c = t;
+  }
+  const ivec2 p0 = ivec2(i0, j0) * 256 + 128;
+  const ivec3 dx = ivec3(c.x - b.x, a.x - c.x, b.x - a.x);
+  const ivec3 dy = ivec3(c.y - b.y, a.y - c.y, b.y - a.y);
+  const ivec3 start_x = ivec3(b.x, c.x, a.x), start_y = ivec3(b.y, c.y, a.y);
+  // The top-left rule as in setup_edges: no bias on top (dy == 0, dx > 0) and left (dy < 0) edges.
+  const ivec3 top_left = ivec3(lessThan(dy, ivec3(0))) | (ivec3(equal(dy, ivec3(0))) & ivec3(greaterThan(dx, ivec3(0))));
+  s.row = dx * (p0.y - start_y) - dy * (p0.x - start_x) - (1 - top_left);
+  s.step_x = -dy * 256;
+  s.step_y = dx * 256;
+  s.first = ivec2(i0, j0);
+  s.columns = i1 - i0 + 1;
+  s.rows = j1 - j0 + 1;
+  return kSetUp;
 }

@@ -1,8 +1,10 @@
 // The fused silhouette pass equals the general path (BatchRenderer + MaskReducer, itself tested
 // against the CPU reference) exactly, statistic for statistic, on every kind of batch, and
-// hands back the hypotheses it cannot score (triangles to clip) instead of guessing.
+// hands back the hypotheses it cannot score (triangles to clip, triangles 128 px or more across,
+// work beyond the loop budget) instead of guessing.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 
 #include "engine/mask_reducer.h"
@@ -119,30 +121,61 @@ TEST_F(SilhouetteStatsTest, MixedMeshesEqualTheGeneralPath) {
   expect_equal(meshes, hyps, targets);
 }
 
-// Triangles far larger than the raster, cut by its edges, take the 64-bit row spans.
-TEST_F(SilhouetteStatsTest, HugeTrianglesEqualTheGeneralPath) {
+// Triangles up to 120 px across, cut by the raster's edges, are scored exactly (32-bit edge
+// functions); those 128 px or more across are handed back (nullopt) for the general path, whose
+// 64-bit edge functions draw any triangle. X and Y in mm are edge coordinates in px here.
+TEST_F(SilhouetteStatsTest, LargeTrianglesAreScoredOrHandedBack) {
   std::mt19937 rng(8);
-  std::uniform_real_distribution<float> coordinate(-300.0f, 360.0f);
+  std::uniform_real_distribution<float> small(-40.0f, 80.0f), huge(-300.0f, 360.0f);
   std::vector<Mesh> singles;
   std::vector<Hypothesis> hyps;
-  for (int i = 0; i < 40; ++i) {
+  std::vector<bool> too_large;
+  while (singles.size() < 60) {
+    const bool large = singles.size() >= 40;
     Mesh t;
-    t.name = "triangle " + std::to_string(i);
-    for (int k = 0; k < 3; ++k) t.positions.push_back({coordinate(rng), coordinate(rng), 0.0f});
+    t.name = "triangle " + std::to_string(singles.size());
+    for (int k = 0; k < 3; ++k) {
+      const float x = large ? huge(rng) : small(rng), y = large ? huge(rng) : small(rng);
+      t.positions.push_back({x, y, 0.0f});
+    }
+    const auto [x0, x1] = std::minmax({t.positions[0].x, t.positions[1].x, t.positions[2].x});
+    const auto [y0, y1] = std::minmax({t.positions[0].y, t.positions[1].y, t.positions[2].y});
+    if (large && std::max(x1 - x0, y1 - y0) < 130.0f) continue;  // clear of the 128 px bound
     t.normals.assign(3, {0, 0, -1});
     t.colors.assign(3, {1, 1, 1});
     t.indices = {0, 1, 2};
     singles.push_back(t);
+    too_large.push_back(large);
     Hypothesis h;
     h.pose.t = {0, 0, 1000};
-    h.K = {1000, 1000, -0.5, -0.5};  // X and Y in mm are edge coordinates in px at Z = 1000 mm
-    h.mesh = i;
+    h.K = {1000, 1000, -0.5, -0.5};
+    h.mesh = int(singles.size()) - 1;
     h.target = 0;
     hyps.push_back(h);
   }
   TargetMasks targets(ctx(), 64, 64, 1);
   targets.upload(0, random_targets(1, 64, 64, 9));
-  expect_equal(singles, hyps, targets, 10);  // 16 of the 40 cover part of the raster
+  const auto want = general(singles, hyps, targets);
+  const auto got = fused(singles, hyps, targets);
+  int scored = 0, handed_back = 0;
+  for (size_t i = 0; i < hyps.size(); ++i) {
+    SCOPED_TRACE("triangle " + std::to_string(i));
+    if (too_large[i] && want[i].area > 0) {  // a huge triangle over part of the raster
+      EXPECT_FALSE(got[i].has_value());
+      handed_back += !got[i].has_value();
+      continue;
+    }
+    if (too_large[i]) continue;  // wholly outside: either answer is right
+    ASSERT_TRUE(got[i].has_value());
+    EXPECT_EQ(got[i]->area, want[i].area);
+    EXPECT_EQ(got[i]->intersection, want[i].intersection);
+    EXPECT_EQ(got[i]->union_area, want[i].union_area);
+    EXPECT_EQ(got[i]->bbox, want[i].bbox);
+    EXPECT_EQ(got[i]->centroid, want[i].centroid);
+    scored += want[i].area > 0;
+  }
+  EXPECT_GE(scored, 25);       // most of the 40 small ones cover part of the raster
+  EXPECT_GE(handed_back, 3);  // and some of the 20 huge ones
 }
 
 // Targets rendered from poses into their slots are packed on the device: a hypothesis at its
@@ -187,19 +220,49 @@ TEST_F(SilhouetteStatsTest, TrianglesToClipAreHandedBack) {
   EXPECT_EQ(got[3]->area, want[3].area);
 }
 
+// Vertices on sample centres put samples exactly on edges (an edge function of 0) on many rows:
+// there the row span's float estimate of a bound may land one sample off either way, and only
+// the exact correction keeps the top-left rule. X and Y in mm are edge coordinates in px.
+TEST_F(SilhouetteStatsTest, SamplesOnEdgesEqualTheGeneralPath) {
+  std::mt19937 rng(15);
+  std::uniform_int_distribution<int> sample(0, 63), offset(-24, 24);
+  std::vector<Mesh> meshes;
+  std::vector<Hypothesis> hyps;
+  for (int m = 0; m < 24; ++m) {
+    std::vector<std::array<glm::vec3, 3>> triangles;
+    for (int t = 0; t < 48; ++t) {
+      const int x = sample(rng), y = sample(rng);
+      std::array<glm::vec3, 3> corners;
+      for (auto& c : corners) c = glm::vec3(x + offset(rng) + 0.5f, y + offset(rng) + 0.5f, 0);
+      triangles.push_back(corners);
+    }
+    meshes.push_back(testing::triangle_soup(triangles));
+    Hypothesis h;
+    h.pose.t = {0, 0, 1000};
+    h.K = {1000, 1000, -0.5, -0.5};
+    h.mesh = m;
+    h.target = m % 2 - 1;
+    hyps.push_back(h);
+  }
+  TargetMasks targets(ctx(), 64, 64, 1);
+  targets.upload(0, random_targets(1, 64, 64, 16));
+  expect_equal(meshes, hyps, targets, hyps.size());
+}
+
 // Triangles that take a subgroup beyond llvmpipe's loop limit (shaders/raster_fill.glsl) are
-// not scored half-drawn: 120 steps of large triangles over the left of the raster (each step
-// about 190 rows of up to 6 words: some 100,000 iterations), then one step of small squares on the
-// right, which the loops never reached before the pass counted its budget. The hypothesis is
-// handed back for the general path, which draws them all; the rest of the batch is scored.
+// not scored half-drawn: 160 steps of large triangles (116 px, under the fused pass's 128 px
+// bound) over the left of the raster (each step about 116 rows of up to 4 words: some 90,000
+// iterations), then one step of small squares on the right, which the loops never reached before
+// the pass counted its budget. The hypothesis is handed back for the general path, which draws
+// them all; the rest of the batch is scored.
 TEST_F(SilhouetteStatsTest, TrianglesBeyondTheLoopBudgetAreHandedBack) {
   std::mt19937 rng(13);
-  std::uniform_real_distribution<float> jitter(-4, 4);
+  std::uniform_real_distribution<float> jitter(-2, 2);
   std::vector<std::array<glm::vec3, 3>> triangles;
-  for (int i = 0; i < 64 * 120; ++i)  // X, Y: pixels from the raster's centre
-    triangles.push_back({glm::vec3(-128 + jitter(rng), -96 + jitter(rng), 0),
-                         glm::vec3(60 + jitter(rng), -96 + jitter(rng), 0),
-                         glm::vec3(-128 + jitter(rng), 94 + jitter(rng), 0)});
+  for (int i = 0; i < 64 * 160; ++i)  // X, Y: pixels from the raster's centre
+    triangles.push_back({glm::vec3(-126 + jitter(rng), -94 + jitter(rng), 0),
+                         glm::vec3(-10 + jitter(rng), -94 + jitter(rng), 0),
+                         glm::vec3(-126 + jitter(rng), 22 + jitter(rng), 0)});
   for (int i = 0; i < 64; ++i) {
     const float x = 70 + 7 * (i % 8), y = -90 + 22 * (i / 8);
     triangles.push_back({glm::vec3(x, y, 0), glm::vec3(x + 5, y, 0), glm::vec3(x, y + 5, 0)});
