@@ -1,9 +1,10 @@
 // posefree bench env: environment steps per second of the batched environment, with the time of
 // a step split into the reward frame's render and reductions (device timestamps), the state
-// (render at the zoom, export, composition: wall time) and everything else; optionally with the
-// teacher's action scores on (--action-scores) and with episodes of several objects in every
-// batch (--objects). --soak N instead steps one environment for N environment steps and reports
-// the process's memory along the way (a leak shows as growth).
+// (one pass: render at the zoom and composition; wall time) and everything else; optionally with
+// the teacher's action scores on (--action-scores) and with episodes of several objects in every
+// batch (--objects); --state sets the state's size (EnvConfig's 128x96 by default; the shipped
+// policies use 64x48). --soak N instead steps one environment for N environment steps and
+// reports the process's memory along the way (a leak shows as growth).
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -36,7 +37,8 @@ struct BenchEnvOptions {
   std::filesystem::path out = "out/bench_env";
   std::string device;
   int64_t soak = 0;  // environment steps of the soak run; 0: the benchmark rows
-  EnvConfig env;
+  EnvConfig env;     // EnvConfig's defaults, as posefree.VectorEnv's (tools/bench_python.py compares them)
+  std::vector<int> state{env.observation.width, env.observation.height};
 };
 
 // The process's resident set and its peak (kB), from /proc/self/status; -1 where unavailable.
@@ -156,6 +158,8 @@ void soak(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& mesh
 }
 
 void run_bench_env(BenchEnvOptions o) {
+  o.env.observation.width = o.state[0];
+  o.env.observation.height = o.state[1];
   std::filesystem::create_directories(o.out);
   vulkan::Context ctx({.device = o.device});
   if (o.dataset.empty()) {
@@ -186,8 +190,10 @@ void run_bench_env(BenchEnvOptions o) {
 
   fmt::print("\n{:>5} {:>8} {:>8} {:>12} {:>10} {:>9} {:>11} {:>12} {:>7}\n", "B", "scores", "scoring",
              "env steps/s", "ms/step", "render", "reductions", "observation", "other");
-  nlohmann::json json{{"device", ctx.info().name}, {"objects", objects},
-                      {"triangles", triangles}, {"steps", o.steps}, {"rows", nlohmann::json::array()}};
+  nlohmann::json json{{"device", ctx.info().name}, {"objects", objects}, {"triangles", triangles},
+                      {"state", {o.env.observation.width, o.env.observation.height}},
+                      {"reward_frame", {o.env.frame.width, o.env.frame.height}},
+                      {"steps", o.steps}, {"rows", nlohmann::json::array()}};
   for (const Row& r : rows) {
     fmt::print("{:>5} {:>8} {:>8} {:>12.0f} {:>10.1f} {:>8.1f}% {:>10.1f}% {:>11.1f}% {:>6.1f}%\n", r.envs, r.scores,
                r.scoring, r.steps_per_s, r.ms_per_step, 100 * r.render, 100 * r.reductions, 100 * r.observation, 100 * r.other);
@@ -224,6 +230,8 @@ void add_bench_env_command(CLI::App& bench) {
       ->check(CLI::IsMember({"fused", "general"}))
       ->capture_default_str();
   cmd->add_option("--steps", o->steps, "Timed steps per batch size")->capture_default_str();
+  cmd->add_option("--state", o->state, "State size W H (the shipped policies use 64 48)")
+      ->expected(2)->capture_default_str()->check(CLI::Range(8, 1024));
   cmd->add_option("--lod", o->lod, "Mesh to draw: none, auto or a triangle count")->capture_default_str();
   cmd->add_option("--out", o->out, "Output folder (bench_env.json)")->capture_default_str();
   cmd->add_option("--device", o->device, "Vulkan device index or name");
