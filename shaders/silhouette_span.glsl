@@ -7,12 +7,12 @@
 //
 // Each bound is the root q = -row_e / s_e rounded (up for a lower bound, down for an upper),
 // estimated in float from a reciprocal set up once per triangle, and settled by evaluating E_e
-// exactly at the estimate: llvmpipe has no vector integer division. The estimate is within one
-// sample: |row_e| < 2^31 (triangle_setup.glsl, setup_edges32), so the float quotient's relative
-// error is below 2^-21, under half a sample wherever |q| < 2^20; beyond that (and beyond the
-// box, where q is clamped to) it is on the same side of the box as q, where the clamped sample
-// decides alike. One step on (E_e < 0 there) or one step back (E_e >= |s_e| there: the sample
-// before it is covered too) gives the exact bound.
+// exactly at the estimate: llvmpipe has no vector integer division. |row_e| < 2^31 and
+// |s_e| < 2^23 (triangle_setup.glsl, setup_edges32), so the estimate's relative error is below
+// 2^-21: under half a sample where |q| < 2^20, and where |q| is larger the estimate lies beyond
+// the box on the same side as q, so that clamping both to the box gives the same sample. After
+// the clamp the estimate is within one sample of the bound, and one step on (E_e < 0 there) or
+// one step back (E_e >= |s_e| there: the sample before it is covered too) makes it exact.
 //
 // The edges are handled as vectors with selects, not branches: llvmpipe runs every branch of a
 // shader whichever lanes take it, so a branch per edge direction costs all of them.

@@ -12,7 +12,8 @@
 // texel buffers: llvmpipe turns a texel fetch into one vector gather, where a storage-buffer or
 // shared-memory load whose address differs between lanes is a loop over the SIMD lanes. Measured,
 // that was no slower, and with full meshes a little faster (docs/engine.md, "Scoring without a
-// visibility buffer"); most of this pass's time is the row spans' loop (same section).
+// visibility buffer"); most of this pass's time is now the row spans' ORs into the shared mask
+// (same section, "32-bit only").
 //
 // Coverage is exactly raster_fill.glsl's (triangle_setup.glsl, the CPU reference's rule: snapped
 // vertices, exact integer edge functions, top-left fill rule), in 32-bit integers only

@@ -76,6 +76,17 @@ PY
 grep -q "results: " "$out/bench.stderr" || fail "bench render log on stderr"
 ! grep -q "results: " "$out/bench.stdout" || fail "log lines on stdout"
 
+# bench env at the state size asked for (--state; its own synthetic dataset of the shipped mesh):
+# the JSON names that size, and every row has a rate.
+"$bin" bench env --envs 4 --steps 2 --state 32 24 --out "$out/bench_env" >"$out/bench_env.stdout" \
+  2>"$out/bench_env.stderr" || { cat "$out/bench_env.stderr"; fail "bench env"; }
+python3 - "$out/bench_env/bench_env.json" <<'PY' || fail "bench env: state size and rows"
+import json, sys
+doc = json.load(open(sys.argv[1]))
+assert doc["state"] == [32, 24], doc["state"]
+assert doc["rows"] and all(r["env_steps_per_s"] > 0 for r in doc["rows"]), doc["rows"]
+PY
+
 # Bad input: each must fail with the documented exit status (1 runtime, 2 usage) and a message on
 # stderr naming the problem.
 expect_error() {  # expect_error STATUS "pattern" args...
@@ -110,6 +121,7 @@ expect_error 1 "not none, auto or a positive triangle count" render --mesh "$ass
   --poses "$assets/example_poses.json" --out "$out/x" --lod many
 expect_error 1 "is 640x480 but the poses file renders 64x64" render --mesh "$assets/toy_figure.ply" \
   --poses "$out/small.json" --out "$out/x" --target-mask "$out/r/target_mask.png"
+expect_error 2 "state" bench env --state 64 --out "$out/x"
 expect_error 2 "no-such-option" render --mesh "$assets/toy_figure.ply" --poses "$assets/example_poses.json" \
   --out "$out/x" --no-such-option
 echo "test_cli_render: all checks passed"

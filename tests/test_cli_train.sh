@@ -27,12 +27,16 @@ for key in ("episode_return", "final_iou", "goal_rate", "policy_loss", "value_lo
 assert "heldout" in lines[1], lines[1]
 PY
 # A wall-time budget: the run stops after the iteration that reaches it, evaluated and checkpointed.
+# 0.001 min is 60 ms: on a fast machine a tiny iteration takes less, so the run may stop after a
+# few, but long before 50.
 run "$bin" train --config "$out/tiny.toml" --dataset "$out/data" --out "$out/timed" --iterations 50 --minutes 0.001
-grep -q "stopped at iteration 1 of 50" "$out/log" || { cat "$out/log"; fail "the time limit should stop the run"; }
-python3 - "$out/timed/metrics.jsonl" <<'PY' || fail "the timed run's log"
+stopped=$(sed -n 's/.*stopped at iteration \([0-9]*\) of 50.*/\1/p' "$out/log")
+[ -n "$stopped" ] && [ "$stopped" -lt 50 ] || { cat "$out/log"; fail "the time limit should stop the run"; }
+python3 - "$out/timed/metrics.jsonl" "$stopped" <<'PY' || fail "the timed run's log"
 import json, sys
 lines = [json.loads(l) for l in open(sys.argv[1])]
-assert [l["iteration"] for l in lines] == [1] and "heldout" in lines[0], lines
+assert [l["iteration"] for l in lines] == list(range(1, int(sys.argv[2]) + 1)), lines
+assert "heldout" in lines[-1], lines[-1]
 PY
 [ -s "$out/timed/checkpoint.pt" ] || fail "the timed run's checkpoint"
 rc=0; "$bin" train --dataset "$out/data" --minutes -1 >"$out/log" 2>&1 || rc=$?
