@@ -22,34 +22,45 @@ struct EdgeSetup {
 const int kLoopBudget = 60000;
 int loop_share(int reserved, uint subgroup_size) { return (kLoopBudget - reserved) / int(subgroup_size); }
 
+// The samples (i0, j0) - (i1, j1) of a W x H raster that the box of a, b, c holds (pixel i's
+// sample at 256 i + 128); empty when i0 > i1 or j0 > j1. Coordinates: edge coordinates x 256,
+// |x|, |y| < 2^28, so 32 bits hold every value here.
+ivec4 sample_box(ivec2 a, ivec2 b, ivec2 c, int W, int H) {
+  const ivec2 lo = min(a, min(b, c)), hi = max(a, max(b, c));
+  return ivec4(max(ivec2(0), (lo - 128 + 255) >> 8), min(ivec2(W - 1, H - 1), (hi - 128) >> 8));
+}
+
+// E >= 0 with this bias subtracted applies the top-left rule to edges of (dx, dy): no bias on
+// top (dy == 0, dx > 0) and left (dy < 0) edges, 1 on the others. |dx|, |dy| < 2^31.
+ivec3 top_left_bias(ivec3 dx, ivec3 dy) {
+  const ivec3 top_left = ivec3(lessThan(dy, ivec3(0))) | (ivec3(equal(dy, ivec3(0))) & ivec3(greaterThan(dx, ivec3(0))));
+  return 1 - top_left;
+}
+
 // False when the triangle covers no sample of a W x H raster (outside it, or degenerate once
 // snapped). Coordinates: edge coordinates x 256, |x|, |y| < 2^28.
 bool setup_edges(i64vec2 a, i64vec2 b, i64vec2 c, int W, int H, out EdgeSetup s) {
-  const int64_t i0 = max(int64_t(0), (min(a.x, min(b.x, c.x)) - 128 + 255) >> 8);
-  const int64_t i1 = min(int64_t(W - 1), (max(a.x, max(b.x, c.x)) - 128) >> 8);
-  const int64_t j0 = max(int64_t(0), (min(a.y, min(b.y, c.y)) - 128 + 255) >> 8);
-  const int64_t j1 = min(int64_t(H - 1), (max(a.y, max(b.y, c.y)) - 128) >> 8);
-  if (i0 > i1 || j0 > j1) return false;  // most triangles of a full mesh: no sample at all
+  const ivec4 box = sample_box(ivec2(a), ivec2(b), ivec2(c), W, H);
+  if (box.x > box.z || box.y > box.w) return false;  // most triangles of a full mesh: no sample at all
   int64_t area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
   if (area2 == 0) return false;
   s.swapped = area2 < 0;  // no culling: both windings drawn
   if (s.swapped) {
     const i64vec2 t = b; b = c; c = t;
   }
-  const i64vec2 p0 = i64vec2(i0, j0) * 256 + 128;
-  // E_e(p) = (end - start) x (p - start) for edges b->c, c->a, a->b; E >= 0 with the bias
-  // applies the top-left rule (top: dy == 0, dx > 0; left: dy < 0).
+  const i64vec2 p0 = i64vec2(box.xy) * 256 + 128;
+  // E_e(p) = (end - start) x (p - start) for edges b->c, c->a, a->b, less the top-left bias.
   const i64vec3 dx = i64vec3(c.x - b.x, a.x - c.x, b.x - a.x);
   const i64vec3 dy = i64vec3(c.y - b.y, a.y - c.y, b.y - a.y);
   const i64vec2 start[3] = i64vec2[3](b, c, a);
+  const i64vec3 bias = i64vec3(top_left_bias(ivec3(dx), ivec3(dy)));
   for (int e = 0; e < 3; ++e)
-    s.row[e] = dx[e] * (p0.y - start[e].y) - dy[e] * (p0.x - start[e].x) -
-               ((dy[e] < 0 || (dy[e] == 0 && dx[e] > 0)) ? 0 : 1);
+    s.row[e] = dx[e] * (p0.y - start[e].y) - dy[e] * (p0.x - start[e].x) - bias[e];
   s.step_x = -dy * 256;
   s.step_y = dx * 256;
-  s.first = ivec2(i0, j0);
-  s.columns = int(i1 - i0) + 1;
-  s.rows = int(j1 - j0) + 1;
+  s.first = box.xy;
+  s.columns = box.z - box.x + 1;
+  s.rows = box.w - box.y + 1;
   // E is linear, so over the box its extremes sit at the corners: when
   // |E(first sample)| + |step_x| (columns - 1) + |step_y| (rows - 1) < 2^31 for all three edges,
   // every value a loop meets fits in 32 bits. That holds for nearly every triangle of a mesh
@@ -82,27 +93,23 @@ const int kTooLarge = 2;   // its box holds samples but is 128 px or more across
 
 // Coordinates: edge coordinates x 256, |x|, |y| < 2^28.
 int setup_edges32(ivec2 a, ivec2 b, ivec2 c, int W, int H, out EdgeSetup32 s) {
-  const ivec2 lo = min(a, min(b, c)), hi = max(a, max(b, c));
-  const int i0 = max(0, (lo.x - 128 + 255) >> 8), i1 = min(W - 1, (hi.x - 128) >> 8);
-  const int j0 = max(0, (lo.y - 128 + 255) >> 8), j1 = min(H - 1, (hi.y - 128) >> 8);
-  if (i0 > i1 || j0 > j1) return kNoSamples;
-  if (any(greaterThanEqual(hi - lo, ivec2(32768)))) return kTooLarge;
+  const ivec4 box = sample_box(a, b, c, W, H);
+  if (box.x > box.z || box.y > box.w) return kNoSamples;
+  if (any(greaterThanEqual(max(a, max(b, c)) - min(a, min(b, c)), ivec2(32768)))) return kTooLarge;
   const int area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
   if (area2 == 0) return kNoSamples;
   if (area2 < 0) {  // no culling: both windings drawn
     const ivec2 t = b; b = c; c = t;
   }
-  const ivec2 p0 = ivec2(i0, j0) * 256 + 128;
+  const ivec2 p0 = box.xy * 256 + 128;
   const ivec3 dx = ivec3(c.x - b.x, a.x - c.x, b.x - a.x);
   const ivec3 dy = ivec3(c.y - b.y, a.y - c.y, b.y - a.y);
   const ivec3 start_x = ivec3(b.x, c.x, a.x), start_y = ivec3(b.y, c.y, a.y);
-  // The top-left rule as in setup_edges: no bias on top (dy == 0, dx > 0) and left (dy < 0) edges.
-  const ivec3 top_left = ivec3(lessThan(dy, ivec3(0))) | (ivec3(equal(dy, ivec3(0))) & ivec3(greaterThan(dx, ivec3(0))));
-  s.row = dx * (p0.y - start_y) - dy * (p0.x - start_x) - (1 - top_left);
+  s.row = dx * (p0.y - start_y) - dy * (p0.x - start_x) - top_left_bias(dx, dy);
   s.step_x = -dy * 256;
   s.step_y = dx * 256;
-  s.first = ivec2(i0, j0);
-  s.columns = i1 - i0 + 1;
-  s.rows = j1 - j0 + 1;
+  s.first = box.xy;
+  s.columns = box.z - box.x + 1;
+  s.rows = box.w - box.y + 1;
   return kSetUp;
 }

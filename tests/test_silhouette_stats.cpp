@@ -132,19 +132,13 @@ TEST_F(SilhouetteStatsTest, LargeTrianglesAreScoredOrHandedBack) {
   std::vector<bool> too_large;
   while (singles.size() < 60) {
     const bool large = singles.size() >= 40;
-    Mesh t;
-    t.name = "triangle " + std::to_string(singles.size());
-    for (int k = 0; k < 3; ++k) {
-      const float x = large ? huge(rng) : small(rng), y = large ? huge(rng) : small(rng);
-      t.positions.push_back({x, y, 0.0f});
-    }
-    const auto [x0, x1] = std::minmax({t.positions[0].x, t.positions[1].x, t.positions[2].x});
-    const auto [y0, y1] = std::minmax({t.positions[0].y, t.positions[1].y, t.positions[2].y});
+    std::array<glm::vec3, 3> corners;
+    for (auto& c : corners)  // braces: x is drawn before y
+      c = large ? glm::vec3{huge(rng), huge(rng), 0.0f} : glm::vec3{small(rng), small(rng), 0.0f};
+    const auto [x0, x1] = std::minmax({corners[0].x, corners[1].x, corners[2].x});
+    const auto [y0, y1] = std::minmax({corners[0].y, corners[1].y, corners[2].y});
     if (large && std::max(x1 - x0, y1 - y0) < 130.0f) continue;  // clear of the 128 px bound
-    t.normals.assign(3, {0, 0, -1});
-    t.colors.assign(3, {1, 1, 1});
-    t.indices = {0, 1, 2};
-    singles.push_back(t);
+    singles.push_back(testing::triangle_soup({corners}));
     too_large.push_back(large);
     Hypothesis h;
     h.pose.t = {0, 0, 1000};
