@@ -146,8 +146,8 @@ GpuMeshTable::GpuMeshTable(vulkan::Context& ctx, const Mesh& mesh)
 
 GpuMeshTable::GpuMeshTable(vulkan::Context& ctx, std::span<const Mesh> meshes) : id_(next_mesh_id()) {
   if (meshes.empty()) throw std::invalid_argument("mesh table: no meshes (a table holds at least one)");
-  std::vector<glm::vec3> positions, normals, colors;
-  std::vector<glm::vec2> texcoords;
+  std::vector<glm::vec3> positions;
+  std::vector<glm::vec4> shading;  // three texels per vertex (shading_vertices())
   std::vector<uint32_t> indices;
   for (size_t i = 0; i < meshes.size(); ++i) {
     const Mesh& mesh = meshes[i];
@@ -169,12 +169,12 @@ GpuMeshTable::GpuMeshTable(vulkan::Context& ctx, std::span<const Mesh> meshes) :
     max_vertex_count_ = std::max(max_vertex_count_, mesh.vertex_count());
     max_triangle_count_ = std::max(max_triangle_count_, mesh.triangle_count());
     append(positions, mesh.positions);
-    append(normals, mesh.normals);
-    append(colors, mesh.colors);
-    if (mesh.has_texture())
-      append(texcoords, mesh.texcoords);
-    else
-      texcoords.resize(positions.size(), glm::vec2(0));
+    for (size_t v = 0; v < mesh.vertex_count(); ++v) {
+      const glm::vec2 uv = mesh.has_texture() ? mesh.texcoords[v] : glm::vec2(0);
+      shading.emplace_back(mesh.positions[v], uv.x);
+      shading.emplace_back(mesh.normals[v], uv.y);
+      shading.emplace_back(mesh.colors[v], 0.0f);
+    }
     append(indices, mesh.indices);
   }
   vertex_count_ = positions.size();
@@ -184,14 +184,13 @@ GpuMeshTable::GpuMeshTable(vulkan::Context& ctx, std::span<const Mesh> meshes) :
   check_range(ctx, indices.size() * sizeof(uint32_t), what + " indices");
 
   using U = vk::BufferUsageFlagBits;
-  // Storage for the compute passes, uniform texel for the shading passes (engine/mesh_shading.h),
-  // vertex/index for the fixed-function rasteriser; the triangle records below for the passes
-  // that loop over triangles or shade.
-  const auto vertex = U::eVertexBuffer | U::eStorageBuffer | U::eUniformTexelBuffer;
-  positions_ = vulkan::upload_buffer(ctx, bytes_of(positions), vertex, what + " positions");
-  normals_ = vulkan::upload_buffer(ctx, bytes_of(normals), vertex, what + " normals");
-  colors_ = vulkan::upload_buffer(ctx, bytes_of(colors), vertex, what + " colours");
-  texcoords_ = vulkan::upload_buffer(ctx, bytes_of(texcoords), vertex, what + " texcoords");
+  // Positions: storage for the compute passes, vertex/index for the fixed-function rasteriser;
+  // the shading vertices uniform texel for the shading passes (engine/mesh_shading.h); the
+  // triangle records below for the passes that loop over triangles or shade.
+  positions_ = vulkan::upload_buffer(ctx, bytes_of(positions), U::eVertexBuffer | U::eStorageBuffer,
+                                     what + " positions");
+  shading_vertices_ = vulkan::upload_buffer(ctx, bytes_of(shading), U::eUniformTexelBuffer,
+                                            what + " shading vertices");
   indices_ = vulkan::upload_buffer(
       ctx, bytes_of(indices), U::eIndexBuffer | U::eStorageBuffer,
       what + " indices");
@@ -216,8 +215,8 @@ vk::BufferView GpuMeshTable::triangle_texels() const {
 }
 
 vk::DeviceSize GpuMeshTable::memory_bytes() const {
-  return positions_.size() + normals_.size() + colors_.size() + texcoords_.size() +
-         indices_.size() + triangles_.size() + mesh_entries_.size() + texture_.memory_size();
+  return positions_.size() + shading_vertices_.size() + indices_.size() + triangles_.size() +
+         mesh_entries_.size() + texture_.memory_size();
 }
 
 }  // namespace posefree

@@ -2,8 +2,8 @@
 // mesh by index (Hypothesis::mesh), and one submission with one set of dispatches renders any mix
 // (engine/batch_renderer.h). A table of one mesh is the common case and costs nothing extra.
 //
-// Layout: the meshes' vertex attributes (positions, normals, colours, texcoords) and triangle
-// indices are concatenated in table order, one buffer each, and a small device buffer of
+// Layout: the meshes' positions and triangle indices are concatenated in table order, one buffer
+// each; so are their shading vertices (below), and a small device buffer of
 // MeshEntryGpu (shaders/gpu_layouts.h) says where each mesh's vertices and indices start. Indices
 // stay local to their mesh (0 .. vertex_count(i) - 1): the fixed-function rasteriser passes the
 // mesh's first vertex as drawIndexed's vertexOffset, the compute passes add it themselves.
@@ -61,10 +61,14 @@ class GpuMeshTable {
   uint32_t index_count() const { return index_count_; }
   bool textured() const { return texture_layers_ > 0; }
 
-  const vulkan::Buffer& positions() const { return positions_; }
-  const vulkan::Buffer& normals() const { return normals_; }
-  const vulkan::Buffer& colors() const { return colors_; }
-  const vulkan::Buffer& texcoords() const { return texcoords_; }
+  const vulkan::Buffer& positions() const { return positions_; }  // [vertex_count()] vec3
+  // What the shading passes read of a vertex (shaders/shade.glsl), interleaved as three RGBA32F
+  // texels per vertex in table order: (position, u), (normal, v), (colour, 0). One texel fetch
+  // brings four of a vertex's 11 floats where separate R32 arrays took one each, and on llvmpipe
+  // every fetch is a gather with its own address and bounds arithmetic (docs/engine.md, "Fewer
+  // fetches, and specialisation constants"). The floats are the mesh's own, so the colours are
+  // the same bytes.
+  const vulkan::Buffer& shading_vertices() const { return shading_vertices_; }
   const vulkan::Buffer& indices() const { return indices_; }
   const vulkan::Buffer& mesh_entries() const { return mesh_entries_; }  // [size()] MeshEntryGpu
   // The triangles as an RGBA32_UINT uniform texel buffer, one texel (i0, i1, i2, 0) per triangle
@@ -100,7 +104,7 @@ class GpuMeshTable {
   size_t vertex_count_ = 0, max_vertex_count_ = 0, max_triangle_count_ = 0;
   uint32_t index_count_ = 0;
   int texture_layers_ = 0;  // textured meshes
-  vulkan::Buffer positions_, normals_, colors_, texcoords_, indices_, mesh_entries_;
+  vulkan::Buffer positions_, shading_vertices_, indices_, mesh_entries_;
   vulkan::Buffer triangles_;                     // [triangle_count()] uvec4, for triangle_view_
   vk::raii::BufferView triangle_view_{nullptr};  // null beyond the device's texel-buffer limit
   uint32_t max_texels_ = 0;

@@ -22,17 +22,21 @@ vulkan::Buffer output_buffer(vulkan::Context& ctx, vk::DeviceSize bytes, const s
 // Bindings of shaders/export_images.comp; the mesh's shading bindings follow (SHADE_FIRST_BINDING).
 enum Binding : uint32_t { kVisibility, kHypotheses, kMaskOut, kDepthOut, kColorOut, kShading };
 
-vulkan::ComputeKernel make_kernel(vulkan::Context& ctx) {
+// Variant t shades with textures (t = 1) or without (shaders/shade.glsl); what is written is
+// fixed by the selection (export_images.comp's constants).
+vulkan::ComputeKernel make_kernel(vulkan::Context& ctx, const ExportSelection& what) {
   std::vector<DT> types(kShading, DT::eStorageBuffer);
   MeshShadingBindings::append_types(types);
-  return vulkan::ComputeKernel(ctx, shaders::export_images_comp(), types, sizeof(gpu::ExportPush));
+  const uint32_t mask = what.mask, depth = what.depth, color = what.color;
+  return vulkan::ComputeKernel(ctx, shaders::export_images_comp(), types, sizeof(gpu::ExportPush),
+                               {{0u, mask, depth, color}, {1u, mask, depth, color}});
 }
 
 }  // namespace
 
 ImageExporter::ImageExporter(vulkan::Context& ctx, const BatchRenderer& renderer,
                              const ExportSelection& what)
-    : renderer_(renderer), what_(what), kernel_(make_kernel(ctx)), shading_(ctx, kShading) {
+    : renderer_(renderer), what_(what), kernel_(make_kernel(ctx, what_)), shading_(ctx, kShading) {
   const auto& opt = renderer.options();
   const vk::DeviceSize pixels = vk::DeviceSize(opt.width) * opt.height * opt.max_batch;
   const std::string batch = " (" + std::to_string(opt.max_batch) + " at " +
@@ -49,7 +53,7 @@ ImageExporter::ImageExporter(vulkan::Context& ctx, const BatchRenderer& renderer
 
 ImageExporter::ImageExporter(vulkan::Context& ctx, const BatchRenderer& renderer,
                              const vulkan::Buffer& destination)
-    : renderer_(renderer), what_{.mask = true}, kernel_(make_kernel(ctx)), shading_(ctx, kShading) {
+    : renderer_(renderer), what_{.mask = true}, kernel_(make_kernel(ctx, what_)), shading_(ctx, kShading) {
   bind_common(ctx);
   auto& d = kernel_.descriptors();
   d.write_buffer(kMaskOut, destination);
@@ -82,10 +86,11 @@ void ImageExporter::record_range(const vk::raii::CommandBuffer& cmd, int first, 
                             std::to_string(count_) + " rendered)");
   const auto& opt = renderer_.options();
   const gpu::ExportPush push{glm::ivec4(opt.width, opt.height, count, first_slot),
-                             glm::ivec4(what_.mask, what_.depth, what_.color, first),
+                             glm::ivec4(0, 0, 0, first),
                              glm::vec4(opt.near_mm, lighting.ambient, lighting.diffuse, 0),
                              glm::vec4(lighting.to_light, 0)};
-  kernel_.dispatch(cmd, &push, shade_blocks(opt.width), shade_blocks(opt.height), count);
+  kernel_.dispatch(cmd, &push, shade_blocks(opt.width), shade_blocks(opt.height), count,
+                   meshes->textured() ? 1 : 0);
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader | S::eHost,
                          A::eShaderStorageRead | A::eHostRead);
 }

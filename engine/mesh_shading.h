@@ -1,14 +1,14 @@
 // What a pass that shades a hypothesis' visible triangle (shaders/shade.glsl) binds: the mesh
-// table's positions, normals, colours, texcoords and triangles, its texture array and its mesh
-// entries, at kCount consecutive bindings from the pass's SHADE_FIRST_BINDING. The image exporter
-// and the state composer both shade through it, so their colours are the same bytes.
+// table's shading vertices and triangles, its texture array and its mesh entries, at kCount
+// consecutive bindings from the pass's SHADE_FIRST_BINDING. The image exporter and the state
+// composer both shade through it, so their colours are the same bytes.
 //
-// The attributes and triangles are bound as uniform texel buffers (R32 views of the table's own
-// float arrays, and its RGBA32UI triangle records), not storage buffers: the shading passes fetch
-// a triangle and its three vertices per pixel, and llvmpipe
-// turns a texel fetch into one vector gather where a storage-buffer load is a loop over the SIMD
-// lanes with a branch per lane and component (docs/engine.md, "The state pass"). The values are
-// the same floats either way.
+// The vertices and triangles are bound as uniform texel buffers (an RGBA32F view of the table's
+// interleaved shading vertices, and its RGBA32UI triangle records), not storage buffers: the
+// shading passes fetch a triangle and its three vertices per pixel, and llvmpipe turns a texel
+// fetch into one vector gather where a storage-buffer load is a loop over the SIMD lanes with a
+// branch per lane and component (docs/engine.md, "The state pass"). The values are the same
+// floats either way.
 #pragma once
 
 #include <array>
@@ -28,7 +28,7 @@ inline uint32_t shade_blocks(int pixels) {
 
 class MeshShadingBindings {
  public:
-  static constexpr uint32_t kCount = 7;
+  static constexpr uint32_t kCount = 4;
   // Appends the descriptor types of the kCount bindings, in shade.glsl's order.
   static void append_types(std::vector<vk::DescriptorType>& types);
 
@@ -38,14 +38,14 @@ class MeshShadingBindings {
   // Points the bindings of `d` at `meshes`; a no-op when they already point there. Safe between
   // submissions: every submission is waited for before the next is recorded. Throws
   // vulkan::VulkanError, naming the sizes, for a table beyond the device's texel-buffer limit
-  // (maxTexelBufferElements: 128M values on lavapipe and desktop GPUs, 65,536 at the least).
+  // (maxTexelBufferElements: 128M texels on lavapipe and desktop GPUs, 65,536 at the least).
   void bind(vulkan::DescriptorSet& d, const GpuMeshTable& meshes);
 
  private:
   const vulkan::Context* ctx_ = nullptr;
   uint32_t first_ = 0;
   vk::raii::Sampler albedo_sampler_{nullptr};  // bilinear, repeating
-  std::vector<vk::raii::BufferView> views_;    // of the table bound: positions .. texcoords
+  vk::raii::BufferView vertex_view_{nullptr};  // of the bound table's shading vertices
   uint64_t bound_mesh_id_ = 0;                  // GpuMeshTable::id() the bindings point at
 };
 

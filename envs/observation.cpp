@@ -27,11 +27,15 @@ enum Binding : uint32_t {
   kRequests, kVisibility, kHypotheses, kObserved, kStates, kTargets, kTargetCrops, kShading
 };
 
-vulkan::ComputeKernel make_kernel(const vulkan::Context& ctx) {
+// Variant t of the composer shades with textures (t = 1) or without (shaders/shade.glsl); the
+// target channel and the crops are fixed by the configuration (compose_state.comp's constants).
+vulkan::ComputeKernel make_kernel(const vulkan::Context& ctx, const ObservationConfig& config) {
   std::vector<DT> types(kShading, DT::eStorageBuffer);
   types[kObserved] = DT::eCombinedImageSampler;
   MeshShadingBindings::append_types(types);
-  return vulkan::ComputeKernel(ctx, shaders::compose_state_comp(), types, sizeof(ComposePush));
+  const uint32_t mask = config.target_channel == TargetChannel::kMask, crops = config.target_crops;
+  return vulkan::ComputeKernel(ctx, shaders::compose_state_comp(), types, sizeof(ComposePush),
+                               {{0u, mask, crops}, {1u, mask, crops}});
 }
 
 const ObservationConfig& checked(const ObservationConfig& config, int capacity, int image_width,
@@ -115,7 +119,7 @@ ObservationRenderer::ObservationRenderer(vulkan::Context& ctx, const Observation
       requests_(ctx, sizeof(ComposeRequestGpu) * renderer_.options().max_batch,
                 vk::BufferUsageFlagBits::eStorageBuffer, vulkan::Buffer::Memory::kHostWrite,
                 "state requests"),
-      compose_(make_kernel(ctx)),
+      compose_(make_kernel(ctx, config_)),
       shading_(ctx, kShading),
       no_targets_(ctx, 16, vk::BufferUsageFlagBits::eStorageBuffer, vulkan::Buffer::Memory::kDevice,
                   "no target masks"),
@@ -248,13 +252,11 @@ void ObservationRenderer::record_batch(const vk::raii::CommandBuffer& cmd, const
   // The rendered colour is shaded under the exporter's default light, as every state has been.
   const ExportLighting light;
   const ComposePush push{
-      glm::ivec4(config_.width, config_.height, int(batch.size()),
-                 (config_.target_channel == TargetChannel::kMask ? 1 : 0) |
-                     (config_.target_crops ? 2 : 0)),
+      glm::ivec4(config_.width, config_.height, int(batch.size()), 0),
       glm::vec4(image_width_, image_height_, target_width_, target_height_),
       glm::vec4(light.ambient, light.diffuse, 0, 0), glm::vec4(light.to_light, 0)};
   compose_.dispatch(cmd, &push, shade_blocks(config_.width), shade_blocks(config_.height),
-                    uint32_t(batch.size()));
+                    uint32_t(batch.size()), meshes.textured() ? 1 : 0);
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eHost, A::eHostRead);
 }
 

@@ -7,7 +7,7 @@
 // (i, j) of request n samples the full-image edge point
 //   (window.x + (i + 0.5) * window.width / W, window.y + (j + 0.5) * window.height / H)
 // and its 8 bytes go to row `slot` of the [capacity][H][W][8] output, as one uvec2 store. With
-// flag bit 1 the target mask sampled there (the mask channel's value, whatever channel 3 shows)
+// kWriteCrops the target mask sampled there (the mask channel's value, whatever channel 3 shows)
 // also goes to row `slot` of the [capacity][H][W] target crops: a training label beside the box
 // state. One pass, so the rendered channels never go through memory on their own.
 #extension GL_GOOGLE_include_directive : require
@@ -27,6 +27,12 @@ layout(std430, set = 0, binding = 6) writeonly buffer Crops { uint8_t target_cro
 layout(push_constant) uniform Push { ComposePush pc; };
 #define SHADE_FIRST_BINDING 7
 #include "shade.glsl"
+// Specialisation constants (constant 0 is shade.glsl's): the target channel shows the target mask
+// (false: the filled box), and the target crops are written. Constants, not push constants, so
+// that the target mask is not sampled for a state that does not show it (docs/engine.md,
+// "Fewer fetches, and specialisation constants").
+layout(constant_id = 1) const bool kMaskChannel = false;
+layout(constant_id = 2) const bool kWriteCrops = false;
 
 // Target mask texel (x, y) of slot s as 0 or 1; 0 outside the frame (the frame holds the whole
 // target).
@@ -54,7 +60,6 @@ void main() {
   const ComposeRequestGpu r = requests[n];
   const HypothesisGpu h = hyps[n];
   const MeshEntryGpu mesh = meshes[h.tile.z];
-  const bool mask_channel = (pc.sizes.w & 1) != 0, write_crop = (pc.sizes.w & 2) != 0;
   const uint x0 = gl_WorkGroupID.x * kShadeBlock, y0 = gl_WorkGroupID.y * kShadeBlock;
   const uint x1 = min(x0 + kShadeBlock, W), y1 = min(y0 + kShadeBlock, H);
   for (uint ty = y0; ty < y1; ty += 8u)
@@ -66,9 +71,9 @@ void main() {
       // Normalised coordinates put source pixel k's centre at k + 0.5; the sampler's border is black.
       const vec3 rgb = textureLod(observed, vec3(p / pc.image.xy, float(r.slot.x)), 0.0).rgb;
       const uvec3 obs = uvec3(round(clamp(rgb, 0.0, 1.0) * 255.0));
-      const uint target_mask_value = mask_channel || write_crop ? uint(round(target_at(r, p) * 255.0)) : 0u;
+      const uint target_mask_value = kMaskChannel || kWriteCrops ? uint(round(target_at(r, p) * 255.0)) : 0u;
       uint target;
-      if (mask_channel) {
+      if (kMaskChannel) {
         target = target_mask_value;
       } else {
         const bool in_box = all(greaterThanEqual(p, vec2(r.box.xy))) &&
@@ -82,7 +87,7 @@ void main() {
       const uvec3 ren = covered ? shade(h, mesh, v.x - 1u, i, j, pc.shading.x, pc.shading.y, pc.light.xyz)
                                 : uvec3(0u);
       const uint row_pixel = uint(r.slot.x) * W * H + j * W + i;
-      if (write_crop) target_crops[row_pixel] = uint8_t(target_mask_value);
+      if (kWriteCrops) target_crops[row_pixel] = uint8_t(target_mask_value);
       // Little-endian: byte c of the pixel is bits 8c..8c+7 of its word.
       states[row_pixel] =
           uvec2(obs.r | (obs.g << 8) | (obs.b << 16) | (target << 24),

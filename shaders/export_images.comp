@@ -23,6 +23,12 @@ layout(std430, set = 0, binding = 4) writeonly buffer Colors { uint8_t color_out
 layout(push_constant) uniform Push { ExportPush pc; };
 #define SHADE_FIRST_BINDING 5
 #include "shade.glsl"
+// Specialisation constants (constant 0 is shade.glsl's): which outputs the exporter writes
+// (engine/image_export.h's ExportSelection). Constants, so that an exporter of masks shades
+// nothing (docs/engine.md, "Fewer fetches, and specialisation constants").
+layout(constant_id = 1) const bool kWriteMask = true;
+layout(constant_id = 2) const bool kWriteDepth = true;
+layout(constant_id = 3) const bool kWriteColor = true;
 
 // Workgroup (bx, by, k): block (bx, by) of hypothesis pc.what.w + k (kShadeBlock, gpu_layouts.h).
 void main() {
@@ -40,9 +46,9 @@ void main() {
       const uvec2 v = visibility[n * W * H + y * W + x];
       const bool covered = v.x != 0u;
       const uint pixel = (uint(pc.sizes.w) + n) * W * H + y * W + x;
-      if (pc.what.x != 0) mask_out[pixel] = uint8_t(covered ? 255u : 0u);
-      if (pc.what.y != 0) depth_out[pixel] = covered ? pc.params.x / uintBitsToFloat(v.y) : 0.0;
-      if (pc.what.z != 0) {
+      if (kWriteMask) mask_out[pixel] = uint8_t(covered ? 255u : 0u);
+      if (kWriteDepth) depth_out[pixel] = covered ? pc.params.x / uintBitsToFloat(v.y) : 0.0;
+      if (kWriteColor) {
         const uvec3 rgb = covered ? shade(h, mesh, v.x - 1u, x, y, pc.params.y, pc.params.z, pc.light.xyz)
                                   : uvec3(0u);
         color_out[3u * pixel + 0u] = uint8_t(rgb.r);

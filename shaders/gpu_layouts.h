@@ -110,8 +110,8 @@ POSEFREE_STRUCT PackPush {
 // Push constants of export_images.comp.
 POSEFREE_STRUCT ExportPush {
   ivec4 sizes;  // tile width, tile height, hypotheses in this dispatch, first destination slot
-  ivec4 what;   // x: write mask, y: write depth, z: write colour; w: first hypothesis of the
-                // dispatch (MeshEntryGpu says which meshes are textured)
+  ivec4 what;   // x, y, z unused (what is written is a specialisation constant of the pass); w:
+                // first hypothesis of the dispatch (MeshEntryGpu says which meshes are textured)
   vec4 params;  // near plane (mm), ambient term, diffuse intensity, unused
   vec4 light;   // xyz: unit direction towards a directional light (camera frame), or zero for
                 // the headlight (engine/image_export.h's ExportLighting); w unused
@@ -128,8 +128,8 @@ POSEFREE_STRUCT ComposeRequestGpu {
 
 // Push constants of compose_state.comp.
 POSEFREE_STRUCT ComposePush {
-  ivec4 sizes;  // state width, state height, requests in this batch, flags: bit 0 the target
-                // channel (0 box, 1 mask), bit 1 also write the target crops
+  ivec4 sizes;  // state width, state height, requests in this batch, unused (the target channel
+                // and the crops are specialisation constants of the pass)
   vec4 image;   // observed image width, height; target mask (reward frame) width, height (pixels)
   vec4 shading; // the rendered colour's ambient term and diffuse intensity (engine/image_export.h's
                 // ExportLighting); z, w unused

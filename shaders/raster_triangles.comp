@@ -48,19 +48,23 @@ void main() {
   W = pc.sizes.x;
   H = pc.sizes.y;
   raster_base = hyp * uint(W) * uint(H);
-  // What this invocation may spend on fills (triangle_setup.glsl, loop_share): the triangle
-  // loop's steps, four iterations each, are reserved, since every step costs them whatever it does.
+  // What this invocation may spend on fills (triangle_setup.glsl, loop_share): the steps of the
+  // two triangle loops below, four iterations each, are reserved, since every step costs them
+  // whatever it does.
   const int steps = int((mesh.triangle_count + gl_WorkGroupSize.x - 1u) / gl_WorkGroupSize.x);
-  int budget = loop_share(4 * steps, gl_SubgroupSize);
+  const int share = loop_share(8 * steps, gl_SubgroupSize);
+  // First walk: fill the triangles that need neither clipping nor units, and count the others.
+  // Appending them here would cost every triangle the appends' atomics, since llvmpipe runs both
+  // sides of every branch (docs/engine.md, "32-bit only, and what llvmpipe runs").
+  int budget = share;
+  uint deferred = 0u;
   for (uint tri = gl_LocalInvocationIndex; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
     // Indices are local to the mesh, as are the slots of its projected vertices.
     const ivec3 corner = base + ivec3(texelFetch(triangles, first_triangle + int(tri)).xyz);
     const ScreenVertexGpu v0 = screen[corner.x], v1 = screen[corner.y], v2 = screen[corner.z];
     if ((v0.outcode & v1.outcode & v2.outcode) != 0u) continue;  // wholly beyond one plane
     if ((v0.outcode | v1.outcode | v2.outcode) != 0u) {
-      const uint slot = atomicAdd(clip_list.count, 1u);
-      if (slot % 64u == 0u) atomicAdd(clip_list.dispatch_x, 1u);  // one workgroup per 64 entries
-      clip_list.entries[slot] = uvec2(hyp, tri);
+      ++deferred;
       continue;
     }
     const ScreenVertex a = unpack(v0), b = unpack(v1), c = unpack(v2);
@@ -68,10 +72,32 @@ void main() {
     if (!setup_edges(xy(a), xy(b), xy(c), W, H, e)) continue;
     const int cost = fill_cost(e);
     if (e.rows * e.columns > kLargeSamples || cost > budget) {
-      append_large(hyp, tri, unit_count(e, kUnitSamples));
+      ++deferred;
       continue;
     }
     budget -= cost;
     fill_box(a, b, c, e, tri);
+  }
+  if (deferred == 0u) return;
+  // Second walk, only where the first counted any: the same decisions in the same order (the
+  // budget replayed), appending what the first walk left to the clip and large lists.
+  budget = share;
+  for (uint tri = gl_LocalInvocationIndex; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
+    const ivec3 corner = base + ivec3(texelFetch(triangles, first_triangle + int(tri)).xyz);
+    const ScreenVertexGpu v0 = screen[corner.x], v1 = screen[corner.y], v2 = screen[corner.z];
+    if ((v0.outcode & v1.outcode & v2.outcode) != 0u) continue;
+    if ((v0.outcode | v1.outcode | v2.outcode) != 0u) {
+      const uint slot = atomicAdd(clip_list.count, 1u);
+      if (slot % 64u == 0u) atomicAdd(clip_list.dispatch_x, 1u);  // one workgroup per 64 entries
+      clip_list.entries[slot] = uvec2(hyp, tri);
+      continue;
+    }
+    EdgeSetup e;
+    if (!setup_edges(xy(unpack(v0)), xy(unpack(v1)), xy(unpack(v2)), W, H, e)) continue;
+    const int cost = fill_cost(e);
+    if (e.rows * e.columns > kLargeSamples || cost > budget)
+      append_large(hyp, tri, unit_count(e, kUnitSamples));
+    else
+      budget -= cost;
   }
 }

@@ -7,21 +7,22 @@
 // raster_common.glsl (to_camera) before it. The passes that shade cover their raster in blocks
 // (kShadeBlock, gpu_layouts.h).
 
-// Texel buffers (engine/mesh_shading.h says why): the mesh table's float arrays as they are, one
-// 32-bit component per texel, and its triangles, one RGBA32UI texel each (GpuMeshTable).
-layout(set = 0, binding = SHADE_FIRST_BINDING + 0) uniform samplerBuffer positions;
-layout(set = 0, binding = SHADE_FIRST_BINDING + 1) uniform samplerBuffer normals;
-layout(set = 0, binding = SHADE_FIRST_BINDING + 2) uniform samplerBuffer vertex_colors;
-layout(set = 0, binding = SHADE_FIRST_BINDING + 3) uniform samplerBuffer texcoords;
-layout(set = 0, binding = SHADE_FIRST_BINDING + 4) uniform usamplerBuffer triangles;  // (i0, i1, i2, 0)
-layout(set = 0, binding = SHADE_FIRST_BINDING + 5) uniform sampler2DArray albedo_texture;
-layout(std430, set = 0, binding = SHADE_FIRST_BINDING + 6) readonly buffer Meshes { MeshEntryGpu meshes[]; };
+// Texel buffers (engine/mesh_shading.h says why): the mesh table's shading vertices, three RGBA32F
+// texels per vertex, (position, u), (normal, v), (colour, 0) (GpuMeshTable::shading_vertices()),
+// and its triangles, one RGBA32UI texel each (GpuMeshTable).
+layout(set = 0, binding = SHADE_FIRST_BINDING + 0) uniform samplerBuffer shading_vertices;
+layout(set = 0, binding = SHADE_FIRST_BINDING + 1) uniform usamplerBuffer triangles;  // (i0, i1, i2, 0)
+layout(set = 0, binding = SHADE_FIRST_BINDING + 2) uniform sampler2DArray albedo_texture;
+layout(std430, set = 0, binding = SHADE_FIRST_BINDING + 3) readonly buffer Meshes { MeshEntryGpu meshes[]; };
 
-// Element v of an array of float triples (positions, normals, colours).
-vec3 vec3_at(samplerBuffer array, int v) {
-  return vec3(texelFetch(array, 3 * v).x, texelFetch(array, 3 * v + 1).x, texelFetch(array, 3 * v + 2).x);
-}
-vec2 texcoord_at(int v) { return vec2(texelFetch(texcoords, 2 * v).x, texelFetch(texcoords, 2 * v + 1).x); }
+// Specialisation constant 0 of every pass that shades: whether the mesh table bound holds a
+// textured mesh (GpuMeshTable::textured()). Without one the texture sample is not compiled in:
+// llvmpipe would run it for every pixel whatever MeshEntryGpu::textured says (docs/engine.md,
+// "Fewer fetches, and specialisation constants").
+layout(constant_id = 0) const bool kTableTextured = true;
+
+// Texel k (0: position and u, 1: normal and v, 2: colour) of vertex v.
+vec4 vertex_texel(int v, int k) { return texelFetch(shading_vertices, 3 * v + k); }
 
 // The diffuse factor at a surface point (camera frame) of normal `normal`. The headlight
 // (light.xyz zero, the default): a light at the camera, two-sided, |n . v| with v towards the
@@ -41,8 +42,9 @@ float lambert(vec3 normal, vec3 surface, vec3 light) {
 uvec3 shade(HypothesisGpu h, MeshEntryGpu mesh, uint triangle, uint x, uint y, float ambient,
             float diffuse, vec3 light) {
   const ivec3 v = int(mesh.first_vertex) + ivec3(texelFetch(triangles, int(mesh.first_index / 3u + triangle)).xyz);
-  const vec3 p0 = to_camera(h, vec3_at(positions, v.x)), p1 = to_camera(h, vec3_at(positions, v.y)),
-             p2 = to_camera(h, vec3_at(positions, v.z));
+  const vec4 a0 = vertex_texel(v.x, 0), a1 = vertex_texel(v.y, 0), a2 = vertex_texel(v.z, 0);
+  const vec4 b0 = vertex_texel(v.x, 1), b1 = vertex_texel(v.y, 1), b2 = vertex_texel(v.z, 1);
+  const vec3 p0 = to_camera(h, a0.xyz), p1 = to_camera(h, a1.xyz), p2 = to_camera(h, a2.xyz);
   const vec3 ray = vec3((float(x) - h.intrinsics.z) / h.intrinsics.x, (float(y) - h.intrinsics.w) / h.intrinsics.y, 1.0);
   const vec3 e1 = p1 - p0, e2 = p2 - p0;
   const vec3 n = cross(e1, e2);
@@ -57,12 +59,11 @@ uvec3 shade(HypothesisGpu h, MeshEntryGpu mesh, uint triangle, uint x, uint y, f
     bary /= max(bary.x + bary.y + bary.z, 1e-12);
   }
   const mat3 R = transpose(mat3(h.pose_row0.xyz, h.pose_row1.xyz, h.pose_row2.xyz));
-  const vec3 normal = normalize(R * (bary.x * vec3_at(normals, v.x) + bary.y * vec3_at(normals, v.y) +
-                                     bary.z * vec3_at(normals, v.z)));
-  vec3 albedo = bary.x * vec3_at(vertex_colors, v.x) + bary.y * vec3_at(vertex_colors, v.y) +
-                bary.z * vec3_at(vertex_colors, v.z);
-  if (mesh.textured != 0u) {
-    const vec2 uv = bary.x * texcoord_at(v.x) + bary.y * texcoord_at(v.y) + bary.z * texcoord_at(v.z);
+  const vec3 normal = normalize(R * (bary.x * b0.xyz + bary.y * b1.xyz + bary.z * b2.xyz));
+  vec3 albedo = bary.x * vertex_texel(v.x, 2).rgb + bary.y * vertex_texel(v.y, 2).rgb +
+                bary.z * vertex_texel(v.z, 2).rgb;
+  if (kTableTextured && mesh.textured != 0u) {
+    const vec2 uv = bary.x * vec2(a0.w, b0.w) + bary.y * vec2(a1.w, b1.w) + bary.z * vec2(a2.w, b2.w);
     albedo *= textureLod(albedo_texture, vec3(uv, float(mesh.texture_layer)), 0.0).rgb;
   }
   const vec3 surface = bary.x * p0 + bary.y * p1 + bary.z * p2;

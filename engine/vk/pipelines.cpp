@@ -1,5 +1,7 @@
 #include "engine/vk/pipelines.h"
 
+#include <stdexcept>
+
 namespace posefree::vulkan {
 
 vk::raii::ShaderModule make_shader_module(const Context& ctx, std::span<const uint32_t> spirv) {
@@ -57,9 +59,10 @@ void DescriptorSet::write_image(uint32_t binding, vk::ImageView view, vk::Sample
 
 ComputeKernel::ComputeKernel(const Context& ctx, std::span<const uint32_t> spirv,
                              const std::vector<vk::DescriptorType>& bindings,
-                             uint32_t push_constant_bytes)
+                             uint32_t push_constant_bytes, const std::vector<SpecConstants>& variants)
     : descriptors_(ctx, bindings, vk::ShaderStageFlagBits::eCompute),
       push_constant_bytes_(push_constant_bytes) {
+  if (variants.empty()) throw std::invalid_argument("compute kernel: no variants (give at least {})");
   const vk::PushConstantRange push{.stageFlags = vk::ShaderStageFlagBits::eCompute, .offset = 0,
                                    .size = push_constant_bytes};
   const vk::DescriptorSetLayout set_layout = descriptors_.layout();
@@ -69,15 +72,26 @@ ComputeKernel::ComputeKernel(const Context& ctx, std::span<const uint32_t> spirv
                                                  .pushConstantRangeCount = push_constant_bytes ? 1u : 0u,
                                                  .pPushConstantRanges = &push});
   const auto module = make_shader_module(ctx, spirv);
-  pipeline_ = vk::raii::Pipeline(
-      ctx.device(), nullptr,
-      vk::ComputePipelineCreateInfo{
-          .stage = {.stage = vk::ShaderStageFlagBits::eCompute, .module = *module, .pName = "main"},
-          .layout = *layout_});
+  for (const SpecConstants& constants : variants) {
+    std::vector<vk::SpecializationMapEntry> entries;
+    for (uint32_t i = 0; i < constants.size(); ++i)
+      entries.push_back({.constantID = i, .offset = uint32_t(i * sizeof(uint32_t)), .size = sizeof(uint32_t)});
+    const vk::SpecializationInfo specialization{.mapEntryCount = uint32_t(entries.size()),
+                                                .pMapEntries = entries.data(),
+                                                .dataSize = constants.size() * sizeof(uint32_t),
+                                                .pData = constants.data()};
+    pipelines_.emplace_back(
+        ctx.device(), nullptr,
+        vk::ComputePipelineCreateInfo{
+            .stage = {.stage = vk::ShaderStageFlagBits::eCompute, .module = *module, .pName = "main",
+                      .pSpecializationInfo = constants.empty() ? nullptr : &specialization},
+            .layout = *layout_});
+  }
 }
 
-void ComputeKernel::bind(const vk::raii::CommandBuffer& cmd, const void* push_constants) const {
-  cmd.bindPipeline(vk::PipelineBindPoint::eCompute, *pipeline_);
+void ComputeKernel::bind(const vk::raii::CommandBuffer& cmd, const void* push_constants,
+                         size_t variant) const {
+  cmd.bindPipeline(vk::PipelineBindPoint::eCompute, *pipelines_.at(variant));
   cmd.bindDescriptorSets(vk::PipelineBindPoint::eCompute, *layout_, 0, descriptors_.set(), {});
   if (push_constant_bytes_)
     cmd.pushConstants<uint8_t>(*layout_, vk::ShaderStageFlagBits::eCompute, 0,
@@ -85,14 +99,15 @@ void ComputeKernel::bind(const vk::raii::CommandBuffer& cmd, const void* push_co
 }
 
 void ComputeKernel::dispatch(const vk::raii::CommandBuffer& cmd, const void* push_constants,
-                             uint32_t groups_x, uint32_t groups_y, uint32_t groups_z) const {
-  bind(cmd, push_constants);
+                             uint32_t groups_x, uint32_t groups_y, uint32_t groups_z,
+                             size_t variant) const {
+  bind(cmd, push_constants, variant);
   cmd.dispatch(groups_x, groups_y, groups_z);
 }
 
 void ComputeKernel::dispatch_indirect(const vk::raii::CommandBuffer& cmd, const void* push_constants,
                                       const Buffer& args, vk::DeviceSize offset) const {
-  bind(cmd, push_constants);
+  bind(cmd, push_constants, 0);
   cmd.dispatchIndirect(args.handle(), offset);
 }
 
