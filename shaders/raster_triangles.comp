@@ -38,6 +38,26 @@ layout(push_constant) uniform Push { RasterPush pc; };
 #include "raster_fill.glsl"
 #include "large_list.glsl"
 
+// What the triangle loops do with a triangle: nothing (culled, or no sample), clip it, fill it
+// in units (too large, or over this invocation's budget), or fill it here.
+const int kSkip = 0, kClip = 1, kLarge = 2, kFill = 3;
+
+// Triangle `tri` of the hypothesis whose projected vertices start at `base`, given what is left
+// of the budget; a, b, c and e are set for kLarge and kFill.
+int classify(int base, int first_triangle, uint tri, int budget, out ScreenVertex a,
+             out ScreenVertex b, out ScreenVertex c, out EdgeSetup e) {
+  // Indices are local to the mesh, as are the slots of its projected vertices.
+  const ivec3 corner = base + ivec3(texelFetch(triangles, first_triangle + int(tri)).xyz);
+  const ScreenVertexGpu v0 = screen[corner.x], v1 = screen[corner.y], v2 = screen[corner.z];
+  if ((v0.outcode & v1.outcode & v2.outcode) != 0u) return kSkip;  // wholly beyond one plane
+  if ((v0.outcode | v1.outcode | v2.outcode) != 0u) return kClip;
+  a = unpack(v0);
+  b = unpack(v1);
+  c = unpack(v2);
+  if (!setup_edges(xy(a), xy(b), xy(c), W, H, e)) return kSkip;
+  return e.rows * e.columns > kLargeSamples || fill_cost(e) > budget ? kLarge : kFill;
+}
+
 void main() {
   // One workgroup per hypothesis, looping over the triangles (as transform_vertices.comp).
   const uint local = gl_WorkGroupID.y;       // hypothesis within this pass
@@ -53,51 +73,36 @@ void main() {
   // whatever it does.
   const int steps = int((mesh.triangle_count + gl_WorkGroupSize.x - 1u) / gl_WorkGroupSize.x);
   const int share = loop_share(8 * steps, gl_SubgroupSize);
+  ScreenVertex a, b, c;
+  EdgeSetup e;
   // First walk: fill the triangles that need neither clipping nor units, and count the others.
   // Appending them here would cost every triangle the appends' atomics, since llvmpipe runs both
   // sides of every branch (docs/engine.md, "32-bit only, and what llvmpipe runs").
   int budget = share;
   uint deferred = 0u;
   for (uint tri = gl_LocalInvocationIndex; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
-    // Indices are local to the mesh, as are the slots of its projected vertices.
-    const ivec3 corner = base + ivec3(texelFetch(triangles, first_triangle + int(tri)).xyz);
-    const ScreenVertexGpu v0 = screen[corner.x], v1 = screen[corner.y], v2 = screen[corner.z];
-    if ((v0.outcode & v1.outcode & v2.outcode) != 0u) continue;  // wholly beyond one plane
-    if ((v0.outcode | v1.outcode | v2.outcode) != 0u) {
+    const int what = classify(base, first_triangle, tri, budget, a, b, c, e);
+    if (what == kFill) {
+      budget -= fill_cost(e);
+      fill_box(a, b, c, e, tri);
+    } else if (what != kSkip) {
       ++deferred;
-      continue;
     }
-    const ScreenVertex a = unpack(v0), b = unpack(v1), c = unpack(v2);
-    EdgeSetup e;
-    if (!setup_edges(xy(a), xy(b), xy(c), W, H, e)) continue;
-    const int cost = fill_cost(e);
-    if (e.rows * e.columns > kLargeSamples || cost > budget) {
-      ++deferred;
-      continue;
-    }
-    budget -= cost;
-    fill_box(a, b, c, e, tri);
   }
   if (deferred == 0u) return;
   // Second walk, only where the first counted any: the same decisions in the same order (the
   // budget replayed), appending what the first walk left to the clip and large lists.
   budget = share;
   for (uint tri = gl_LocalInvocationIndex; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
-    const ivec3 corner = base + ivec3(texelFetch(triangles, first_triangle + int(tri)).xyz);
-    const ScreenVertexGpu v0 = screen[corner.x], v1 = screen[corner.y], v2 = screen[corner.z];
-    if ((v0.outcode & v1.outcode & v2.outcode) != 0u) continue;
-    if ((v0.outcode | v1.outcode | v2.outcode) != 0u) {
+    const int what = classify(base, first_triangle, tri, budget, a, b, c, e);
+    if (what == kFill) {
+      budget -= fill_cost(e);
+    } else if (what == kClip) {
       const uint slot = atomicAdd(clip_list.count, 1u);
       if (slot % 64u == 0u) atomicAdd(clip_list.dispatch_x, 1u);  // one workgroup per 64 entries
       clip_list.entries[slot] = uvec2(hyp, tri);
-      continue;
-    }
-    EdgeSetup e;
-    if (!setup_edges(xy(unpack(v0)), xy(unpack(v1)), xy(unpack(v2)), W, H, e)) continue;
-    const int cost = fill_cost(e);
-    if (e.rows * e.columns > kLargeSamples || cost > budget)
+    } else if (what == kLarge) {
       append_large(hyp, tri, unit_count(e, kUnitSamples));
-    else
-      budget -= cost;
+    }
   }
 }
