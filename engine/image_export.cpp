@@ -22,14 +22,13 @@ vulkan::Buffer output_buffer(vulkan::Context& ctx, vk::DeviceSize bytes, const s
 // Bindings of shaders/export_images.comp; the mesh's shading bindings follow (SHADE_FIRST_BINDING).
 enum Binding : uint32_t { kVisibility, kHypotheses, kMaskOut, kDepthOut, kColorOut, kShading };
 
-// Variant t shades with textures (t = 1) or without (shaders/shade.glsl); what is written is
-// fixed by the selection (export_images.comp's constants).
+// What is written is fixed by the selection (export_images.comp's constants); the variants are
+// MeshShadingBindings'.
 vulkan::ComputeKernel make_kernel(vulkan::Context& ctx, const ExportSelection& what) {
   std::vector<DT> types(kShading, DT::eStorageBuffer);
   MeshShadingBindings::append_types(types);
-  const uint32_t mask = what.mask, depth = what.depth, color = what.color;
   return vulkan::ComputeKernel(ctx, shaders::export_images_comp(), types, sizeof(gpu::ExportPush),
-                               {{0u, mask, depth, color}, {1u, mask, depth, color}});
+                               MeshShadingBindings::variants({what.mask, what.depth, what.color}));
 }
 
 }  // namespace
@@ -53,7 +52,8 @@ ImageExporter::ImageExporter(vulkan::Context& ctx, const BatchRenderer& renderer
 
 ImageExporter::ImageExporter(vulkan::Context& ctx, const BatchRenderer& renderer,
                              const vulkan::Buffer& destination)
-    : renderer_(renderer), what_{.mask = true}, kernel_(make_kernel(ctx, what_)), shading_(ctx, kShading) {
+    : renderer_(renderer), what_{.mask = true}, kernel_(make_kernel(ctx, what_)),
+      shading_(ctx, kShading) {
   bind_common(ctx);
   auto& d = kernel_.descriptors();
   d.write_buffer(kMaskOut, destination);
@@ -90,7 +90,7 @@ void ImageExporter::record_range(const vk::raii::CommandBuffer& cmd, int first, 
                              glm::vec4(opt.near_mm, lighting.ambient, lighting.diffuse, 0),
                              glm::vec4(lighting.to_light, 0)};
   kernel_.dispatch(cmd, &push, shade_blocks(opt.width), shade_blocks(opt.height), count,
-                   meshes->textured() ? 1 : 0);
+                   MeshShadingBindings::variant(*meshes));
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eComputeShader | S::eHost,
                          A::eShaderStorageRead | A::eHostRead);
 }

@@ -11,6 +11,15 @@ void MeshShadingBindings::append_types(std::vector<vk::DescriptorType>& types) {
                              DT::eCombinedImageSampler, DT::eStorageBuffer});
 }
 
+std::vector<vulkan::SpecConstants> MeshShadingBindings::variants(const vulkan::SpecConstants& pass) {
+  std::vector<vulkan::SpecConstants> all;
+  for (uint32_t textured : {0u, 1u}) {
+    all.push_back({textured});
+    all.back().insert(all.back().end(), pass.begin(), pass.end());
+  }
+  return all;
+}
+
 MeshShadingBindings::MeshShadingBindings(const vulkan::Context& ctx, uint32_t first)
     : ctx_(&ctx),
       first_(first),

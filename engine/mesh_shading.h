@@ -32,6 +32,12 @@ class MeshShadingBindings {
   // Appends the descriptor types of the kCount bindings, in shade.glsl's order.
   static void append_types(std::vector<vk::DescriptorType>& types);
 
+  // The pipeline variants of a pass that shades: shade.glsl's specialisation constant 0 (the
+  // table holds a textured mesh) followed by the pass's own constants `pass` (its constants 1,
+  // 2, ...), untextured as variant 0 and textured as variant 1. variant() picks one for a table.
+  static std::vector<vulkan::SpecConstants> variants(const vulkan::SpecConstants& pass);
+  static size_t variant(const GpuMeshTable& meshes) { return meshes.textured() ? 1 : 0; }
+
   // The bindings start at `first` (the pass's SHADE_FIRST_BINDING).
   MeshShadingBindings(const vulkan::Context& ctx, uint32_t first);
 

@@ -27,15 +27,15 @@ enum Binding : uint32_t {
   kRequests, kVisibility, kHypotheses, kObserved, kStates, kTargets, kTargetCrops, kShading
 };
 
-// Variant t of the composer shades with textures (t = 1) or without (shaders/shade.glsl); the
-// target channel and the crops are fixed by the configuration (compose_state.comp's constants).
+// The target channel and the crops are fixed by the configuration (compose_state.comp's
+// constants); the variants are MeshShadingBindings'.
 vulkan::ComputeKernel make_kernel(const vulkan::Context& ctx, const ObservationConfig& config) {
   std::vector<DT> types(kShading, DT::eStorageBuffer);
   types[kObserved] = DT::eCombinedImageSampler;
   MeshShadingBindings::append_types(types);
-  const uint32_t mask = config.target_channel == TargetChannel::kMask, crops = config.target_crops;
+  const bool mask_channel = config.target_channel == TargetChannel::kMask;
   return vulkan::ComputeKernel(ctx, shaders::compose_state_comp(), types, sizeof(ComposePush),
-                               {{0u, mask, crops}, {1u, mask, crops}});
+                               MeshShadingBindings::variants({mask_channel, config.target_crops}));
 }
 
 const ObservationConfig& checked(const ObservationConfig& config, int capacity, int image_width,
@@ -256,7 +256,7 @@ void ObservationRenderer::record_batch(const vk::raii::CommandBuffer& cmd, const
       glm::vec4(image_width_, image_height_, target_width_, target_height_),
       glm::vec4(light.ambient, light.diffuse, 0, 0), glm::vec4(light.to_light, 0)};
   compose_.dispatch(cmd, &push, shade_blocks(config_.width), shade_blocks(config_.height),
-                    uint32_t(batch.size()), meshes.textured() ? 1 : 0);
+                    uint32_t(batch.size()), MeshShadingBindings::variant(meshes));
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eHost, A::eHostRead);
 }
 
