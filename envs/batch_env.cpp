@@ -363,8 +363,12 @@ void BatchEnv::render_states(std::span<const int> slots) {
                         .window = zoom_window(e.pose, e.image->K, e.box, e.stats.bbox, config_.zoom),
                         .box = e.box, .frame = scorer_->target(i).window});
   }
+  const double render0 = observation_->render_device_seconds();
+  const double composition0 = observation_->composition_device_seconds();
   observation_->render(*meshes_, requests);
   timings_.observation += observation_->last_render_seconds();
+  timings_.state_render += observation_->render_device_seconds() - render0;
+  timings_.state_composition += observation_->composition_device_seconds() - composition0;
 }
 
 }  // namespace posefree

@@ -123,6 +123,8 @@ struct EnvTimings {
   double render = 0;       // reward-frame rasterisation (device time)
   double reductions = 0;   // reward-frame reductions (device time)
   double observation = 0;  // zoomed state: render, export and composition (wall time)
+  double state_render = 0;       // of which the state's render (device time)
+  double state_composition = 0;  // and its composition: observed RGB, target, shading (device)
   double total = 0;        // wall time of step() and reset() calls
   int64_t steps = 0;       // step() calls
   double other() const { return total - render - reductions - observation; }

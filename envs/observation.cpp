@@ -128,7 +128,8 @@ ObservationRenderer::ObservationRenderer(vulkan::Context& ctx, const Observation
              "target crops"),
       uses_targets_(config.target_channel == TargetChannel::kMask || config.target_crops),
       intrinsics_(capacity),
-      uploaded_(capacity, false) {
+      uploaded_(capacity, false),
+      timer_(ctx, {"render", "composition"}) {
   // Bilinear, black outside the image (the layer coordinate is not filtered or wrapped).
   sampler_ = vk::raii::Sampler(
       ctx.device(), vk::SamplerCreateInfo{.magFilter = vk::Filter::eLinear,
@@ -241,7 +242,9 @@ void ObservationRenderer::record_batch(const vk::raii::CommandBuffer& cmd, const
                        glm::ivec4(r.slot, 0, 0, 0)};
   }
   requests_.flush();
+  timer_.begin(cmd);
   renderer_.record(cmd, meshes, hypotheses);
+  timer_.mark(cmd, kRenderPhase);
   shading_.bind(compose_.descriptors(), meshes);
   // The visibility buffer before the composer reads it, and the previous batch's state writes
   // before this batch's (the dispatch counts as writing the whole state buffer). The renderer's
@@ -257,6 +260,7 @@ void ObservationRenderer::record_batch(const vk::raii::CommandBuffer& cmd, const
       glm::vec4(light.ambient, light.diffuse, 0, 0), glm::vec4(light.to_light, 0)};
   compose_.dispatch(cmd, &push, shade_blocks(config_.width), shade_blocks(config_.height),
                     uint32_t(batch.size()), MeshShadingBindings::variant(meshes));
+  timer_.mark(cmd, kCompositionPhase);
   vulkan::memory_barrier(cmd, S::eComputeShader, A::eShaderStorageWrite, S::eHost, A::eHostRead);
 }
 
@@ -269,6 +273,7 @@ void ObservationRenderer::render(const GpuMeshTable& meshes, std::span<const Sta
     const auto batch = requests.subspan(first, std::min(per_submission, requests.size() - first));
     ctx_.submit_and_wait(
         [&](const vk::raii::CommandBuffer& cmd) { record_batch(cmd, meshes, batch); });
+    timer_.collect();
   }
   states_.invalidate();
   if (config_.target_crops) crops_.invalidate();

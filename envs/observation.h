@@ -20,6 +20,7 @@
 #include "engine/mesh_shading.h"
 #include "engine/mask_stats.h"
 #include "engine/target_masks.h"
+#include "engine/vk/gpu_timer.h"
 
 namespace posefree {
 
@@ -112,6 +113,11 @@ class ObservationRenderer {
   int max_batch() const { return renderer_.options().max_batch; }  // requests per submission
   vk::DeviceSize memory_bytes() const;
   double last_render_seconds() const { return last_render_seconds_; }  // all submissions of it
+  // Device time since construction (GPU timestamps) of the state's render (visibility buffer)
+  // and of its composition (observed RGB, target channel, shading), so that a benchmark can say
+  // which of the two a state costs.
+  double render_device_seconds() const { return timer_.seconds(kRenderPhase); }
+  double composition_device_seconds() const { return timer_.seconds(kCompositionPhase); }
 
  private:
   void validate(std::span<const StateRequest> requests, const GpuMeshTable& meshes) const;
@@ -138,6 +144,8 @@ class ObservationRenderer {
   std::vector<Intrinsics> intrinsics_;  // per slot
   std::vector<bool> uploaded_;          // per slot
   double last_render_seconds_ = 0;
+  static constexpr int kRenderPhase = 0, kCompositionPhase = 1;
+  vulkan::GpuTimer timer_;
 };
 
 }  // namespace posefree

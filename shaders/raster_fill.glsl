@@ -40,8 +40,10 @@ const int kUnitColumns = 4096;
 const uint kClippedEntry = 1u << 31;
 const uint kEntriesPerRow = 65535u;  // Vulkan's minimum maxComputeWorkGroupCount
 
-// Loop iterations one invocation spends filling a box (its row loop and its sample loop).
-int fill_cost(EdgeSetup e) { return e.rows + e.rows * e.columns; }
+// Loop iterations one invocation spends filling a box of `columns` x `rows` samples (its row loop
+// and its sample loop).
+int fill_cost(int columns, int rows) { return rows + rows * columns; }
+int fill_cost(EdgeSetup e) { return fill_cost(e.columns, e.rows); }
 
 // The box cut into units: `segments` column ranges of `unit_columns` (the last shorter) times
 // `bands` row ranges of `unit_rows`.
@@ -49,19 +51,31 @@ struct UnitPlan {
   int unit_columns, unit_rows, segments, bands;
 };
 
-// `samples`: kUnitSamples, or kClippedUnitSamples for the triangles of a clipped fan.
-UnitPlan plan_units(EdgeSetup e, int samples) {
+// A box of `columns` x `rows` samples; `samples`: kUnitSamples, or kClippedUnitSamples for the
+// triangles of a clipped fan.
+UnitPlan plan_units(int columns, int rows, int samples) {
   UnitPlan p;
-  p.unit_columns = min(e.columns, min(kUnitColumns, samples - 1));
-  p.segments = (e.columns + p.unit_columns - 1) / p.unit_columns;
+  p.unit_columns = min(columns, min(kUnitColumns, samples - 1));
+  p.segments = (columns + p.unit_columns - 1) / p.unit_columns;
   p.unit_rows = max(1, samples / (p.unit_columns + 1));
-  p.bands = (e.rows + p.unit_rows - 1) / p.unit_rows;
+  p.bands = (rows + p.unit_rows - 1) / p.unit_rows;
   return p;
 }
 
-int unit_count(EdgeSetup e, int samples) {
-  const UnitPlan p = plan_units(e, samples);
+int unit_count(int columns, int rows, int samples) {
+  const UnitPlan p = plan_units(columns, rows, samples);
   return p.segments * p.bands;
+}
+int unit_count(EdgeSetup e, int samples) { return unit_count(e.columns, e.rows, samples); }
+
+// The depth plane through three snapped vertices a, b, c (b - a, c - a as floats; area2 their
+// doubled area, positive): d at the box's first sample (x0, y0) and its steps per pixel. One
+// implementation for the 64-bit and the 32-bit fill, so that both give the same floats.
+vec3 depth_plane(float ad, float bd, float cd, vec2 ba, vec2 ca, float area2, vec2 first_minus_a) {
+  const float inv_area2 = 1.0 / area2;
+  const float gx = ((bd - ad) * ca.y - (cd - ad) * ba.y) * inv_area2;
+  const float gy = ((cd - ad) * ba.x - (bd - ad) * ca.x) * inv_area2;
+  return vec3(ad + gx * first_minus_a.x + gy * first_minus_a.y, gx * 256.0, gy * 256.0);
 }
 
 // Fills the samples of box columns [region.x, region.x + region.z) and rows
@@ -74,14 +88,11 @@ void fill_region(ScreenVertex a, ScreenVertex b, ScreenVertex c, EdgeSetup e, ui
   const int64_t area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
   const int64_t x0 = int64_t(e.first.x) * kOne + kHalf, y0 = int64_t(e.first.y) * kOne + kHalf;
   // d is affine in screen space: the plane through the three snapped vertices.
-  const float bx = float(b.x - a.x), by = float(b.y - a.y);
-  const float cx = float(c.x - a.x), cy = float(c.y - a.y);
-  const float inv_area2 = 1.0 / float(area2);
-  const float gx = ((b.d - a.d) * cy - (c.d - a.d) * by) * inv_area2;
-  const float gy = ((c.d - a.d) * bx - (b.d - a.d) * cx) * inv_area2;
   // Depth at the box's first sample and its steps per pixel.
-  const float d0 = a.d + gx * float(x0 - a.x) + gy * float(y0 - a.y);
-  const float d_dx = gx * 256.0, d_dy = gy * 256.0;
+  const vec3 plane = depth_plane(a.d, b.d, c.d, vec2(float(b.x - a.x), float(b.y - a.y)),
+                                 vec2(float(c.x - a.x), float(c.y - a.y)), float(area2),
+                                 vec2(float(x0 - a.x), float(y0 - a.y)));
+  const float d0 = plane.x, d_dx = plane.y, d_dy = plane.z;
   const uint i0 = uint(region.x), j0 = uint(region.y);
   const uint i1 = i0 + uint(region.z), j1 = j0 + uint(region.w);
   const uint first = raster_base + uint(e.first.y) * uint(W) + uint(e.first.x);
@@ -121,7 +132,7 @@ void fill_box(ScreenVertex a, ScreenVertex b, ScreenVertex c, EdgeSetup e, uint 
 // Unit `unit` of plan_units(e, samples); nothing when the box has fewer units.
 void fill_unit(ScreenVertex a, ScreenVertex b, ScreenVertex c, EdgeSetup e, uint triangle, int unit,
                int samples) {
-  const UnitPlan p = plan_units(e, samples);
+  const UnitPlan p = plan_units(e.columns, e.rows, samples);
   if (unit >= p.segments * p.bands) return;
   const int column = (unit % p.segments) * p.unit_columns, row = (unit / p.segments) * p.unit_rows;
   fill_region(a, b, c, e, triangle,
@@ -133,4 +144,31 @@ i64vec2 xy(ScreenVertex v) { return i64vec2(v.x, v.y); }
 // A vertex projected by transform_vertices.comp.
 ScreenVertex unpack(ScreenVertexGpu v) {
   return ScreenVertex(int64_t(v.x), int64_t(v.y), uintBitsToFloat(v.d_bits));
+}
+
+// fill_box in 32-bit integers, for a triangle set up by setup_edges32 (box under 128 px both
+// ways): the same samples and the same depth floats (depth_plane) as fill_box, with no 64-bit
+// operation but the visibility word's atomic. a, b, c: snapped vertices (edge coordinates x 256),
+// ad, bd, cd their depths, in the order given to setup_edges32.
+void fill_box32(ivec2 a, ivec2 b, ivec2 c, float ad, float bd, float cd, EdgeSetup32 e, uint triangle) {
+  int area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+  if (area2 < 0) {  // setup_edges32 swapped b and c; the depth plane uses the same order
+    const ivec2 t = b; b = c; c = t;
+    const float td = bd; bd = cd; cd = td;
+    area2 = -area2;
+  }
+  const ivec2 p0 = e.first * 256 + 128;
+  const vec3 plane = depth_plane(ad, bd, cd, vec2(b - a), vec2(c - a), float(area2), vec2(p0 - a));
+  const uint first = raster_base + uint(e.first.y) * uint(W) + uint(e.first.x);
+  ivec3 row = e.row;
+  for (int j = 0; j < e.rows; ++j) {
+    ivec3 w = row;
+    for (int i = 0; i < e.columns; ++i) {
+      if ((w.x | w.y | w.z) >= 0)
+        atomicMax(visibility[first + uint(j) * uint(W) + uint(i)],
+                  visibility_word(plane.x + plane.y * float(i) + plane.z * float(j), triangle));
+      w += e.step_x;
+    }
+    row += e.step_y;
+  }
 }

@@ -2,8 +2,11 @@
 // Second pass of the compute rasteriser: one workgroup per hypothesis, its invocations looping
 // over the triangles of the hypothesis' own mesh. Triangles wholly inside the near plane and the
 // guard band are filled here (raster_fill.glsl); the few that cross a plane are appended to a
-// list that clip_triangles.comp handles, and large ones, or any beyond this invocation's loop
-// budget, to the list that raster_large.comp fills in bounded units. Keeping the clipping code
+// list that clip_triangles.comp handles, and large ones (128 px or more across, or of many
+// samples), or any beyond this invocation's loop budget, to the list that raster_large.comp fills
+// in bounded units. The set-up and fill here are 32-bit (triangle_setup.glsl, setup_edges32;
+// raster_fill.glsl, fill_box32), which is exact for every triangle under 128 px across; the
+// other passes keep the 64-bit set-up that takes any triangle. Keeping the clipping code
 // out of this shader matters: on llvmpipe the SIMD lanes pay for every path any lane might take,
 // and inlining the clipper here made every triangle 3x slower. A triangle's corners are one
 // fetch from the mesh table's triangle texels (GpuMeshTable::triangle_texels) instead of three
@@ -39,23 +42,26 @@ layout(push_constant) uniform Push { RasterPush pc; };
 #include "large_list.glsl"
 
 // What the triangle loops do with a triangle: nothing (culled, or no sample), clip it, fill it
-// in units (too large, or over this invocation's budget), or fill it here.
+// in units (too large, 128 px or more across, or over this invocation's budget), or fill it here.
 const int kSkip = 0, kClip = 1, kLarge = 2, kFill = 3;
 
 // Triangle `tri` of the hypothesis whose projected vertices start at `base`, given what is left
-// of the budget; a, b, c and e are set for kLarge and kFill.
-int classify(int base, int first_triangle, uint tri, int budget, out ScreenVertex a,
-             out ScreenVertex b, out ScreenVertex c, out EdgeSetup e) {
+// of the budget; v and e are set for kFill, e's box for kLarge. The set-up is 32-bit
+// (setup_edges32): a triangle 128 px or more across goes to raster_large.comp, whose 64-bit set-up
+// takes any, so that no 64-bit arithmetic is left in this loop (llvmpipe emulates it, and runs
+// every branch whichever lanes take it: docs/engine.md, "32-bit only, and what llvmpipe runs").
+int classify(int base, int first_triangle, uint tri, int budget, out ScreenVertexGpu v[3], out EdgeSetup32 e) {
   // Indices are local to the mesh, as are the slots of its projected vertices.
   const ivec3 corner = base + ivec3(texelFetch(triangles, first_triangle + int(tri)).xyz);
-  const ScreenVertexGpu v0 = screen[corner.x], v1 = screen[corner.y], v2 = screen[corner.z];
-  if ((v0.outcode & v1.outcode & v2.outcode) != 0u) return kSkip;  // wholly beyond one plane
-  if ((v0.outcode | v1.outcode | v2.outcode) != 0u) return kClip;
-  a = unpack(v0);
-  b = unpack(v1);
-  c = unpack(v2);
-  if (!setup_edges(xy(a), xy(b), xy(c), W, H, e)) return kSkip;
-  return e.rows * e.columns > kLargeSamples || fill_cost(e) > budget ? kLarge : kFill;
+  v[0] = screen[corner.x];
+  v[1] = screen[corner.y];
+  v[2] = screen[corner.z];
+  if ((v[0].outcode & v[1].outcode & v[2].outcode) != 0u) return kSkip;  // wholly beyond one plane
+  if ((v[0].outcode | v[1].outcode | v[2].outcode) != 0u) return kClip;
+  const int setup = setup_edges32(ivec2(v[0].x, v[0].y), ivec2(v[1].x, v[1].y), ivec2(v[2].x, v[2].y), W, H, e);
+  if (setup == kNoSamples) return kSkip;
+  if (setup == kTooLarge) return kLarge;
+  return e.rows * e.columns > kLargeSamples || fill_cost(e.columns, e.rows) > budget ? kLarge : kFill;
 }
 
 void main() {
@@ -73,18 +79,20 @@ void main() {
   // whatever it does.
   const int steps = int((mesh.triangle_count + gl_WorkGroupSize.x - 1u) / gl_WorkGroupSize.x);
   const int share = loop_share(8 * steps, gl_SubgroupSize);
-  ScreenVertex a, b, c;
-  EdgeSetup e;
+  ScreenVertexGpu v[3];
+  EdgeSetup32 e;
   // First walk: fill the triangles that need neither clipping nor units, and count the others.
   // Appending them here would cost every triangle the appends' atomics, since llvmpipe runs both
   // sides of every branch (docs/engine.md, "32-bit only, and what llvmpipe runs").
   int budget = share;
   uint deferred = 0u;
   for (uint tri = gl_LocalInvocationIndex; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
-    const int what = classify(base, first_triangle, tri, budget, a, b, c, e);
+    const int what = classify(base, first_triangle, tri, budget, v, e);
     if (what == kFill) {
-      budget -= fill_cost(e);
-      fill_box(a, b, c, e, tri);
+      budget -= fill_cost(e.columns, e.rows);
+      fill_box32(ivec2(v[0].x, v[0].y), ivec2(v[1].x, v[1].y), ivec2(v[2].x, v[2].y),
+                 uintBitsToFloat(v[0].d_bits), uintBitsToFloat(v[1].d_bits), uintBitsToFloat(v[2].d_bits),
+                 e, tri);
     } else if (what != kSkip) {
       ++deferred;
     }
@@ -94,15 +102,15 @@ void main() {
   // budget replayed), appending what the first walk left to the clip and large lists.
   budget = share;
   for (uint tri = gl_LocalInvocationIndex; tri < mesh.triangle_count; tri += gl_WorkGroupSize.x) {
-    const int what = classify(base, first_triangle, tri, budget, a, b, c, e);
+    const int what = classify(base, first_triangle, tri, budget, v, e);
     if (what == kFill) {
-      budget -= fill_cost(e);
+      budget -= fill_cost(e.columns, e.rows);
     } else if (what == kClip) {
       const uint slot = atomicAdd(clip_list.count, 1u);
       if (slot % 64u == 0u) atomicAdd(clip_list.dispatch_x, 1u);  // one workgroup per 64 entries
       clip_list.entries[slot] = uvec2(hyp, tri);
     } else if (what == kLarge) {
-      append_large(hyp, tri, unit_count(e, kUnitSamples));
+      append_large(hyp, tri, unit_count(e.columns, e.rows, kUnitSamples));
     }
   }
 }

@@ -1,6 +1,7 @@
 // Coverage set-up of one snapped triangle, for raster_fill.glsl (per pixel, with depth, any
-// triangle: setup_edges) and silhouette_stats.comp (row spans into a bit mask, triangles under
-// 128 px across: setup_edges32), so that both apply exactly the CPU reference's rule
+// triangle: setup_edges; triangles under 128 px across: setup_edges32 and fill_box32, the raster
+// pass's) and silhouette_stats.comp (row spans into a bit mask, setup_edges32), so that all apply
+// exactly the CPU reference's rule
 // (engine/cpu_raster.cpp): pixel (i, j) samples the fixed-point point (256 i + 128, 256 j + 128);
 // exact integer edge functions with the top-left rule; no culling.
 
@@ -92,9 +93,13 @@ const int kTooLarge = 2;   // its box holds samples but is 128 px or more across
                            // takes any triangle
 
 // Coordinates: edge coordinates x 256, |x|, |y| < 2^28.
+// With kTooLarge, s.first, s.columns and s.rows are set (the box, as setup_edges has it).
 int setup_edges32(ivec2 a, ivec2 b, ivec2 c, int W, int H, out EdgeSetup32 s) {
   const ivec4 box = sample_box(a, b, c, W, H);
   if (box.x > box.z || box.y > box.w) return kNoSamples;
+  s.first = box.xy;
+  s.columns = box.z - box.x + 1;
+  s.rows = box.w - box.y + 1;
   if (any(greaterThanEqual(max(a, max(b, c)) - min(a, min(b, c)), ivec2(32768)))) return kTooLarge;
   const int area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
   if (area2 == 0) return kNoSamples;
@@ -108,8 +113,5 @@ int setup_edges32(ivec2 a, ivec2 b, ivec2 c, int W, int H, out EdgeSetup32 s) {
   s.row = dx * (p0.y - start_y) - dy * (p0.x - start_x) - top_left_bias(dx, dy);
   s.step_x = -dy * 256;
   s.step_y = dx * 256;
-  s.first = box.xy;
-  s.columns = box.z - box.x + 1;
-  s.rows = box.w - box.y + 1;
   return kSetUp;
 }

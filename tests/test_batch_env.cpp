@@ -295,6 +295,20 @@ TEST_F(BatchEnvTest, MaskTargetChannelShowsTheTargetSilhouette) {
   }
 }
 
+// bench env splits a step by these timings: the state's device-timed render and composition are
+// parts of the observation's wall time, and both are measured.
+TEST_F(BatchEnvTest, TimingsSplitTheStateIntoRenderAndComposition) {
+  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(lmo().annotations()), small_config(2));
+  env.reset(1);
+  const std::vector<DiscreteAction> actions(2, DiscreteAction{.rotation = 1, .translation = 2});
+  for (int k = 0; k < 3; ++k) env.step(actions);
+  const EnvTimings& t = env.timings();
+  EXPECT_GT(t.state_render, 0.0);
+  EXPECT_GT(t.state_composition, 0.0);
+  EXPECT_LE(t.state_render + t.state_composition, t.observation);
+  EXPECT_LE(t.observation + t.render + t.reductions, t.total);
+}
+
 TEST_F(BatchEnvTest, ContinuousActions) {
   const auto anns = lmo().annotations();
   BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::fixed({{anns[0], anns[0]->pose}}), small_config(1));

@@ -176,6 +176,38 @@ TEST_P(BatchRendererTest, HugeTrianglesMatchCpu) {
   }
 }
 
+// Long thin triangles, 128 px or more across but with few samples in their box: the raster pass's
+// 32-bit set-up cannot take them (triangle_setup.glsl, setup_edges32), so they go to the large
+// pass, which must draw them as the CPU does, depth and nearest triangle included.
+TEST_P(BatchRendererTest, LongThinTrianglesMatchCpu) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> x(-120, 120), y(-120, 120), z(900, 1100), width(0.3f, 2.5f);
+  std::vector<std::array<glm::vec3, 3>> triangles;
+  for (int i = 0; i < 60; ++i) {
+    // Alternately horizontal and vertical, from 129 to 247 px long (f = 1000 px at 1000 mm), each
+    // at one depth so that where they cross the nearest one is unambiguous.
+    const float x0 = x(rng), y0 = y(rng), w = width(rng), d = z(rng), length = 129.0f + float(i) * 2.0f;
+    if (i % 2 == 0)
+      triangles.push_back({glm::vec3(x0 - length / 2, y0, d), glm::vec3(x0 + length / 2, y0 + w, d),
+                           glm::vec3(x0 - length / 2, y0 + w, d)});
+    else
+      triangles.push_back({glm::vec3(x0, y0 - length / 2, d), glm::vec3(x0 + w, y0 + length / 2, d),
+                           glm::vec3(x0 + w, y0 - length / 2, d)});
+  }
+  const Mesh mesh = triangle_soup(triangles);
+  Hypothesis h;
+  h.pose.t = {0, 0, 0};
+  h.K = {1000, 1000, 127.5, 127.5};
+  const auto gpu = render(mesh, {h}, 256, 256);
+  if (GetParam() == Rasterizer::kCompute) {  // the compute rasteriser applies the CPU's rule exactly
+    const auto cpu = cpu_rasterize(mesh, std::span(&h, 1), 256, 256);
+    const auto agreement = compare_masks(gpu.mask, cpu.mask_of(0));
+    EXPECT_EQ(agreement.differing, 0u);
+    EXPECT_GT(agreement.union_pixels, 3000u);
+  }
+  expect_matches_cpu(mesh, {h}, gpu, GetParam() == Rasterizer::kCompute ? 0.0 : 0.002);
+}
+
 // llvmpipe ends a shader's loops after 65,535 iterations per SIMD vector and carries on as if
 // they had finished (shaders/raster_fill.glsl). Before the compute rasteriser bounded its loops,
 // a 286 x 286 px square at 640 x 480 came out 65,079 of 82,082 pixels. Large triangles, at

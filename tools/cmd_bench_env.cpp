@@ -60,6 +60,7 @@ struct Row {
   int envs = 0;
   std::string scores, scoring;
   double steps_per_s = 0, ms_per_step = 0, render = 0, reductions = 0, observation = 0, other = 0;
+  double state_render = 0, state_composition = 0;  // parts of observation
 };
 
 // Steps `env` with uniformly random discrete actions (a fixed seed, so runs compare).
@@ -106,6 +107,8 @@ Row measure(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& me
   r.reductions = (t.reductions - before.reductions) / total;
   r.observation = (t.observation - before.observation) / total;
   r.other = 1.0 - r.render - r.reductions - r.observation;
+  r.state_render = (t.state_render - before.state_render) / total;
+  r.state_composition = (t.state_composition - before.state_composition) / total;
   return r;
 }
 
@@ -188,20 +191,25 @@ void run_bench_env(BenchEnvOptions o) {
     for (const std::string& scoring : o.scoring)
       for (int b : o.envs) rows.push_back(measure(ctx, data, meshes, b, parse_action_scores(scores), scoring, o));
 
-  fmt::print("\n{:>5} {:>8} {:>8} {:>12} {:>10} {:>9} {:>11} {:>12} {:>7}\n", "B", "scores", "scoring",
-             "env steps/s", "ms/step", "render", "reductions", "observation", "other");
+  // The observation's two device-timed parts follow its column: the state's render and its
+  // composition (envs/observation.h).
+  fmt::print("\n{:>5} {:>8} {:>8} {:>12} {:>10} {:>9} {:>11} {:>12} {:>15} {:>7}\n", "B", "scores", "scoring",
+             "env steps/s", "ms/step", "render", "reductions", "observation", "(render/compose)", "other");
   nlohmann::json json{{"device", ctx.info().name}, {"objects", objects}, {"triangles", triangles},
                       {"state", {o.env.observation.width, o.env.observation.height}},
                       {"reward_frame", {o.env.frame.width, o.env.frame.height}},
                       {"steps", o.steps}, {"rows", nlohmann::json::array()}};
   for (const Row& r : rows) {
-    fmt::print("{:>5} {:>8} {:>8} {:>12.0f} {:>10.1f} {:>8.1f}% {:>10.1f}% {:>11.1f}% {:>6.1f}%\n", r.envs, r.scores,
-               r.scoring, r.steps_per_s, r.ms_per_step, 100 * r.render, 100 * r.reductions, 100 * r.observation, 100 * r.other);
+    fmt::print("{:>5} {:>8} {:>8} {:>12.0f} {:>10.1f} {:>8.1f}% {:>10.1f}% {:>11.1f}% {:>15} {:>6.1f}%\n", r.envs, r.scores,
+               r.scoring, r.steps_per_s, r.ms_per_step, 100 * r.render, 100 * r.reductions, 100 * r.observation,
+               fmt::format("{:.1f}% / {:.1f}%", 100 * r.state_render, 100 * r.state_composition), 100 * r.other);
     json["rows"].push_back({{"envs", r.envs}, {"action_scores", r.scores}, {"scoring", r.scoring},
                             {"env_steps_per_s", r.steps_per_s},
                             {"ms_per_step", r.ms_per_step},
                             {"render_fraction", r.render}, {"reductions_fraction", r.reductions},
-                            {"observation_fraction", r.observation}, {"other_fraction", r.other}});
+                            {"observation_fraction", r.observation},
+                            {"state_render_fraction", r.state_render},
+                            {"state_composition_fraction", r.state_composition}, {"other_fraction", r.other}});
   }
   write_file_atomically(o.out / "bench_env.json", json.dump(2) + "\n");
   spdlog::info("wrote {}", (o.out / "bench_env.json").string());
