@@ -29,6 +29,10 @@ class BatchRendererTest : public testing::VulkanTest,
                    bool color = false) {
     return render_on_gpu(ctx(), mesh, hyps, w, h, GetParam(), color);
   }
+  // Renders `mesh` (vertices in mm at z about 1000) at the identity pose with f = 1000 px centred
+  // on a w x h raster, checks it against the CPU reference (the compute rasteriser exactly, mask
+  // and depth) and returns the pixels of the union.
+  size_t soup_matches_cpu(const Mesh& mesh, int w, int h);
 };
 
 // Masks agree but for a sliver of edge pixels, and depth agrees where both are set.
@@ -66,6 +70,19 @@ void expect_matches_cpu(const Mesh& mesh, const std::vector<Hypothesis>& hyps, c
   EXPECT_GT(union_pixels, 0u);
   EXPECT_LE(fraction, max_mask_fraction);
   EXPECT_LE(double(depth_bad), 0.001 * depth_checked + 2);
+}
+
+size_t BatchRendererTest::soup_matches_cpu(const Mesh& mesh, int w, int h) {
+  Hypothesis hyp;
+  hyp.pose.t = {0, 0, 0};
+  hyp.K = {1000, 1000, 0.5 * w - 0.5, 0.5 * h - 0.5};
+  const auto gpu = render(mesh, {hyp}, w, h);
+  const bool exact = GetParam() == Rasterizer::kCompute;  // it applies the CPU's rule exactly
+  const auto cpu = cpu_rasterize(mesh, std::span(&hyp, 1), w, h);
+  const auto agreement = compare_masks(gpu.mask, cpu.mask_of(0));
+  if (exact) EXPECT_EQ(agreement.differing, 0u);
+  expect_matches_cpu(mesh, {hyp}, gpu, exact ? 0.0 : 0.002);
+  return agreement.union_pixels;
 }
 
 TEST_P(BatchRendererTest, SingleHypothesisMatchesCpu) {
@@ -194,18 +211,7 @@ TEST_P(BatchRendererTest, LongThinTrianglesMatchCpu) {
       triangles.push_back({glm::vec3(x0, y0 - length / 2, d), glm::vec3(x0 + w, y0 + length / 2, d),
                            glm::vec3(x0 + w, y0 - length / 2, d)});
   }
-  const Mesh mesh = triangle_soup(triangles);
-  Hypothesis h;
-  h.pose.t = {0, 0, 0};
-  h.K = {1000, 1000, 127.5, 127.5};
-  const auto gpu = render(mesh, {h}, 256, 256);
-  if (GetParam() == Rasterizer::kCompute) {  // the compute rasteriser applies the CPU's rule exactly
-    const auto cpu = cpu_rasterize(mesh, std::span(&h, 1), 256, 256);
-    const auto agreement = compare_masks(gpu.mask, cpu.mask_of(0));
-    EXPECT_EQ(agreement.differing, 0u);
-    EXPECT_GT(agreement.union_pixels, 3000u);
-  }
-  expect_matches_cpu(mesh, {h}, gpu, GetParam() == Rasterizer::kCompute ? 0.0 : 0.002);
+  EXPECT_GT(soup_matches_cpu(triangle_soup(triangles), 256, 256), 3000u);
 }
 
 // llvmpipe ends a shader's loops after 65,535 iterations per SIMD vector and carries on as if
@@ -250,16 +256,7 @@ TEST_P(BatchRendererTest, ManyMediumTrianglesBeyondTheLoopBudgetMatchCpu) {
     triangles.push_back(
         {glm::vec3(x0, y0, z(rng)), glm::vec3(x0 + 59, y0, z(rng)), glm::vec3(x0, y0 + 59, z(rng))});
   }
-  const Mesh mesh = triangle_soup(triangles);
-  Hypothesis h;
-  h.pose.t = {0, 0, 0};
-  h.K = {1000, 1000, 319.5, 239.5};
-  const auto gpu = render(mesh, {h}, 640, 480);
-  if (GetParam() == Rasterizer::kCompute) {  // the compute rasteriser applies the CPU's rule exactly
-    const auto cpu = cpu_rasterize(mesh, std::span(&h, 1), 640, 480);
-    EXPECT_EQ(compare_masks(gpu.mask, cpu.mask_of(0)).differing, 0u);
-  }
-  expect_matches_cpu(mesh, {h}, gpu);
+  soup_matches_cpu(triangle_soup(triangles), 640, 480);
 }
 
 // Large triangles across the near plane, clipped to fans whose triangles are larger than the
