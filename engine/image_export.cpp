@@ -86,7 +86,7 @@ void ImageExporter::record_range(const vk::raii::CommandBuffer& cmd, int first, 
                             std::to_string(count_) + " rendered)");
   const auto& opt = renderer_.options();
   const gpu::ExportPush push{glm::ivec4(opt.width, opt.height, count, first_slot),
-                             glm::ivec4(0, 0, 0, first),
+                             glm::ivec4(first, 0, 0, 0),
                              glm::vec4(opt.near_mm, lighting.ambient, lighting.diffuse, 0),
                              glm::vec4(lighting.to_light, 0)};
   kernel_.dispatch(cmd, &push, shade_blocks(opt.width), shade_blocks(opt.height), count,

@@ -30,11 +30,11 @@ layout(constant_id = 1) const bool kWriteMask = true;
 layout(constant_id = 2) const bool kWriteDepth = true;
 layout(constant_id = 3) const bool kWriteColor = true;
 
-// Workgroup (bx, by, k): block (bx, by) of hypothesis pc.what.w + k (kShadeBlock, gpu_layouts.h).
+// Workgroup (bx, by, k): block (bx, by) of hypothesis pc.first.x + k (kShadeBlock, gpu_layouts.h).
 void main() {
   const uint W = uint(pc.sizes.x), H = uint(pc.sizes.y);
   if (gl_WorkGroupID.z >= uint(pc.sizes.z)) return;
-  const uint n = uint(pc.what.w) + gl_WorkGroupID.z;
+  const uint n = uint(pc.first.x) + gl_WorkGroupID.z;
   const HypothesisGpu h = hyps[n];
   const MeshEntryGpu mesh = meshes[h.tile.z];
   const uint x0 = gl_WorkGroupID.x * kShadeBlock, y0 = gl_WorkGroupID.y * kShadeBlock;

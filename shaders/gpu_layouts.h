@@ -110,8 +110,8 @@ POSEFREE_STRUCT PackPush {
 // Push constants of export_images.comp.
 POSEFREE_STRUCT ExportPush {
   ivec4 sizes;  // tile width, tile height, hypotheses in this dispatch, first destination slot
-  ivec4 what;   // x, y, z unused (what is written is a specialisation constant of the pass); w:
-                // first hypothesis of the dispatch (MeshEntryGpu says which meshes are textured)
+  ivec4 first;  // x: first hypothesis of the dispatch; y, z, w unused (what is written is a
+                // specialisation constant of the pass)
   vec4 params;  // near plane (mm), ambient term, diffuse intensity, unused
   vec4 light;   // xyz: unit direction towards a directional light (camera frame), or zero for
                 // the headlight (engine/image_export.h's ExportLighting); w unused

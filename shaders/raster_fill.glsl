@@ -146,11 +146,16 @@ ScreenVertex unpack(ScreenVertexGpu v) {
   return ScreenVertex(int64_t(v.x), int64_t(v.y), uintBitsToFloat(v.d_bits));
 }
 
+// A projected vertex's snapped position (edge coordinates x 256) as 32-bit integers.
+ivec2 xy32(ScreenVertexGpu v) { return ivec2(v.x, v.y); }
+
 // fill_box in 32-bit integers, for a triangle set up by setup_edges32 (box under 128 px both
 // ways): the same samples and the same depth floats (depth_plane) as fill_box, with no 64-bit
-// operation but the visibility word's atomic. a, b, c: snapped vertices (edge coordinates x 256),
-// ad, bd, cd their depths, in the order given to setup_edges32.
-void fill_box32(ivec2 a, ivec2 b, ivec2 c, float ad, float bd, float cd, EdgeSetup32 e, uint triangle) {
+// operation but the visibility word's atomic. v0, v1, v2: its projected vertices, in the order
+// given to setup_edges32.
+void fill_box32(ScreenVertexGpu v0, ScreenVertexGpu v1, ScreenVertexGpu v2, EdgeSetup32 e, uint triangle) {
+  ivec2 a = xy32(v0), b = xy32(v1), c = xy32(v2);
+  float ad = uintBitsToFloat(v0.d_bits), bd = uintBitsToFloat(v1.d_bits), cd = uintBitsToFloat(v2.d_bits);
   int area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
   if (area2 < 0) {  // setup_edges32 swapped b and c; the depth plane uses the same order
     const ivec2 t = b; b = c; c = t;

@@ -58,7 +58,7 @@ int classify(int base, int first_triangle, uint tri, int budget, out ScreenVerte
   v[2] = screen[corner.z];
   if ((v[0].outcode & v[1].outcode & v[2].outcode) != 0u) return kSkip;  // wholly beyond one plane
   if ((v[0].outcode | v[1].outcode | v[2].outcode) != 0u) return kClip;
-  const int setup = setup_edges32(ivec2(v[0].x, v[0].y), ivec2(v[1].x, v[1].y), ivec2(v[2].x, v[2].y), W, H, e);
+  const int setup = setup_edges32(xy32(v[0]), xy32(v[1]), xy32(v[2]), W, H, e);
   if (setup == kNoSamples) return kSkip;
   if (setup == kTooLarge) return kLarge;
   return e.rows * e.columns > kLargeSamples || fill_cost(e.columns, e.rows) > budget ? kLarge : kFill;
@@ -90,9 +90,7 @@ void main() {
     const int what = classify(base, first_triangle, tri, budget, v, e);
     if (what == kFill) {
       budget -= fill_cost(e.columns, e.rows);
-      fill_box32(ivec2(v[0].x, v[0].y), ivec2(v[1].x, v[1].y), ivec2(v[2].x, v[2].y),
-                 uintBitsToFloat(v[0].d_bits), uintBitsToFloat(v[1].d_bits), uintBitsToFloat(v[2].d_bits),
-                 e, tri);
+      fill_box32(v[0], v[1], v[2], e, tri);
     } else if (what != kSkip) {
       ++deferred;
     }
