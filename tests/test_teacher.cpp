@@ -50,6 +50,36 @@ TEST(Teacher, JointScoresRateAnOpByTheBestStepItTakesPartIn) {
   EXPECT_NEAR(soft.translation[0] / soft.translation[5], std::exp(-2.0), 1e-5);
 }
 
+TEST(Teacher, ConditionedOnTheStudentEachHeadRepliesToTheOtherHeadsOwnOp) {
+  std::vector<float> row(kN * kN, -0.01f);
+  row[0] = 0.0f;                // the no-op pair
+  row[kN * 2 + 5] = 0.05f;      // {2, 5}: the best step
+  row[kN * 7 + 0] = 0.03f;      // {7, 0}
+  row[kN * 7 + 9] = 0.04f;      // {7, 9}: with rotation 7, translation 9 is the best reply
+  row[kN * 4 + 5] = 0.02f;      // {4, 5}
+  // The student turns by op 7 and moves by op 5: its translation head's values are the row of
+  // rotation 7 (best: 9, not the joint argmax's 5), its rotation head's the column of
+  // translation 5 (best: 2, 0.05 > 0.02 > -0.01).
+  const TeacherTargets t = teacher_targets(row, ActionScores::kJoint, 0.0, StudentOps{7, 5});
+  EXPECT_FLOAT_EQ(t.translation[9], 1.0f);
+  EXPECT_FLOAT_EQ(t.translation[5], 0.0f);
+  EXPECT_FLOAT_EQ(t.rotation[2], 1.0f);
+  EXPECT_EQ(t.best_rotation, 2);     // the teacher's own action stays the joint argmax
+  EXPECT_EQ(t.best_translation, 5);
+  // Softmax over the same values: q_T(9) = 0.04 against q_T(0) = 0.03 (the row of rotation 7).
+  const TeacherTargets soft = teacher_targets(row, ActionScores::kJoint, 0.01, StudentOps{7, 5});
+  EXPECT_NEAR(soft.translation[0] / soft.translation[9], std::exp(-1.0), 1e-5);
+  EXPECT_NEAR(soft.rotation[4] / soft.rotation[2], std::exp(-3.0), 1e-5);
+  // A student at the joint argmax gets the joint argmax, as without conditioning.
+  const TeacherTargets at_best = teacher_targets(row, ActionScores::kJoint, 0.0, StudentOps{2, 5});
+  EXPECT_FLOAT_EQ(at_best.rotation[2], 1.0f);
+  EXPECT_FLOAT_EQ(at_best.translation[5], 1.0f);
+  std::vector<float> single(2 * kN, 0.0f);
+  EXPECT_THROW(teacher_targets(single, ActionScores::kSingle, 0.0, StudentOps{1, 1}), std::invalid_argument);
+  EXPECT_THROW(teacher_targets(row, ActionScores::kJoint, 0.0, StudentOps{kN, 0}), std::invalid_argument);
+  EXPECT_THROW(teacher_targets(row, ActionScores::kJoint, 0.0, StudentOps{0, -1}), std::invalid_argument);
+}
+
 TEST(Teacher, TiesShareTheTargetAndBadRowsAreRefused) {
   const std::vector<float> flat(2 * kN, 0.0f);  // e.g. an object far from its target: no op helps
   const TeacherTargets t = teacher_targets(flat, ActionScores::kSingle, 0.0);

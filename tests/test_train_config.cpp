@@ -58,7 +58,7 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
       "target_channel = \"mask\"\n"
       "[run]\nseed = 12\neval_box = \"initial\"\nobjects = [1, 5, 6]\neval_repeats = 3\nminutes = 60\n"
       "extra_datasets = [\"synth\", \"more:test\"]\nextra_share = 0.25\n"
-      "[imitation]\niterations = 30\nteacher = \"joint\"\ntemperature = 0.01\nmask_coef = 0.5\n",
+      "[imitation]\niterations = 30\nteacher = \"joint\"\ntemperature = 0.01\nmask_coef = 0.5\ncondition_on_student = true\n",
       "run.toml");
   EXPECT_DOUBLE_EQ(c.ppo.lr, 5e-4);
   EXPECT_EQ(c.ppo.epochs, 2);
@@ -73,6 +73,7 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   EXPECT_EQ(c.imitation.iterations, 30);
   EXPECT_EQ(c.imitation.teacher, ActionScores::kJoint);
   EXPECT_DOUBLE_EQ(c.imitation.temperature, 0.01);
+  EXPECT_TRUE(c.imitation.condition_on_student);
   EXPECT_EQ(c.ppo.batch, 256);  // untouched keys keep their defaults
   const TrainConfig back = parse_train_config(to_toml(c), "written.toml");
   EXPECT_EQ(to_toml(back), to_toml(c));
@@ -83,6 +84,7 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   EXPECT_EQ(back.env.observation.target_channel, TargetChannel::kMask);
   EXPECT_EQ(back.run.objects, c.run.objects);
   EXPECT_EQ(back.imitation.teacher, ActionScores::kJoint);
+  EXPECT_TRUE(back.imitation.condition_on_student);
   EXPECT_TRUE(back.network.mask_head);
   EXPECT_EQ(back.run.eval_repeats, 3);
   EXPECT_DOUBLE_EQ(back.run.minutes, 60);
@@ -103,13 +105,22 @@ TEST(TrainConfig, ShippedConfigurationsParse) {
   const TrainConfig demo = load_train_config(assets / "demo_train.toml");
   EXPECT_EQ(demo.imitation.iterations, demo.run.iterations);  // the demo imitates throughout
   // The shipped policies' configurations (assets/policies/README.md) imitate throughout too.
-  for (const char* name : {"ape_box", "ape_mask", "lmo_box"}) {
+  for (const char* name : {"ape_box", "ape_mask", "lmo_box_stage1", "lmo_box"}) {
     const TrainConfig p = load_train_config(assets / "policies" / (std::string(name) + ".toml"));
     EXPECT_EQ(p.imitation.iterations, p.run.iterations) << name;
     // All imitate the joint teacher (docs/training.md, "How far the teacher itself goes").
     EXPECT_EQ(p.imitation.teacher, ActionScores::kJoint) << name;
-    EXPECT_EQ(p.run.objects.empty(), std::string(name) == "lmo_box") << name;
+    EXPECT_EQ(p.run.objects.empty(), std::string(name).starts_with("lmo_box")) << name;
   }
+  // lmo_box.toml resumes lmo_box_stage1.toml's run: the same run but for the labels and the budget.
+  TrainConfig stage1 = load_train_config(assets / "policies" / "lmo_box_stage1.toml");
+  const TrainConfig stage2 = load_train_config(assets / "policies" / "lmo_box.toml");
+  EXPECT_FALSE(stage1.imitation.condition_on_student);
+  EXPECT_TRUE(stage2.imitation.condition_on_student);
+  EXPECT_GT(stage2.run.minutes, stage1.run.minutes);
+  stage1.imitation.condition_on_student = true;
+  stage1.run.minutes = stage2.run.minutes;
+  EXPECT_EQ(to_toml(stage1), to_toml(stage2));
 }
 
 TEST(TrainConfig, ErrorsNameTheKey) {
@@ -139,6 +150,9 @@ TEST(TrainConfig, ErrorsNameTheKey) {
   EXPECT_NE(teacher.find("none, single or joint"), std::string::npos) << teacher;
   EXPECT_NE(error_of("[imitation]\nteacher = \"none\"\n").find("imitation.teacher"), std::string::npos);
   EXPECT_NE(error_of("[imitation]\ntemperature = -1\n").find("imitation.temperature"), std::string::npos);
+  const std::string conditioned = error_of("[imitation]\ncondition_on_student = true\n");  // the single-op teacher
+  EXPECT_NE(conditioned.find("imitation.condition_on_student needs imitation.teacher = \"joint\""), std::string::npos)
+      << conditioned;
   EXPECT_NE(error_of("[network]\ndiscrete = false\n[imitation]\niterations = 5\n").find("discrete"),
             std::string::npos);
   const std::string mask_head = error_of("[network]\nmask_head = true\n");

@@ -77,6 +77,7 @@ void for_each_field(Config& c, F&& f) {
   f("imitation", "iterations", c.imitation.iterations);
   f("imitation", "teacher", c.imitation.teacher);
   f("imitation", "temperature", c.imitation.temperature);
+  f("imitation", "condition_on_student", c.imitation.condition_on_student);
   f("imitation", "teacher_start", c.imitation.teacher_start);
   f("imitation", "teacher_end", c.imitation.teacher_end);
   f("imitation", "teacher_iterations", c.imitation.teacher_iterations);
@@ -146,6 +147,8 @@ void validate(const TrainConfig& c) {
           "needs discrete actions (network.discrete = true): the teacher scores the discrete ops");
   require(im.teacher != ActionScores::kNone, "imitation.teacher", "must be \"single\" or \"joint\"");
   require(im.temperature >= 0, "imitation.temperature", "must be >= 0 (0: the teacher's argmax)");
+  require(!im.condition_on_student || im.teacher == ActionScores::kJoint, "imitation.condition_on_student",
+          "needs imitation.teacher = \"joint\" (single-op scores hold no pairs of two ops)");
   require(im.teacher_start >= 0 && im.teacher_start <= 1 && im.teacher_end >= 0 && im.teacher_end <= 1,
           "imitation.teacher_start/teacher_end", "must be in [0, 1]");
   require(im.teacher_iterations >= 0, "imitation.teacher_iterations", "must be >= 0");

@@ -89,6 +89,9 @@ struct ImitationConfig {
   // best it reaches with any op of the other head).
   ActionScores teacher = ActionScores::kSingle;
   double temperature = 0;  // teacher distribution softmax(q / temperature); 0: uniform over its argmax
+  // With the joint teacher: value each head's ops beside the student's own greedy op of the other
+  // head instead of beside the other head's best op (train/teacher.h; docs/training.md).
+  bool condition_on_student = false;
   // DAgger's mixing: the share of steps on which the teacher's own action is taken instead of
   // the student's sample, from teacher_start at iteration 1 linearly to teacher_end at
   // teacher_iterations (and teacher_end after). Early steps led by the teacher reach the states

@@ -89,28 +89,33 @@ RolloutLog collect_rollout(BatchEnv& env, PolicyNet& net, const TrainConfig& con
       r.target_crops[t].copy_(torch::from_blob(const_cast<uint8_t*>(env.target_crops().data()),
                                                r.target_crops[t].sizes(), torch::kUInt8));
     }
-    // The teacher's view of the states the episodes are in now (scored by the last reset/step).
-    if (t < T && (teacher || options.head_baselines)) {
-      const int n = action_score_count(layout);
-      for (int b = 0; b < B; ++b) {
-        if (!env.action_scores_valid()[b]) continue;
-        const auto row = env.action_scores().subspan(size_t(b) * n, n);
-        const size_t k = r.index(t, b);
-        if (teacher) {
-          const TeacherTargets targets = teacher_targets(row, layout, config.imitation.temperature);
-          r.teacher_rotation[t][b].copy_(torch::from_blob(const_cast<float*>(targets.rotation.data()), {kNumDiscreteActions}));
-          r.teacher_translation[t][b].copy_(torch::from_blob(const_cast<float*>(targets.translation.data()), {kNumDiscreteActions}));
-          best_rotation[b] = targets.best_rotation, best_translation[b] = targets.best_translation;
-          r.labelled[k] = 1;
-        }
-      }
-    }
     torch::Tensor actions;
     {
       torch::NoGradGuard no_grad;
       const PolicyOutput out = net->forward(states);
       std::copy_n(out.value.contiguous().data_ptr<float>(), B, r.values.begin() + size_t(t) * B);
       if (t < T) {
+        // The teacher's view of the states the episodes are in now (scored by the last reset/step),
+        // with condition_on_student valued beside the student's own greedy ops.
+        if (teacher) {
+          const int n = action_score_count(layout);
+          const bool given_student = config.imitation.condition_on_student;
+          const torch::Tensor greedy = given_student ? greedy_actions(out, true).contiguous() : torch::Tensor();
+          for (int b = 0; b < B; ++b) {
+            if (!env.action_scores_valid()[b]) continue;
+            const auto row = env.action_scores().subspan(size_t(b) * n, n);
+            const double temperature = config.imitation.temperature;
+            const TeacherTargets targets =
+                given_student ? teacher_targets(row, layout, temperature,
+                                                StudentOps{int(greedy.data_ptr<int64_t>()[2 * b]),
+                                                           int(greedy.data_ptr<int64_t>()[2 * b + 1])})
+                              : teacher_targets(row, layout, temperature);
+            r.teacher_rotation[t][b].copy_(torch::from_blob(const_cast<float*>(targets.rotation.data()), {kNumDiscreteActions}));
+            r.teacher_translation[t][b].copy_(torch::from_blob(const_cast<float*>(targets.translation.data()), {kNumDiscreteActions}));
+            best_rotation[b] = targets.best_rotation, best_translation[b] = targets.best_translation;
+            r.labelled[r.index(t, b)] = 1;
+          }
+        }
         // The policy's draws and DAgger's coin, from each episode's own slot.
         const int64_t draws = action_draws(discrete);
         const auto u = slot_uniforms(options.exploration_seed, env.config().first_slot, B, t, draws + 1);

@@ -27,6 +27,15 @@ void to_distribution(const std::array<float, kN>& q, double temperature, std::ar
   for (int a = 0; a < kN; ++a) p[a] = float(e[a] / sum);
 }
 
+void check_row(std::span<const float> scores, ActionScores layout, double temperature) {
+  if (layout == ActionScores::kNone || int(scores.size()) != action_score_count(layout))
+    throw std::invalid_argument("teacher: a row of " + std::to_string(scores.size()) + " scores is not a " +
+                                to_string(layout) + " row (" + std::to_string(action_score_count(layout)) + ")");
+  if (!(temperature >= 0)) throw std::invalid_argument("teacher: temperature must be >= 0");
+  for (float v : scores)
+    if (!std::isfinite(v)) throw std::invalid_argument("teacher: the action scores hold a non-finite value");
+}
+
 }  // namespace
 
 float action_score(std::span<const float> scores, ActionScores layout, int r, int t) {
@@ -37,12 +46,7 @@ float action_score(std::span<const float> scores, ActionScores layout, int r, in
 }
 
 TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layout, double temperature) {
-  if (layout == ActionScores::kNone || int(scores.size()) != action_score_count(layout))
-    throw std::invalid_argument("teacher: a row of " + std::to_string(scores.size()) + " scores is not a " +
-                                to_string(layout) + " row (" + std::to_string(action_score_count(layout)) + ")");
-  if (!(temperature >= 0)) throw std::invalid_argument("teacher: temperature must be >= 0");
-  for (float v : scores)
-    if (!std::isfinite(v)) throw std::invalid_argument("teacher: the action scores hold a non-finite value");
+  check_row(scores, layout, temperature);
   std::array<float, kN> q_rotation, q_translation;
   q_rotation.fill(-INFINITY);
   q_translation.fill(-INFINITY);
@@ -56,6 +60,25 @@ TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layou
   TeacherTargets out;
   to_distribution(q_rotation, temperature, out.rotation, out.best_rotation);
   to_distribution(q_translation, temperature, out.translation, out.best_translation);
+  return out;
+}
+
+TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layout, double temperature,
+                               StudentOps student) {
+  if (layout != ActionScores::kJoint)
+    throw std::invalid_argument("teacher: conditioning on the student's ops needs joint action scores");
+  if (student.rotation < 0 || student.rotation >= kN || student.translation < 0 || student.translation >= kN)
+    throw std::invalid_argument("teacher: student ops {" + std::to_string(student.rotation) + ", " +
+                                std::to_string(student.translation) + "} out of range");
+  TeacherTargets out = teacher_targets(scores, layout, temperature);  // checks; the joint argmax
+  std::array<float, kN> q_rotation, q_translation;
+  for (int a = 0; a < kN; ++a) {
+    q_rotation[a] = action_score(scores, layout, a, student.translation);
+    q_translation[a] = action_score(scores, layout, student.rotation, a);
+  }
+  int unused = 0;
+  to_distribution(q_rotation, temperature, out.rotation, unused);
+  to_distribution(q_translation, temperature, out.translation, unused);
   return out;
 }
 

@@ -26,6 +26,22 @@ struct TeacherTargets {
 // the wrong length, a non-finite score, kNone or a negative temperature.
 TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layout, double temperature);
 
+// The student's own greedy ops in a state (each head's argmax).
+struct StudentOps {
+  int rotation = 0, translation = 0;
+};
+
+// The same targets with each head's op valued beside the student's own op of the other head
+// (`[imitation] condition_on_student`; kJoint rows only):
+//   q_R(r) = score(r, student.translation),   q_T(t) = score(student.rotation, t).
+// The heads act together, so a head's best op is the best reply to what the other head does,
+// not to the other head's best op, which a student that cannot read rotation does not take
+// (docs/training.md, "Each head's label given the student's other head"). best_rotation and
+// best_translation stay the joint argmax: the teacher's own action, for DAgger. Throws as above,
+// and for a kSingle row or student ops out of range.
+TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layout, double temperature,
+                               StudentOps student);
+
 // The score of action {rotation, translation} in a row. kSingle rows hold only pairs with at
 // least one no-op; throws std::invalid_argument for another pair.
 float action_score(std::span<const float> scores, ActionScores layout, int rotation, int translation);
