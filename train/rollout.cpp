@@ -100,17 +100,15 @@ RolloutLog collect_rollout(BatchEnv& env, PolicyNet& net, const TrainConfig& con
         if (teacher) {
           const int n = action_score_count(layout);
           const double temperature = config.imitation.temperature;
-          const bool given_student = config.imitation.condition_on_student;
-          const torch::Tensor greedy = given_student ? greedy_actions(out, true).contiguous() : torch::Tensor();
-          // {rotation, translation} per episode
-          const int64_t* student = given_student ? greedy.data_ptr<int64_t>() : nullptr;
+          const torch::Tensor greedy =
+              config.imitation.condition_on_student ? greedy_actions(out, discrete).contiguous() : torch::Tensor();
+          const int64_t* student = greedy.defined() ? greedy.data_ptr<int64_t>() : nullptr;  // {rotation, translation}
           for (int b = 0; b < B; ++b) {
             if (!env.action_scores_valid()[b]) continue;
             const auto row = env.action_scores().subspan(size_t(b) * n, n);
-            const TeacherTargets targets =
-                student ? teacher_targets(row, layout, temperature,
-                                          StudentOps{int(student[2 * b]), int(student[2 * b + 1])})
-                        : teacher_targets(row, layout, temperature);
+            const TeacherTargets targets = teacher_targets(
+                row, layout, temperature,
+                student ? std::optional(StudentOps{int(student[2 * b]), int(student[2 * b + 1])}) : std::nullopt);
             r.teacher_rotation[t][b].copy_(torch::from_blob(const_cast<float*>(targets.rotation.data()), {kNumDiscreteActions}));
             r.teacher_translation[t][b].copy_(torch::from_blob(const_cast<float*>(targets.translation.data()), {kNumDiscreteActions}));
             best_rotation[b] = targets.best_rotation, best_translation[b] = targets.best_translation;

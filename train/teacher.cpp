@@ -11,10 +11,10 @@ namespace {
 constexpr int kN = kNumDiscreteActions;
 constexpr float kTie = 1e-6f;
 
-void to_distribution(const std::array<float, kN>& q, double temperature, std::array<float, kN>& p,
-                     int& best) {
-  best = int(std::max_element(q.begin(), q.end()) - q.begin());
-  const float top = q[best];
+int argmax(const std::array<float, kN>& q) { return int(std::max_element(q.begin(), q.end()) - q.begin()); }
+
+void to_distribution(const std::array<float, kN>& q, double temperature, std::array<float, kN>& p) {
+  const float top = q[argmax(q)];
   if (temperature == 0) {
     int ties = 0;
     for (float v : q) ties += v >= top - kTie;
@@ -27,15 +27,6 @@ void to_distribution(const std::array<float, kN>& q, double temperature, std::ar
   for (int a = 0; a < kN; ++a) p[a] = float(e[a] / sum);
 }
 
-void check_row(std::span<const float> scores, ActionScores layout, double temperature) {
-  if (layout == ActionScores::kNone || int(scores.size()) != action_score_count(layout))
-    throw std::invalid_argument("teacher: a row of " + std::to_string(scores.size()) + " scores is not a " +
-                                to_string(layout) + " row (" + std::to_string(action_score_count(layout)) + ")");
-  if (!(temperature >= 0)) throw std::invalid_argument("teacher: temperature must be >= 0");
-  for (float v : scores)
-    if (!std::isfinite(v)) throw std::invalid_argument("teacher: the action scores hold a non-finite value");
-}
-
 }  // namespace
 
 float action_score(std::span<const float> scores, ActionScores layout, int r, int t) {
@@ -45,8 +36,20 @@ float action_score(std::span<const float> scores, ActionScores layout, int r, in
                               "} is not in a " + to_string(layout) + " row");
 }
 
-TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layout, double temperature) {
-  check_row(scores, layout, temperature);
+TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layout, double temperature,
+                               std::optional<StudentOps> student) {
+  if (layout == ActionScores::kNone || int(scores.size()) != action_score_count(layout))
+    throw std::invalid_argument("teacher: a row of " + std::to_string(scores.size()) + " scores is not a " +
+                                to_string(layout) + " row (" + std::to_string(action_score_count(layout)) + ")");
+  if (!(temperature >= 0)) throw std::invalid_argument("teacher: temperature must be >= 0");
+  for (float v : scores)
+    if (!std::isfinite(v)) throw std::invalid_argument("teacher: the action scores hold a non-finite value");
+  if (student && layout != ActionScores::kJoint)
+    throw std::invalid_argument("teacher: conditioning on the student's ops needs joint action scores");
+  if (student && (student->rotation < 0 || student->rotation >= kN || student->translation < 0 ||
+                  student->translation >= kN))
+    throw std::invalid_argument("teacher: student ops {" + std::to_string(student->rotation) + ", " +
+                                std::to_string(student->translation) + "} out of range");
   std::array<float, kN> q_rotation, q_translation;
   q_rotation.fill(-INFINITY);
   q_translation.fill(-INFINITY);
@@ -58,27 +61,15 @@ TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layou
       if (layout == ActionScores::kJoint || r == 0) q_translation[t] = std::max(q_translation[t], v);
     }
   TeacherTargets out;
-  to_distribution(q_rotation, temperature, out.rotation, out.best_rotation);
-  to_distribution(q_translation, temperature, out.translation, out.best_translation);
-  return out;
-}
-
-TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layout, double temperature,
-                               StudentOps student) {
-  if (layout != ActionScores::kJoint)
-    throw std::invalid_argument("teacher: conditioning on the student's ops needs joint action scores");
-  if (student.rotation < 0 || student.rotation >= kN || student.translation < 0 || student.translation >= kN)
-    throw std::invalid_argument("teacher: student ops {" + std::to_string(student.rotation) + ", " +
-                                std::to_string(student.translation) + "} out of range");
-  TeacherTargets out = teacher_targets(scores, layout, temperature);  // checks; the joint argmax
-  std::array<float, kN> q_rotation, q_translation;
-  for (int a = 0; a < kN; ++a) {
-    q_rotation[a] = action_score(scores, layout, a, student.translation);
-    q_translation[a] = action_score(scores, layout, student.rotation, a);
-  }
-  int unused = 0;
-  to_distribution(q_rotation, temperature, out.rotation, unused);
-  to_distribution(q_translation, temperature, out.translation, unused);
+  out.best_rotation = argmax(q_rotation);  // the teacher's own action, whatever the labels are
+  out.best_translation = argmax(q_translation);
+  if (student)
+    for (int a = 0; a < kN; ++a) {
+      q_rotation[a] = action_score(scores, layout, a, student->translation);
+      q_translation[a] = action_score(scores, layout, student->rotation, a);
+    }
+  to_distribution(q_rotation, temperature, out.rotation);
+  to_distribution(q_translation, temperature, out.translation);
   return out;
 }
 

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <array>
+#include <optional>
 #include <span>
 
 #include "envs/batch_env.h"
@@ -17,30 +18,28 @@ struct TeacherTargets {
   int best_rotation = 0, best_translation = 0;  // the teacher's own action: argmax, lowest on ties
 };
 
-// The values of each head's ops in one row of action scores (layout: envs/batch_env.h),
-//   kSingle: q_R(r) = score(r, 0),            q_T(t) = score(0, t)
-//   kJoint:  q_R(r) = max_t score(r, t),      q_T(t) = max_r score(r, t)
-// (with joint scores an op is worth the best the step reaches with it), and the distributions
-//   p(a) = softmax(q / temperature)(a),  or with temperature 0: uniform over argmax q
-// (values within 1e-6 of the maximum count as ties). Throws std::invalid_argument for a row of
-// the wrong length, a non-finite score, kNone or a negative temperature.
-TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layout, double temperature);
-
 // The student's own greedy ops in a state (each head's argmax).
 struct StudentOps {
   int rotation = 0, translation = 0;
 };
 
-// The same targets with each head's op valued beside the student's own op of the other head
-// (`[imitation] condition_on_student`; kJoint rows only):
-//   q_R(r) = score(r, student.translation),   q_T(t) = score(student.rotation, t).
-// The heads act together, so a head's best op is the best reply to what the other head does,
+// The values of each head's ops in one row of action scores (layout: envs/batch_env.h),
+//   kSingle: q_R(r) = score(r, 0),            q_T(t) = score(0, t)
+//   kJoint:  q_R(r) = max_t score(r, t),      q_T(t) = max_r score(r, t)
+// (with joint scores an op is worth the best the step reaches with it), and the distributions
+//   p(a) = softmax(q / temperature)(a),  or with temperature 0: uniform over argmax q
+// (values within 1e-6 of the maximum count as ties). best_rotation and best_translation are the
+// argmaxes of those values: the teacher's own action, for DAgger.
+// With `student` (`[imitation] condition_on_student`; kJoint rows only) the distributions are
+// of each head's op valued beside the student's own op of the other head instead,
+//   q_R(r) = score(r, student.translation),   q_T(t) = score(student.rotation, t):
+// the heads act together, so a head's best op is the best reply to what the other head does,
 // not to the other head's best op, which a student that cannot read rotation does not take
-// (docs/training.md, "Each head's label given the student's other head"). best_rotation and
-// best_translation stay the joint argmax: the teacher's own action, for DAgger. Throws as above,
-// and for a kSingle row or student ops out of range.
+// (docs/training.md, "Each head's label given the student's other head"); the teacher's own
+// action stays as above. Throws std::invalid_argument for a row of the wrong length, a non-finite
+// score, kNone, a negative temperature, or student ops with a kSingle row or out of range.
 TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layout, double temperature,
-                               StudentOps student);
+                               std::optional<StudentOps> student = std::nullopt);
 
 // The score of action {rotation, translation} in a row. kSingle rows hold only pairs with at
 // least one no-op; throws std::invalid_argument for another pair.
