@@ -17,6 +17,7 @@
 #include "train/losses.h"
 #include "train/policy.h"
 #include "train/trainer.h"
+#include "train/weight_average.h"
 
 namespace posefree {
 namespace {
@@ -203,6 +204,27 @@ TEST(Network, SegmenterReadsTheObservedChannelsAndOnlyTheMaskLossTrainsIt) {
   EXPECT_GT(grad_of_segmenter(mask_loss(out.mask, crops)), 0.0);
 }
 
+TEST(WeightAverage, MovesTowardsTheWeightsByOneMinusDecay) {
+  const NetworkConfig config;
+  PolicyNet net(config, 32, 24);
+  PolicyNet average = weight_copy(net, config, 32, 24);
+  const auto p = net->parameters(), a = average->parameters();
+  ASSERT_EQ(p.size(), a.size());
+  for (size_t i = 0; i < p.size(); ++i) {
+    EXPECT_TRUE(torch::equal(p[i], a[i])) << "parameter " << i;  // a copy to start from
+    EXPECT_FALSE(a[i].requires_grad());
+  }
+  torch::NoGradGuard no_grad;
+  for (auto& t : a) t.fill_(0);
+  for (auto& t : p) t.fill_(1);
+  update_weight_average(average, net, 0.75);  // 0.75 x 0 + 0.25 x 1
+  for (auto& t : p) t.fill_(3);
+  update_weight_average(average, net, 0.75);  // 0.75 x 0.25 + 0.25 x 3 = 0.9375
+  for (const auto& t : a) EXPECT_TRUE(torch::allclose(t, torch::full_like(t, 0.9375)));
+  EXPECT_TRUE(torch::equal(p[0], torch::full_like(p[0], 3)));  // the network itself is untouched
+  EXPECT_THROW(update_weight_average(average, net, 1.0), std::invalid_argument);
+}
+
 class TrainerTest : public testing::VulkanTest {
  protected:
   // A small synthetic dataset of the shipped toy figure, made once per test binary.
@@ -272,6 +294,54 @@ TEST_F(TrainerTest, PolicyFileHoldsTheNetworkAndConfigurationButCannotResume) {
   Trainer b(ctx(), dataset(), tiny(), dir.path() / "b");
   const std::string message = testing::invalid_argument_message([&] { b.load_checkpoint(policy); });
   EXPECT_NE(message.find("is a policy file"), std::string::npos) << message;
+}
+
+TEST_F(TrainerTest, WeightAverageIsThePolicyFileAndResumesExactly) {
+  testing::ScratchDir dir("posefree_weights_ema");
+  TrainConfig c = tiny();
+  c.ppo.weights_ema = 0.5;
+  // A file's network, rounded to the policy file's half precision (a checkpoint is in float).
+  const auto weights = [](const std::filesystem::path& file) {
+    std::vector<float> out;
+    for (const auto& p : load_policy(file).net->parameters()) {
+      const auto f = p.to(torch::kHalf).to(torch::kFloat).contiguous().reshape({-1});
+      out.insert(out.end(), f.data_ptr<float>(), f.data_ptr<float>() + f.numel());
+    }
+    return out;
+  };
+  Trainer a(ctx(), dataset(), c, dir.path() / "a");
+  a.iterate();
+  std::filesystem::create_directories(dir.path() / "a");
+  const auto checkpoint = dir.path() / "a" / "checkpoint.pt";
+  a.save_checkpoint(checkpoint);
+  a.iterate();
+  a.save_policy(dir.path() / "a" / "policy.pt");
+  // The policy file holds the average, not the live weights the rollouts use (those are the
+  // checkpoint's network).
+  EXPECT_NE(weights(dir.path() / "a" / "policy.pt"), weights(checkpoint));
+  // Resumed, the average continues from the checkpoint's: the same policy after the same update.
+  Trainer b(ctx(), dataset(), c, dir.path() / "b");
+  b.load_checkpoint(checkpoint);
+  b.iterate();
+  std::filesystem::create_directories(dir.path() / "b");
+  b.save_policy(dir.path() / "b" / "policy.pt");
+  EXPECT_EQ(weights(dir.path() / "b" / "policy.pt"), weights(dir.path() / "a" / "policy.pt"));
+  // Without the average, the policy file is the live network; a run that starts averaging when
+  // it resumes such a checkpoint starts the average there.
+  c.ppo.weights_ema = 0;
+  Trainer plain(ctx(), dataset(), c, dir.path() / "plain");
+  plain.iterate();
+  std::filesystem::create_directories(dir.path() / "plain");
+  const auto plain_checkpoint = dir.path() / "plain" / "checkpoint.pt";
+  plain.save_checkpoint(plain_checkpoint);
+  plain.save_policy(dir.path() / "plain" / "policy.pt");
+  EXPECT_EQ(weights(dir.path() / "plain" / "policy.pt"), weights(plain_checkpoint));
+  c.ppo.weights_ema = 0.5;
+  Trainer averaged(ctx(), dataset(), c, dir.path() / "averaged");
+  averaged.load_checkpoint(plain_checkpoint);
+  std::filesystem::create_directories(dir.path() / "averaged");
+  averaged.save_policy(dir.path() / "averaged" / "policy.pt");
+  EXPECT_EQ(weights(dir.path() / "averaged" / "policy.pt"), weights(plain_checkpoint));
 }
 
 TEST_F(TrainerTest, KlEarlyStopSkipsTheRestOfTheUpdate) {

@@ -54,13 +54,14 @@ TEST(TrainConfig, TeacherShareFallsLinearly) {
 
 TEST(TrainConfig, FileOverridesAndRoundTrips) {
   const TrainConfig c = parse_train_config(
-      "[ppo]\nlr = 5e-4\nepochs = 2\nhead_baselines = true\n[network]\nbackbone = \"flownet\"\nmask_head = true\n[env]\ntarget = \"mask_visib\"\n"
+      "[ppo]\nlr = 5e-4\nweights_ema = 0.99\nepochs = 2\nhead_baselines = true\n[network]\nbackbone = \"flownet\"\nmask_head = true\n[env]\ntarget = \"mask_visib\"\n"
       "target_channel = \"mask\"\n"
       "[run]\nseed = 12\neval_box = \"initial\"\nobjects = [1, 5, 6]\neval_repeats = 3\nminutes = 60\n"
       "extra_datasets = [\"synth\", \"more:test\"]\nextra_share = 0.25\n"
       "[imitation]\niterations = 30\nteacher = \"joint\"\ntemperature = 0.01\nmask_coef = 0.5\ncondition_on_student = true\n",
       "run.toml");
   EXPECT_DOUBLE_EQ(c.ppo.lr, 5e-4);
+  EXPECT_DOUBLE_EQ(c.ppo.weights_ema, 0.99);
   EXPECT_EQ(c.ppo.epochs, 2);
   EXPECT_TRUE(c.ppo.head_baselines);
   EXPECT_EQ(c.run.eval_box, BoxSource::kInitial);
@@ -79,6 +80,7 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   EXPECT_EQ(to_toml(back), to_toml(c));
   EXPECT_EQ(back.run.seed, 12u);
   EXPECT_DOUBLE_EQ(back.ppo.lr, 5e-4);
+  EXPECT_DOUBLE_EQ(back.ppo.weights_ema, 0.99);
   EXPECT_EQ(back.run.eval_box, BoxSource::kInitial);
   EXPECT_TRUE(back.ppo.head_baselines);
   EXPECT_EQ(back.env.observation.target_channel, TargetChannel::kMask);
@@ -112,13 +114,17 @@ TEST(TrainConfig, ShippedConfigurationsParse) {
     EXPECT_EQ(p.imitation.teacher, ActionScores::kJoint) << name;
     EXPECT_EQ(p.run.objects.empty(), std::string(name).starts_with("lmo_box")) << name;
   }
-  // lmo_box.toml resumes lmo_box_stage1.toml's run: the same run but for the labels and the budget.
+  // lmo_box.toml resumes lmo_box_stage1.toml's run: the same run but for the labels, the weight
+  // average and the budget.
   TrainConfig stage1 = load_train_config(assets / "policies" / "lmo_box_stage1.toml");
   const TrainConfig stage2 = load_train_config(assets / "policies" / "lmo_box.toml");
   EXPECT_FALSE(stage1.imitation.condition_on_student);
   EXPECT_TRUE(stage2.imitation.condition_on_student);
+  EXPECT_GT(stage2.ppo.weights_ema, 0);
   EXPECT_GT(stage2.run.minutes, stage1.run.minutes);
+  EXPECT_LE(stage2.run.minutes, 180);  // issue 12's budget for lmo_box
   stage1.imitation.condition_on_student = true;
+  stage1.ppo.weights_ema = stage2.ppo.weights_ema;
   stage1.run.minutes = stage2.run.minutes;
   EXPECT_EQ(to_toml(stage1), to_toml(stage2));
 }
@@ -145,6 +151,7 @@ TEST(TrainConfig, ErrorsNameTheKey) {
   EXPECT_NE(error_of("[run]\nextra_share = 2\n").find("run.extra_share"), std::string::npos);
   EXPECT_NE(error_of("[run]\neval_repeats = 0\n").find("run.eval_repeats"), std::string::npos);
   EXPECT_NE(error_of("[run]\nminutes = -1\n").find("run.minutes"), std::string::npos);
+  EXPECT_NE(error_of("[ppo]\nweights_ema = 1\n").find("ppo.weights_ema must be in [0, 1)"), std::string::npos);
   const std::string teacher = error_of("[imitation]\nteacher = \"all\"\n");
   EXPECT_NE(teacher.find("imitation.teacher"), std::string::npos) << teacher;
   EXPECT_NE(teacher.find("none, single or joint"), std::string::npos) << teacher;

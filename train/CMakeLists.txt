@@ -27,6 +27,7 @@ add_library(posefree_train
   greedy.cpp
   distributed.cpp
   learner.cpp
+  weight_average.cpp
   trainer.cpp
 )
 target_include_directories(posefree_train PUBLIC ${CMAKE_SOURCE_DIR} ${GLOO_INCLUDE_DIR})

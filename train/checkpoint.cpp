@@ -97,11 +97,16 @@ void save_archive(const std::filesystem::path& path, torch::serialize::OutputArc
 
 void write_checkpoint(const std::filesystem::path& path, const PolicyNet& net,
                       const torch::optim::Optimizer& optimizer, const TrainConfig& config,
-                      const CheckpointInfo& info) {
+                      const CheckpointInfo& info, const PolicyNet* average) {
   auto archive = policy_archive(net, config, info, Precision::kFull);  // resuming continues exactly
   torch::serialize::OutputArchive optim;
   optimizer.save(optim);
   archive.write("optimizer", optim);
+  if (average) {
+    torch::serialize::OutputArchive weights;
+    save_weights(**average, weights, Precision::kFull);
+    archive.write("average", weights);
+  }
   archive.write("replay_rng", c10::IValue(info.replay_rng));
   save_archive(path, archive);
 }
@@ -113,7 +118,7 @@ void write_policy(const std::filesystem::path& path, const PolicyNet& net, const
 }
 
 CheckpointInfo read_checkpoint(const std::filesystem::path& path, PolicyNet& net,
-                               torch::optim::Optimizer& optimizer) {
+                               torch::optim::Optimizer& optimizer, PolicyNet* average) {
   auto archive = open_archive(path);
   CheckpointInfo info;
   read_entry(path, "network", [&] {
@@ -121,6 +126,13 @@ CheckpointInfo read_checkpoint(const std::filesystem::path& path, PolicyNet& net
     archive.read("model", model);
     load_weights(*net, model);
   });
+  if (average) {
+    read_entry(path, "weight average", [&] {
+      torch::serialize::InputArchive weights;
+      if (!archive.try_read("average", weights)) archive.read("model", weights);
+      load_weights(**average, weights);
+    });
+  }
   read_entry(path, "optimiser state", [&] {
     torch::serialize::InputArchive optim;
     if (!archive.try_read("optimizer", optim))

@@ -1,7 +1,8 @@
 // RUN/checkpoint.pt: the network, Adam's state, the iteration, the sample count, the training
-// configuration (TOML text, so a checkpoint says how to rebuild its network and environment) and
-// the replay's RNG. Written atomically (engine/atomic_file.h): a run killed at any moment leaves
-// the previous checkpoint or the new one. LibTorch: include only from train/*.cpp.
+// configuration (TOML text, so a checkpoint says how to rebuild its network and environment),
+// the replay's RNG and, with ppo.weights_ema, the average of the weights. Written atomically
+// (engine/atomic_file.h): a run killed at any moment leaves the previous checkpoint or the new
+// one. LibTorch: include only from train/*.cpp.
 #pragma once
 
 #include <filesystem>
@@ -20,9 +21,10 @@ struct CheckpointInfo {
   std::string replay_rng;  // rl::PriorityReplay::State::rng
 };
 
+// `average`: the run's weight average (train/weight_average.h), or none.
 void write_checkpoint(const std::filesystem::path& path, const PolicyNet& net,
                       const torch::optim::Optimizer& optimizer, const TrainConfig& config,
-                      const CheckpointInfo& info);
+                      const CheckpointInfo& info, const PolicyNet* average = nullptr);
 
 // RUN/policy.pt: the checkpoint without what only resuming needs (Adam's state, the replay's RNG),
 // its weights in half precision: a sixth of its size, what refine and eval read and what a trained
@@ -31,10 +33,11 @@ void write_policy(const std::filesystem::path& path, const PolicyNet& net, const
                   const CheckpointInfo& info);
 
 // Loads the network and optimiser state (which must have the checkpoint's shapes: build them
-// from checkpoint_config()). Throws std::invalid_argument naming the file for a missing,
-// unreadable or mismatched checkpoint.
+// from checkpoint_config()), and into `average` (when given) the checkpoint's weight average, or
+// the network's weights where it has none (a run that starts averaging on resume). Throws
+// std::invalid_argument naming the file for a missing, unreadable or mismatched checkpoint.
 CheckpointInfo read_checkpoint(const std::filesystem::path& path, PolicyNet& net,
-                               torch::optim::Optimizer& optimizer);
+                               torch::optim::Optimizer& optimizer, PolicyNet* average = nullptr);
 
 // The configuration a checkpoint was trained with.
 TrainConfig checkpoint_config(const std::filesystem::path& path);

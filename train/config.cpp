@@ -55,6 +55,7 @@ void for_each_field(Config& c, F&& f) {
   f("network", "mask_head", c.network.mask_head);
   f("network", "segmenter", c.network.segmenter);
   f("ppo", "lr", c.ppo.lr);
+  f("ppo", "weights_ema", c.ppo.weights_ema);
   f("ppo", "gamma", c.ppo.gamma);
   f("ppo", "gae_lambda", c.ppo.gae_lambda);
   f("ppo", "clip", c.ppo.clip);
@@ -117,6 +118,7 @@ void validate(const TrainConfig& c) {
           "network.backbone", "must be \"light\", \"medium\" or \"flownet\"");
   require(c.network.hidden > 0, "network.hidden", "must be positive");
   require(c.ppo.lr > 0, "ppo.lr", "must be positive");
+  require(c.ppo.weights_ema >= 0 && c.ppo.weights_ema < 1, "ppo.weights_ema", "must be in [0, 1) (0: no average)");
   require(c.ppo.gamma > 0 && c.ppo.gamma <= 1, "ppo.gamma", "must be in (0, 1]");
   require(c.ppo.gae_lambda >= 0 && c.ppo.gae_lambda <= 1, "ppo.gae_lambda", "must be in [0, 1]");
   require(c.ppo.clip > 0, "ppo.clip", "must be positive");

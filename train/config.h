@@ -43,6 +43,11 @@ struct PpoConfig {
   // ape run did not learn in 50 minutes; with 0.9 / 0.9 and 3e-4 it passed IoU 0.6 within 30
   // iterations: refinement is nearly greedy, so a short horizon costs little and cuts variance.
   double lr = 3e-4;            // Adam (paper: 1e-4)
+  // An exponential moving average of the weights, updated after every minibatch step of every
+  // update with this decay (train/weight_average.h); 0: none. The rollouts use the live weights;
+  // the held-out evaluation and RUN/policy.pt use the average. 0.995 averages over about the
+  // last 200 steps.
+  double weights_ema = 0;
   double gamma = 0.9;          // discount (paper: not printed)
   double gae_lambda = 0.9;     // GAE lambda for the advantages (paper: not printed)
   double clip = 0.2;           // PPO ratio clip epsilon (not printed; PPO's default)

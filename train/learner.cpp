@@ -4,6 +4,7 @@
 
 #include "train/distributed.h"
 #include "train/updates.h"
+#include "train/weight_average.h"
 
 namespace posefree {
 
@@ -12,6 +13,7 @@ void Learner::step(int64_t samples) {
   if (replicas) replicas->average_gradients(parameters, double(samples));
   torch::nn::utils::clip_grad_norm_(parameters, config.ppo.max_grad_norm);
   optimizer.step();
+  if (average) update_weight_average(average, net, config.ppo.weights_ema);
 }
 
 int64_t Learner::agreed_count(int64_t own) const {

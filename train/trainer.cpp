@@ -22,6 +22,7 @@
 #include "train/rollout.h"
 #include "train/rollout_store.h"
 #include "train/updates.h"
+#include "train/weight_average.h"
 
 namespace posefree {
 namespace {
@@ -48,6 +49,7 @@ struct Trainer::Impl {
   std::map<int, ModelPoints> models;  // logging of pose errors only
   std::unique_ptr<BatchEnv> env;
   PolicyNet net{nullptr};
+  PolicyNet average{nullptr};  // with ppo.weights_ema: what is evaluated and written as the policy
   std::unique_ptr<torch::optim::Adam> optimizer;
   torch::Generator generator = at::detail::createCPUGenerator(0);
   RolloutStore store;
@@ -65,6 +67,8 @@ struct Trainer::Impl {
     if (imitating() || config.imitation.ppo_coef > 0) return config.imitation.teacher;
     return config.ppo.head_baselines ? ActionScores::kSingle : ActionScores::kNone;
   }
+  // The weights the run answers with: the average where there is one.
+  PolicyNet answer() const { return average ? average : net; }  // a handle: the same module
   IterationMetrics iterate();
   void log_rollout(const RolloutLog& log, IterationMetrics& m);
   void evaluate(IterationMetrics& m);
@@ -108,7 +112,7 @@ IterationMetrics Trainer::Impl::iterate() {
   m.rollout_s = since(t0);
 
   const auto t1 = Clock::now();
-  Learner learner{net, *optimizer, config, generator, replicas.get()};
+  Learner learner{net, *optimizer, config, generator, replicas.get(), average};
   int updates = 0;
   const bool imitating_now = imitating();
   if (imitating_now) {
@@ -166,7 +170,8 @@ void Trainer::Impl::evaluate(IterationMetrics& m) {
     starts.insert(starts.end(), draw.begin(), draw.end());
   }
   if (starts.empty()) return;
-  const GreedyRun run = run_greedy(ctx, dataset, meshes, config, net, starts, config.run.eval_steps,
+  PolicyNet policy = answer();
+  const GreedyRun run = run_greedy(ctx, dataset, meshes, config, policy, starts, config.run.eval_steps,
                                    config.run.eval_box);
   // The same metrics as posefree eval (envs/evaluation.h), LINEMOD's symmetric objects by ADD-S.
   const auto symmetric = linemod_symmetric_objects();
@@ -233,6 +238,8 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
   s.net = PolicyNet(config.network, config.env.observation.width, config.env.observation.height);
   s.optimizer = std::make_unique<torch::optim::Adam>(s.net->parameters(), torch::optim::AdamOptions(config.ppo.lr));
   s.replicas->broadcast_parameters(s.net->parameters());  // equal already (run.seed); made sure
+  if (config.ppo.weights_ema > 0)
+    s.average = weight_copy(s.net, config.network, config.env.observation.width, config.env.observation.height);
   if (distributed.world_size > 1)
     spdlog::info("rank {} of {}: environment slots {}-{} of {}, minibatch and replay seed {}", distributed.rank,
                  distributed.world_size, env_config.first_slot, env_config.first_slot + config.env.num_envs - 1,
@@ -269,17 +276,18 @@ std::vector<float> Trainer::parameters() const {
 void Trainer::save_checkpoint(const std::filesystem::path& path) const {
   const Impl& s = *impl_;
   write_checkpoint(path, s.net, *s.optimizer, s.config,
-                   {.iteration = s.iteration, .samples = s.samples, .replay_rng = s.store.replay().state().rng});
+                   {.iteration = s.iteration, .samples = s.samples, .replay_rng = s.store.replay().state().rng},
+                   s.average ? &s.average : nullptr);
 }
 
 void Trainer::save_policy(const std::filesystem::path& path) const {
   const Impl& s = *impl_;
-  write_policy(path, s.net, s.config, {.iteration = s.iteration, .samples = s.samples});
+  write_policy(path, s.answer(), s.config, {.iteration = s.iteration, .samples = s.samples});
 }
 
 void Trainer::load_checkpoint(const std::filesystem::path& path) {
   Impl& s = *impl_;
-  const CheckpointInfo info = read_checkpoint(path, s.net, *s.optimizer);
+  const CheckpointInfo info = read_checkpoint(path, s.net, *s.optimizer, s.average ? &s.average : nullptr);
   s.replicas->broadcast_parameters(s.net->parameters());  // every rank read the same file: made sure
   s.iteration = info.iteration;
   s.samples = info.samples;

@@ -24,10 +24,12 @@ struct Learner {
   // The run's other ranks (train/distributed.h), or none: every minibatch step's gradients are
   // averaged over them before clipping, and every rank takes the same number of steps.
   DataParallel* replicas = nullptr;
+  // With ppo.weights_ema: the average of the weights, updated after every step.
+  PolicyNet average{nullptr};
 
   // After backward() of a loss that is a mean over `samples` samples: the gradients averaged over
   // the ranks weighted by their samples (so the step is the one on all ranks' samples together),
-  // clipped to ppo.max_grad_norm, and the optimizer's step.
+  // clipped to ppo.max_grad_norm, the optimizer's step, and the average's update.
   void step(int64_t samples);
   // How many minibatch steps every rank takes, from this rank's own count: their mean over the
   // ranks, rounded up (the ranks' rollouts have different numbers of valid steps).
