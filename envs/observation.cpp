@@ -34,8 +34,9 @@ vulkan::ComputeKernel make_kernel(const vulkan::Context& ctx, const ObservationC
   types[kObserved] = DT::eCombinedImageSampler;
   MeshShadingBindings::append_types(types);
   const bool mask_channel = config.target_channel == TargetChannel::kMask;
-  return vulkan::ComputeKernel(ctx, shaders::compose_state_comp(), types, sizeof(ComposePush),
-                               MeshShadingBindings::variants({mask_channel, config.target_crops}));
+  return vulkan::ComputeKernel(
+      ctx, shaders::compose_state_comp(), types, sizeof(ComposePush),
+      MeshShadingBindings::variants({mask_channel, config.target_crops, config.box_coverage}));
 }
 
 const ObservationConfig& checked(const ObservationConfig& config, int capacity, int image_width,

@@ -40,6 +40,12 @@ struct ObservationConfig {
   int width = 128;   // state size in pixels (the 4/3 zoom aspect)
   int height = 96;
   TargetChannel target_channel = TargetChannel::kBox;
+  // TargetChannel::kBox: each state pixel shows the fraction of its footprint inside the box
+  // (0-255), so that the box's edges keep their sub-pixel position in the state as the mask
+  // channel's do; false: the paper's fill, 255 where the pixel's sample point is inside, which
+  // moves each edge by up to half a state pixel: for the ape at 64x48, up to 3-4% of its scale
+  // (3-4 cm of depth at a metre; docs/environment.md).
+  bool box_coverage = false;
   // Also write each request's target-mask crop (target_crops()): the mask channel's values
   // whatever channel 3 shows, e.g. the label of an auxiliary loss beside the box state. Needs
   // the target masks, like TargetChannel::kMask.
@@ -64,7 +70,9 @@ struct StateRequest {
 //  - 0-2: the observed image sampled bilinearly there (source pixel k centred at k + 0.5),
 //    black outside the image;
 //  - 3, TargetChannel::kBox: 255 where that point lies in [box.x, box.x + box.width) x
-//    [box.y, box.y + box.height);
+//    [box.y, box.y + box.height); with box_coverage, 255 x the area fraction of the pixel's
+//    footprint [window.x + i * window.width / W, window.x + (i + 1) * window.width / W] x
+//    (the same in y) inside that box, rounded;
 //    TargetChannel::kMask: the slot's target mask (slot `slot` of the TargetMasks, covering
 //    `frame`) sampled bilinearly there as 0-255 (frame pixel k centred at k + 0.5, 0 outside);
 //  - 4-6, 7: ImageExporter's colour (default ExportLighting) and mask of

@@ -33,6 +33,14 @@ layout(push_constant) uniform Push { ComposePush pc; };
 // "Fewer fetches, and specialisation constants").
 layout(constant_id = 1) const bool kMaskChannel = false;
 layout(constant_id = 2) const bool kWriteCrops = false;
+// The box channel as the fraction of each state pixel's footprint that the box covers (false: 255
+// where the pixel's sample point lies inside), so that its edges keep their sub-pixel position.
+layout(constant_id = 3) const bool kBoxCoverage = false;
+
+// The length of [lo, hi] inside [b0, b1], over hi - lo: one axis of a state pixel's box coverage.
+float covered_fraction(float lo, float hi, float b0, float b1) {
+  return clamp((min(hi, b1) - max(lo, b0)) / (hi - lo), 0.0, 1.0);
+}
 
 // Target mask texel (x, y) of slot s as 0 or 1; 0 outside the frame (the frame holds the whole
 // target).
@@ -75,6 +83,13 @@ void main() {
       uint target;
       if (kMaskChannel) {
         target = target_mask_value;
+      } else if (kBoxCoverage) {
+        // State pixel (i, j) covers [window.xy + (i, j) * step, window.xy + (i + 1, j + 1) * step].
+        const vec2 step = r.window.zw / vec2(W, H), lo = r.window.xy + vec2(i, j) * step;
+        const vec2 b0 = vec2(r.box.xy), b1 = vec2(r.box.xy + r.box.zw);
+        const float area = covered_fraction(lo.x, lo.x + step.x, b0.x, b1.x) *
+                           covered_fraction(lo.y, lo.y + step.y, b0.y, b1.y);
+        target = uint(round(area * 255.0));
       } else {
         const bool in_box = all(greaterThanEqual(p, vec2(r.box.xy))) &&
                             all(lessThan(p, vec2(r.box.xy + r.box.zw)));

@@ -259,6 +259,52 @@ TEST_F(ObservationTest, MaskTargetChannelIsTheTargetMaskSampledBilinearly) {
   }
 }
 
+TEST_F(ObservationTest, BoxCoverageIsTheAreaOfEachPixelInsideTheBox) {
+  POSEFREE_SKIP_WITHOUT_LMO();
+  // The default zoom, a zoomed-out window and one stretched to another aspect (x and y scale
+  // differ), so that the box's edges fall at different fractions of a state pixel.
+  std::vector<StateRequest> requests{request(0), request(1, 2.5), request(2), request(3)};
+  requests[3].window.height *= 1.6;
+  ObservationRenderer obs(ctx(), {.width = kW, .height = kH, .box_coverage = true}, 4, kImageW, kImageH);
+  for (int s = 0; s < 4; ++s) obs.upload_image(s, episodes()[s].image.pixels, episodes()[s].K);
+  const auto point_owner = make(4);
+  GpuMeshTable mesh(ctx(), ape());
+  obs.render(mesh, requests);
+  point_owner->render(mesh, requests);
+
+  // One axis of the CPU reference: the length of the pixel's footprint [lo, lo + step] inside
+  // [b0, b1], over step.
+  auto fraction = [](double lo, double step, double b0, double b1) {
+    return std::clamp((std::min(lo + step, b1) - std::max(lo, b0)) / step, 0.0, 1.0);
+  };
+  for (const StateRequest& r : requests) {
+    SCOPED_TRACE("slot " + std::to_string(r.slot));
+    const auto state = obs.state_of(r.slot), point = point_owner->state_of(r.slot);
+    const BoundingBox& b = r.box;
+    const double sx = r.window.width / kW, sy = r.window.height / kH;
+    int max_diff = 0;
+    size_t full = 0, fractional = 0, other_channels_differ = 0;
+    double area = 0;
+    for (int j = 0; j < kH; ++j)
+      for (int i = 0; i < kW; ++i) {
+        const double want = fraction(r.window.x + i * sx, sx, b.x, b.x + b.width) *
+                            fraction(r.window.y + j * sy, sy, b.y, b.y + b.height);
+        const int got = at(state, i, j, 3);
+        max_diff = std::max(max_diff, std::abs(got - int(std::lround(want * 255))));
+        full += got == 255;
+        fractional += got != 0 && got != 255;
+        area += got / 255.0;
+        for (int c : {0, 1, 2, 4, 5, 6, 7}) other_channels_differ += at(state, i, j, c) != at(point, i, j, c);
+      }
+    EXPECT_LE(max_diff, 1);  // float rounding
+    EXPECT_GT(full, 300u);
+    EXPECT_GT(fractional, 30u);  // the edges: the point fill has none
+    // The channel's sum is the box's area in state pixels, to the rounding of its edge pixels.
+    EXPECT_NEAR(area, b.width / sx * (b.height / sy), 0.5 / 255 * fractional + 1e-6);
+    EXPECT_EQ(other_channels_differ, 0u);  // only channel 3 changes
+  }
+}
+
 TEST_F(ObservationTest, RowsArePlacedBySlot) {
   POSEFREE_SKIP_WITHOUT_LMO();
   const auto owner = make(4);

@@ -94,6 +94,13 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   EXPECT_DOUBLE_EQ(back.run.extra_share, 0.25);
 }
 
+TEST(TrainConfig, BoxCoverageRoundTrips) {
+  EXPECT_FALSE(TrainConfig{}.env.observation.box_coverage);  // the paper's point-sampled fill
+  const TrainConfig c = parse_train_config("[env]\nbox_coverage = true\n", "run.toml");
+  EXPECT_TRUE(c.env.observation.box_coverage);
+  EXPECT_TRUE(parse_train_config(to_toml(c), "written.toml").env.observation.box_coverage);
+}
+
 TEST(TrainConfig, ShippedConfigurationsParse) {
   // The README's commands use these; a renamed key must not break them silently.
   const std::filesystem::path assets = POSEFREE_ASSETS_DIR;
@@ -114,6 +121,10 @@ TEST(TrainConfig, ShippedConfigurationsParse) {
     EXPECT_EQ(p.imitation.teacher, ActionScores::kJoint) << name;
     EXPECT_EQ(p.run.objects.empty(), std::string(name).starts_with("lmo_box")) << name;
   }
+  // ape_box.pt was trained on the box with sub-pixel edges (docs/training.md, "The box at sub-pixel
+  // position"); the lmo_box stages on the paper's point-sampled fill.
+  EXPECT_TRUE(load_train_config(assets / "policies" / "ape_box.toml").env.observation.box_coverage);
+  EXPECT_FALSE(load_train_config(assets / "policies" / "lmo_box.toml").env.observation.box_coverage);
   // lmo_box.toml resumes lmo_box_stage1.toml's run: the same run but for the labels, the weight
   // average and the budget.
   TrainConfig stage1 = load_train_config(assets / "policies" / "lmo_box_stage1.toml");
@@ -141,6 +152,8 @@ TEST(TrainConfig, ErrorsNameTheKey) {
   const std::string channel = error_of("[env]\ntarget_channel = \"depth\"\n");
   EXPECT_NE(channel.find("env.target_channel"), std::string::npos) << channel;
   EXPECT_NE(channel.find("box or mask"), std::string::npos) << channel;
+  const std::string coverage = error_of("[env]\ntarget_channel = \"mask\"\nbox_coverage = true\n");
+  EXPECT_NE(coverage.find("env.box_coverage draws the box channel"), std::string::npos) << coverage;
   EXPECT_NE(error_of("[noise]\ntrain_min_scale = 0\n").find("noise.train_min_scale"), std::string::npos);
   const std::string heads = error_of("[network]\ndiscrete = false\n[ppo]\nhead_baselines = true\n");
   EXPECT_NE(heads.find("ppo.head_baselines needs discrete actions"), std::string::npos) << heads;

@@ -29,6 +29,7 @@ void for_each_field(Config& c, F&& f) {
   f("env", "zoom_scale", c.env.zoom.scale);
   f("env", "target", c.env.target);
   f("env", "target_channel", c.env.observation.target_channel);
+  f("env", "box_coverage", c.env.observation.box_coverage);
   f("actions", "rotation_small_deg", c.env.discrete.rotation_small_deg);
   f("actions", "rotation_large_deg", c.env.discrete.rotation_large_deg);
   f("actions", "translation_small_px", c.env.discrete.translation_small_px);
@@ -118,6 +119,8 @@ void validate(const TrainConfig& c) {
           "network.backbone", "must be \"light\", \"medium\" or \"flownet\"");
   require(c.network.hidden > 0, "network.hidden", "must be positive");
   require(c.ppo.lr > 0, "ppo.lr", "must be positive");
+  require(!c.env.observation.box_coverage || c.env.observation.target_channel == TargetChannel::kBox,
+          "env.box_coverage", "draws the box channel: it needs target_channel = \"box\"");
   require(c.ppo.weights_ema >= 0 && c.ppo.weights_ema < 1, "ppo.weights_ema", "must be in [0, 1) (0: no average)");
   require(c.ppo.gamma > 0 && c.ppo.gamma <= 1, "ppo.gamma", "must be in (0, 1]");
   require(c.ppo.gae_lambda >= 0 && c.ppo.gae_lambda <= 1, "ppo.gae_lambda", "must be in [0, 1]");

@@ -15,9 +15,10 @@ class VectorEnv:
     actions: "discrete" (int [B, 2]: rotation and translation op, 13 each) or "continuous"
     (float [B, 7]: quaternion offset, du px, dv px, v_z). Settings not given keep the C++
     defaults (envs/batch_env.h): max_steps, width, height (state size), target_channel ("box" |
-    "mask"), target ("render" | "mask_visib" | "mask"), box ("target" | "initial"),
-    action_scores ("none" | "single" | "joint"), frame_width, frame_height, iou_thr, lod; with a
-    folder, also split ("test") and min_visib (0).
+    "mask"), box_coverage (bool: the box channel's edges at sub-pixel position), target ("render"
+    | "mask_visib" | "mask"), box ("target" | "initial"), action_scores ("none" | "single" |
+    "joint"), frame_width, frame_height, iou_thr, lod; with a folder, also split ("test") and
+    min_visib (0).
 
     Autoreset is Gymnasium's next-step mode: an episode that terminated or was truncated keeps
     its final observation for that step; the next step() ignores its action and starts a new one

@@ -27,6 +27,7 @@ EnvConfig env_config(int num_envs, uint64_t seed, const py::kwargs& kwargs, std:
     else if (k == "width") c.observation.width = value.cast<int>();
     else if (k == "height") c.observation.height = value.cast<int>();
     else if (k == "target_channel") c.observation.target_channel = parse_target_channel(value.cast<std::string>());
+    else if (k == "box_coverage") c.observation.box_coverage = value.cast<bool>();
     else if (k == "target") c.target = parse_target_source(value.cast<std::string>());
     else if (k == "box") c.box = parse_box_source(value.cast<std::string>());
     else if (k == "action_scores") c.action_scores = parse_action_scores(value.cast<std::string>());
@@ -45,8 +46,8 @@ EnvConfig env_config(int num_envs, uint64_t seed, const py::kwargs& kwargs, std:
     } else if (k == "noise_min_scale") noise_min_scale = value.cast<double>();
     else
       throw py::type_error("VectorEnv: unknown setting '" + k +
-                           "' (max_steps, width, height, target_channel, target, box, action_scores, "
-                           "frame_width, frame_height, iou_thr, sigma_c, sigma_g, centre_difference, "
+                           "' (max_steps, width, height, target_channel, box_coverage, target, box, "
+                           "action_scores, frame_width, frame_height, iou_thr, sigma_c, sigma_g, centre_difference, "
                            "continuous_f, lod, rotation_noise_deg, translation_noise_mm, noise_min_scale)");
   }
   if (num_envs <= 0) throw py::value_error("num_envs must be positive");

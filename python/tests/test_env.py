@@ -123,6 +123,19 @@ def test_reward_and_noise_settings(toy_dataset):
         make(noise_min_scale=0.0)
 
 
+def test_box_coverage_gives_the_box_channel_sub_pixel_edges(toy_dataset):
+    def box_channel(**settings):
+        obs, _ = posefree.VectorEnv(str(toy_dataset), None, split="train", num_envs=4, seed=2, width=64,
+                                    height=48, **settings).reset(seed=0)
+        return obs[..., 3].astype(np.int32)
+
+    point, covered = box_channel(), box_channel(box_coverage=True)
+    assert set(np.unique(point)) <= {0, 255}  # the paper's fill
+    assert ((covered > 0) & (covered < 255)).sum() > 20  # the edges' covered fractions
+    # A pixel all inside the box has its centre inside; one all outside, outside.
+    assert np.all(point[covered == 255] == 255) and np.all(point[covered == 0] == 0)
+
+
 def test_bad_input(env, toy_dataset, tmp_path):
     env.reset()
     with pytest.raises(ValueError, match=r"discrete actions must have shape \[8, 2\]"):
