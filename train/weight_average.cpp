@@ -14,11 +14,10 @@ std::vector<torch::Tensor> state_tensors(const PolicyNet& net) {
 
 }  // namespace
 
-PolicyNet weight_copy(const PolicyNet& net, const NetworkConfig& config, int width, int height) {
-  PolicyNet copy(config, width, height);
+PolicyNet weight_copy(const PolicyNet& net, int width, int height) {
+  PolicyNet copy(net->config(), width, height);
   torch::NoGradGuard no_grad;
   const auto from = state_tensors(net), into = state_tensors(copy);
-  if (from.size() != into.size()) throw std::logic_error("weight_copy: the configuration is not the network's");
   for (size_t i = 0; i < from.size(); ++i) into[i].copy_(from[i]);
   for (auto& p : copy->parameters()) p.set_requires_grad(false);
   return copy;
