@@ -121,10 +121,11 @@ TEST(TrainConfig, ShippedConfigurationsParse) {
     EXPECT_EQ(p.imitation.teacher, ActionScores::kJoint) << name;
     EXPECT_EQ(p.run.objects.empty(), std::string(name).starts_with("lmo_box")) << name;
   }
-  // ape_box.pt was trained on the box with sub-pixel edges (docs/training.md, "The box at sub-pixel
-  // position"); the lmo_box stages on the paper's point-sampled fill.
-  EXPECT_TRUE(load_train_config(assets / "policies" / "ape_box.toml").env.observation.box_coverage);
-  EXPECT_FALSE(load_train_config(assets / "policies" / "lmo_box.toml").env.observation.box_coverage);
+  // The box policies were trained on the box with sub-pixel edges (docs/training.md, "The box at
+  // sub-pixel position"), not the paper's point-sampled fill; refine reads it from the checkpoint.
+  for (const char* name : {"ape_box", "lmo_box_stage1", "lmo_box"})
+    EXPECT_TRUE(load_train_config(assets / "policies" / (std::string(name) + ".toml")).env.observation.box_coverage)
+        << name;
   // lmo_box.toml resumes lmo_box_stage1.toml's run: the same run but for the labels, the weight
   // average and the budget.
   TrainConfig stage1 = load_train_config(assets / "policies" / "lmo_box_stage1.toml");
