@@ -68,13 +68,14 @@ void main() {
   const ComposeRequestGpu r = requests[n];
   const HypothesisGpu h = hyps[n];
   const MeshEntryGpu mesh = meshes[h.tile.z];
+  const vec2 pixel_size = r.window.zw / vec2(W, H);  // one state pixel, in image pixels
   const uint x0 = gl_WorkGroupID.x * kShadeBlock, y0 = gl_WorkGroupID.y * kShadeBlock;
   const uint x1 = min(x0 + kShadeBlock, W), y1 = min(y0 + kShadeBlock, H);
   for (uint ty = y0; ty < y1; ty += 8u)
     for (uint tx = x0; tx < x1; tx += 8u) {
       const uint i = tx + gl_LocalInvocationID.x, j = ty + gl_LocalInvocationID.y;
       if (i >= x1 || j >= y1) continue;
-      const vec2 p = r.window.xy + (vec2(i, j) + 0.5) * (r.window.zw / vec2(W, H));
+      const vec2 p = r.window.xy + (vec2(i, j) + 0.5) * pixel_size;
 
       // Normalised coordinates put source pixel k's centre at k + 0.5; the sampler's border is black.
       const vec3 rgb = textureLod(observed, vec3(p / pc.image.xy, float(r.slot.x)), 0.0).rgb;
@@ -84,11 +85,11 @@ void main() {
       if (kMaskChannel) {
         target = target_mask_value;
       } else if (kBoxCoverage) {
-        // State pixel (i, j) covers [window.xy + (i, j) * step, window.xy + (i + 1, j + 1) * step].
-        const vec2 step = r.window.zw / vec2(W, H), lo = r.window.xy + vec2(i, j) * step;
+        // State pixel (i, j) covers [lo, lo + pixel_size], centred on p.
+        const vec2 lo = r.window.xy + vec2(i, j) * pixel_size;
         const vec2 b0 = vec2(r.box.xy), b1 = vec2(r.box.xy + r.box.zw);
-        const float area = covered_fraction(lo.x, lo.x + step.x, b0.x, b1.x) *
-                           covered_fraction(lo.y, lo.y + step.y, b0.y, b1.y);
+        const float area = covered_fraction(lo.x, lo.x + pixel_size.x, b0.x, b1.x) *
+                           covered_fraction(lo.y, lo.y + pixel_size.y, b0.y, b1.y);
         target = uint(round(area * 255.0));
       } else {
         const bool in_box = all(greaterThanEqual(p, vec2(r.box.xy))) &&

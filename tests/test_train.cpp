@@ -207,7 +207,7 @@ TEST(Network, SegmenterReadsTheObservedChannelsAndOnlyTheMaskLossTrainsIt) {
 TEST(WeightAverage, MovesTowardsTheWeightsByOneMinusDecay) {
   const NetworkConfig config;
   PolicyNet net(config, 32, 24);
-  PolicyNet average = weight_copy(net, 32, 24);
+  PolicyNet average = weight_copy(net);
   const auto p = net->parameters(), a = average->parameters();
   ASSERT_EQ(p.size(), a.size());
   for (size_t i = 0; i < p.size(); ++i) {

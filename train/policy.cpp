@@ -110,7 +110,7 @@ torch::Tensor gaussian_log_prob(const torch::Tensor& mean, const torch::Tensor& 
 }  // namespace
 
 PolicyNetImpl::PolicyNetImpl(const NetworkConfig& config, int state_width, int state_height)
-    : config_(config) {
+    : config_(config), state_width_(state_width), state_height_(state_height) {
   if (config.mask_head && config.segmenter)
     throw std::invalid_argument("network: mask_head and segmenter are two ways to learn the mask: set one of them");
   // The segmenter's prediction is a ninth input channel.

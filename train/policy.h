@@ -48,11 +48,14 @@ class PolicyNetImpl : public torch::nn::Module {
   PolicyOutput forward(const torch::Tensor& states);
 
   const NetworkConfig& config() const { return config_; }
+  int state_width() const { return state_width_; }
+  int state_height() const { return state_height_; }
   // Continuous mode: state-independent log standard deviations of the 7 Gaussians.
   torch::Tensor log_std;
 
  private:
   NetworkConfig config_;
+  int state_width_, state_height_;
   torch::nn::Sequential backbone{nullptr};
   torch::nn::Sequential rotation_branch{nullptr}, translation_branch{nullptr}, value_head{nullptr};
   torch::nn::Linear rotation_head{nullptr}, translation_head{nullptr}, mask_head{nullptr};

@@ -239,7 +239,7 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
   s.optimizer = std::make_unique<torch::optim::Adam>(s.net->parameters(), torch::optim::AdamOptions(config.ppo.lr));
   s.replicas->broadcast_parameters(s.net->parameters());  // equal already (run.seed); made sure
   if (config.ppo.weights_ema > 0)
-    s.average = weight_copy(s.net, config.env.observation.width, config.env.observation.height);
+    s.average = weight_copy(s.net);
   if (distributed.world_size > 1)
     spdlog::info("rank {} of {}: environment slots {}-{} of {}, minibatch and replay seed {}", distributed.rank,
                  distributed.world_size, env_config.first_slot, env_config.first_slot + config.env.num_envs - 1,

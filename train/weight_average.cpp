@@ -14,8 +14,8 @@ std::vector<torch::Tensor> state_tensors(const PolicyNet& net) {
 
 }  // namespace
 
-PolicyNet weight_copy(const PolicyNet& net, int width, int height) {
-  PolicyNet copy(net->config(), width, height);
+PolicyNet weight_copy(const PolicyNet& net) {
+  PolicyNet copy(net->config(), net->state_width(), net->state_height());
   torch::NoGradGuard no_grad;
   const auto from = state_tensors(net), into = state_tensors(copy);
   for (size_t i = 0; i < from.size(); ++i) into[i].copy_(from[i]);

@@ -10,10 +10,9 @@
 
 namespace posefree {
 
-// A network of the same architecture as `net` (its configuration, for a state of width x height)
-// holding a copy of its weights (parameters and buffers), with no gradients: the average's
-// starting point.
-PolicyNet weight_copy(const PolicyNet& net, int width, int height);
+// A network of the same architecture as `net` (its configuration and state size) holding a copy
+// of its weights (parameters and buffers), with no gradients: the average's starting point.
+PolicyNet weight_copy(const PolicyNet& net);
 
 // average <- decay x average + (1 - decay) x net, tensor by tensor (parameters and buffers, in
 // declaration order: both networks must have the same architecture). decay in [0, 1).
