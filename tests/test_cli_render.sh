@@ -87,6 +87,29 @@ assert doc["state"] == [32, 24], doc["state"]
 assert doc["rows"] and all(r["env_steps_per_s"] > 0 for r in doc["rows"]), doc["rows"]
 PY
 
+# bench env with two objects (the toy figure under two ids): a mixed row, each object alone, and
+# the mixed row against the same episode steps at the one-object rates (their harmonic mean
+# weighted by the mixed row's episode steps per object).
+"$bin" synth --mesh "$assets/toy_figure.ply" --obj-id 1 --mesh "$assets/toy_figure.ply" --obj-id 2 \
+  --images 8 --width 160 --height 120 --out "$out/two_objects" >"$out/synth.log" 2>&1 ||
+  { cat "$out/synth.log"; fail "synth of two objects"; }
+"$bin" bench env --dataset "$out/two_objects" --split train --objects 1 2 --envs 4 --steps 2 \
+  --state 32 24 --out "$out/bench_env_mixed" >"$out/bench_env_mixed.stdout" 2>"$out/bench_env_mixed.stderr" ||
+  { cat "$out/bench_env_mixed.stderr"; fail "bench env --objects 1 2"; }
+grep -q "Mixed batches vs the same episode steps" "$out/bench_env_mixed.stdout" || fail "bench env: no mixed summary"
+python3 - "$out/bench_env_mixed/bench_env.json" <<'PY' || fail "bench env: mixed rows and summary"
+import json, sys
+doc = json.load(open(sys.argv[1]))
+rows = {tuple(r["objects"]): r for r in doc["rows"]}
+assert set(rows) == {(1, 2), (1,), (2,)}, list(rows)
+mixed = rows[(1, 2)]
+assert sum(mixed["episode_steps"].values()) == 4 * 2, mixed["episode_steps"]
+seconds = sum(n / rows[(int(k),)]["env_steps_per_s"] for k, n in mixed["episode_steps"].items())
+[s] = doc["mixed_vs_one_object"]
+assert abs(s["one_object_env_steps_per_s"] - 8 / seconds) < 1e-6 * s["one_object_env_steps_per_s"], s
+assert abs(s["ratio"] - mixed["env_steps_per_s"] / s["one_object_env_steps_per_s"]) < 1e-9, s
+PY
+
 # Bad input: each must fail with the documented exit status (1 runtime, 2 usage) and a message on
 # stderr naming the problem.
 expect_error() {  # expect_error STATUS "pattern" args...

@@ -2,14 +2,20 @@
 // a step split into the reward frame's render and reductions (device timestamps), the state
 // (one pass: render at the zoom and composition; wall time) and everything else; optionally with
 // the teacher's action scores on (--action-scores) and with episodes of several objects in every
-// batch (--objects); --state sets the state's size (EnvConfig's 128x96 by default; the shipped
+// batch (--objects: then each object also runs alone, and a mixed batch is compared with the same
+// episode steps as one-object batches); --state sets the state's size (EnvConfig's 128x96 by default; the shipped
 // policies use 64x48). --soak N instead steps one environment for N environment steps and
 // reports the process's memory along the way (a leak shows as growth).
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <optional>
 #include <random>
+#include <set>
 #include <string>
+#include <vector>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -57,10 +63,12 @@ Memory process_memory() {
 }
 
 struct Row {
+  std::vector<int> objects;  // of the environment's episodes
   int envs = 0;
   std::string scores, scoring;
   double steps_per_s = 0, ms_per_step = 0, render = 0, reductions = 0, observation = 0, other = 0;
   double state_render = 0, state_composition = 0;  // parts of observation
+  std::map<int, int64_t> episode_steps;            // of the timed steps, by object
 };
 
 // Steps `env` with uniformly random discrete actions (a fixed seed, so runs compare).
@@ -79,8 +87,8 @@ class RandomStepper {
   std::vector<DiscreteAction> actions_;
 };
 
-Row measure(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& meshes, int envs,
-            ActionScores scores, const std::string& scoring, const BenchEnvOptions& o) {
+Row measure(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& meshes, std::vector<int> objects,
+            int envs, ActionScores scores, const std::string& scoring, const BenchEnvOptions& o) {
   EnvConfig config = o.env;
   config.num_envs = envs;
   config.action_scores = scores;
@@ -91,16 +99,18 @@ Row measure(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& me
   const auto step = [&] { stepper.step(); };
   for (int i = 0; i < o.warmup; ++i) step();
   const EnvTimings before = env.timings();
-  Progress bar(fmt::format("B = {}, action scores {}, {} scoring", envs, to_string(scores), scoring),
+  Progress bar(fmt::format("objects {}, B = {}, action scores {}, {} scoring", fmt::join(objects, ","), envs,
+                           to_string(scores), scoring),
                size_t(o.steps));
+  Row r{.objects = std::move(objects), .envs = envs, .scores = to_string(scores), .scoring = scoring};
   for (int i = 0; i < o.steps; ++i) {
+    for (int k = 0; k < envs; ++k) ++r.episode_steps[env.start(k).annotation->obj_id];
     step();
     bar.advance();
   }
   bar.finish();
   const EnvTimings& t = env.timings();
   const double total = t.total - before.total;
-  Row r{.envs = envs, .scores = to_string(scores), .scoring = scoring};
   r.ms_per_step = 1000 * total / o.steps;
   r.steps_per_s = double(envs) * o.steps / total;
   r.render = (t.render - before.render) / total;
@@ -160,6 +170,41 @@ void soak(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& mesh
   spdlog::info("wrote {}", (o.out / "soak.json").string());
 }
 
+// Each mixed row against the same episode steps run as one-object batches: the time those take
+// is, per object, its share of the mixed row's episode steps over its own rate, so the rate to
+// compare with is the harmonic mean of the one-object rates weighted by those shares.
+nlohmann::json print_mixed_summary(const std::vector<Row>& rows) {
+  nlohmann::json out = nlohmann::json::array();
+  fmt::print("\nMixed batches vs the same episode steps as one-object batches (shares: the mixed row's episode steps):\n");
+  for (const Row& mixed : rows) {
+    if (mixed.objects.size() < 2) continue;
+    int64_t all = 0, steps = 0;
+    for (const auto& [id, n] : mixed.episode_steps) all += n;
+    double seconds = 0;  // the mixed row's episode steps at the one-object rates
+    std::vector<std::string> parts;
+    for (const auto& [id, n] : mixed.episode_steps) {
+      const auto alone = std::find_if(rows.begin(), rows.end(), [&](const Row& r) {
+        return r.objects == std::vector<int>{id} && r.envs == mixed.envs && r.scores == mixed.scores &&
+               r.scoring == mixed.scoring;
+      });
+      if (alone == rows.end()) continue;
+      steps += n;
+      seconds += double(n) / alone->steps_per_s;
+      parts.push_back(fmt::format("{} {:.0f} ({:.0f}%)", id, alone->steps_per_s,
+                                  100.0 * double(n) / double(all)));
+    }
+    if (steps == 0) continue;
+    const double one_object = double(steps) / seconds;
+    fmt::print("  B {:>5} {:>6} {:>7}: mixed {:>7.0f}/s, one-object {:>7.0f}/s (objects {}): {:.2f}x\n", mixed.envs,
+               mixed.scores, mixed.scoring, mixed.steps_per_s, one_object, fmt::join(parts, ", "),
+               mixed.steps_per_s / one_object);
+    out.push_back({{"envs", mixed.envs}, {"action_scores", mixed.scores}, {"scoring", mixed.scoring},
+                   {"mixed_env_steps_per_s", mixed.steps_per_s}, {"one_object_env_steps_per_s", one_object},
+                   {"ratio", mixed.steps_per_s / one_object}});
+  }
+  return out;
+}
+
 void run_bench_env(BenchEnvOptions o) {
   o.env.observation.width = o.state[0];
   o.env.observation.height = o.state[1];
@@ -186,24 +231,44 @@ void run_bench_env(BenchEnvOptions o) {
                triangles, o.env.observation.width, o.env.observation.height, o.env.frame.width, o.env.frame.height);
 
   if (o.soak > 0) return soak(ctx, data, meshes, o);
+  // With several objects, each also runs alone (its own dataset view, the same mesh), so that the
+  // mixed rows can be compared with the same episode steps as one-object batches.
+  const std::set<int> distinct(objects.begin(), objects.end());
+  std::vector<std::vector<int>> runs{objects};
+  if (distinct.size() > 1)
+    for (int id : distinct) runs.push_back({id});
   std::vector<Row> rows;
-  for (const std::string& scores : o.action_scores)
-    for (const std::string& scoring : o.scoring)
-      for (int b : o.envs) rows.push_back(measure(ctx, data, meshes, b, parse_action_scores(scores), scoring, o));
+  for (const std::vector<int>& run : runs) {
+    std::optional<BopDataset> alone;
+    if (&run != &runs.front())
+      alone.emplace(BopDataset::open({.root = o.dataset, .split = o.split, .objects = run, .min_visib_fract = 0.5}));
+    ObjectMeshes run_meshes;
+    for (int id : run) run_meshes.emplace(id, meshes.at(id));
+    for (const std::string& scores : o.action_scores)
+      for (const std::string& scoring : o.scoring)
+        for (int b : o.envs)
+          rows.push_back(measure(ctx, alone ? *alone : data, run_meshes, run, b, parse_action_scores(scores),
+                                 scoring, o));
+  }
 
   // The observation's two device-timed parts follow its column: the state's render and its
   // composition (envs/observation.h).
-  fmt::print("\n{:>5} {:>8} {:>8} {:>12} {:>10} {:>9} {:>11} {:>12} {:>15} {:>7}\n", "B", "scores", "scoring",
-             "env steps/s", "ms/step", "render", "reductions", "observation", "(render/compose)", "other");
+  fmt::print("\n{:>7} {:>5} {:>8} {:>8} {:>12} {:>10} {:>9} {:>11} {:>12} {:>15} {:>7}\n", "objects", "B", "scores",
+             "scoring", "env steps/s", "ms/step", "render", "reductions", "observation", "(render/compose)", "other");
   nlohmann::json json{{"device", ctx.info().name}, {"objects", objects}, {"triangles", triangles},
                       {"state", {o.env.observation.width, o.env.observation.height}},
                       {"reward_frame", {o.env.frame.width, o.env.frame.height}},
                       {"steps", o.steps}, {"rows", nlohmann::json::array()}};
   for (const Row& r : rows) {
-    fmt::print("{:>5} {:>8} {:>8} {:>12.0f} {:>10.1f} {:>8.1f}% {:>10.1f}% {:>11.1f}% {:>15} {:>6.1f}%\n", r.envs, r.scores,
-               r.scoring, r.steps_per_s, r.ms_per_step, 100 * r.render, 100 * r.reductions, 100 * r.observation,
+    const std::string who = r.objects.size() > 1 ? "mixed" : std::to_string(r.objects[0]);
+    fmt::print("{:>7} {:>5} {:>8} {:>8} {:>12.0f} {:>10.1f} {:>8.1f}% {:>10.1f}% {:>11.1f}% {:>15} {:>6.1f}%\n", who,
+               r.envs, r.scores, r.scoring, r.steps_per_s, r.ms_per_step, 100 * r.render, 100 * r.reductions,
+               100 * r.observation,
                fmt::format("{:.1f}% / {:.1f}%", 100 * r.state_render, 100 * r.state_composition), 100 * r.other);
-    json["rows"].push_back({{"envs", r.envs}, {"action_scores", r.scores}, {"scoring", r.scoring},
+    nlohmann::json episode_steps;
+    for (const auto& [id, n] : r.episode_steps) episode_steps[std::to_string(id)] = n;
+    json["rows"].push_back({{"objects", r.objects}, {"episode_steps", episode_steps}, {"envs", r.envs},
+                            {"action_scores", r.scores}, {"scoring", r.scoring},
                             {"env_steps_per_s", r.steps_per_s},
                             {"ms_per_step", r.ms_per_step},
                             {"render_fraction", r.render}, {"reductions_fraction", r.reductions},
@@ -211,6 +276,7 @@ void run_bench_env(BenchEnvOptions o) {
                             {"state_render_fraction", r.state_render},
                             {"state_composition_fraction", r.state_composition}, {"other_fraction", r.other}});
   }
+  if (distinct.size() > 1) json["mixed_vs_one_object"] = print_mixed_summary(rows);
   write_file_atomically(o.out / "bench_env.json", json.dump(2) + "\n");
   spdlog::info("wrote {}", (o.out / "bench_env.json").string());
 }
@@ -226,7 +292,8 @@ void add_bench_env_command(CLI::App& bench) {
                   "BOP dataset (default: a synthetic dataset of the shipped mesh, written to OUT/dataset)");
   cmd->add_option("--split", o->split, "Split folder of --dataset")->capture_default_str();
   cmd->add_option("--object,--objects", o->objects,
-                  "Object id(s) (default: the dataset's first); several fill every batch with a mix")
+                  "Object id(s) (default: the dataset's first); several fill every batch with a mix, and "
+                  "each also runs alone for a comparison")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--envs", o->envs, "Batch sizes B (list)")->capture_default_str();
   cmd->add_option("--action-scores", o->action_scores,

@@ -358,12 +358,13 @@ void print_table(const std::vector<Row>& rows) {
 
 // A mixed row against the same hypotheses rendered as one-mesh batches of the same size: those
 // take the mean of 1 / rate over the meshes per hypothesis (round-robin: equal shares), so
-// their rate is the harmonic mean of the one-mesh rows.
+// their rate is the harmonic mean of the one-mesh rows, and their CPU time per hypothesis the
+// mean of the rows' (steadier than the rate on a shared machine).
 void print_mixed_summary(const std::vector<Row>& rows) {
   bool header = false;
   for (const Row& mixed : rows) {
     if (mixed.object != "mixed") continue;
-    double inverse_sum = 0;
+    double inverse_sum = 0, cpu_us_sum = 0;
     std::string parts;
     int meshes = 0;
     for (const Row& r : rows)
@@ -371,6 +372,7 @@ void print_mixed_summary(const std::vector<Row>& rows) {
           r.batch == mixed.batch && r.width == mixed.width && r.height == mixed.height &&
           r.hypotheses_per_s > 0) {
         inverse_sum += 1.0 / r.hypotheses_per_s;
+        cpu_us_sum += r.cpu_us_per_hypothesis;
         parts += fmt::format("{}{} {:.0f}", meshes++ ? ", " : "", r.object, r.hypotheses_per_s);
       }
     if (meshes == 0) continue;
@@ -378,11 +380,12 @@ void print_mixed_summary(const std::vector<Row>& rows) {
       fmt::print("\nMixed batches (round-robin over the meshes, one submission) vs the same "
                  "hypotheses as one-mesh batches:\n");
     header = true;
-    const double separate = meshes / inverse_sum;
+    const double separate = meshes / inverse_sum, separate_cpu_us = cpu_us_sum / meshes;
     fmt::print("  {:<12} {:<4} {:>4}x{:<4} batch {:>5}: mixed {:>7.0f}/s, one-mesh {:>7.0f}/s "
-               "(harmonic mean of {}): {:.2f}x\n",
+               "(harmonic mean of {}): {:.2f}x; CPU us/hyp mixed {:.0f}, one-mesh {:.0f}\n",
                mixed.backend, mixed.mesh_kind, mixed.width, mixed.height, mixed.batch,
-               mixed.hypotheses_per_s, separate, parts, mixed.hypotheses_per_s / separate);
+               mixed.hypotheses_per_s, separate, parts, mixed.hypotheses_per_s / separate,
+               mixed.cpu_us_per_hypothesis, separate_cpu_us);
   }
 }
 
