@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <limits>
+#include <numeric>
+#include <vector>
 
 #include <fmt/format.h>
 #include <meshoptimizer.h>
@@ -78,6 +80,27 @@ bool degenerate(const Welded& w, uint32_t a, uint32_t b, uint32_t c) {
   return normal == glm::vec3(0.0f);
 }
 
+// The triangles of `indices` ordered by their longest edge, shortest first (ties in their order).
+// The compute passes hand consecutive triangles to the lanes of one SIMD vector, and a vector runs
+// as many row steps as its tallest triangle, so a vector of triangles of one size wastes fewer
+// lanes. Before compact(), so that the vertices are numbered in the new order of first use.
+std::vector<uint32_t> by_longest_edge(const Welded& w, const std::vector<uint32_t>& indices) {
+  const size_t triangles = indices.size() / 3;
+  std::vector<float> longest(triangles);
+  for (size_t t = 0; t < triangles; ++t) {
+    const glm::vec3 a = w.positions[indices[3 * t]], b = w.positions[indices[3 * t + 1]],
+                    c = w.positions[indices[3 * t + 2]];
+    longest[t] = std::max({glm::length(b - a), glm::length(c - b), glm::length(a - c)});
+  }
+  std::vector<uint32_t> order(triangles);
+  std::iota(order.begin(), order.end(), 0u);
+  std::stable_sort(order.begin(), order.end(), [&](uint32_t x, uint32_t y) { return longest[x] < longest[y]; });
+  std::vector<uint32_t> out;
+  out.reserve(3 * triangles);
+  for (uint32_t t : order) out.insert(out.end(), indices.begin() + 3 * t, indices.begin() + 3 * t + 3);
+  return out;
+}
+
 // Builds the result from the surviving welded vertices, in order of first use, with the
 // attributes of their source vertices.
 Mesh compact(const Mesh& mesh, const Welded& w, const std::vector<uint32_t>& indices) {
@@ -109,7 +132,7 @@ Mesh simplify_mesh(const Mesh& mesh, size_t target_triangles) {
   if (mesh.triangle_count() <= target_triangles) return mesh;
   validate_mesh(mesh);  // meshoptimizer trusts the indices
   const Welded welded = weld_by_position(mesh);
-  Mesh out = compact(mesh, welded, simplified_indices(welded, target_triangles));
+  Mesh out = compact(mesh, welded, by_longest_edge(welded, simplified_indices(welded, target_triangles)));
   if (out.triangle_count() == 0)
     throw MeshError(fmt::format("simplifying mesh '{}' to {} triangles left none", mesh.name,
                                 target_triangles));

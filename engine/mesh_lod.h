@@ -9,7 +9,9 @@
 namespace posefree {
 
 // Simplifies `mesh` (meshoptimizer) towards `target_triangles` triangles. Attributes are kept
-// on the surviving vertices. Returns the mesh unchanged if it already has no more triangles.
+// on the surviving vertices. The triangles come ordered by their longest edge (the compute
+// passes run faster so: docs/engine.md, "Level of detail for masks"). Returns the mesh
+// unchanged if it already has no more triangles.
 Mesh simplify_mesh(const Mesh& mesh, size_t target_triangles);
 
 // Triangle budget matched to a square raster of `resolution` pixels: about as many triangles as

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -37,6 +38,15 @@ void expect_simplified_to(const Mesh& original, size_t budget) {
   EXPECT_EQ(lod.colors.size(), lod.vertex_count());
   EXPECT_LT(lod.vertex_count(), original.vertex_count());
   expect_bounds_close(lod, original);
+  // Ordered by longest edge, which the compute passes rely on for speed (mesh_lod.h).
+  const auto longest_edge = [&](size_t t) {
+    const glm::vec3 a = lod.positions[lod.indices[3 * t]], b = lod.positions[lod.indices[3 * t + 1]],
+                    c = lod.positions[lod.indices[3 * t + 2]];
+    return std::max({glm::length(b - a), glm::length(c - b), glm::length(a - c)});
+  };
+  size_t out_of_order = 0;
+  for (size_t t = 1; t < lod.triangle_count(); ++t) out_of_order += longest_edge(t) < longest_edge(t - 1);
+  EXPECT_EQ(out_of_order, 0u) << original.name;
 }
 
 TEST(MeshLod, BudgetFollowsResolution) {
