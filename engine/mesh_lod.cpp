@@ -94,7 +94,8 @@ std::vector<uint32_t> by_longest_edge(const Welded& w, const std::vector<uint32_
   }
   std::vector<uint32_t> order(triangles);
   std::iota(order.begin(), order.end(), 0u);
-  std::stable_sort(order.begin(), order.end(), [&](uint32_t x, uint32_t y) { return longest[x] < longest[y]; });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](uint32_t x, uint32_t y) { return longest[x] < longest[y]; });
   std::vector<uint32_t> out;
   out.reserve(3 * triangles);
   for (uint32_t t : order) out.insert(out.end(), indices.begin() + 3 * t, indices.begin() + 3 * t + 3);

@@ -3,8 +3,8 @@
 // (one pass: render at the zoom and composition; wall time) and everything else; optionally with
 // the teacher's action scores on (--action-scores) and with episodes of several objects in every
 // batch (--objects: then each object also runs alone, and a mixed batch is compared with the same
-// episode steps as one-object batches); --state sets the state's size (EnvConfig's 128x96 by default; the shipped
-// policies use 64x48). --soak N instead steps one environment for N environment steps and
+// episode steps as one-object batches); --state sets the state's size (EnvConfig's 128x96 by
+// default; the shipped policies use 64x48). --soak N instead steps one environment for N environment steps and
 // reports the process's memory along the way (a leak shows as growth).
 #include <algorithm>
 #include <chrono>
@@ -104,7 +104,8 @@ Row measure(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& me
                size_t(o.steps));
   Row r{.objects = std::move(objects), .envs = envs, .scores = to_string(scores), .scoring = scoring};
   for (int i = 0; i < o.steps; ++i) {
-    for (int k = 0; k < envs; ++k) ++r.episode_steps[env.start(k).annotation->obj_id];
+    for (int k = 0; k < envs; ++k)
+      if (const BopAnnotation* a = env.start(k).annotation) ++r.episode_steps[a->obj_id];
     step();
     bar.advance();
   }
@@ -175,7 +176,8 @@ void soak(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& mesh
 // compare with is the harmonic mean of the one-object rates weighted by those shares.
 nlohmann::json print_mixed_summary(const std::vector<Row>& rows) {
   nlohmann::json out = nlohmann::json::array();
-  fmt::print("\nMixed batches vs the same episode steps as one-object batches (shares: the mixed row's episode steps):\n");
+  fmt::print("\nMixed batches vs the same episode steps as one-object batches "
+             "(shares: the mixed row's episode steps):\n");
   for (const Row& mixed : rows) {
     if (mixed.objects.size() < 2) continue;
     int64_t all = 0, steps = 0;
