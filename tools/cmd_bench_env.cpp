@@ -11,9 +11,9 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <optional>
 #include <random>
 #include <set>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -87,13 +87,16 @@ class RandomStepper {
   std::vector<DiscreteAction> actions_;
 };
 
+// `objects`: the episodes draw the dataset's annotations of these objects only.
 Row measure(vulkan::Context& ctx, const BopDataset& data, const ObjectMeshes& meshes, std::vector<int> objects,
             int envs, ActionScores scores, const std::string& scoring, const BenchEnvOptions& o) {
   EnvConfig config = o.env;
   config.num_envs = envs;
   config.action_scores = scores;
   config.frame.fused = scoring == "fused";
-  BatchEnv env(ctx, data, meshes, EpisodeSource::noisy_ground_truth(data.annotations()), config);
+  std::vector<const BopAnnotation*> annotations = data.annotations();
+  std::erase_if(annotations, [&](const BopAnnotation* a) { return !std::ranges::count(objects, a->obj_id); });
+  BatchEnv env(ctx, data, meshes, EpisodeSource::noisy_ground_truth(std::move(annotations)), config);
   env.reset(config.seed);
   RandomStepper stepper(env);
   const auto step = [&] { stepper.step(); };
@@ -180,8 +183,8 @@ nlohmann::json print_mixed_summary(const std::vector<Row>& rows) {
              "(shares: the mixed row's episode steps):\n");
   for (const Row& mixed : rows) {
     if (mixed.objects.size() < 2) continue;
-    int64_t all = 0, steps = 0;
-    for (const auto& [id, n] : mixed.episode_steps) all += n;
+    int64_t steps = 0;
+    for (const auto& [id, n] : mixed.episode_steps) steps += n;
     double seconds = 0;  // the mixed row's episode steps at the one-object rates
     std::vector<std::string> parts;
     for (const auto& [id, n] : mixed.episode_steps) {
@@ -189,13 +192,10 @@ nlohmann::json print_mixed_summary(const std::vector<Row>& rows) {
         return r.objects == std::vector<int>{id} && r.envs == mixed.envs && r.scores == mixed.scores &&
                r.scoring == mixed.scoring;
       });
-      if (alone == rows.end()) continue;
-      steps += n;
+      if (alone == rows.end()) throw std::logic_error("bench env: object " + std::to_string(id) + " did not run alone");
       seconds += double(n) / alone->steps_per_s;
-      parts.push_back(fmt::format("{} {:.0f} ({:.0f}%)", id, alone->steps_per_s,
-                                  100.0 * double(n) / double(all)));
+      parts.push_back(fmt::format("{} {:.0f} ({:.0f}%)", id, alone->steps_per_s, 100.0 * double(n) / double(steps)));
     }
-    if (steps == 0) continue;
     const double one_object = double(steps) / seconds;
     fmt::print("  B {:>5} {:>6} {:>7}: mixed {:>7.0f}/s, one-object {:>7.0f}/s (objects {}): {:.2f}x\n", mixed.envs,
                mixed.scores, mixed.scoring, mixed.steps_per_s, one_object, fmt::join(parts, ", "),
@@ -233,24 +233,20 @@ void run_bench_env(BenchEnvOptions o) {
                triangles, o.env.observation.width, o.env.observation.height, o.env.frame.width, o.env.frame.height);
 
   if (o.soak > 0) return soak(ctx, data, meshes, o);
-  // With several objects, each also runs alone (its own dataset view, the same mesh), so that the
-  // mixed rows can be compared with the same episode steps as one-object batches.
+  // With several objects, each also runs alone (its annotations of the same dataset, the same
+  // mesh), so that the mixed rows can be compared with the same episode steps as one-object batches.
   const std::set<int> distinct(objects.begin(), objects.end());
   std::vector<std::vector<int>> runs{objects};
   if (distinct.size() > 1)
     for (int id : distinct) runs.push_back({id});
   std::vector<Row> rows;
   for (const std::vector<int>& run : runs) {
-    std::optional<BopDataset> alone;
-    if (&run != &runs.front())
-      alone.emplace(BopDataset::open({.root = o.dataset, .split = o.split, .objects = run, .min_visib_fract = 0.5}));
     ObjectMeshes run_meshes;
     for (int id : run) run_meshes.emplace(id, meshes.at(id));
     for (const std::string& scores : o.action_scores)
       for (const std::string& scoring : o.scoring)
         for (int b : o.envs)
-          rows.push_back(measure(ctx, alone ? *alone : data, run_meshes, run, b, parse_action_scores(scores),
-                                 scoring, o));
+          rows.push_back(measure(ctx, data, run_meshes, run, b, parse_action_scores(scores), scoring, o));
   }
 
   // The observation's two device-timed parts follow its column: the state's render and its
