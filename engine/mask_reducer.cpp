@@ -39,13 +39,14 @@ MaskReducer::MaskReducer(vulkan::Context& ctx, const BatchRenderer& renderer,
                                  vulkan::Buffer::Memory::kDevice, "empty target set");
   kernel_ = vulkan::ComputeKernel(ctx, shaders::reduce_masks_comp(),
                                   {DT::eStorageBuffer, DT::eStorageBuffer, DT::eStorageBuffer,
-                                   DT::eStorageBuffer},
+                                   DT::eStorageBuffer, DT::eStorageBuffer},
                                   sizeof(gpu::ReducePush));
   auto& d = kernel_.descriptors();
   d.write_buffer(0, renderer.visibility());
   d.write_buffer(1, renderer.hypotheses());
   d.write_buffer(2, targets ? targets->buffer() : no_targets_);
   d.write_buffer(3, stats_);
+  d.write_buffer(4, targets ? targets->ignore_bits() : no_targets_);
 }
 
 void MaskReducer::record(const vk::raii::CommandBuffer& cmd) {

@@ -6,22 +6,24 @@
 namespace posefree {
 
 MaskStats compute_mask_stats(std::span<const uint8_t> mask, std::span<const uint8_t> target,
-                             int width, int height) {
+                             int width, int height, std::span<const uint8_t> ignore) {
   const size_t n = size_t(width) * size_t(height);
-  if (mask.size() != n || (!target.empty() && target.size() != n))
-    throw std::invalid_argument("compute_mask_stats: mask/target size does not match width*height");
+  if (mask.size() != n || (!target.empty() && target.size() != n) || (!ignore.empty() && ignore.size() != n))
+    throw std::invalid_argument("compute_mask_stats: mask/target/ignore size does not match width*height");
   MaskStats s;
   uint64_t sum_x = 0, sum_y = 0;
   int min_x = width, min_y = height, max_x = -1, max_y = -1;
   for (int y = 0; y < height; ++y) {
     const uint8_t* m = mask.data() + size_t(y) * width;
     const uint8_t* t = target.empty() ? nullptr : target.data() + size_t(y) * width;
+    const uint8_t* ig = ignore.empty() ? nullptr : ignore.data() + size_t(y) * width;
     for (int x = 0; x < width; ++x) {
       const bool in_m = m[x] != 0;
       const bool in_t = t && t[x] != 0;
+      const bool in_ig = ig && ig[x] != 0 && !in_t;
       s.target_area += in_t;
       s.intersection += in_m && in_t;
-      s.union_area += in_m || in_t;
+      s.union_area += (in_m && !in_ig) || in_t;
       if (in_m) {
         ++s.area;
         sum_x += x;

@@ -20,7 +20,9 @@ struct MaskStats {
   uint32_t area = 0;          // rendered-mask pixels
   uint32_t target_area = 0;   // target-mask pixels
   uint32_t intersection = 0;  // pixels in both
-  uint32_t union_area = 0;    // pixels in either
+  // Pixels in either, less the rendered pixels of the target's ignore region (see
+  // compute_mask_stats): a pose may reach into where an occluder hides it at no cost.
+  uint32_t union_area = 0;
   // Mean pixel coordinate of the rendered mask in OpenCV pixel coordinates (pixel (i, j) is at
   // (i, j)); empty when the mask is empty.
   std::optional<glm::dvec2> centroid;
@@ -31,8 +33,11 @@ struct MaskStats {
 };
 
 // Stats of `mask` (W*H bytes, row-major, nonzero = inside) against `target` (same layout, may be
-// empty for "no target": target_area, intersection = 0 and union = area).
+// empty for "no target": target_area, intersection = 0 and union = area). `ignore` (same layout,
+// may be empty; nonzero where the target's object may be hidden, e.g. other objects' visible
+// parts, and never inside the target) leaves the rendered pixels it covers out of the union, so
+// that a pose is neither rewarded nor penalised for what an occluder would hide.
 MaskStats compute_mask_stats(std::span<const uint8_t> mask, std::span<const uint8_t> target,
-                             int width, int height);
+                             int width, int height, std::span<const uint8_t> ignore = {});
 
 }  // namespace posefree

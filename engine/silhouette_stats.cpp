@@ -60,12 +60,13 @@ SilhouetteStats::SilhouetteStats(vulkan::Context& ctx, const TargetMasks& target
   transform_.descriptors().write_buffer(0, hypotheses_);
   kernel_ = vulkan::ComputeKernel(ctx, shaders::silhouette_stats_comp(),
                                   {DT::eStorageBuffer, DT::eUniformTexelBuffer, DT::eUniformTexelBuffer,
-                                   DT::eStorageBuffer, DT::eStorageBuffer, DT::eStorageBuffer},
+                                   DT::eStorageBuffer, DT::eStorageBuffer, DT::eStorageBuffer, DT::eStorageBuffer},
                                   sizeof(gpu::SilhouettePush));
   auto& d = kernel_.descriptors();
   d.write_buffer(0, hypotheses_);
   d.write_buffer(4, targets.bits());
   d.write_buffer(5, stats_);
+  d.write_buffer(6, targets.ignore_bits());
 }
 
 void SilhouetteStats::record(const vk::raii::CommandBuffer& cmd, const GpuMeshTable& meshes,

@@ -10,6 +10,8 @@ layout(std430, set = 0, binding = 0) readonly buffer Visibility { uvec2 visibili
 layout(std430, set = 0, binding = 1) readonly buffer Hypotheses { HypothesisGpu hyps[]; };
 layout(std430, set = 0, binding = 2) readonly buffer Targets { uint8_t target_pixels[]; };
 layout(std430, set = 0, binding = 3) writeonly buffer Stats { MaskStatsGpu stats[]; };
+// The targets' ignore regions: bit masks, (W + 31) / 32 words a row (engine/target_masks.h).
+layout(std430, set = 0, binding = 4) readonly buffer Ignore { uint ignore_bits[]; };
 layout(push_constant) uniform Push { ReducePush pc; };
 
 shared uint s_area, s_target, s_inter, s_union, s_sum_x, s_sum_y, s_min_x, s_min_y, s_max_x, s_max_y;
@@ -27,6 +29,8 @@ void main() {
   const bool has_target = target_index >= 0;
   const uint target_base = has_target ? uint(target_index) * W * H : 0u;
   const uint raster_base = hyp * W * H;
+  const uint words_per_row = (W + 31u) / 32u;
+  const uint ignore_base = has_target ? uint(target_index) * words_per_row * H : 0u;
 
   uint area = 0, target = 0, inter = 0, uni = 0, sum_x = 0, sum_y = 0;
   uint min_x = 0xFFFFFFFFu, min_y = 0xFFFFFFFFu, max_x = 0, max_y = 0;
@@ -35,9 +39,10 @@ void main() {
       const uint p = y * W + x;
       const bool m = visibility[raster_base + p].x != 0u;
       const bool t = has_target && uint(target_pixels[target_base + p]) != 0u;
+      const bool ig = has_target && ((ignore_bits[ignore_base + y * words_per_row + x / 32u] >> (x % 32u)) & 1u) != 0u;
       target += uint(t);
       inter += uint(m && t);
-      uni += uint(m || t);
+      uni += uint((m && !ig) || t);
       area += uint(m);
       sum_x += m ? x : 0u;
       sum_y += m ? y : 0u;

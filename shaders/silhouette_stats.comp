@@ -39,6 +39,8 @@ layout(set = 0, binding = 2) uniform utextureBuffer triangles;  // the mesh tabl
 layout(std430, set = 0, binding = 3) readonly buffer Meshes { MeshEntryGpu meshes[]; };
 layout(std430, set = 0, binding = 4) readonly buffer Targets { uint target_bits[]; };
 layout(std430, set = 0, binding = 5) writeonly buffer Stats { MaskStatsGpu stats[]; };
+// The targets' ignore regions (engine/target_masks.h), in the layout of target_bits.
+layout(std430, set = 0, binding = 6) readonly buffer Ignore { uint ignore_bits[]; };
 layout(push_constant) uniform Push { SilhouettePush pc; };
 
 // Shared memory: 12 KiB in all, within every device's (the Vulkan minimum is 16 KiB).
@@ -112,12 +114,13 @@ void main() {
   for (uint k = lid; k < words; k += gl_WorkGroupSize.x) {
     const uint m = s_mask[k];
     const uint t = target_index >= 0 ? target_bits[target_base + k] : 0u;
+    const uint ig = target_index >= 0 ? ignore_bits[target_base + k] : 0u;
     const uint y = k / words_per_row, x0 = 32u * (k - y * words_per_row);
     const uint n = uint(bitCount(m));
     area += n;
     target += uint(bitCount(t));
     inter += uint(bitCount(m & t));
-    uni += uint(bitCount(m | t));
+    uni += uint(bitCount((m & ~ig) | t));
     sum_x += x0 * n + uint(bitCount(m & 0xAAAAAAAAu)) + 2u * uint(bitCount(m & 0xCCCCCCCCu)) +
              4u * uint(bitCount(m & 0xF0F0F0F0u)) + 8u * uint(bitCount(m & 0xFF00FF00u)) +
              16u * uint(bitCount(m & 0xFFFF0000u));

@@ -23,8 +23,10 @@ class MaskReducerTest : public testing::VulkanTest {
 
   // Renders `hyps`, reduces against `targets`, exports the masks; checks every statistic against
   // compute_mask_stats on the exported mask and the host copy of the target.
+  // `host_ignore`: the targets' ignore regions as uploaded (empty: none).
   void check(const std::vector<Hypothesis>& hyps, int width, int height,
-             const std::vector<std::vector<uint8_t>>& host_targets, TargetMasks* targets) {
+             const std::vector<std::vector<uint8_t>>& host_targets, TargetMasks* targets,
+             const std::vector<std::vector<uint8_t>>& host_ignore = {}) {
     GpuMeshTable mesh(ctx(), ape());
     BatchRenderer renderer(ctx(), {.width = width, .height = height, .max_batch = int(hyps.size())});
     MaskReducer reducer(ctx(), renderer, targets);
@@ -41,7 +43,8 @@ class MaskReducerTest : public testing::VulkanTest {
       const int t = hyps[i].target;
       const auto cpu = compute_mask_stats(
           images.mask_of(int(i)), t >= 0 ? std::span<const uint8_t>(host_targets[t]) : std::span<const uint8_t>{},
-          width, height);
+          width, height,
+          t >= 0 && !host_ignore.empty() ? std::span<const uint8_t>(host_ignore[t]) : std::span<const uint8_t>{});
       SCOPED_TRACE("hypothesis " + std::to_string(i));
       EXPECT_EQ(gpu[i].area, cpu.area);
       EXPECT_EQ(gpu[i].target_area, cpu.target_area);
@@ -57,26 +60,32 @@ class MaskReducerTest : public testing::VulkanTest {
     }
   }
 
-  // n hypotheses against 5 uploaded targets (one of them empty) and none.
-  void check_uploaded(int n, int width, int height, uint32_t seed);
+  // n hypotheses against 5 uploaded targets (one of them empty) and none; with `ignore`, each
+  // target has an ignore region (random discs that overlap the targets: the overlap is not
+  // ignored).
+  void check_uploaded(int n, int width, int height, uint32_t seed, bool ignore = false);
 };
 
-void MaskReducerTest::check_uploaded(int n, int width, int height, uint32_t seed) {
+void MaskReducerTest::check_uploaded(int n, int width, int height, uint32_t seed, bool ignore) {
   const int target_count = 5;
   const auto host = testing::random_targets(target_count, width, height, seed);
+  const auto host_ignore = ignore ? testing::random_targets(target_count, width, height, seed + 100)
+                                  : std::vector<std::vector<uint8_t>>{};
   TargetMasks targets(ctx(), width, height, target_count);
-  std::vector<uint8_t> all;
+  std::vector<uint8_t> all, all_ignore;
   for (const auto& m : host) all.insert(all.end(), m.begin(), m.end());
-  targets.upload(0, all);
+  for (const auto& m : host_ignore) all_ignore.insert(all_ignore.end(), m.begin(), m.end());
+  targets.upload(0, all, all_ignore);
   auto hyps = random_views(ape(), n, width, height, 0.8, seed);
   for (int i = 0; i < n; ++i) hyps[i].target = (i % 6) - 1;  // -1 (none) and each target
-  check(hyps, width, height, host, &targets);
+  check(hyps, width, height, host, &targets, host_ignore);
 }
 
 TEST_F(MaskReducerTest, UploadedTargetsN1) { check_uploaded(1, 64, 64, 1); }
 TEST_F(MaskReducerTest, UploadedTargetsN7NonSquare) { check_uploaded(7, 80, 48, 2); }
 TEST_F(MaskReducerTest, UploadedTargetsN256) { check_uploaded(256, 128, 128, 3); }
 TEST_F(MaskReducerTest, UploadedTargetsN1024) { check_uploaded(1024, 64, 64, 4); }
+TEST_F(MaskReducerTest, IgnoreRegionsN64NonSquare) { check_uploaded(64, 80, 48, 8, true); }
 
 // Targets rendered from poses straight into their slots: a hypothesis at its target's pose has
 // IoU exactly 1; the host copy of the target for the CPU check is the same render, exported.
@@ -87,6 +96,8 @@ TEST_F(MaskReducerTest, TargetsRenderedFromPoses) {
   BatchRenderer renderer(ctx(), {.width = w, .height = h, .max_batch = 3});
   ImageExporter exporter(ctx(), renderer, {.mask = true});
   TargetMasks targets(ctx(), w, h, 4);
+  // Ignore regions everywhere in slots 1..3 before the store: a stored target has none.
+  targets.upload(1, std::vector<uint8_t>(size_t(3) * w * h, 0), std::vector<uint8_t>(size_t(3) * w * h, 1));
   ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
     renderer.record(cmd, mesh, target_poses);
     targets.record_store(cmd, renderer, 1);  // slots 1..3; slot 0 stays as uploaded below

@@ -64,7 +64,7 @@ TEST(MaskStats, NoTarget) {
 
 // A 3x2 mask against a 2x3 target overlapping in a 2x2 block:
 // area 6, target 6, intersection 4, union 8, IoU 0.5.
-TEST(MaskStats, PartialOverlapCounts) {
+TEST(MaskStats, PartialOverlapCountsWithAndWithoutAnIgnoreRegion) {
   const std::vector<uint8_t> mask = mask_from({
       "......",
       ".###..",
@@ -85,6 +85,24 @@ TEST(MaskStats, PartialOverlapCounts) {
   EXPECT_DOUBLE_EQ(s.iou(), 0.5);
   // Stats are of the rendered mask, not of the target.
   EXPECT_EQ(s.bbox, (BoundingBox{1, 1, 3, 2}));
+
+  // An ignore region over the mask's left column and one target pixel: the two rendered pixels
+  // there leave the union (8 -> 6), the target pixel stays in it (a target pixel is never
+  // ignored), area and box are the rendered mask's as before. IoU 4 / 6.
+  const std::vector<uint8_t> ignore = mask_from({
+      "......",
+      ".#....",
+      ".#.#..",
+      "......",
+  });
+  const MaskStats ig = compute_mask_stats(mask, target, 6, 4, ignore);
+  EXPECT_EQ(ig.area, 6u);
+  EXPECT_EQ(ig.target_area, 6u);
+  EXPECT_EQ(ig.intersection, 4u);
+  EXPECT_EQ(ig.union_area, 6u);
+  EXPECT_DOUBLE_EQ(ig.iou(), 4.0 / 6.0);
+  EXPECT_EQ(ig.bbox, s.bbox);
+  EXPECT_THROW(compute_mask_stats(mask, target, 6, 4, std::vector<uint8_t>(5)), std::invalid_argument);
 }
 
 TEST(MaskStats, IdenticalMasksGiveIouOne) {

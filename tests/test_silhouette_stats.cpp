@@ -74,10 +74,12 @@ class SilhouetteStatsTest : public testing::VulkanTest {
     EXPECT_GE(drawn, min_drawn ? min_drawn : hyps.size() / 2 + 1);
   }
 
-  void check_views(const Mesh& mesh, int n, int width, int height, uint32_t seed) {
+  // With `ignore`, every target also has an ignore region (discs that overlap it).
+  void check_views(const Mesh& mesh, int n, int width, int height, uint32_t seed, bool ignore = false) {
     const int target_count = 4;
     TargetMasks targets(ctx(), width, height, target_count);
-    targets.upload(0, random_targets(target_count, width, height, seed));
+    targets.upload(0, random_targets(target_count, width, height, seed),
+                   ignore ? random_targets(target_count, width, height, seed + 100) : std::vector<uint8_t>{});
     auto hyps = random_views(mesh, n, width, height, 0.8, seed);
     for (int i = 0; i < n; ++i) hyps[i].target = i % (target_count + 1) - 1;  // -1: none
     expect_equal(std::span(&mesh, 1), hyps, targets);
@@ -90,6 +92,11 @@ TEST_F(SilhouetteStatsTest, FullMeshEqualsTheGeneralPath) {
 }
 
 // Widths that are not a multiple of 32 leave a partial last word in every row.
+TEST_F(SilhouetteStatsTest, IgnoreRegionsEqualTheGeneralPath) {
+  POSEFREE_SKIP_WITHOUT_LMO();
+  check_views(testing::ape(), 64, 100, 75, 21, true);
+}
+
 TEST_F(SilhouetteStatsTest, PartialWordsEqualTheGeneralPath) {
   POSEFREE_SKIP_WITHOUT_LMO();
   check_views(testing::ape(), 16, 100, 75, 2);
