@@ -3,6 +3,9 @@ add_library(posefree_envs
   bop_dataset.cpp
   bop_results.cpp
   bop_targets.cpp
+  coco_rle.cpp
+  detections.cpp
+  detection_targets.cpp
   episode_source.cpp
   evaluation.cpp
   batch_env.cpp

@@ -243,17 +243,6 @@ void write_bop_results(const fs::path& path, std::span<const BopResult> results)
   }
 }
 
-void check_objects(std::span<const BopResult> results, const std::set<int>& known, const std::string& source) {
-  for (size_t i = 0; i < results.size(); ++i) {
-    const BopResult& r = results[i];
-    if (known.contains(r.obj_id)) continue;
-    std::string ids;
-    for (int id : known) ids += (ids.empty() ? "" : " ") + std::to_string(id);
-    const std::string where =
-        r.line > 0 ? ":" + std::to_string(r.line) : ": results[" + std::to_string(i) + "]";
-    throw BopResultsError(source + where + ": obj_id " + std::to_string(r.obj_id) +
-                          " is not an object of the dataset (known: " + (ids.empty() ? "none" : ids) + ")");
-  }
-}
+bool is_missed_detection(const BopResult& r) { return r.pose.t == glm::dvec3(0.0) && r.pose.R == glm::dmat3(1.0); }
 
 }  // namespace posefree

@@ -10,7 +10,6 @@
 
 #include <filesystem>
 #include <iosfwd>
-#include <set>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -66,9 +65,9 @@ void write_bop_results(const std::filesystem::path& path, std::span<const BopRes
 void write_bop_results(std::ostream& out, std::span<const BopResult> results,
                        const std::string& source);
 
-// Throws BopResultsError at the first result whose obj_id is not in `known` (the dataset's
-// objects), naming its line (or its index when `line` is 0) and the known ids.
-void check_objects(std::span<const BopResult> results, const std::set<int>& known,
-                   const std::string& source);
+// Whether a result is a missed detection as some methods write one: identity rotation and t = 0.
+// It stands for no estimate: refining starts nowhere from it, and BOP's evaluation scores it as a
+// wrong estimate.
+bool is_missed_detection(const BopResult& result);
 
 }  // namespace posefree

@@ -42,16 +42,16 @@ double box_iou(const BoundingBox& a, const BoundingBox& b) {
 std::vector<int> match_boxes(std::span<const BoundingBox> instances, std::span<const BoundingBox> masks) {
   std::vector<int> match(instances.size(), -1);
   std::vector<bool> taken(masks.size(), false);
-  size_t taken_count = 0;
   for (size_t i = 0; i < instances.size(); ++i) {
-    const bool all_taken = taken_count == masks.size();
-    double best = 0;
+    double best_free = 0, best_taken = 0;
+    int free = -1, used = -1;
     for (size_t m = 0; m < masks.size(); ++m) {
-      if (!all_taken && taken[m]) continue;
       const double iou = box_iou(instances[i], masks[m]);
-      if (iou > best) best = iou, match[i] = int(m);
+      if (!taken[m] && iou > best_free) best_free = iou, free = int(m);
+      if (taken[m] && iou > best_taken) best_taken = iou, used = int(m);
     }
-    if (match[i] >= 0 && !taken[size_t(match[i])]) taken[size_t(match[i])] = true, ++taken_count;
+    match[i] = free >= 0 ? free : used;
+    if (free >= 0) taken[size_t(free)] = true;
   }
   return match;
 }

@@ -26,9 +26,9 @@ BoundingBox projected_model_box(const BopObjectInfo& object, const Pose& pose, c
 double box_iou(const BoundingBox& a, const BoundingBox& b);
 
 // Matches instances to masks, the instances in priority order: each takes the unused mask whose
-// box overlaps its own most; once every mask is taken, the best-overlapping of all (BOP allows
-// several estimates of one instance). Returns each instance's mask index, -1 where no mask
-// overlaps it at all.
+// box overlaps its own most; where no unused mask overlaps it, the used one that overlaps most
+// (a second estimate of an instance: BOP allows several). Returns each instance's mask index, -1
+// where no mask overlaps it at all.
 std::vector<int> match_boxes(std::span<const BoundingBox> instances, std::span<const BoundingBox> masks);
 
 // For each image of `dataset`, reads the masks folder_of_scene(scene_id)/IMAGE_K.png (IMAGE the

@@ -230,6 +230,11 @@ void MaskScorer::set_given_target(const TargetRequest& r) {
         "target with at least one pixel: leave such instances out (refine and train: a minimum visible "
         "fraction such as --min-visib 0.05) or remove the mask and its estimate",
         r.name.empty() ? fmt::format("slot {}", r.slot) : r.name));
+  const MaskView& ig = r.ignore;
+  if (!ig.pixels.empty() && (ig.width != m.width || ig.height != m.height || ig.pixels.size() != m.pixels.size()))
+    throw std::invalid_argument(fmt::format("mask scorer: the ignore region of slot {} is {}x{} ({} bytes) but its "
+                                            "target mask is {}x{}", r.slot, ig.width, ig.height, ig.pixels.size(),
+                                            m.width, m.height));
   TargetFrame f;
   f.mesh = r.mesh;
   f.window = frame_around({x0, y0, x1 - x0 + 1, y1 - y0 + 1}, config_.scale);
@@ -237,21 +242,25 @@ void MaskScorer::set_given_target(const TargetRequest& r) {
   f.K_frame = crop_intrinsics(r.K, f.window, config_.width, config_.height);
   // Nearest sample at each frame pixel's centre, as the renderer samples coverage.
   const double sx = f.window.width / config_.width, sy = f.window.height / config_.height;
-  std::vector<uint8_t> frame(size_t(config_.width) * config_.height, 0);
-  for (int j = 0; j < config_.height; ++j) {
-    const int y = int(std::floor(f.window.y + (j + 0.5) * sy));
-    if (y < 0 || y >= m.height) continue;
-    for (int i = 0; i < config_.width; ++i) {
-      const int x = int(std::floor(f.window.x + (i + 0.5) * sx));
-      if (x >= 0 && x < m.width && m.pixels[size_t(y) * m.width + x])
-        frame[size_t(j) * config_.width + i] = 255;
+  const auto resample = [&](const MaskView& full) {
+    std::vector<uint8_t> frame(size_t(config_.width) * config_.height, 0);
+    for (int j = 0; j < config_.height; ++j) {
+      const int y = int(std::floor(f.window.y + (j + 0.5) * sy));
+      if (y < 0 || y >= full.height) continue;
+      for (int i = 0; i < config_.width; ++i) {
+        const int x = int(std::floor(f.window.x + (i + 0.5) * sx));
+        if (x >= 0 && x < full.width && full.pixels[size_t(y) * full.width + x])
+          frame[size_t(j) * config_.width + i] = 255;
+      }
     }
-  }
+    return frame;
+  };
+  const std::vector<uint8_t> frame = resample(m);
   const FrameScore s = to_full_image(compute_mask_stats(frame, {}, config_.width, config_.height), f);
   if (!s.stats.centroid)
     throw std::invalid_argument(fmt::format("mask scorer: the target mask of slot {} is too small "
                                             "to cover any pixel of a {}x{} frame", r.slot, config_.width, config_.height));
-  targets_.upload(r.slot, frame);
+  targets_.upload(r.slot, frame, ig.pixels.empty() ? std::vector<uint8_t>{} : resample(ig));
   f.area = s.stats.area;
   f.centroid = *s.stats.centroid;
   f.box = {x0, y0, x1 - x0 + 1, y1 - y0 + 1};

@@ -52,6 +52,11 @@ struct TargetRequest {
   Intrinsics K;              // of the full image
   std::optional<Pose> pose;  // render the target at this pose ...
   MaskView mask;             // ... or use this mask (when pose is empty)
+  // With a given mask: where the object may be hidden by something else (e.g. the other
+  // detections of its image), of the mask's size, or empty for nowhere. Rendered pixels there
+  // count in no union (engine/target_masks.h), so a pose is not pushed to shrink into the
+  // visible part of an occluded object.
+  MaskView ignore;
   // What the target is, for messages (e.g. "scene 1 image 2 object 5 (its mask file)");
   // empty: "slot N".
   std::string name;

@@ -195,6 +195,13 @@ PoseErrors pose_errors(const ModelPoints& model, const Pose& e, const Pose& g, c
   out.rotation_deg = rotation_error_deg(e.R, g.R);
   out.translation_mm = translation_error_mm(e.t, g.t);
   out.axis_mm = glm::abs(e.t - g.t);
+  // An estimate at t = 0 (how some methods write a missed detection: identity rotation, t = 0)
+  // has no viewpoint; it is scored as BOP scores it, a wrong estimate: its angles as far off as
+  // angles go.
+  if (!(glm::length(e.t) > 0)) {
+    out.angles_deg = {180.0, 180.0, 180.0};
+    return out;
+  }
   const Viewpoint ve = viewpoint(e), vg = viewpoint(g);
   out.angles_deg = {angle_difference(ve.azimuth, vg.azimuth), std::abs(ve.elevation - vg.elevation),
                     angle_difference(ve.in_plane, vg.in_plane)};

@@ -1,14 +1,42 @@
 #include "envs/search_refiner.h"
 
+#include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 namespace posefree {
+
+double search_score(const MaskStats& s, SearchScore score, double outside_weight) {
+  if (score == SearchScore::kReward) return s.iou();
+  if (s.target_area == 0) return 0.0;
+  // union = |R \ I| + |T| - |R & T| (the ignore region never holds target pixels), so the
+  // rendered pixels outside both are union - |T|.
+  const double outside = double(s.union_area) - double(s.target_area);
+  return (double(s.intersection) - outside_weight * outside) / double(s.target_area);
+}
+
+double StartPrior::cost(const Pose& pose, const Pose& start, const Intrinsics& K) const {
+  if (per_degree == 0 && per_pixel == 0 && per_depth_percent == 0) return 0.0;
+  const glm::dmat3 d = pose.R * glm::transpose(start.R);
+  const double c = std::clamp((d[0][0] + d[1][1] + d[2][2] - 1.0) / 2.0, -1.0, 1.0);
+  const double degrees = std::acos(c) * 180.0 / 3.14159265358979323846;
+  const double pixels = glm::distance(project(K, pose.t), project(K, start.t));
+  const double depth_percent = 100.0 * std::abs(std::log(pose.t.z / start.t.z));
+  return per_degree * degrees + per_pixel * pixels + per_depth_percent * depth_percent;
+}
 
 std::vector<SearchResult> refine_by_search(vulkan::Context& ctx, std::span<const Mesh> meshes,
                                            std::span<const SearchEpisode> episodes,
                                            const SearchConfig& config,
                                            const SearchProgress& progress) {
   if (config.steps < 0) throw std::invalid_argument("search refiner: steps must be >= 0");
+  if (!(config.outside_weight >= 0) || !std::isfinite(config.outside_weight))
+    throw std::invalid_argument("search refiner: outside_weight must be finite and >= 0");
+  const StartPrior& prior = config.prior;
+  if (!(prior.per_degree >= 0 && prior.per_pixel >= 0 && prior.per_depth_percent >= 0) ||
+      !std::isfinite(prior.per_degree + prior.per_pixel + prior.per_depth_percent))
+    throw std::invalid_argument("search refiner: the start prior's weights must be finite and >= 0");
+  const auto value = [&](const MaskStats& s) { return search_score(s, config.score, config.outside_weight); };
   std::vector<SearchResult> results(episodes.size());
   if (episodes.empty()) return results;
   const GpuMeshTable table(ctx, meshes);
@@ -27,10 +55,12 @@ std::vector<SearchResult> refine_by_search(vulkan::Context& ctx, std::span<const
   scorer.set_targets(targets);
   std::vector<MaskStats> current;
   for (const FrameScore& s : scorer.score(initial)) current.push_back(s.stats);
+  std::vector<double> current_cost(episodes.size(), 0.0);  // the prior's, at the start 0
   for (size_t i = 0; i < episodes.size(); ++i) {
     results[i].renders = 1;
     results[i].pose = episodes[i].initial;
     results[i].iou_initial = current[i].iou();
+    results[i].score_initial = value(current[i]);
     results[i].trajectory.push_back(episodes[i].initial);
   }
 
@@ -52,17 +82,26 @@ std::vector<SearchResult> refine_by_search(vulkan::Context& ctx, std::span<const
     for (size_t k = 0; k < moving.size(); ++k) {
       const int i = moving[k];
       const auto& target_centroid = scorer.target(i).centroid;
-      // Standing still earns the centring and goal terms of the current pose and no IoU change.
-      double best = compute_reward(current[i], current[i], target_centroid, config.reward).total;
+      // kReward: standing still earns the centring and goal terms of the current pose and no IoU
+      // change. kVisibleCoverage: a candidate must raise the score.
+      const auto gain = [&](const MaskStats& s, double cost) {
+        return (config.score == SearchScore::kReward
+                    ? compute_reward(current[i], s, target_centroid, config.reward).total
+                    : value(s)) - cost;
+      };
+      const Intrinsics& K = scorer.target(i).K_full;
+      double best = gain(current[i], current_cost[i]), best_cost = current_cost[i];
       int best_c = -1;
       for (size_t c = 0; c < candidates.size(); ++c) {
-        const MaskStats& s = scores[k * candidates.size() + c].stats;
-        const double r = compute_reward(current[i], s, target_centroid, config.reward).total;
-        if (r > best + 1e-12) best = r, best_c = int(c);
+        const size_t n = k * candidates.size() + c;
+        const double cost = prior.cost(requests[n].pose, episodes[i].initial, K);
+        const double r = gain(scores[n].stats, cost);
+        if (r > best + 1e-12) best = r, best_c = int(c), best_cost = cost;
       }
       if (best_c >= 0) {
         results[i].pose = requests[k * candidates.size() + best_c].pose;
         current[i] = scores[k * candidates.size() + best_c].stats;
+        current_cost[i] = best_cost;
         ++results[i].steps;
         still_moving.push_back(i);
       }
@@ -76,7 +115,8 @@ std::vector<SearchResult> refine_by_search(vulkan::Context& ctx, std::span<const
     }
   }
   if (progress) progress(config.steps, config.steps, int(moving.size()));
-  for (size_t i = 0; i < results.size(); ++i) results[i].iou = current[i].iou();
+  for (size_t i = 0; i < results.size(); ++i)
+    results[i].iou = current[i].iou(), results[i].score = value(current[i]) - current_cost[i];
   return results;
 }
 

@@ -16,6 +16,31 @@
 
 namespace posefree {
 
+// What the search maximises.
+enum class SearchScore {
+  // The environment's reward (IoU difference, centring, goal): for whole silhouettes.
+  kReward,
+  // For a visible-part mask (a segmentation's), where the object may be hidden by things no mask
+  // shows: the fraction of the target covered, less outside_weight x the rendered pixels outside
+  // the target and its ignore region, per target pixel:
+  //   (|R & T| - outside_weight |R \ (T | I)|) / |T|.
+  // A visible part lies inside its object's silhouette, so missing target pixels cost fully;
+  // pixels beyond it may be hidden by something undetected, so they cost less. The IoU against a
+  // partial mask rewards shrinking into it instead (docs/refining_your_data.md has the measure).
+  kVisibleCoverage,
+};
+
+// The score of a mask's statistics under `score` (kReward: the IoU, which the reward grows).
+double search_score(const MaskStats& stats, SearchScore score, double outside_weight);
+
+struct StartPrior {
+  double per_degree = 0;     // per degree of rotation from the start
+  double per_pixel = 0;      // per pixel the origin's projection moved
+  double per_depth_percent = 0;  // per percent of depth change (|ln(z / z_start)| x 100)
+  // The prior's cost of `pose` (K: the full image's camera).
+  double cost(const Pose& pose, const Pose& start, const Intrinsics& K) const;
+};
+
 struct SearchConfig {
   int steps = 30;      // at most this many steps per episode
   bool joint = true;   // 13 x 13 = 169 (rotation, translation) pairs; false: the 25 single ops
@@ -24,6 +49,13 @@ struct SearchConfig {
   // so a greedy search could never cross 0.5 upwards: the continuous variant is the default here.
   RewardConfig reward{.continuous_f = true};
   ScorerConfig frame;
+  SearchScore score = SearchScore::kReward;
+  // kVisibleCoverage's weight of rendered pixels outside the target (with Mask R-CNN's masks on
+  // LM-O, 0.1 made real estimates least worse of 0.1, 0.2 and 0.5: docs/refining_your_data.md).
+  double outside_weight = 0.1;
+  // A prior that keeps a pose near its start unless the mask's evidence is strong: the search
+  // maximises the score less these costs of the pose's distance from its start (0: none).
+  StartPrior prior;
 };
 
 // One pose to refine: its target (as for the environment: rendered from a pose or a mask, drawn
@@ -37,6 +69,8 @@ struct SearchEpisode {
 struct SearchResult {
   Pose pose;                     // refined
   double iou_initial = 0, iou = 0;  // in the reward frame
+  // What the search maximised, at the start and at the result: search_score less the prior's cost.
+  double score_initial = 0, score = 0;
   int steps = 0;                 // steps that moved the pose
   std::vector<Pose> trajectory;  // pose after step 0 (the initial), 1, ... config.steps
   int64_t renders = 0;           // poses of this episode rendered (its test-time cost)

@@ -41,7 +41,8 @@ endforeach()
 
 foreach(name test_bop_dataset test_bop_results test_pose_noise test_pose_update test_reward
              test_zoom test_synth test_observation test_mask_scorer test_episode_source
-             test_batch_env test_search_refiner test_pose_metrics test_instance_masks test_vsd)
+             test_batch_env test_search_refiner test_pose_metrics test_instance_masks test_vsd
+             test_detections test_detection_targets)
   posefree_unit_test(${name} posefree_envs)
 endforeach()
 
@@ -81,6 +82,10 @@ add_test(NAME test_cli_refine_without_gt
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_refine_without_gt.sh $<TARGET_FILE:posefree>
                  ${CMAKE_SOURCE_DIR}/assets/toy_figure.ply ${POSEFREE_POLICY_DIR})
 set_tests_properties(test_cli_refine_without_gt PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 300)
+add_test(NAME test_cli_refine_detections
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_refine_detections.sh $<TARGET_FILE:posefree>
+                 ${CMAKE_SOURCE_DIR}/assets/toy_figure.ply)
+set_tests_properties(test_cli_refine_detections PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 300)
 add_test(NAME test_cli_eval_vsd
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_eval_vsd.sh $<TARGET_FILE:posefree>
                  ${CMAKE_SOURCE_DIR}/assets/toy_figure.ply)

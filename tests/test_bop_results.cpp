@@ -242,16 +242,13 @@ TEST(BopResults, ErrorsNameTheLineAndTheProblem) {
   expect_read_error(line("1,2,3,0.5,1 0 0 0 1 0 0 0 2,1 2 3,-1"), at, "R is not a rotation within 0.05");
 }
 
-TEST(BopResults, CheckObjectsNamesTheLine) {
-  const std::vector<BopResult> results =
-      read_text(std::string(kHeader) + kBopLine + "\n\n" + "2,3,9,0.9,1 0 0 0 1 0 0 0 1,0 0 500,-1\n");
-  EXPECT_NO_THROW(check_objects(results, {1, 9}, "mem.csv"));
-  expect_error([&] { check_objects(results, {1, 5}, "mem.csv"); }, "mem.csv:4: ",
-               "obj_id 9 is not an object of the dataset (known: 1 5)");
-  // Results made in memory have no line: the message gives their index instead.
-  std::vector<BopResult> made(2);
-  made[1].obj_id = 4;
-  expect_error([&] { check_objects(made, {0}, "estimates"); }, "estimates: results[1]: ", "obj_id 4");
+TEST(BopResults, AMissedDetectionIsIdentityAtTheCameraOnly) {
+  const std::vector<BopResult> results = read_text(std::string(kHeader) + "2,3,9,0.9,1 0 0 0 1 0 0 0 1,0 0 0,-1\n" +
+                                                   "2,3,9,0.9,1 0 0 0 1 0 0 0 1,0 0 500,-1\n" +
+                                                   "2,3,9,0.9,0 -1 0 1 0 0 0 0 1,0 0 0,-1\n");
+  EXPECT_TRUE(is_missed_detection(results[0]));
+  EXPECT_FALSE(is_missed_detection(results[1]));  // identity, but in front of the camera
+  EXPECT_FALSE(is_missed_detection(results[2]));  // at the camera, but turned
 }
 
 TEST(BopResults, WriterRejectsWhatReaderWouldBeforeWritingAnything) {

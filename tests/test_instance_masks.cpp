@@ -12,6 +12,7 @@
 
 #include "engine/image_io.h"
 #include "envs/episode_source.h"
+#include "tests/estimates_scene.h"
 #include "tests/scratch_dir.h"
 
 namespace posefree {
@@ -51,6 +52,11 @@ TEST(InstanceMasks, EachInstanceTakesTheUnusedMaskItOverlapsMostInPriorityOrder)
   // More instances than masks (several estimates of one object): once all are taken, the best of all.
   EXPECT_EQ(match_boxes(std::vector<BoundingBox>{{0, 0, 10, 10}, {1, 0, 10, 10}}, std::vector<BoundingBox>{{0, 0, 10, 10}}),
             (std::vector<int>{0, 0}));
+  // A second estimate of an instance whose only unused mask is elsewhere takes the used one it
+  // overlaps, not nothing.
+  EXPECT_EQ(match_boxes(std::vector<BoundingBox>{{0, 0, 10, 10}, {1, 0, 10, 10}},
+                        std::vector<BoundingBox>{{0, 0, 10, 10}, {100, 100, 5, 5}}),
+            (std::vector<int>{0, 0}));
   EXPECT_EQ(match_boxes(instances, {}), (std::vector<int>{-1, -1, -1}));
 }
 
@@ -59,23 +65,13 @@ TEST(InstanceMasks, EachInstanceTakesTheUnusedMaskItOverlapsMostInPriorityOrder)
 class WithoutGroundTruth : public ::testing::Test {
  protected:
   void SetUp() override {
-    write("models/models_info.json",
-          R"({"1": {"diameter": 104, "min_x": -30, "min_y": -30, "min_z": -30, "size_x": 60, "size_y": 60, "size_z": 60},)"
-          R"( "2": {"diameter": 104, "min_x": -30, "min_y": -30, "min_z": -30, "size_x": 60, "size_y": 60, "size_z": 60}})");
-    write("models/obj_000001.ply", "ply\n");  // only their existence matters to the reader
-    write("models/obj_000002.ply", "ply\n");
-    write("test/000001/scene_camera.json", R"({"0": {"cam_K": [100, 0, 32, 0, 100, 24, 0, 0, 1]}})");
-    fs::create_directories(root_ / "test/000001/rgb");
-    write_png(root_ / "test/000001/rgb/000000.png", std::vector<uint8_t>(64 * 48 * 3, 90), 64, 48, 3);
+    testing::write_estimates_scene(root_);
     // Two squares: around u = 12 (an object at x = -100 mm) and u = 52 (x = +100 mm).
     write_square("000000_000009.png", 6, 18);
     write_square("000000_000005.png", 46, 58);
   }
 
-  void write(const std::string& relative, const std::string& text) const {
-    fs::create_directories((root_ / relative).parent_path());
-    std::ofstream(root_ / relative) << text;
-  }
+  void write(const std::string& relative, const std::string& text) const { testing::write_text(root_, relative, text); }
   void write_square(const std::string& name, int x0, int x1) const {
     std::vector<uint8_t> mask(64 * 48, 0);
     for (int y = 18; y <= 30; ++y)
@@ -84,8 +80,7 @@ class WithoutGroundTruth : public ::testing::Test {
     write_png(root_ / "masks/000001" / name, mask, 64, 48, 1);
   }
   static BopResult estimate(int line, int obj_id, double score, double x) {
-    return {.scene_id = 1, .im_id = 0, .obj_id = obj_id, .score = score,
-            .pose = {glm::dmat3(1.0), glm::dvec3(x, 0, 500)}, .line = line};
+    return testing::scene_estimate(line, obj_id, score, x);
   }
 
   testing::ScratchDir scratch_{"posefree_instances"};

@@ -68,6 +68,20 @@ TEST(PoseMetrics, ViewpointAnglesSeparateAzimuthElevationAndInPlane) {
   EXPECT_DOUBLE_EQ(e.axis_mm.x, 0.0);
 }
 
+// A missed detection as some methods write it (identity rotation, t = 0) is a wrong estimate,
+// not an error: every error is large or not finite, and no threshold passes it.
+TEST(PoseMetrics, AnEstimateAtTheCameraIsWrongNotAnError) {
+  const ModelPoints pair({{-10, 0, 0}, {10, 0, 0}});
+  const Pose truth{glm::dmat3(1.0), {0, 0, 1000}};
+  PoseErrors e;
+  ASSERT_NO_THROW(e = pose_errors(pair, {glm::dmat3(1.0), glm::dvec3(0.0)}, truth, {500, 500, 320, 240}));
+  EXPECT_DOUBLE_EQ(e.add_mm, 1000.0);
+  EXPECT_DOUBLE_EQ(e.mssd_mm, 1000.0);
+  EXPECT_FALSE(e.proj2d_px < 1e6);  // the points sit in the camera's centre: infinite or NaN
+  EXPECT_DOUBLE_EQ(e.angles_deg.azimuth, 180.0);
+  EXPECT_DOUBLE_EQ(e.angles_deg.in_plane, 180.0);
+}
+
 TEST(PoseMetrics, MssdAndMspdOfAPoseWrongOnlyInDepth) {
   // Two points 20 mm apart across the optical axis, 1000 mm away; the estimate 100 mm farther.
   const ModelPoints pair({{-10, 0, 0}, {10, 0, 0}});

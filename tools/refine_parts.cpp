@@ -99,6 +99,8 @@ std::optional<RefinedBatch> RefineParts::load(size_t index, std::span<const Epis
       SearchResult s{.pose = pose_of(r.at("pose")),
                      .iou_initial = r.at("iou_initial").get<double>(),
                      .iou = r.at("iou").get<double>(),
+                     .score_initial = r.at("score_initial").get<double>(),
+                     .score = r.at("score").get<double>(),
                      .steps = r.at("steps").get<int>(),
                      .renders = r.at("renders").get<int64_t>()};
       for (const json& p : r.at("trajectory")) s.trajectory.push_back(pose_of(p));
@@ -117,6 +119,7 @@ void RefineParts::save(size_t index, std::span<const EpisodeStart> starts, const
     json trajectory = json::array();
     for (const Pose& p : s.trajectory) trajectory.push_back(pose_json(p));
     results.push_back({{"pose", pose_json(s.pose)}, {"iou_initial", s.iou_initial}, {"iou", s.iou},
+                       {"score_initial", s.score_initial}, {"score", s.score},
                        {"steps", s.steps}, {"renders", s.renders}, {"trajectory", trajectory}});
   }
   const json j{{"starts", starts_json(starts)}, {"seconds", batch.seconds}, {"results", results}};

@@ -137,6 +137,8 @@ std::vector<SearchResult> PolicyRefiner::refine(std::span<const EpisodeStart> st
     results[i].pose = run.final_pose[i];
     results[i].iou_initial = run.iou_initial[i];
     results[i].iou = run.iou_final[i];
+    results[i].score_initial = results[i].iou_initial;  // a policy's own measure is the IoU
+    results[i].score = results[i].iou;
     results[i].trajectory = run.trajectory[i];
     results[i].steps = run.steps[i];
     if (refine.keep == PolicyKeep::kBestIou) {
@@ -148,7 +150,7 @@ std::vector<SearchResult> PolicyRefiner::refine(std::span<const EpisodeStart> st
         results[i].trajectory[k] = run.trajectory[i][best];
       }
       results[i].pose = run.trajectory[i][best];
-      results[i].iou = run.iou_trajectory[i][best];
+      results[i].iou = results[i].score = run.iou_trajectory[i][best];
     }
     // Each step renders the pose twice: in the reward frame (its IoU) and at the zoom (the state).
     results[i].renders = 2 * (int64_t(run.steps[i]) + 1);
