@@ -88,7 +88,11 @@ expect_error() {  # expect_error PATTERN COMMAND...
 sed '2s/^\([^,]*,[^,]*,[^,]*,[^,]*,[^,]*,\)[^ ]*/\1nan/' "$out/results.csv" >"$out/nan.csv"
 expect_error "nan.csv:2" "$bin" refine --dataset "$lmo" --init "$out/nan.csv" --out "$out/x.csv"
 sed '2s/^\([^,]*,[^,]*,\)[^,]*/\177/' "$out/results.csv" >"$out/unknown.csv"
-expect_error "unknown.csv:2" "$bin" eval --dataset "$lmo" --results "$out/unknown.csv" --out "$out/e2"
+# A row of an object the dataset has no mesh for is skipped with a warning, as BOP's own files
+# hold (LM-O's eggbox and hole puncher in this sample), not an error.
+run "$bin" eval --dataset "$lmo" --results "$out/unknown.csv" --out "$out/e2"
+grep -q "object 77 has no mesh in the dataset: its 1 rows are not scored" "$out/log" ||
+  { cat "$out/log"; fail "eval should warn of the row of object 77"; }
 expect_error "no mask_visib file" "$bin" refine --dataset "$lmo" --objects 1 --max-poses 1 \
   --target mask_visib --out "$out/x.csv"
 expect_error "lmo/nope not found" "$bin" refine --dataset "$lmo" --split nope --out "$out/x.csv"

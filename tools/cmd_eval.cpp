@@ -60,9 +60,15 @@ std::vector<EpisodeStart> load_estimates(const BopDataset& dataset, const std::f
     std::erase_if(results, [&](const BopResult& r) {
       return std::find(objects.begin(), objects.end(), r.obj_id) == objects.end();
     });
-  std::set<int> known;
-  for (const auto& [id, _] : dataset.objects()) known.insert(id);
-  check_objects(results, known, path.string());
+  // Objects without a mesh (LM-O's eggbox and hole puncher in a sample that lacks them) cannot be
+  // scored: their rows are skipped with one warning per object, as the dataset skips their
+  // annotations.
+  std::map<int, size_t> without_mesh;
+  std::erase_if(results, [&](const BopResult& r) {
+    return !dataset.objects().contains(r.obj_id) && ++without_mesh[r.obj_id] > 0;
+  });
+  for (const auto& [obj_id, rows] : without_mesh)
+    spdlog::warn("{}: object {} has no mesh in the dataset: its {} rows are not scored", path.string(), obj_id, rows);
   std::vector<EpisodeStart> estimates;
   try {
     estimates = starts_from_results(dataset.annotations(), results, Estimates::top_by_score);

@@ -3,7 +3,11 @@
 //   trained policy (train/policy_refiner.h). Both need target masks: rendered from the ground
 //   truth (--target render) or mask files. On data without ground truth (no scene_gt.json: a
 //   user's own frames) the instances are the estimates of --init and their masks are matched to
-//   them by box (envs/instance_masks.h): the split's own mask files or --masks DIR.
+//   them by box (envs/instance_masks.h): the split's own mask files or --masks DIR. With
+//   --detections (a segmentation's BOP/COCO detections) the estimates of --init are refined
+//   against their matched detections' masks, the other detections counting as regions that may
+//   hide them (envs/detection_targets.h), no ground truth read even where there is one; a pose is
+//   returned refined only where its score beats its start's by --accept-margin.
 #include <chrono>
 #include <filesystem>
 #include <map>
@@ -16,6 +20,7 @@
 #include "engine/atomic_file.h"
 #include "envs/batch_env.h"
 #include "envs/bop_results.h"
+#include "envs/detection_targets.h"
 #include "envs/episode_source.h"
 #include "envs/instance_masks.h"
 #include "envs/object_meshes.h"
@@ -29,6 +34,11 @@
 
 namespace posefree::cli {
 namespace {
+
+// The start prior with --detections, chosen on the first 70 % of the LM-O sample's frames with
+// real estimates and detections (docs/refining_your_data.md): weaker priors let the search follow
+// the masks' errors, and the poses get worse on average.
+constexpr StartPrior kDetectionPrior{.per_degree = 0.005, .per_pixel = 0.005, .per_depth_percent = 0.01};
 
 struct RefineOptions {
   std::string method = "search";
@@ -46,6 +56,13 @@ struct RefineOptions {
   std::filesystem::path heldout_of;      // a checkpoint: refine only the frames its run held out
   std::string target = "auto";  // render with ground truth (and no --masks), else mask_visib
   std::filesystem::path masks;   // instance masks DIR/SCENE/IMAGE_K.png, matched by box
+  std::filesystem::path detections;  // BOP/COCO detections JSON: targets and occluders
+  DetectionTargetConfig detection;
+  double accept_margin = 0.05;  // --detections: the score gain a refined pose needs over its start
+  // The search's start prior; default none, and kDetectionPrior with --detections.
+  std::optional<double> prior_degree, prior_pixel, prior_depth;
+  std::optional<double> centring_weight;  // the search's sigma_C; default 1, 0 with --detections
+  std::string score = "auto";  // the search's score: reward, visible (coverage); auto: visible with --detections
   std::string box = "target";  // --method policy: the state's box channel
   std::string keep = "last";    // --method policy: last or best-iou pose of the trajectory
   std::string candidates = "joint";
@@ -123,21 +140,37 @@ nlohmann::json run_description(const RefineOptions& o) {
           {"init", o.init == "noise" ? nlohmann::json("noise") : file(o.init)}, {"seed", o.seed},
           {"steps", o.search.steps}, {"max_poses", o.max_poses}, {"target", o.target},
           {"masks", o.masks.empty() ? nlohmann::json(nullptr) : nlohmann::json(fs::absolute(o.masks).string())},
-          {"box", o.box},
+          {"box", o.box}, {"detections", file(o.detections)}, {"min_score", o.detection.min_score},
+          {"occluder_min_score", o.detection.occluder_min_score},
+          {"edge_band", o.detection.edge_band}, {"accept_margin", o.accept_margin},
+          {"score", o.score}, {"outside_weight", o.search.outside_weight},
+          {"prior", {o.prior_degree.value_or(-1), o.prior_pixel.value_or(-1), o.prior_depth.value_or(-1)}},
+          {"centring_weight", o.centring_weight ? nlohmann::json(*o.centring_weight) : nlohmann::json(nullptr)},
           {"keep", o.keep}, {"candidates", o.candidates}, {"lod", o.lod},
           {"frame", {o.search.frame.width, o.search.frame.height}}, {"batch_images", o.batch_images}};
 }
 
 std::vector<SearchResult> refine_batch_by_search(vulkan::Context& ctx, const BopDataset& dataset,
                                                  const MeshTable& meshes, std::span<const EpisodeStart> starts,
-                                                 const SearchConfig& cfg, TargetSource target, Progress& bar) {
+                                                 const SearchConfig& cfg, TargetSource target,
+                                                 const DetectionTargets* detections, Progress& bar) {
   std::vector<std::shared_ptr<const Image8>> masks;
+  std::vector<DetectionTargets::Masks> detection_masks;
+  detection_masks.reserve(starts.size());  // the episodes' views point into it
   std::vector<SearchEpisode> episodes;
   for (const EpisodeStart& st : starts) {
     const BopAnnotation& a = *st.annotation;
-    SearchEpisode e{.target = {.mesh = meshes.entry.at(a.obj_id), .K = dataset.image_of(a).K, .name = target_name(a)},
+    const BopImage& image = dataset.image_of(a);
+    SearchEpisode e{.target = {.mesh = meshes.entry.at(a.obj_id), .K = image.K, .name = target_name(a)},
                     .initial = st.initial};
-    if (target == TargetSource::kRender) {
+    if (detections) {
+      const DetectionTargets::Masks& m =
+          detection_masks.emplace_back(detections->masks_of(a, image.width, image.height));
+      e.target.name = fmt::format("{} (detection {} of {})", target_name(a), detections->detection_of(a)->index,
+                                  detections->source());
+      e.target.mask = {m.target, image.width, image.height};
+      e.target.ignore = {m.ignore, image.width, image.height};
+    } else if (target == TargetSource::kRender) {
       e.target.pose = a.pose;
     } else {
       const auto& path = target_mask_file(a, target);
@@ -173,9 +206,70 @@ struct Instances {
   BopDataset dataset;  // the starts point into it (its annotations stay in place when moved)
   std::vector<EpisodeStart> starts;
   TargetSource target = TargetSource::kRender;
+  // --detections: the targets, every row of --init in file order, and the start each row is
+  // refined as (its index in `starts`; -1: written as it is).
+  std::optional<DetectionTargets> detections;
+  std::vector<BopResult> rows;
+  std::vector<int> start_of_row;
 };
 
+// --detections: the estimates of --init, each matched to a detection of its class, and nothing
+// read of a ground truth (the split is opened as data without it, whatever it holds).
+Instances open_detection_instances(const RefineOptions& o) {
+  if (o.init == "noise")
+    throw std::invalid_argument("refine: --detections refines the estimates of --init FILE.csv (a pose estimator's "
+                                "BOP results); give them");
+  if (o.min_visib > 0 || !o.heldout_of.empty() || !o.masks.empty() || o.target != "auto")
+    throw std::invalid_argument("refine: --detections gives the targets (its masks) and reads no ground truth: "
+                                "--min-visib, --heldout-of, --masks and --target do not apply");
+  Instances in;
+  in.rows = read_bop_results(o.init);
+  std::vector<BopResult> estimates;
+  size_t missed = 0;
+  for (const BopResult& r : in.rows) {
+    if (is_missed_detection(r)) {
+      ++missed;
+    } else {
+      estimates.push_back(r);
+    }
+  }
+  if (missed > 0)
+    spdlog::info("{}: {} rows are missed detections (identity rotation, t = 0): written as they are", o.init,
+                 missed);
+  in.dataset = BopDataset::open_estimates({.root = o.dataset, .split = o.split, .objects = o.objects}, estimates);
+  in.target = TargetSource::kMaskVisib;
+  in.detections.emplace(in.dataset, read_detections(o.detections), o.detection, o.detections.string());
+  // Row k of an image that open_estimates kept is that image's annotation with gt_index k.
+  std::map<std::pair<int, int>, int> kept_of_image;
+  std::map<NoTarget, size_t> unmatched;
+  for (const BopResult& r : in.rows) {
+    int start = -1;
+    const BopImage* image = in.dataset.find_image(r.scene_id, r.im_id);
+    if (!is_missed_detection(r) && image && in.dataset.objects().contains(r.obj_id)) {
+      const BopAnnotation& a = image->annotations.at(size_t(kept_of_image[{r.scene_id, r.im_id}]++));
+      const NoTarget why = in.detections->reason(a);
+      if (why == NoTarget::kNone) {
+        start = int(in.starts.size());
+        in.starts.push_back({&a, a.pose});
+      } else {
+        ++unmatched[why];
+      }
+    }
+    in.start_of_row.push_back(start);
+  }
+  for (const auto& [why, count] : unmatched)
+    spdlog::info("{} estimates keep their start pose: {}", count, to_string(why));
+  if (o.max_poses > 0 && in.starts.size() > o.max_poses) {
+    in.starts.resize(o.max_poses);
+    for (int& k : in.start_of_row) k = k >= int(o.max_poses) ? -1 : k;
+  }
+  spdlog::info("refining {} of the {} rows of {} against the masks of {}", in.starts.size(), in.rows.size(),
+               o.init, o.detections.string());
+  return in;
+}
+
 Instances open_instances(const RefineOptions& o) {
+  if (!o.detections.empty()) return open_detection_instances(o);
   // --heldout-of: the frames a training run held out, opened as the run opened its dataset (its
   // split, which has ground truth: training needs it).
   std::optional<TrainConfig> run;
@@ -207,7 +301,10 @@ Instances open_instances(const RefineOptions& o) {
     throw std::invalid_argument("refine: --masks gives the visible part of each instance, i.e. --target mask_visib, "
                                 "not " + target_name);
 
-  const std::vector<BopResult> estimates = o.init == "noise" ? std::vector<BopResult>{} : read_bop_results(o.init);
+  std::vector<BopResult> estimates = o.init == "noise" ? std::vector<BopResult>{} : read_bop_results(o.init);
+  if (const size_t missed = std::erase_if(estimates, is_missed_detection))
+    spdlog::info("{}: {} rows are missed detections (identity rotation, t = 0), not estimates: they are not refined",
+                 o.init, missed);
   const BopDatasetOptions options{.root = o.dataset, .split = o.split, .objects = o.objects,
                                   .min_visib_fract = o.min_visib};
   Instances in{.dataset = run            ? open_training_dataset(o.dataset, *run)
@@ -243,12 +340,55 @@ Instances open_instances(const RefineOptions& o) {
   return in;
 }
 
+// --detections: every row of --init, in file order, with its refined pose where it was refined
+// (its start where the refinement did not beat it); the score stays the estimator's, so BOP's
+// evaluation ranks a method's estimates as before, and the time adds the refinement's to the
+// estimator's time for the image.
+std::vector<BopResult> rows_at(const Instances& in, const std::vector<SearchResult>& refined, size_t step,
+                               const std::map<std::pair<int, int>, double>& image_seconds) {
+  std::vector<BopResult> out = in.rows;
+  for (size_t k = 0; k < out.size(); ++k) {
+    BopResult& r = out[k];
+    if (const int start = in.start_of_row[k]; start >= 0) {
+      const auto& traj = refined[size_t(start)].trajectory;
+      r.pose = traj[std::min(step, traj.size() - 1)];
+    }
+    const auto seconds = image_seconds.find({r.scene_id, r.im_id});
+    if (seconds != image_seconds.end()) r.time_s = std::max(0.0, r.time_s) + seconds->second;
+    r.line = 0;
+  }
+  return out;
+}
+
+// The never-worse rule: a refined pose is returned only where the search's score (against its
+// detection's mask, occluders left out) beats its start's by `margin`; elsewhere the start is,
+// its whole trajectory standing still. Logs how many of each.
+void keep_starts_not_beaten(std::span<const EpisodeStart> starts, std::vector<SearchResult>& refined,
+                            double margin) {
+  size_t kept = 0;
+  for (size_t i = 0; i < refined.size(); ++i) {
+    SearchResult& r = refined[i];
+    if (r.score >= r.score_initial + margin) continue;
+    ++kept;
+    r.pose = starts[i].initial;
+    r.iou = r.iou_initial;
+    r.score = r.score_initial;
+    r.steps = 0;
+    std::fill(r.trajectory.begin(), r.trajectory.end(), starts[i].initial);
+  }
+  spdlog::info("{} of {} refined poses beat their start's score by the margin {:.3f} and are returned; {} keep "
+               "their start", refined.size() - kept, refined.size(), margin, kept);
+}
+
 void run_refine(const RefineOptions& o) {
   if (o.method != "search" && o.method != "policy")
     throw std::invalid_argument("refine: --method is search or policy, not '" + o.method + "'");
   if (o.method == "search" && o.keep != "last")
     throw std::invalid_argument("refine: --keep applies to --method policy (the search refiner's poses only ever "
                                 "improve the IoU, so its last is its best)");
+  if (o.method == "policy" && !o.detections.empty())
+    throw std::invalid_argument("refine: --detections is refined by --method search (the shipped policies were "
+                                "trained on whole silhouettes and take no occluder regions)");
   if (o.method == "policy" && o.checkpoint.empty())
     throw std::invalid_argument("refine: --method policy needs --checkpoint RUN/checkpoint.pt (from posefree train)");
   Instances in = open_instances(o);
@@ -259,7 +399,22 @@ void run_refine(const RefineOptions& o) {
   if (o.candidates != "joint" && o.candidates != "single")
     throw std::invalid_argument("refine: --candidates is joint or single, not " + o.candidates);
   cfg.joint = o.candidates == "joint";
+  // A visible part's centroid is not the object's: with a segmentation's masks the centring term
+  // would pull an occluded object towards what is seen of it.
+  cfg.reward.sigma_c = o.centring_weight.value_or(in.detections ? 0.0 : cfg.reward.sigma_c);
+  const std::string score = o.score != "auto" ? o.score : in.detections ? "visible" : "reward";
+  cfg.score = score == "visible" ? SearchScore::kVisibleCoverage : SearchScore::kReward;
+  const StartPrior prior = in.detections ? kDetectionPrior : StartPrior{};
+  cfg.prior = {.per_degree = o.prior_degree.value_or(prior.per_degree),
+               .per_pixel = o.prior_pixel.value_or(prior.per_pixel),
+               .per_depth_percent = o.prior_depth.value_or(prior.per_depth_percent)};
 
+  if (starts.empty() && in.detections) {  // nothing to refine: every row as it is
+    write_bop_results(o.out, rows_at(in, {}, 0, {}));
+    spdlog::warn("no estimate of {} has a detection to refine against: wrote its {} rows unchanged to {}", o.init,
+                 in.rows.size(), o.out.string());
+    return;
+  }
   std::vector<int> objects;
   for (const EpisodeStart& st : starts) objects.push_back(st.annotation->obj_id);
 
@@ -295,7 +450,8 @@ void run_refine(const RefineOptions& o) {
       const auto t0 = std::chrono::steady_clock::now();
       done.emplace();
       done->results = policy ? refine_batch_with_policy(*policy, batch, cfg, bar)
-                             : refine_batch_by_search(ctx, dataset, search_meshes, batch, cfg, target, bar);
+                             : refine_batch_by_search(ctx, dataset, search_meshes, batch, cfg, target,
+                                                      in.detections ? &*in.detections : nullptr, bar);
       done->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       parts.save(k, batch, *done);
     }
@@ -304,6 +460,18 @@ void run_refine(const RefineOptions& o) {
   }
   bar.finish();
   if (resumed > 0) spdlog::info("resumed: {} of {} batches were finished before", resumed, batches.size());
+  // Each pose's scores as the search left them, before the never-worse rule, for --summary.
+  nlohmann::json poses = nlohmann::json::array();
+  for (size_t i = 0; i < starts.size(); ++i) {
+    const BopAnnotation& a = *starts[i].annotation;
+    poses.push_back({{"scene_id", a.scene_id}, {"im_id", a.im_id}, {"obj_id", a.obj_id}, {"score_initial", refined[i].score_initial},
+                     {"score", refined[i].score}, {"iou_initial", refined[i].iou_initial}, {"iou", refined[i].iou},
+                     {"steps", refined[i].steps}});
+  }
+  for (size_t k = 0; k < in.start_of_row.size(); ++k)  // --detections: which row of --init each pose is
+    if (in.start_of_row[k] >= 0) poses[size_t(in.start_of_row[k])]["row"] = in.rows[k].line;
+  if (in.detections) keep_starts_not_beaten(starts, refined, o.accept_margin);
+  for (size_t i = 0; i < starts.size(); ++i) poses[i]["returned"] = refined[i].steps > 0 ? "refined" : "start";
 
   std::map<int, Summary> summary;
   std::map<int, ModelPoints> models;
@@ -348,18 +516,21 @@ void run_refine(const RefineOptions& o) {
   }
   row("all", all);
   json["all"] = to_json(all, cfg.steps);
+  json["poses"] = std::move(poses);
   if (!o.summary.empty()) write_file_atomically(o.summary, json.dump(2) + '\n');
   // BOP's time is per image, the same for all its estimates.
   std::map<std::pair<int, int>, double> image_seconds;
   for (size_t i = 0; i < starts.size(); ++i)
     image_seconds[{starts[i].annotation->scene_id, starts[i].annotation->im_id}] += seconds_of[i];
   const size_t last = size_t(cfg.steps);
-  write_bop_results(o.out, results_at(starts, refined, last, image_seconds));
+  const auto results_after = [&](size_t step) {
+    return in.detections ? rows_at(in, refined, step, image_seconds) : results_at(starts, refined, step, image_seconds);
+  };
+  write_bop_results(o.out, results_after(last));
   if (!o.trajectory_dir.empty()) {
     std::filesystem::create_directories(o.trajectory_dir);
     for (size_t step = 0; step <= last; ++step)
-      write_bop_results(o.trajectory_dir / fmt::format("step_{:03d}.csv", step),
-                        results_at(starts, refined, step, image_seconds));
+      write_bop_results(o.trajectory_dir / fmt::format("step_{:03d}.csv", step), results_after(step));
   }
 
   parts.remove();
@@ -403,7 +574,8 @@ void add_refine_command(CLI::App& app) {
                   "Also write the poses after each step as DIR/step_000.csv, step_001.csv, ...");
   cmd->add_option("--summary", o->summary,
                   "Also write the printed table as JSON (per object and all: IoU, Proj.2D@5px, steps, "
-                  "ms and renders per pose per step)");
+                  "ms and renders per pose per step) and each refined pose's scores (\"poses\": the search's "
+                  "score and IoU at the start and at its end, and whether the refined pose or the start is returned)");
   cmd->add_option("--target", o->target,
                   "Target masks: render (from the ground-truth poses), mask_visib or mask (the dataset's files); "
                   "auto: render where there is ground truth and no --masks, else mask_visib")
@@ -413,6 +585,54 @@ void add_refine_command(CLI::App& app) {
                   "SCENE and IMAGE 6-digit ids, K any number; each is matched to the initial pose whose box "
                   "overlaps it most")
       ->check(CLI::ExistingDirectory);
+  cmd->add_option("--detections", o->detections,
+                  "A segmentation's detections (BOP/COCO JSON: scene_id, image_id, category_id, score, bbox, "
+                  "segmentation as COCO RLE, either form): each estimate of --init is refined against the mask of "
+                  "the detection of its class that its box overlaps most; all other detections of its image (any "
+                  "class) may hide it. Reads no ground truth. An estimate without a detection, and one whose "
+                  "refined pose does not beat its start by --accept-margin, is written as given")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--min-score", o->detection.min_score, "--detections: the lowest score of a target detection")
+      ->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--occluder-min-score", o->detection.occluder_min_score,
+                  "--detections: the lowest score of a detection that may hide another object")
+      ->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--edge-band", o->detection.edge_band,
+                  "--detections: rendered pixels in a band outside a detection mask's outline, as a fraction of "
+                  "the mask's box (at least 1 px; 0: none), count neither in nor out (a segmentation's outline is "
+                  "a pixel or two off, mostly inside the object's)")
+      ->capture_default_str()->check(CLI::Range(0.0, 0.5));
+  cmd->add_option("--accept-margin", o->accept_margin,
+                  "--detections: the never-worse rule: a refined pose is returned only if the search's score "
+                  "against its detection's mask beats its start's by at least this; else the start")
+      ->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--centring-weight", o->centring_weight,
+                  "--method search: weight of the centring term in the score of a step (the reward's sigma_C; "
+                  "default 1, and 0 with --detections, whose visible parts' centroids are not the objects')")
+      ->check(CLI::Range(0.0, 100.0));
+  cmd->add_option("--score", o->score,
+                  "--method search: what the search maximises: reward (the environment's, IoU-based: for whole "
+                  "silhouettes), visible (for visible-part masks: the target's covered fraction less "
+                  "--outside-weight x the rendered pixels outside it and its occluders, per target pixel); auto: "
+                  "visible with --detections, else reward")
+      ->capture_default_str()->check(CLI::IsMember({"auto", "reward", "visible"}));
+  cmd->add_option("--outside-weight", o->search.outside_weight,
+                  "--score visible: the cost of a rendered pixel outside the target and its occluders, against 1 "
+                  "for a target pixel left uncovered")
+      ->capture_default_str()->check(CLI::Range(0.0, 100.0));
+  cmd->add_option("--prior-degree", o->prior_degree,
+                  fmt::format("--method search: the score a pose loses per degree of rotation from its start (a prior "
+                              "that keeps poses near their starts unless the mask says otherwise; default 0, and {} "
+                              "with --detections)", kDetectionPrior.per_degree))
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--prior-pixel", o->prior_pixel,
+                  fmt::format("--method search: the score lost per pixel the object's origin moves in the image "
+                              "(default 0, and {} with --detections)", kDetectionPrior.per_pixel))
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--prior-depth", o->prior_depth,
+                  fmt::format("--method search: the score lost per percent of depth change (default 0, and {} with "
+                              "--detections)", kDetectionPrior.per_depth_percent))
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--keep", o->keep,
                   "--method policy: the pose returned: last (the policy's last step) or best-iou (the step whose "
                   "render best overlaps the target mask; for users who have the mask, at no extra cost)")

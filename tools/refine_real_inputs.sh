@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# Refines pose estimators' results with a segmentation's detections and prints the table of
+# docs/refining_your_data.md: per object and overall, BOP19's AR_MSSD and AR_MSPD, ADD(-S)@0.1d
+# and Proj.2D@5px of the starts, of the search refiner with the detections, and of the oracle
+# (the same search against silhouettes rendered from the ground truth), with seconds per image.
+#
+#   tools/refine_real_inputs.sh DATASET DETECTIONS.json TARGETS.json OUT INIT.csv [INIT.csv ...]
+#
+# DATASET: a BOP dataset with ground truth (for the evaluation and the oracle); the refinement
+# with --detections reads none of it. Extra refine options: POSEFREE_REFINE_ARGS="--steps 20".
+# Example (the LM-O sample and its real inputs):
+#   tools/refine_real_inputs.sh ../shared/data/lmo ../shared/data/lmo_real/cosypose-maskrcnn-pbr_lmo-test_detections.json \
+#     ../shared/data/lmo_real/test_targets_bop19.json out/real ../shared/data/lmo_real/*lmo-test.csv
+set -euo pipefail
+case "${1:-}" in -h|--help|"") sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; [[ -n "${1:-}" ]]; exit ;; esac
+(($# >= 5)) || { echo "refine_real_inputs: give DATASET DETECTIONS TARGETS OUT and at least one INIT.csv" >&2; exit 2; }
+dataset=$1 detections=$2 targets=$3 out=$4
+shift 4
+bin=${POSEFREE_BIN:-$(dirname "$0")/../build/tools/posefree}
+[[ -x "$bin" ]] || { echo "refine_real_inputs: no posefree binary at $bin (tools/build.sh, or set POSEFREE_BIN)" >&2; exit 1; }
+read -ra extra <<< "${POSEFREE_REFINE_ARGS:-}"
+mkdir -p "$out"
+
+# quiet LOG COMMAND...: runs COMMAND with its output in LOG, shown when it fails.
+quiet() { local log=$1; shift; "$@" >"$log" 2>&1 || { tail -20 "$log" >&2; exit 1; }; }
+
+for init in "$@"; do
+  name=$(basename "$init" .csv)
+  echo "== $name" >&2
+  quiet "$out/$name.detections.log" "$bin" refine --dataset "$dataset" --init "$init" --detections "$detections" \
+    "${extra[@]}" --out "$out/$name.detections.csv" --summary "$out/$name.detections.json"
+  quiet "$out/$name.oracle.log" "$bin" refine --dataset "$dataset" --init "$init" --target render "${extra[@]}" \
+    --out "$out/$name.oracle.csv"
+  for kind in detections oracle; do
+    quiet "$out/$name.$kind.eval.log" "$bin" eval --dataset "$dataset" --results "$out/$name.$kind.csv" \
+      --init "$init" --targets "$targets" --out "$out/$name.$kind.eval"
+  done
+  python3 - "$out" "$name" "$init" <<'PY'
+import csv, sys
+out, name, init = sys.argv[1:]
+def metrics(kind):
+    return {(r["poses"], r["object"]): r for r in csv.DictReader(open(f"{out}/{name}.{kind}.eval/metrics.csv"))}
+def seconds(path):  # mean of the per-image times a results file states
+    times = {}
+    for r in csv.DictReader(open(path)):
+        times[(r["scene_id"], r["im_id"])] = float(r["time"])
+    return times
+det, oracle = metrics("detections"), metrics("oracle")
+t0, t_det, t_oracle = seconds(init), seconds(f"{out}/{name}.detections.csv"), seconds(f"{out}/{name}.oracle.csv")
+mean = lambda xs: sum(xs) / max(1, len(xs))
+start_s = mean([max(0.0, t) for t in t0.values()])
+start_time = f"{start_s:.1f} s/image" if any(t >= 0 for t in t0.values()) else "time not given"
+det_s = mean([t_det[k] - max(0.0, t0.get(k, 0.0)) for k in t_det])
+oracle_s = mean(list(t_oracle.values()))
+cell = lambda r: (f"{float(r['ar_mssd']):.3f} / {float(r['ar_mspd']):.3f} / {float(r['add_0.1d']):.1f} / "
+                  f"{float(r['proj2d_5px']):.1f}")
+print(f"\n{name}: AR_MSSD / AR_MSPD / ADD(-S)@0.1d / Proj.2D@5px\n")
+print(f"| object | starts ({start_time}) | search refiner, detections (+{det_s:.2f} s/image) "
+      f"| oracle: ground-truth silhouettes ({oracle_s:.2f} s/image) |")
+print("|---|---|---|---|")
+objects = sorted({o for (_, o) in det if o != "all"}, key=int) + ["all"]
+for o in objects:
+    print(f"| {o} | {cell(det[('initial', o)])} | {cell(det[('estimates', o)])} | {cell(oracle[('estimates', o)])} |")
+PY
+done
