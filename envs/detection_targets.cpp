@@ -16,6 +16,7 @@ std::string to_string(NoTarget reason) {
     case NoTarget::kNone: return "matched";
     case NoTarget::kNoDetection: return "no detection of its class";
     case NoTarget::kNoOverlap: return "no detection of its class overlaps it";
+    case NoTarget::kBoxOnly: return "its detection is a box without a mask";
   }
   return "?";
 }
@@ -82,7 +83,7 @@ DetectionTargets::DetectionTargets(const BopDataset& dataset, std::vector<Detect
         Match m{.annotation = annotations[i]};
         if (match[i] >= 0) {
           m.detection = candidates[size_t(match[i])];
-          m.reason = NoTarget::kNone;
+          m.reason = detections_[size_t(m.detection)].mask ? NoTarget::kNone : NoTarget::kBoxOnly;
         } else {
           m.reason = candidates.empty() ? NoTarget::kNoDetection : NoTarget::kNoOverlap;
         }
@@ -115,7 +116,7 @@ NoTarget DetectionTargets::reason(const BopAnnotation& annotation) const { retur
 
 DetectionTargets::Masks DetectionTargets::masks_of(const BopAnnotation& annotation, int width, int height) const {
   const Match& m = match_of(annotation);
-  if (m.detection < 0)
+  if (m.reason != NoTarget::kNone)
     throw std::invalid_argument(fmt::format("detection targets: scene {} image {} object {} has no detection ({})",
                                             annotation.scene_id, annotation.im_id, annotation.obj_id,
                                             to_string(m.reason)));

@@ -33,6 +33,9 @@ enum class NoTarget {
   kNone,           // it has one
   kNoDetection,    // no detection of its class in its image (at min_score)
   kNoOverlap,      // its class's detections do not overlap its projected box
+  // Its detection is a box without a segmentation: a box says where the object is, not where its
+  // outline runs, and scoring a silhouette against a filled box would pull the pose to fill it.
+  kBoxOnly,
 };
 std::string to_string(NoTarget reason);
 
@@ -48,7 +51,8 @@ class DetectionTargets {
   DetectionTargets(const BopDataset& dataset, std::vector<Detection> detections,
                    const DetectionTargetConfig& config = {}, std::string source = "detections");
 
-  // The detection matched to `annotation` (one of the dataset's), or null; reason() says why not.
+  // The detection matched to `annotation` (one of the dataset's), or null where there is none;
+  // reason() says whether it can be refined against (kNone) and why not.
   const Detection* detection_of(const BopAnnotation& annotation) const;
   NoTarget reason(const BopAnnotation& annotation) const;
 
@@ -56,7 +60,8 @@ class DetectionTargets {
   // masks of its image's other detections at occluder_min_score and the edge band around the
   // mask, less the target), both
   // row-major width x height bytes of its image. Throws std::invalid_argument for an annotation
-  // without a detection, or a mask of another size than the image's.
+  // whose reason() is not kNone, or a mask of another size than the image's. A box-only
+  // detection hides its filled box.
   struct Masks {
     std::vector<uint8_t> target, ignore;
   };

@@ -145,8 +145,10 @@ for im in sorted(gt, key=int):
         if box is None:  # hidden entirely: a detector sees nothing
             plan[key] = "hidden"
             continue
-        if key == (3, 1):  # no detection at all
+        if key == (3, 1):  # no detection, but for a low-score one (below)
             plan[key] = "none"
+            low = {"scene_id": 1, "image_id": 3, "category_id": 1, "score": 0.1, "bbox": box,
+                   "segmentation": {"size": [h, w], "counts": counts}}
             continue
         d = {"scene_id": 1, "image_id": int(im), "category_id": inst["obj_id"], "score": 0.9 - 0.05 * k,
              "bbox": [box[0] - 0.4, box[1] + 0.3, box[2] + 0.2, box[3]], "time": 0.05}
@@ -168,10 +170,9 @@ fp = rect(0, 0, 40, 30)
 dets.insert(1, {"scene_id": 1, "image_id": 4, "category_id": 99, "score": 0.99, "bbox": [0, 0, 40, 30],
                 "segmentation": {"size": [H, W], "counts": to_string(encode(fp, W, H))}})
 json.dump(dets, open(f"{out}/dets_no_low.json", "w"))
-# A low-score detection of object 1 in image 2 that covers its whole image: ignored both as a
-# target and as a region that may hide (the poses must be the same without it).
-low = {"scene_id": 1, "image_id": 2, "category_id": 1, "score": 0.1, "bbox": [0, 0, W, H],
-       "segmentation": {"size": [H, W], "counts": [0, W * H]}}
+# The low-score detection of object 1 in image 3, its true mask, whose object 1 has no detection
+# otherwise: ignored both as a target and as a region that may hide (the poses must be the same
+# without it).
 json.dump(dets[:3] + [low] + dets[3:], open(f"{out}/dets.json", "w"))
 json.dump({f"{i},{o}": v for (i, o), v in plan.items()}, open(f"{out}/plan.json", "w"))
 assert list(plan.values()).count("string") >= 4 and "list" in plan.values(), plan
@@ -215,14 +216,14 @@ assert len(init) == 14 and [ids(r) for r in refined] == [ids(r) for r in init], 
 missed, meshless = 12, 13
 assert pose(refined[missed]) == pose(init[missed]) == ("1 0 0 0 1 0 0 0 1", "0 0 0"), refined[missed]
 assert pose(refined[meshless]) == pose(init[meshless]), "object 7 (no mesh) was changed"
-none = [k for k, r in enumerate(init) if plan.get((int(r["im_id"]), int(r["obj_id"]))) in ("none", "hidden")]
-assert none and all(pose(refined[k]) == pose(init[k]) for k in none), "an estimate without a detection was changed"
+none = [k for k, r in enumerate(init) if plan.get((int(r["im_id"]), int(r["obj_id"]))) in ("none", "hidden", "box")]
+assert none and all(pose(refined[k]) == pose(init[k]) for k in none), "an estimate without a detection's mask was changed"
 
 # 3. The never-worse rule, per pose of the summary (row: the 1-based line of --init, its header
 # line 1); score and score_initial are the search's, before the rule.
 def check_rule(summary, results, margin):
     poses = json.load(open(f"{out}/{summary}"))["poses"]
-    matched = [k for k, r in enumerate(init[:12]) if plan[(int(r["im_id"]), int(r["obj_id"]))] in ("string", "list", "box")]
+    matched = [k for k, r in enumerate(init[:12]) if plan[(int(r["im_id"]), int(r["obj_id"]))] in ("string", "list")]
     assert sorted(p["row"] - 2 for p in poses) == matched, ([p["row"] for p in poses], matched)
     output = read(results)
     assert [ids(r) for r in output] == [ids(r) for r in init], results

@@ -62,6 +62,13 @@ TEST_F(DetectionTargetsTest, EachEstimateTakesTheOverlappingDetectionOfItsClass)
   ASSERT_NE(targets.detection_of(*a[2]), nullptr);
   EXPECT_EQ(targets.detection_of(*a[2])->index, 1);
 
+  // A box-only detection is matched but no target (its filled box may hide other objects).
+  Detection box = rectangle(0, 1, 0.9, 46, 18, 58, 30);
+  box.mask.reset();
+  const DetectionTargets boxes(d, {box});
+  EXPECT_EQ(boxes.reason(*a[0]), NoTarget::kBoxOnly);
+  EXPECT_THROW(boxes.masks_of(*a[0], kW, kH), std::invalid_argument);
+
   // An estimate whose class's detections are all elsewhere overlaps none.
   const BopDataset far = BopDataset::open_estimates({.root = root_}, std::vector{estimate(2, 1, 0.9, 0)});
   const DetectionTargets none(far, {rectangle(0, 1, 0.9, 0, 0, 3, 3)});

@@ -589,8 +589,9 @@ void add_refine_command(CLI::App& app) {
                   "A segmentation's detections (BOP/COCO JSON: scene_id, image_id, category_id, score, bbox, "
                   "segmentation as COCO RLE, either form): each estimate of --init is refined against the mask of "
                   "the detection of its class that its box overlaps most; all other detections of its image (any "
-                  "class) may hide it. Reads no ground truth. An estimate without a detection, and one whose "
-                  "refined pose does not beat its start by --accept-margin, is written as given")
+                  "class) may hide it. Reads no ground truth. An estimate without a detection's mask (a box "
+                  "alone is not refined against), and one whose refined pose does not beat its start by "
+                  "--accept-margin, is written as given")
       ->check(CLI::ExistingFile);
   cmd->add_option("--min-score", o->detection.min_score, "--detections: the lowest score of a target detection")
       ->capture_default_str()->check(CLI::Range(0.0, 1.0));
