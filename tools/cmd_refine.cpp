@@ -381,8 +381,6 @@ void keep_starts_not_beaten(std::span<const EpisodeStart> starts, std::vector<Se
 }
 
 void run_refine(const RefineOptions& o) {
-  if (o.method != "search" && o.method != "policy")
-    throw std::invalid_argument("refine: --method is search or policy, not '" + o.method + "'");
   if (o.method == "search" && o.keep != "last")
     throw std::invalid_argument("refine: --keep applies to --method policy (the search refiner's poses only ever "
                                 "improve the IoU, so its last is its best)");
@@ -396,8 +394,6 @@ void run_refine(const RefineOptions& o) {
   std::vector<EpisodeStart>& starts = in.starts;
   const TargetSource target = in.target;
   SearchConfig cfg = o.search;
-  if (o.candidates != "joint" && o.candidates != "single")
-    throw std::invalid_argument("refine: --candidates is joint or single, not " + o.candidates);
   cfg.joint = o.candidates == "joint";
   // A visible part's centroid is not the object's: with a segmentation's masks the centring term
   // would pull an occluded object towards what is seen of it.
@@ -550,7 +546,7 @@ void add_refine_command(CLI::App& app) {
       "or --masks DIR), matched to the estimates by box.");
   cmd->add_option("--method", o->method,
                   "search: greedy batched search over the discrete actions; policy: a trained policy "
-                  "(--checkpoint), greedy")->capture_default_str();
+                  "(--checkpoint), greedy")->capture_default_str()->check(CLI::IsMember({"search", "policy"}));
   cmd->add_option("--checkpoint", o->checkpoint, "RUN/checkpoint.pt of posefree train (--method policy)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--dataset", o->dataset, "BOP dataset folder (models/, SPLIT/)")->required()->check(CLI::ExistingDirectory);
@@ -643,7 +639,8 @@ void add_refine_command(CLI::App& app) {
                   "detection; as in training) or initial (the initial pose's box, the paper's test time)")
       ->capture_default_str()->check(CLI::IsMember({"target", "initial"}));
   cmd->add_option("--candidates", o->candidates,
-                  "joint: all 169 (rotation, translation) pairs per step; single: the 24 single ops")->capture_default_str();
+                  "joint: all 169 (rotation, translation) pairs per step; single: the 24 single ops")
+      ->capture_default_str()->check(CLI::IsMember({"joint", "single"}));
   cmd->add_option("--frame-width", o->search.frame.width, "Reward-frame raster width")->capture_default_str();
   cmd->add_option("--frame-height", o->search.frame.height, "Reward-frame raster height")->capture_default_str();
   cmd->add_option("--lod", o->lod, "Mesh for the masks: none, auto or a triangle count")->capture_default_str();
