@@ -8,11 +8,12 @@
 #
 # DATASET: a BOP dataset with ground truth (for the evaluation and the oracle); the refinement
 # with --detections reads none of it. Extra refine options: POSEFREE_REFINE_ARGS="--steps 20".
-# Example (the LM-O sample and its real inputs):
-#   tools/refine_real_inputs.sh ../shared/data/lmo ../shared/data/lmo_real/cosypose-maskrcnn-pbr_lmo-test_detections.json \
-#     ../shared/data/lmo_real/test_targets_bop19.json out/real ../shared/data/lmo_real/*lmo-test.csv
+# Example, LMO a BOP LM-O folder and REAL one holding methods' outputs on it (CosyPose's Mask
+# R-CNN detections, BOP19's targets, MegaPose's and other methods' results CSVs):
+#   tools/refine_real_inputs.sh $LMO $REAL/cosypose-maskrcnn-pbr_lmo-test_detections.json \
+#     $REAL/test_targets_bop19.json out/real $REAL/*lmo-test.csv
 set -euo pipefail
-case "${1:-}" in -h|--help|"") sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; [[ -n "${1:-}" ]]; exit ;; esac
+case "${1:-}" in -h|--help|"") sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; [[ -n "${1:-}" ]]; exit ;; esac
 (($# >= 5)) || { echo "refine_real_inputs: give DATASET DETECTIONS TARGETS OUT and at least one INIT.csv" >&2; exit 2; }
 dataset=$1 detections=$2 targets=$3 out=$4
 shift 4
