@@ -153,10 +153,4 @@ std::vector<uint8_t> detection_mask(const Detection& d, int width, int height) {
   return mask;
 }
 
-DetectionsByImage group_by_image(std::span<const Detection> detections) {
-  DetectionsByImage out;
-  for (const Detection& d : detections) out[{d.scene_id, d.im_id}].push_back(&d);
-  return out;
-}
-
 }  // namespace posefree

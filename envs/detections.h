@@ -10,11 +10,8 @@
 #pragma once
 
 #include <filesystem>
-#include <map>
 #include <optional>
-#include <span>
 #include <stdexcept>
-#include <utility>
 #include <vector>
 
 #include "engine/mask_stats.h"
@@ -54,10 +51,5 @@ std::vector<Detection> read_detections(const std::filesystem::path& path);
 // detection (scene, image, index) when its RLE is not height x width, or the size is not
 // positive.
 std::vector<uint8_t> detection_mask(const Detection& detection, int width, int height);
-
-// Detections by (scene_id, im_id), each image's in file order. The pointers are into the span
-// given to group_by_image, which must outlive the map.
-using DetectionsByImage = std::map<std::pair<int, int>, std::vector<const Detection*>>;
-DetectionsByImage group_by_image(std::span<const Detection> detections);
 
 }  // namespace posefree

@@ -15,6 +15,7 @@
 #include <functional>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace posefree {
@@ -231,11 +232,6 @@ TEST_F(DetectionsTest, ReadsTheCocoResultsFormat) {
   EXPECT_EQ(c.time_s, -1);
   EXPECT_EQ(c.box, (BoundingBox{-1, 2, 11, 5}));  // [-0.5, 9.5) x [2.25, 6.25)
   EXPECT_EQ(detection_mask(c, 3, 4), mask_of({"...", "...", "###", "###"}));  // the box, clipped
-
-  const DetectionsByImage by_image = group_by_image(detections);
-  ASSERT_EQ(by_image.size(), 2u);
-  EXPECT_EQ(by_image.at({48, 1}), (std::vector<const Detection*>{&a, &b}));
-  EXPECT_EQ(by_image.at({49, 7}), (std::vector<const Detection*>{&c}));
 }
 
 TEST_F(DetectionsTest, WrittenMasksReadBack) {
