@@ -40,8 +40,6 @@ TargetMasks::TargetMasks(vulkan::Context& ctx, int width, int height, int capaci
   ignore_bits_ = vulkan::Buffer(ctx, bits_.size(),
                                 vk::BufferUsageFlagBits::eStorageBuffer | vk::BufferUsageFlagBits::eTransferDst,
                                 vulkan::Buffer::Memory::kDevice, "target ignore regions");
-  const std::vector<uint32_t> nothing_ignored(bits_.size() / sizeof(uint32_t), 0u);
-  vulkan::upload_into(ctx, ignore_bits_, 0, std::as_bytes(std::span(nothing_ignored)));
   pack_ = vulkan::ComputeKernel(ctx, shaders::pack_masks_comp(), {DT::eStorageBuffer, DT::eStorageBuffer},
                                 sizeof(gpu::PackPush));
   pack_.descriptors().write_buffer(0, pixels_);

@@ -3,7 +3,8 @@
 // rendered from poses straight into their slots, so they never cross to the host. Each slot is
 // kept twice: as bytes (the state's mask channel reads them) and as a bit mask (layout:
 // shaders/gpu_layouts.h) that the fused silhouette statistics read 32 pixels at a time. Each
-// slot also has an ignore region, a bit mask in the same layout (empty unless uploaded): where
+// slot also has an ignore region, a bit mask in the same layout (written by every upload, empty
+// unless given, and cleared by a store): where
 // the target's object may be hidden by something else (other objects' visible parts, in a
 // segmentation), so that the reductions leave rendered pixels there out of the union
 // (compute_mask_stats in engine/mask_stats.h is the reference).

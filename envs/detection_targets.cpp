@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <optional>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -114,31 +115,44 @@ const Detection* DetectionTargets::detection_of(const BopAnnotation& annotation)
 
 NoTarget DetectionTargets::reason(const BopAnnotation& annotation) const { return match_of(annotation).reason; }
 
-DetectionTargets::Masks DetectionTargets::masks_of(const BopAnnotation& annotation, int width, int height) const {
+DetectionTargets::Masks DetectionTargets::masks_of(const BopAnnotation& annotation, std::span<const uint8_t> occluders,
+                                                   int width, int height) const {
   const Match& m = match_of(annotation);
   if (m.reason != NoTarget::kNone)
     throw std::invalid_argument(fmt::format("detection targets: scene {} image {} object {} has no detection ({})",
                                             annotation.scene_id, annotation.im_id, annotation.obj_id,
                                             to_string(m.reason)));
   const Detection& own = detections_[size_t(m.detection)];
-  Masks out{.target = detection_mask(own, width, height), .ignore = std::vector<uint8_t>(size_t(width) * height, 0)};
-  for (const int d : by_image_.at({own.scene_id, own.im_id})) {
-    const Detection& other = detections_[size_t(d)];
-    if (d == m.detection || other.score < config_.occluder_min_score) continue;
-    const std::vector<uint8_t> mask = detection_mask(other, width, height);
-    for (size_t p = 0; p < mask.size(); ++p) out.ignore[p] |= mask[p] && !out.target[p] ? 255 : 0;
-  }
+  if (occluders.size() != size_t(width) * height)
+    throw std::invalid_argument(fmt::format("detection targets: {} bytes of occluders for a {}x{} image",
+                                            occluders.size(), width, height));
+  Masks out{.target = detection_mask(own, width, height)};
   // The edge band outside the mask's outline joins the ignore region.
-  int x0 = width, y0 = height, x1 = -1, y1 = -1;
-  for (int y = 0; y < height; ++y)
-    for (int x = 0; x < width; ++x)
-      if (out.target[size_t(y) * width + x]) x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
-  const int band = x1 < 0 || config_.edge_band <= 0
+  const std::optional<BoundingBox> box = compute_mask_stats(out.target, {}, width, height).bbox;
+  const int band = !box || config_.edge_band <= 0
                        ? 0
-                       : std::max(1, int(std::lround(config_.edge_band * std::max(x1 - x0 + 1, y1 - y0 + 1))));
-  const std::vector<uint8_t> near = dilate(out.target, width, height, band);
-  for (size_t p = 0; p < near.size(); ++p) out.ignore[p] |= near[p] ? 255 : 0;
-  for (size_t p = 0; p < out.ignore.size(); ++p) out.ignore[p] = out.ignore[p] && !out.target[p] ? 255 : 0;
+                       : std::max(1, int(std::lround(config_.edge_band * std::max(box->width, box->height))));
+  out.ignore = dilate(out.target, width, height, band);
+  // The other detections' masks are the image's occluders less the target (its own detection's
+  // mask is the target), so the union of all of them serves every estimate of the image.
+  for (size_t p = 0; p < out.ignore.size(); ++p) out.ignore[p] = (out.ignore[p] || occluders[p]) && !out.target[p] ? 255 : 0;
+  return out;
+}
+
+DetectionTargets::Masks DetectionTargets::masks_of(const BopAnnotation& annotation, int width, int height) const {
+  return masks_of(annotation, occluders_of(annotation.scene_id, annotation.im_id, width, height), width, height);
+}
+
+std::vector<uint8_t> DetectionTargets::occluders_of(int scene_id, int im_id, int width, int height) const {
+  std::vector<uint8_t> out(size_t(width) * height, 0);
+  const auto image = by_image_.find({scene_id, im_id});
+  if (image == by_image_.end()) return out;
+  for (const int d : image->second) {
+    const Detection& det = detections_[size_t(d)];
+    if (det.score < config_.occluder_min_score) continue;
+    const std::vector<uint8_t> mask = detection_mask(det, width, height);
+    for (size_t p = 0; p < mask.size(); ++p) out[p] |= mask[p];
+  }
   return out;
 }
 

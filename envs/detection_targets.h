@@ -66,6 +66,12 @@ class DetectionTargets {
     std::vector<uint8_t> target, ignore;
   };
   Masks masks_of(const BopAnnotation& annotation, int width, int height) const;
+  // The same with the image's occluders_of given, so that an image of several estimates decodes
+  // its detections once.
+  Masks masks_of(const BopAnnotation& annotation, std::span<const uint8_t> occluders, int width, int height) const;
+  // The union of the masks of an image's detections at occluder_min_score (box-only ones as
+  // their filled boxes), width x height bytes.
+  std::vector<uint8_t> occluders_of(int scene_id, int im_id, int width, int height) const;
 
   const std::vector<Detection>& detections() const { return detections_; }
   const std::string& source() const { return source_; }

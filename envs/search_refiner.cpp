@@ -1,8 +1,9 @@
 #include "envs/search_refiner.h"
 
-#include <algorithm>
 #include <cmath>
 #include <stdexcept>
+
+#include "envs/pose_metrics.h"
 
 namespace posefree {
 
@@ -17,9 +18,7 @@ double search_score(const MaskStats& s, SearchScore score, double outside_weight
 
 double StartPrior::cost(const Pose& pose, const Pose& start, const Intrinsics& K) const {
   if (per_degree == 0 && per_pixel == 0 && per_depth_percent == 0) return 0.0;
-  const glm::dmat3 d = pose.R * glm::transpose(start.R);
-  const double c = std::clamp((d[0][0] + d[1][1] + d[2][2] - 1.0) / 2.0, -1.0, 1.0);
-  const double degrees = std::acos(c) * 180.0 / 3.14159265358979323846;
+  const double degrees = rotation_error_deg(pose.R, start.R);
   const double pixels = glm::distance(project(K, pose.t), project(K, start.t));
   const double depth_percent = 100.0 * std::abs(std::log(pose.t.z / start.t.z));
   return per_degree * degrees + per_pixel * pixels + per_depth_percent * depth_percent;

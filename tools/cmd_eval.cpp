@@ -65,7 +65,9 @@ std::vector<EpisodeStart> load_estimates(const BopDataset& dataset, const std::f
   // annotations.
   std::map<int, size_t> without_mesh;
   std::erase_if(results, [&](const BopResult& r) {
-    return !dataset.objects().contains(r.obj_id) && ++without_mesh[r.obj_id] > 0;
+    if (dataset.objects().contains(r.obj_id)) return false;
+    ++without_mesh[r.obj_id];
+    return true;
   });
   for (const auto& [obj_id, rows] : without_mesh)
     spdlog::warn("{}: object {} has no mesh in the dataset: its {} rows are not scored", path.string(), obj_id, rows);

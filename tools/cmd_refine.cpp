@@ -157,6 +157,8 @@ std::vector<SearchResult> refine_batch_by_search(vulkan::Context& ctx, const Bop
   std::vector<std::shared_ptr<const Image8>> masks;
   std::vector<DetectionTargets::Masks> detection_masks;
   detection_masks.reserve(starts.size());  // the episodes' views point into it
+  std::vector<uint8_t> occluders;          // of `occluders_image`, the batch's images in turn
+  const BopImage* occluders_image = nullptr;
   std::vector<SearchEpisode> episodes;
   for (const EpisodeStart& st : starts) {
     const BopAnnotation& a = *st.annotation;
@@ -164,8 +166,10 @@ std::vector<SearchResult> refine_batch_by_search(vulkan::Context& ctx, const Bop
     SearchEpisode e{.target = {.mesh = meshes.entry.at(a.obj_id), .K = image.K, .name = target_name(a)},
                     .initial = st.initial};
     if (detections) {
+      if (&image != occluders_image)
+        occluders = detections->occluders_of(a.scene_id, a.im_id, image.width, image.height), occluders_image = &image;
       const DetectionTargets::Masks& m =
-          detection_masks.emplace_back(detections->masks_of(a, image.width, image.height));
+          detection_masks.emplace_back(detections->masks_of(a, occluders, image.width, image.height));
       e.target.name = fmt::format("{} (detection {} of {})", target_name(a), detections->detection_of(a)->index,
                                   detections->source());
       e.target.mask = {m.target, image.width, image.height};
@@ -224,16 +228,8 @@ Instances open_detection_instances(const RefineOptions& o) {
                                 "--min-visib, --heldout-of, --masks and --target do not apply");
   Instances in;
   in.rows = read_bop_results(o.init);
-  std::vector<BopResult> estimates;
-  size_t missed = 0;
-  for (const BopResult& r : in.rows) {
-    if (is_missed_detection(r)) {
-      ++missed;
-    } else {
-      estimates.push_back(r);
-    }
-  }
-  if (missed > 0)
+  std::vector<BopResult> estimates = in.rows;
+  if (const size_t missed = std::erase_if(estimates, is_missed_detection))
     spdlog::info("{}: {} rows are missed detections (identity rotation, t = 0): written as they are", o.init,
                  missed);
   in.dataset = BopDataset::open_estimates({.root = o.dataset, .split = o.split, .objects = o.objects}, estimates);
