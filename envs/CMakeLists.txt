@@ -1,8 +1,12 @@
 # The environment side: BOP data, pose actions, rewards. Knows the engine, not LibTorch.
 add_library(posefree_envs
+  annotation_split.cpp
   bop_dataset.cpp
+  bop_json.cpp
+  bop_models.cpp
   bop_results.cpp
   bop_targets.cpp
+  bop_writer.cpp
   coco_rle.cpp
   detections.cpp
   detection_targets.cpp
@@ -21,6 +25,9 @@ add_library(posefree_envs
   reward.cpp
   search_refiner.cpp
   synth.cpp
+  synth_config.cpp
+  synth_paint.cpp
+  synth_scene.cpp
   zoom.cpp
 )
 target_include_directories(posefree_envs PUBLIC ${CMAKE_SOURCE_DIR})

@@ -1,209 +1,27 @@
 #include "envs/bop_dataset.h"
 
 #include <algorithm>
-#include <array>
-#include <charconv>
-#include <cmath>
-#include <fstream>
-#include <iterator>
 #include <set>
 #include <utility>
 
 #include <fmt/format.h>
-#include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 // Only the declarations, for stbi_info (reads an image's size from its header without decoding
 // it); engine/image_io.cpp holds the one stb_image implementation.
 #include <stb/stb_image.h>
 
+#include "envs/bop_json.h"
+#include "envs/bop_models.h"
+
 namespace posefree {
 namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
-
-// Where a value comes from, for error messages. The text is built only when something fails,
-// so that reading a large dataset pays nothing for it. -1 marks what does not apply.
-struct Where {
-  const fs::path* file = nullptr;
-  int scene_id = -1, im_id = -1, gt_index = -1, obj_id = -1;
-
-  [[noreturn]] void fail(const std::string& problem) const {
-    std::string context;
-    const auto add = [&](const char* what, int id) {
-      if (id >= 0) context += fmt::format("{}{} {}", context.empty() ? "" : ", ", what, id);
-    };
-    add("scene", scene_id);
-    add("image", im_id);
-    add("annotation", gt_index);
-    add("object", obj_id);
-    throw BopError(file->string() + ": " + (context.empty() ? "" : context + ": ") + problem);
-  }
-};
-
-json read_json(const fs::path& path, const std::string& why_needed) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in)
-    throw BopError(path.string() + (fs::exists(path) ? " cannot be read: " : " not found: ") +
-                   why_needed);
-  const std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  try {
-    return json::parse(text);
-  } catch (const json::exception& e) {  // parse_error, and out_of_range for numbers beyond double
-    throw BopError(path.string() + " is not valid JSON (" + e.what() +
-                   "): repair or replace the file");
-  }
-}
-
-// What a JSON value is, for "expected X, got Y" messages.
-std::string describe(const json& j) {
-  return j.is_array() ? fmt::format("an array of {}", j.size()) : std::string(j.type_name());
-}
-
-const json& field(const json& j, const char* key, const Where& where) {
-  if (!j.is_object())
-    where.fail(fmt::format("expected a JSON object with \"{}\", got {}", key, describe(j)));
-  const auto it = j.find(key);
-  if (it == j.end()) where.fail(fmt::format("has no \"{}\"", key));
-  return *it;
-}
-
-// JSON cannot hold NaN or infinity and the parser rejects numbers beyond double's range, so
-// every number read here is finite.
-double number(const json& j, const char* key, const Where& where) {
-  const json& value = field(j, key, where);
-  if (!value.is_number())
-    where.fail(fmt::format("\"{}\" must be a number, got {}", key, describe(value)));
-  return value.get<double>();
-}
-
-int integer(const json& j, const char* key, const Where& where) {
-  const json& value = field(j, key, where);
-  if (!value.is_number_integer() || value.get<int64_t>() < 0 || value.get<int64_t>() > INT32_MAX)
-    where.fail(fmt::format("\"{}\" must be a non-negative integer, got {}", key, value.dump()));
-  return value.get<int>();
-}
-
-// `list`, the value of `key` (or of its item `item` when item >= 0), as N numbers.
-template <size_t N>
-std::array<double, N> as_numbers(const json& list, const char* key, int item, const Where& where) {
-  const auto name = [&] {
-    return item < 0 ? fmt::format("\"{}\"", key) : fmt::format("\"{}\"[{}]", key, item);
-  };
-  if (!list.is_array() || list.size() != N)
-    where.fail(fmt::format("{} must be an array of {} numbers, got {}", name(), N, describe(list)));
-  std::array<double, N> out{};
-  for (size_t i = 0; i < N; ++i) {
-    if (!list[i].is_number()) where.fail(fmt::format("{}[{}] is not a number", name(), i));
-    out[i] = list[i].get<double>();
-  }
-  return out;
-}
-
-template <size_t N>
-std::array<double, N> numbers(const json& j, const char* key, const Where& where) {
-  return as_numbers<N>(field(j, key, where), key, -1, where);
-}
-
-BoundingBox bbox(const json& j, const char* key, const Where& where) {
-  const auto b = numbers<4>(j, key, where);
-  return {int(std::lround(b[0])), int(std::lround(b[1])), int(std::lround(b[2])),
-          int(std::lround(b[3]))};
-}
-
-// BOP keys objects and images by their decimal id, as JSON object keys.
-int parse_id(const std::string& key, const Where& where) {
-  int id = -1;
-  const auto [end, error] = std::from_chars(key.data(), key.data() + key.size(), id);
-  if (error != std::errc() || end != key.data() + key.size() || id < 0)
-    where.fail(fmt::format("key \"{}\" is not a non-negative integer id", key));
-  return id;
-}
-
-// The entries of a JSON object keyed by id, in id order (JSON keys sort as text: "10" < "9").
-std::map<int, const json*> entries_by_id(const json& j, const Where& where) {
-  if (!j.is_object()) where.fail("expected a JSON object keyed by id, got " + describe(j));
-  std::map<int, const json*> out;
-  for (auto it = j.begin(); it != j.end(); ++it)
-    if (!out.emplace(parse_id(it.key(), where), &*it).second)
-      where.fail(fmt::format("id {} is listed twice", it.key()));
-  return out;
-}
-
-std::string model_file_name(int obj_id) { return fmt::format("obj_{:06d}.ply", obj_id); }
-
-// An optional list of a models_info.json entry.
-const json* optional_list(const json& entry, const char* key, const Where& where) {
-  const auto it = entry.find(key);
-  if (it == entry.end()) return nullptr;
-  if (!it->is_array()) where.fail(fmt::format("\"{}\" must be a list, got {}", key, describe(*it)));
-  return &*it;
-}
-
-// models_info.json's symmetries (BOP): "symmetries_discrete", 4x4 row-major transforms of the
-// model frame (translation in mm); "symmetries_continuous", {"axis": [3], "offset": [3] (mm)}.
-void read_symmetries(const json& entry, const Where& where, BopObjectInfo& object) {
-  if (const json* list = optional_list(entry, "symmetries_discrete", where))
-    for (size_t i = 0; i < list->size(); ++i) {
-      const auto m = as_numbers<16>((*list)[i], "symmetries_discrete", int(i), where);
-      object.symmetries_discrete.push_back(
-          pose_from_bop({m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]}, {m[3], m[7], m[11]}));
-    }
-  if (const json* list = optional_list(entry, "symmetries_continuous", where))
-    for (size_t i = 0; i < list->size(); ++i) {
-      const json& sym = (*list)[i];
-      const auto axis = numbers<3>(sym, "axis", where);
-      const auto offset = numbers<3>(sym, "offset", where);
-      const glm::dvec3 a{axis[0], axis[1], axis[2]};
-      if (!(glm::length(a) > 0))
-        where.fail(fmt::format("\"symmetries_continuous\"[{}]: \"axis\" must not be zero", i));
-      object.symmetries_continuous.push_back({glm::normalize(a), {offset[0], offset[1], offset[2]}});
-    }
-}
-
-// models_info.json's objects that have a mesh in models/, by id.
-std::map<int, BopObjectInfo> read_objects(const fs::path& root) {
-  const fs::path path = root / "models" / "models_info.json";
-  const json info = read_json(path, "a BOP dataset lists its objects (diameter, extents) there");
-  std::map<int, BopObjectInfo> objects;
-  for (const auto& [id, entry] : entries_by_id(info, {.file = &path})) {
-    const Where where{.file = &path, .obj_id = id};
-    BopObjectInfo object{.obj_id = id, .diameter_mm = number(*entry, "diameter", where)};
-    if (!(object.diameter_mm > 0)) where.fail("\"diameter\" must be positive");
-    object.min = {number(*entry, "min_x", where), number(*entry, "min_y", where),
-                  number(*entry, "min_z", where)};
-    object.size = {number(*entry, "size_x", where), number(*entry, "size_y", where),
-                   number(*entry, "size_z", where)};
-    read_symmetries(*entry, where, object);
-    object.model = root / "models" / model_file_name(id);
-    if (!fs::exists(object.model)) continue;  // its annotations are skipped, with a notice
-    const fs::path eval = root / "models_eval" / model_file_name(id);
-    if (fs::exists(eval)) object.model_eval = eval;
-    objects.emplace(id, std::move(object));
-  }
-  return objects;
-}
-
-// The objects the caller asked for; all of them must have a mesh.
-std::map<int, BopObjectInfo> select_objects(const std::map<int, BopObjectInfo>& with_mesh,
-                                            const std::vector<int>& wanted, const fs::path& root) {
-  if (wanted.empty()) return with_mesh;
-  std::map<int, BopObjectInfo> out;
-  for (const int id : wanted) {
-    const auto it = with_mesh.find(id);
-    if (it == with_mesh.end()) {
-      std::vector<int> ids;  // (not std::views::keys: clang 14, the fuzz build's, rejects it with libstdc++ 12)
-      for (const auto& [known, _] : with_mesh) ids.push_back(known);
-      throw BopError(fmt::format(
-          "object {} was asked for but has no mesh in {} or no entry in its models_info.json; "
-          "objects with a mesh: {}",
-          id, (root / "models").string(), fmt::join(ids, ", ")));
-    }
-    out.emplace(id, it->second);
-  }
-  return out;
-}
+using bop_json::Where, bop_json::bbox, bop_json::describe, bop_json::entries_by_id, bop_json::integer,
+    bop_json::number, bop_json::numbers, bop_json::parse_id, bop_json::read_json;
+using bop_models::read_objects, bop_models::select_objects;
 
 // camera.json, optional: the image size (so that no image header has to be read) and the
 // depth scale for images whose scene_camera.json entry has none. Without it the size comes
@@ -356,7 +174,7 @@ class SceneReader {
   // One notice per object whose annotations were dropped for want of a mesh.
   void log_skipped() const {
     for (const auto& [obj_id, count] : skipped_) {
-      const bool mesh = fs::exists(options_.root / "models" / model_file_name(obj_id));
+      const bool mesh = fs::exists(options_.root / "models" / bop_model_file_name(obj_id));
       spdlog::warn("object {} has {}: its {} annotations in {} are skipped", obj_id,
                    mesh ? "no entry in models/models_info.json" : "no mesh in models/", count,
                    (options_.root / options_.split).string());
@@ -453,21 +271,14 @@ void check_options(const BopDatasetOptions& options) {
                    " not found: pass the folder that holds models/ and the split folders");
 }
 
-// splitmix64's finaliser: a fixed, well-mixed hash, so that split_annotations is the same on
-// every platform (std::shuffle's use of the generator is implementation-defined).
-uint64_t mix(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ull;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
-  return x ^ (x >> 31);
-}
-
 // Whether any of a split's scene folders holds a scene_gt.json.
 bool any_ground_truth(const std::map<int, fs::path>& scenes) {
   return std::any_of(scenes.begin(), scenes.end(), [](const auto& s) { return fs::exists(s.second / "scene_gt.json"); });
 }
 
 }  // namespace
+
+std::string bop_model_file_name(int obj_id) { return fmt::format("obj_{:06d}.ply", obj_id); }
 
 bool split_has_ground_truth(const fs::path& root, const std::string& split) {
   return any_ground_truth(scene_folders(root / split));
@@ -581,30 +392,6 @@ void BopDataset::merge(const BopDataset& other) {
   });
   objects_.insert(other.objects_.begin(), other.objects_.end());  // keeps existing ids
   has_ground_truth_ = has_ground_truth_ && other.has_ground_truth_;
-}
-
-Split split_annotations(const std::vector<const BopAnnotation*>& annotations, double test_fraction,
-                        uint64_t seed) {
-  if (!(test_fraction >= 0 && test_fraction <= 1))
-    throw std::invalid_argument(
-        fmt::format("test_fraction must be in [0, 1], got {}", test_fraction));
-  using ImageKey = std::pair<int, int>;               // (scene_id, im_id)
-  std::vector<std::pair<uint64_t, ImageKey>> ranked;  // images in a seeded pseudo-random order
-  std::set<ImageKey> seen;
-  for (const BopAnnotation* a : annotations) {
-    const ImageKey key{a->scene_id, a->im_id};
-    if (!seen.insert(key).second) continue;
-    const uint64_t id = (uint64_t(uint32_t(key.first)) << 32) | uint32_t(key.second);
-    ranked.emplace_back(mix(seed ^ mix(id)), key);
-  }
-  std::sort(ranked.begin(), ranked.end());  // ties (vanishingly rare) broken by the key
-  const auto test_count = size_t(std::llround(test_fraction * double(ranked.size())));
-  std::set<ImageKey> test_images;
-  for (size_t i = 0; i < test_count; ++i) test_images.insert(ranked[i].second);
-  Split split;
-  for (const BopAnnotation* a : annotations)
-    (test_images.contains({a->scene_id, a->im_id}) ? split.test : split.train).push_back(a);
-  return split;
 }
 
 }  // namespace posefree

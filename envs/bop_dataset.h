@@ -135,15 +135,7 @@ class BopDataset {
 // own frames: BopDataset::open_estimates). Throws BopError when the split is no BOP split.
 bool split_has_ground_truth(const std::filesystem::path& root, const std::string& split);
 
-struct Split {
-  std::vector<const BopAnnotation*> train, test;  // each in the input's order
-};
-
-// Splits by image: round(test_fraction * number of distinct images) images, chosen by a hash of
-// the seed and the image ids, go to `test` with all their annotations, the others to `train`.
-// The result depends only on the seed and the set of annotations, on any platform. Throws
-// std::invalid_argument unless 0 <= test_fraction <= 1.
-Split split_annotations(const std::vector<const BopAnnotation*>& annotations, double test_fraction,
-                        uint64_t seed);
+// A BOP object's mesh file name in models/ and models_eval/: obj_000001.ply.
+std::string bop_model_file_name(int obj_id);
 
 }  // namespace posefree

@@ -1,4 +1,5 @@
 #include "envs/bop_dataset.h"
+#include "envs/annotation_split.h"
 #include "envs/bop_targets.h"
 
 #include "engine/image_io.h"
@@ -201,12 +202,15 @@ TEST(BopDatasetLmo, AskingForAnObjectWithoutAMeshIsAnError) {
   }
 }
 
-TEST(BopDatasetLmo, SplitIsDeterministicDisjointByImageAndSized) {
+TEST(BopDatasetLmo, HashedSplitIsDeterministicDisjointByImageAndSized) {
   POSEFREE_SKIP_WITHOUT_LMO();
   const auto all = lmo().annotations();
-  const Split a = split_annotations(all, 0.25, 7);
-  const Split again = split_annotations(all, 0.25, 7);
-  const Split other = split_annotations(all, 0.25, 8);
+  const auto hashed = [](double test_fraction, uint64_t seed) {
+    return SplitRule{.test_fraction = test_fraction, .holdout = Holdout::kHashed, .seed = seed};
+  };
+  const Split a = split_annotations(all, hashed(0.25, 7));
+  const Split again = split_annotations(all, hashed(0.25, 7));
+  const Split other = split_annotations(all, hashed(0.25, 8));
   EXPECT_EQ(a.train, again.train);
   EXPECT_EQ(a.test, again.test);
   EXPECT_NE(a.test, other.test);
@@ -224,11 +228,49 @@ TEST(BopDatasetLmo, SplitIsDeterministicDisjointByImageAndSized) {
 
   // The result depends on the set of annotations, not their order.
   std::vector<const BopAnnotation*> reversed(all.rbegin(), all.rend());
-  EXPECT_EQ(images_of(split_annotations(reversed, 0.25, 7).test), test_images);
+  EXPECT_EQ(images_of(split_annotations(reversed, hashed(0.25, 7)).test), test_images);
 
-  EXPECT_TRUE(split_annotations(all, 0, 7).test.empty());
-  EXPECT_TRUE(split_annotations(all, 1, 7).train.empty());
-  EXPECT_THROW(split_annotations(all, 1.5, 7), std::invalid_argument);
+  EXPECT_TRUE(split_annotations(all, hashed(0, 7)).test.empty());
+  EXPECT_TRUE(split_annotations(all, hashed(1, 7)).train.empty());
+  EXPECT_THROW(split_annotations(all, hashed(1.5, 7)), std::invalid_argument);
+}
+
+// Two scenes of 20 and 10 images, two objects in each image, given out of order: the block rule
+// holds out each scene's last images by id, leaves the gap before them out, trains on the rest.
+TEST(AnnotationSplit, BlockHoldsOutTheLastImagesOfEachSceneAfterAGap) {
+  std::vector<BopAnnotation> store;
+  for (int scene : {3, 1})
+    for (int im = (scene == 1 ? 20 : 10); im >= 1; --im)
+      for (int obj : {5, 8}) store.push_back({.scene_id = scene, .im_id = im * 7, .obj_id = obj});
+  std::vector<const BopAnnotation*> all;
+  for (const BopAnnotation& a : store) all.push_back(&a);
+
+  const SplitRule rule{.test_fraction = 0.3, .holdout = Holdout::kBlock, .gap_fraction = 0.1};
+  const Split split = split_annotations(all, rule);
+  const auto ids = [](const std::vector<const BopAnnotation*>& list, int scene) {
+    std::set<int> images;
+    for (const BopAnnotation* a : list)
+      if (a->scene_id == scene) images.insert(a->im_id / 7);
+    return images;
+  };
+  // Scene 1: 20 images, 6 held out (15..20), 2 left out (13, 14). Scene 3: 10, 3 held out, 1 left out.
+  EXPECT_EQ(ids(split.test, 1), (std::set<int>{15, 16, 17, 18, 19, 20}));
+  EXPECT_EQ(ids(split.test, 3), (std::set<int>{8, 9, 10}));
+  EXPECT_EQ(*ids(split.train, 1).rbegin(), 12);
+  EXPECT_EQ(ids(split.train, 1).size(), 12u);
+  EXPECT_EQ(*ids(split.train, 3).rbegin(), 6);
+  EXPECT_EQ(split.train.size() + split.test.size(), all.size() - 2 * (2 + 1));
+  // Each list keeps the input's order, and both objects of an image go the same way.
+  EXPECT_TRUE(std::is_sorted(split.test.begin(), split.test.end()));
+  EXPECT_EQ(split.test.size(), 2 * (6 + 3u));
+
+  // No gap: every image is trained on or held out. The whole set held out: nothing to train on.
+  EXPECT_EQ(split_annotations(all, {.test_fraction = 0.3, .gap_fraction = 0}).train.size(), 2 * (14 + 7u));
+  EXPECT_TRUE(split_annotations(all, {.test_fraction = 1}).train.empty());
+  EXPECT_THROW(split_annotations(all, {.gap_fraction = -0.1}), std::invalid_argument);
+  EXPECT_EQ(parse_holdout("block"), Holdout::kBlock);
+  EXPECT_EQ(to_string(parse_holdout("hashed")), "hashed");
+  EXPECT_THROW(parse_holdout("random"), std::invalid_argument);
 }
 
 TEST(BopDatasetLmo, OpensQuickly) {

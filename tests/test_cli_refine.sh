@@ -99,8 +99,8 @@ expect_error "lmo/nope not found" "$bin" refine --dataset "$lmo" --split nope --
 
 # The trained policies of assets/policies improve poses of frames they never trained on: the
 # first 8 held-out instances of each, 10 steps, mean IoU up by a clear margin (measured over all
-# held-out instances at 20 steps, seeds 1-3: ape_box 0.411 -> 0.876, ape_mask 0.415 -> 0.902,
-# lmo_box 0.426 -> 0.781). They are shipped (assets/policies/README.md): a missing one fails.
+# held-out instances at 20 steps, seeds 1-3: ape_box 0.409 -> 0.801 on its contiguous held-out
+# block, ape_mask 0.415 -> 0.902 and lmo_box 0.426 -> 0.781 on their hashed splits). They are shipped (assets/policies/README.md): a missing one fails.
 for policy in ape_box ape_mask lmo_box; do
   [ -f "$policies/$policy.pt" ] || fail "$policies/$policy.pt not found (assets/policies/README.md trains it)"
   run "$bin" refine --method policy --checkpoint "$policies/$policy.pt" \

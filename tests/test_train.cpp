@@ -404,13 +404,17 @@ TEST_F(TrainerTest, MaskHeadAndSegmenterLearnTheTargetCropsBesideImitation) {
 // paper's noise, and the greedy policy evaluated on the held-out frames. The no-op policy keeps
 // every initial pose, so its final IoU is the initial IoU; the trained policy must beat it by a
 // clear margin. Fixed seeds; registered as its own ctest entry (test_train_learns, without
-// validation layers). Measured: 0.700 against the no-op policy's 0.391.
+// validation layers). Measured: 0.58-0.70 against the no-op policy's 0.391.
 TEST_F(TrainerTest, ShortRunBeatsTheNoOpPolicyOnHeldOutPoses) {
   POSEFREE_SKIP_WITHOUT_LMO();
   const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {1}, .min_visib_fract = 0.5});
   TrainConfig c;  // 16 environments, 50-step episodes, the light network
   c.run.iterations = 20;
   c.run.threads = 1;  // ctest runs the two learning tests side by side on 2 cores (LP_NUM_THREADS=1 too)
+  // Held-out images by hash, the split this smoke test was calibrated on: it checks that 20
+  // iterations of PPO learn at all, which with the block split's 20% fewer training frames and
+  // other episodes they did not within the margin (training IoU 0.33 -> 0.33).
+  c.run.holdout = Holdout::kHashed;
   c.run.eval_episodes = 33;
   c.run.eval_steps = 20;
   testing::ScratchDir dir("posefree_learns");

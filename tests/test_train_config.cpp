@@ -102,7 +102,7 @@ TEST(TrainConfig, BoxCoverageRoundTrips) {
 }
 
 TEST(TrainConfig, ShippedConfigurationsParse) {
-  // The README's commands use these; a renamed key must not break them silently.
+  // docs/training.md's commands use these; a renamed key must not break them silently.
   const std::filesystem::path assets = POSEFREE_ASSETS_DIR;
   const TrainConfig ape = load_train_config(assets / "train_lmo_ape.toml");
   EXPECT_EQ(ape.run.objects, std::vector<int>{1});
@@ -134,11 +134,25 @@ TEST(TrainConfig, ShippedConfigurationsParse) {
   EXPECT_TRUE(stage2.imitation.condition_on_student);
   EXPECT_GT(stage2.ppo.weights_ema, 0);
   EXPECT_GT(stage2.run.minutes, stage1.run.minutes);
-  EXPECT_LE(stage2.run.minutes, 180);  // issue 12's budget for lmo_box
+  EXPECT_LE(stage2.run.minutes, 180);  // the budget the recipe was made for
   stage1.imitation.condition_on_student = true;
   stage1.ppo.weights_ema = stage2.ppo.weights_ema;
   stage1.run.minutes = stage2.run.minutes;
   EXPECT_EQ(to_toml(stage1), to_toml(stage2));
+}
+
+// New runs hold out a contiguous block of frames; a configuration stored by a run from before
+// run.holdout existed still reads as the hashed split that run used, so `refine --heldout-of` of
+// an old policy file refines exactly the frames it never saw.
+TEST(TrainConfig, HoldoutDefaultsToABlockAndOldRunsKeepTheirHashedSplit) {
+  const TrainConfig defaults = parse_train_config("", "defaults");
+  EXPECT_EQ(defaults.run.holdout, Holdout::kBlock);
+  EXPECT_GT(defaults.run.holdout_gap, 0);
+  EXPECT_EQ(parse_train_config("[run]\nholdout = \"hashed\"\n", "file").run.holdout, Holdout::kHashed);
+  EXPECT_EQ(parse_stored_train_config("[run]\ntest_fraction = 0.3\n", "old run").run.holdout, Holdout::kHashed);
+  EXPECT_EQ(parse_stored_train_config(to_toml(defaults), "new run").run.holdout, Holdout::kBlock);
+  EXPECT_NE(error_of("[run]\nholdout = \"random\"\n").find("run.holdout"), std::string::npos);
+  EXPECT_NE(error_of("[run]\ntest_fraction = 0.5\nholdout_gap = 0.5\n").find("run.holdout_gap"), std::string::npos);
 }
 
 TEST(TrainConfig, ErrorsNameTheKey) {

@@ -158,7 +158,7 @@ TrainConfig checkpoint_config(const std::filesystem::path& path) {
   auto archive = open_archive(path);
   c10::IValue text;
   read_entry(path, "configuration", [&] { archive.read("config", text); });
-  return parse_train_config(text.toStringRef(), path.string() + " (its config)");
+  return parse_stored_train_config(text.toStringRef(), path.string() + " (its config)");
 }
 
 TrainedPolicy load_policy(const std::filesystem::path& path) {

@@ -92,6 +92,8 @@ void for_each_field(Config& c, F&& f) {
   f("run", "minutes", c.run.minutes);
   f("run", "threads", c.run.threads);
   f("run", "test_fraction", c.run.test_fraction);
+  f("run", "holdout", c.run.holdout);
+  f("run", "holdout_gap", c.run.holdout_gap);
   f("run", "split_seed", c.run.split_seed);
   f("run", "eval_every", c.run.eval_every);
   f("run", "eval_episodes", c.run.eval_episodes);
@@ -106,65 +108,67 @@ void for_each_field(Config& c, F&& f) {
   f("run", "seed", c.run.seed);
 }
 
-void require(bool ok, const char* key, const std::string& what) {
+void require_key(bool ok, const char* key, const std::string& what) {
   if (!ok) throw std::invalid_argument(fmt::format("training config: {} {}", key, what));
 }
 
 }  // namespace
 
 void validate(const TrainConfig& c) {
-  require(c.env.num_envs > 0, "env.num_envs", "must be positive");
-  require(c.env.max_steps > 0, "env.max_steps", "must be positive");
-  require(c.network.backbone == "light" || c.network.backbone == "medium" || c.network.backbone == "flownet",
+  require_key(c.env.num_envs > 0, "env.num_envs", "must be positive");
+  require_key(c.env.max_steps > 0, "env.max_steps", "must be positive");
+  require_key(c.network.backbone == "light" || c.network.backbone == "medium" || c.network.backbone == "flownet",
           "network.backbone", "must be \"light\", \"medium\" or \"flownet\"");
-  require(c.network.hidden > 0, "network.hidden", "must be positive");
-  require(c.ppo.lr > 0, "ppo.lr", "must be positive");
-  require(!c.env.observation.box_coverage || c.env.observation.target_channel == TargetChannel::kBox,
+  require_key(c.network.hidden > 0, "network.hidden", "must be positive");
+  require_key(c.ppo.lr > 0, "ppo.lr", "must be positive");
+  require_key(!c.env.observation.box_coverage || c.env.observation.target_channel == TargetChannel::kBox,
           "env.box_coverage", "draws the box channel: it needs target_channel = \"box\"");
-  require(c.ppo.weights_ema >= 0 && c.ppo.weights_ema < 1, "ppo.weights_ema", "must be in [0, 1) (0: no average)");
-  require(c.ppo.gamma > 0 && c.ppo.gamma <= 1, "ppo.gamma", "must be in (0, 1]");
-  require(c.ppo.gae_lambda >= 0 && c.ppo.gae_lambda <= 1, "ppo.gae_lambda", "must be in [0, 1]");
-  require(c.ppo.clip > 0, "ppo.clip", "must be positive");
-  require(c.ppo.target_kl >= 0, "ppo.target_kl", "must be >= 0 (0: no early stop)");
-  require(!c.ppo.head_baselines || c.network.discrete, "ppo.head_baselines",
+  require_key(c.ppo.weights_ema >= 0 && c.ppo.weights_ema < 1, "ppo.weights_ema", "must be in [0, 1) (0: no average)");
+  require_key(c.ppo.gamma > 0 && c.ppo.gamma <= 1, "ppo.gamma", "must be in (0, 1]");
+  require_key(c.ppo.gae_lambda >= 0 && c.ppo.gae_lambda <= 1, "ppo.gae_lambda", "must be in [0, 1]");
+  require_key(c.ppo.clip > 0, "ppo.clip", "must be positive");
+  require_key(c.ppo.target_kl >= 0, "ppo.target_kl", "must be >= 0 (0: no early stop)");
+  require_key(!c.ppo.head_baselines || c.network.discrete, "ppo.head_baselines",
           "needs discrete actions (network.discrete = true)");
-  require(c.ppo.batch > 0 && c.ppo.epochs > 0 && c.ppo.rollout_steps > 0, "ppo.batch/epochs/rollout_steps",
+  require_key(c.ppo.batch > 0 && c.ppo.epochs > 0 && c.ppo.rollout_steps > 0, "ppo.batch/epochs/rollout_steps",
           "must be positive");
-  require(c.vtrace.n_steps > 0 && c.vtrace.n_steps <= c.ppo.rollout_steps, "vtrace.n_steps",
+  require_key(c.vtrace.n_steps > 0 && c.vtrace.n_steps <= c.ppo.rollout_steps, "vtrace.n_steps",
           "must be in [1, ppo.rollout_steps]");
-  require(c.vtrace.c_bar > 0 && c.vtrace.rho_bar >= c.vtrace.c_bar, "vtrace.rho_bar",
+  require_key(c.vtrace.c_bar > 0 && c.vtrace.rho_bar >= c.vtrace.c_bar, "vtrace.rho_bar",
           "must be >= vtrace.c_bar > 0");
-  require(c.vtrace.on_off_ratio >= 0, "vtrace.on_off_ratio", "must be >= 0 (0: no off-policy updates)");
-  require(c.vtrace.replay_rollouts > 0 && c.vtrace.batch > 0, "vtrace.replay_rollouts/batch", "must be positive");
-  require(c.run.iterations >= 0 && c.run.checkpoint_every > 0, "run.iterations/checkpoint_every",
+  require_key(c.vtrace.on_off_ratio >= 0, "vtrace.on_off_ratio", "must be >= 0 (0: no off-policy updates)");
+  require_key(c.vtrace.replay_rollouts > 0 && c.vtrace.batch > 0, "vtrace.replay_rollouts/batch", "must be positive");
+  require_key(c.run.iterations >= 0 && c.run.checkpoint_every > 0, "run.iterations/checkpoint_every",
           "must be >= 0 and > 0");
-  require(c.run.threads > 0, "run.threads", "must be positive");
-  require(c.run.minutes >= 0 && std::isfinite(c.run.minutes), "run.minutes", "must be >= 0 (0: no time limit)");
-  require(c.train_noise_min_scale > 0 && c.train_noise_min_scale <= 1, "noise.train_min_scale", "must be in (0, 1]");
-  require(c.run.test_fraction >= 0 && c.run.test_fraction < 1, "run.test_fraction", "must be in [0, 1)");
-  for (int id : c.run.objects) require(id > 0, "run.objects", "must hold positive object ids");
-  require(c.run.extra_share >= 0 && c.run.extra_share <= 1, "run.extra_share", "must be in [0, 1]");
-  require(c.run.eval_repeats > 0 && c.run.eval_episodes >= 0 && c.run.eval_steps >= 0,
+  require_key(c.run.threads > 0, "run.threads", "must be positive");
+  require_key(c.run.minutes >= 0 && std::isfinite(c.run.minutes), "run.minutes", "must be >= 0 (0: no time limit)");
+  require_key(c.train_noise_min_scale > 0 && c.train_noise_min_scale <= 1, "noise.train_min_scale", "must be in (0, 1]");
+  require_key(c.run.test_fraction >= 0 && c.run.test_fraction < 1, "run.test_fraction", "must be in [0, 1)");
+  require_key(c.run.holdout_gap >= 0 && c.run.test_fraction + c.run.holdout_gap < 1, "run.holdout_gap",
+          "must be >= 0, with run.test_fraction + run.holdout_gap < 1 (some images must be left to train on)");
+  for (int id : c.run.objects) require_key(id > 0, "run.objects", "must hold positive object ids");
+  require_key(c.run.extra_share >= 0 && c.run.extra_share <= 1, "run.extra_share", "must be in [0, 1]");
+  require_key(c.run.eval_repeats > 0 && c.run.eval_episodes >= 0 && c.run.eval_steps >= 0,
           "run.eval_repeats/eval_episodes/eval_steps", "must be positive / not negative");
   const ImitationConfig& im = c.imitation;
-  require(im.iterations >= 0, "imitation.iterations", "must be >= 0 (0: PPO from the start)");
-  require(im.iterations == 0 || c.network.discrete, "imitation.iterations",
+  require_key(im.iterations >= 0, "imitation.iterations", "must be >= 0 (0: PPO from the start)");
+  require_key(im.iterations == 0 || c.network.discrete, "imitation.iterations",
           "needs discrete actions (network.discrete = true): the teacher scores the discrete ops");
-  require(im.teacher != ActionScores::kNone, "imitation.teacher", "must be \"single\" or \"joint\"");
-  require(im.temperature >= 0, "imitation.temperature", "must be >= 0 (0: the teacher's argmax)");
-  require(!im.condition_on_student || im.teacher == ActionScores::kJoint, "imitation.condition_on_student",
+  require_key(im.teacher != ActionScores::kNone, "imitation.teacher", "must be \"single\" or \"joint\"");
+  require_key(im.temperature >= 0, "imitation.temperature", "must be >= 0 (0: the teacher's argmax)");
+  require_key(!im.condition_on_student || im.teacher == ActionScores::kJoint, "imitation.condition_on_student",
           "needs imitation.teacher = \"joint\" (single-op scores hold no pairs of two ops)");
-  require(im.teacher_start >= 0 && im.teacher_start <= 1 && im.teacher_end >= 0 && im.teacher_end <= 1,
+  require_key(im.teacher_start >= 0 && im.teacher_start <= 1 && im.teacher_end >= 0 && im.teacher_end <= 1,
           "imitation.teacher_start/teacher_end", "must be in [0, 1]");
-  require(im.teacher_iterations >= 0, "imitation.teacher_iterations", "must be >= 0");
-  require(im.epochs > 0 && im.batch > 0, "imitation.epochs/batch", "must be positive");
-  require(im.ppo_coef >= 0, "imitation.ppo_coef", "must be >= 0");
-  require(im.mask_coef >= 0, "imitation.mask_coef", "must be >= 0");
-  require(!c.network.mask_head || im.iterations > 0, "network.mask_head",
+  require_key(im.teacher_iterations >= 0, "imitation.teacher_iterations", "must be >= 0");
+  require_key(im.epochs > 0 && im.batch > 0, "imitation.epochs/batch", "must be positive");
+  require_key(im.ppo_coef >= 0, "imitation.ppo_coef", "must be >= 0");
+  require_key(im.mask_coef >= 0, "imitation.mask_coef", "must be >= 0");
+  require_key(!c.network.mask_head || im.iterations > 0, "network.mask_head",
           "is trained by the imitation update: set imitation.iterations > 0");
-  require(!c.network.segmenter || im.iterations > 0, "network.segmenter",
+  require_key(!c.network.segmenter || im.iterations > 0, "network.segmenter",
           "is trained by the imitation update: set imitation.iterations > 0");
-  require(!(c.network.segmenter && c.network.mask_head), "network.segmenter",
+  require_key(!(c.network.segmenter && c.network.mask_head), "network.segmenter",
           "and network.mask_head are two ways to learn the mask: set one of them");
 }
 
@@ -236,6 +240,7 @@ TrainConfig parse_train_config(const std::string& text, const std::string& sourc
         if constexpr (std::is_same_v<T, BoxSource>) field = parse_box_source(name);
         else if constexpr (std::is_same_v<T, TargetChannel>) field = parse_target_channel(name);
         else if constexpr (std::is_same_v<T, ActionScores>) field = parse_action_scores(name);
+        else if constexpr (std::is_same_v<T, Holdout>) field = parse_holdout(name);
         else field = parse_target_source(name);
       } catch (const std::invalid_argument& e) {
         throw std::invalid_argument(fmt::format("{}: {}.{}: {}", path.string(), table, key, e.what()));
@@ -254,6 +259,14 @@ TrainConfig parse_train_config(const std::string& text, const std::string& sourc
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(path.string() + ": " + e.what());
   }
+  return c;
+}
+
+TrainConfig parse_stored_train_config(const std::string& text, const std::string& source) {
+  TrainConfig c = parse_train_config(text, source);
+  const toml::table file = toml::parse(text, source);  // parse_train_config has parsed it already
+  // Runs from before run.holdout existed held out images by hash.
+  if (!file["run"]["holdout"]) c.run.holdout = Holdout::kHashed;
   return c;
 }
 

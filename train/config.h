@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "envs/annotation_split.h"
 #include "envs/batch_env.h"
 #include "envs/pose_noise.h"
 
@@ -116,8 +117,13 @@ struct RunConfig {
                                // the iteration that reaches it, evaluated and checkpointed; 0: none
   int checkpoint_every = 10;   // iterations between checkpoints (atomic; resume with --resume)
   int threads = 2;             // LibTorch intra-op threads (set explicitly: Debian's default is 1)
-  double test_fraction = 0.3;  // images held out (split by image, deterministic)
-  uint64_t split_seed = 0;
+  // Held-out images (envs/annotation_split.h): by default the last test_fraction of each
+  // scene's images in image order, after a gap of holdout_gap of them used for neither;
+  // "hashed" scatters them by a hash of split_seed (neighbouring frames then leak).
+  double test_fraction = 0.3;
+  Holdout holdout = Holdout::kBlock;
+  double holdout_gap = 0.05;
+  uint64_t split_seed = 0;     // "hashed" only
   int eval_every = 10;         // iterations between held-out evaluations (0: never)
   int eval_episodes = 32;      // held-out instances per evaluation (per object)
   int eval_repeats = 1;        // noisy starts per held-out instance (seeds 99, 100, ...): more, steadier figures
@@ -169,6 +175,9 @@ struct TrainConfig {
 TrainConfig load_train_config(const std::filesystem::path& path);
 // The same from TOML text; `source` names it in messages.
 TrainConfig parse_train_config(const std::string& text, const std::string& source);
+// The same for a configuration a run stored (its checkpoint's): a key added to posefree after
+// the run takes the value that reproduces what the run did, not today's default.
+TrainConfig parse_stored_train_config(const std::string& text, const std::string& source);
 // The configuration as TOML (every key), written beside each run for reproducibility.
 std::string to_toml(const TrainConfig& config);
 // Checks ranges; throws std::invalid_argument naming the key.

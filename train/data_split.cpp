@@ -23,6 +23,11 @@ std::vector<int> training_objects(const BopDataset& dataset, const TrainConfig& 
   return ids;
 }
 
+SplitRule split_rule(const TrainConfig& config) {
+  return {.test_fraction = config.run.test_fraction, .holdout = config.run.holdout,
+          .gap_fraction = config.run.holdout_gap, .seed = config.run.split_seed};
+}
+
 // `dataset` must be opened as open_training_dataset does (its min visib filter included).
 Split training_split(const BopDataset& dataset, const TrainConfig& config) {
   const std::vector<int> objects = training_objects(dataset, config);
@@ -30,7 +35,7 @@ Split training_split(const BopDataset& dataset, const TrainConfig& config) {
   std::vector<const BopAnnotation*> annotations;
   for (const BopAnnotation* a : dataset.annotations())
     if (wanted.count(a->obj_id)) annotations.push_back(a);
-  return split_annotations(annotations, config.run.test_fraction, config.run.split_seed);
+  return split_annotations(annotations, split_rule(config));
 }
 
 TrainingData training_data(const BopDataset& dataset, const TrainConfig& config) {
@@ -50,7 +55,7 @@ TrainingData training_data(const BopDataset& dataset, const TrainConfig& config)
     if (!wanted.count(a->obj_id)) continue;
     (dataset.find_image(a->scene_id, a->im_id) ? own : data.extra).push_back(a);
   }
-  Split split = split_annotations(own, config.run.test_fraction, config.run.split_seed);
+  Split split = split_annotations(own, split_rule(config));
   data.train = std::move(split.train);
   data.test = std::move(split.test);
   return data;

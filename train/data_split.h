@@ -1,6 +1,6 @@
 // Which annotations a training run learns from and which it holds out: its objects (run.objects,
 // all with a mesh when empty) of the dataset opened with run.split and run.min_visib, split by
-// image (envs/bop_dataset.h's split_annotations with run.test_fraction and run.split_seed).
+// image (envs/annotation_split.h, by the rule of split_rule).
 // The trainer and `posefree refine --heldout-of` both use it, so a policy is evaluated on
 // exactly the frames it never saw.
 #pragma once
@@ -18,6 +18,9 @@ BopDataset open_training_dataset(const std::filesystem::path& root, const TrainC
 // The run's objects: run.objects, or every object of the dataset with a mesh. Throws
 // std::invalid_argument for an object the dataset does not have.
 std::vector<int> training_objects(const BopDataset& dataset, const TrainConfig& config);
+
+// The run's split rule: run.test_fraction, run.holdout, run.holdout_gap, run.split_seed.
+SplitRule split_rule(const TrainConfig& config);
 
 // Training and held-out annotations of those objects.
 Split training_split(const BopDataset& dataset, const TrainConfig& config);

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "engine/image_io.h"
+#include "envs/annotation_split.h"
 #include "envs/bop_dataset.h"
 #include "tests/fuzz/fuzz_input.h"
 
@@ -55,6 +56,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     // What training and refine do next: look the annotations' images up and split them.
     const auto annotations = dataset.annotations();
     for (const posefree::BopAnnotation* a : annotations) (void)dataset.image_of(*a);
-    (void)posefree::split_annotations(annotations, 0.3, 0);
+    (void)posefree::split_annotations(annotations, {});
   });
 }
