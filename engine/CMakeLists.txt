@@ -3,6 +3,8 @@ add_library(posefree_engine
   geometry.cpp
   mask_stats.cpp
   mesh.cpp
+  mesh_assimp.cpp
+  mesh_gltf.cpp
   ply_file.cpp
   mesh_lod.cpp
   cpu_raster.cpp

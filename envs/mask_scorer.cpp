@@ -7,10 +7,11 @@
 
 #include <fmt/format.h>
 
+#include "envs/zoom.h"
+
 namespace posefree {
 namespace {
 
-constexpr double kAspect = 4.0 / 3.0;
 constexpr double kMinFrameHeightPx = 8.0;
 // The first frame of a rendered target is placed around the projected corners of the mesh's
 // bounding box, which contain the silhouette; a little margin keeps it off the border.
@@ -48,8 +49,8 @@ BoundingBox projected_bounds_box(const Bounds& bounds, const Pose& pose, const I
 }  // namespace
 
 Window frame_around(const BoundingBox& box, double scale) {
-  const double half = std::max({0.5 * box.height, 0.5 * box.width / kAspect, 0.5 * kMinFrameHeightPx / scale});
-  const double h = 2.0 * scale * half, w = h * kAspect;
+  const double half = std::max({0.5 * box.height, 0.5 * box.width / kZoomAspect, 0.5 * kMinFrameHeightPx / scale});
+  const double h = 2.0 * scale * half, w = h * kZoomAspect;
   const double cx = box.x + 0.5 * box.width, cy = box.y + 0.5 * box.height;
   return {cx - 0.5 * w, cy - 0.5 * h, w, h};
 }

@@ -139,8 +139,8 @@ class MaskScorer {
 };
 
 // The window of the reward frame around `box` (full-image pixels): centred on it, height =
-// scale x max(box height, box width / aspect), width = height x aspect (aspect 4/3), at least
-// 8 px high.
+// scale x max(box height, box width / aspect), width = height x aspect (aspect: envs/zoom.h's
+// kZoomAspect), at least 8 px high.
 Window frame_around(const BoundingBox& box, double scale);
 
 }  // namespace posefree

@@ -37,7 +37,7 @@ TargetChannel parse_target_channel(const std::string& name);  // "box" | "mask"
 std::string to_string(TargetChannel channel);
 
 struct ObservationConfig {
-  int width = 128;   // state size in pixels (the 4/3 zoom aspect)
+  int width = 128;   // state size in pixels (envs/zoom.h's kZoomAspect)
   int height = 96;
   TargetChannel target_channel = TargetChannel::kBox;
   // TargetChannel::kBox: each state pixel shows the fraction of its footprint inside the box

@@ -1,4 +1,4 @@
-// Pose errors as the BOP toolkit defines them (its pose_error.py; README, "posefree eval"), over
+// Pose errors as the BOP toolkit defines them (its pose_error.py; docs/cli.md, "posefree eval"), over
 // model points in mm, and the per-axis errors of PFRL's supplementary table.
 #pragma once
 

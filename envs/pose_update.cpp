@@ -1,4 +1,5 @@
 #include "envs/pose_update.h"
+#include "engine/text.h"
 
 #include <glm/gtc/quaternion.hpp>
 
@@ -15,10 +16,6 @@ bool all_finite(const glm::dvec3& v) {
 
 bool all_finite(const glm::dmat3& m) {
   return all_finite(m[0]) && all_finite(m[1]) && all_finite(m[2]);
-}
-
-void require(bool ok, const std::string& what) {
-  if (!ok) throw std::invalid_argument(what);
 }
 
 void require_valid_pose(const Pose& pose, const char* where) {

@@ -12,9 +12,13 @@
 
 namespace posefree {
 
+// Width / height of every zoomed crop: the policy's state window and the reward's frame (the
+// 640x480 aspect, as in DeepIM). The state and frame rasters are sized to it (64x48, 128x96).
+constexpr double kZoomAspect = 4.0 / 3.0;
+
 struct ZoomConfig {
-  double scale = 1.4;         // crop half-height = scale * the largest extent around the centre
-  double aspect = 4.0 / 3.0;  // crop width / height (the 640x480 aspect, as in DeepIM)
+  double scale = 1.4;            // crop half-height = scale * the largest extent around the centre
+  double aspect = kZoomAspect;   // crop width / height
   double min_half_height_px = 4.0;  // floor, so that a vanishing object still gets a window
 };
 

@@ -4,10 +4,14 @@ add_executable(posefree
   poses_file.cpp
   cmd_render.cpp
   cmd_bench_render.cpp
+  render_bench.cpp
+  render_bench_report.cpp
   cmd_bench_env.cpp
   cmd_synth.cpp
   cmd_refine.cpp
+  refine_inputs.cpp
   refine_parts.cpp
+  refine_summary.cpp
   cmd_eval.cpp
   cmd_train.cpp
   cmd_bench_train.cpp

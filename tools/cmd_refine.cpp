@@ -22,15 +22,15 @@
 #include "envs/bop_results.h"
 #include "envs/detection_targets.h"
 #include "envs/episode_source.h"
-#include "envs/instance_masks.h"
 #include "envs/object_meshes.h"
-#include "envs/pose_metrics.h"
 #include "envs/search_refiner.h"
-#include "train/data_split.h"
 #include "train/policy_refiner.h"
 #include "tools/commands.h"
 #include "tools/progress.h"
+#include "tools/refine_inputs.h"
+#include "tools/refine_options.h"
 #include "tools/refine_parts.h"
+#include "tools/refine_summary.h"
 
 namespace posefree::cli {
 namespace {
@@ -39,60 +39,6 @@ namespace {
 // real estimates and detections (docs/refining_your_data.md): weaker priors let the search follow
 // the masks' errors, and the poses get worse on average.
 constexpr StartPrior kDetectionPrior{.per_degree = 0.005, .per_pixel = 0.005, .per_depth_percent = 0.01};
-
-struct RefineOptions {
-  std::string method = "search";
-  std::filesystem::path checkpoint;  // --method policy
-  std::filesystem::path dataset;
-  std::string split = "test";
-  std::vector<int> objects;
-  double min_visib = 0.0;
-  std::string init = "noise";  // "noise" or a BOP results CSV
-  uint64_t seed = 0;
-  std::filesystem::path out;
-  size_t max_poses = 0;  // 0: all
-  std::filesystem::path trajectory_dir;  // step_XXX.csv per step when set
-  std::filesystem::path summary;         // the printed table as JSON, when set
-  std::filesystem::path heldout_of;      // a checkpoint: refine only the frames its run held out
-  std::string target = "auto";  // render with ground truth (and no --masks), else mask_visib
-  std::filesystem::path masks;   // instance masks DIR/SCENE/IMAGE_K.png, matched by box
-  std::filesystem::path detections;  // BOP/COCO detections JSON: targets and occluders
-  DetectionTargetConfig detection;
-  double accept_margin = 0.05;  // --detections: the score gain a refined pose needs over its start
-  // The search's start prior; default none, and kDetectionPrior with --detections.
-  std::optional<double> prior_degree, prior_pixel, prior_depth;
-  std::optional<double> centring_weight;  // the search's sigma_C; default 1, 0 with --detections
-  std::string score = "auto";  // the search's score: reward, visible (coverage); auto: visible with --detections
-  std::string box = "target";  // --method policy: the state's box channel
-  std::string keep = "last";    // --method policy: last or best-iou pose of the trajectory
-  std::string candidates = "joint";
-  std::string lod = "auto";
-  std::string device;
-  SearchConfig search;
-  size_t batch_images = 64;  // images refined together; 0: all in one batch
-  bool resume = false;
-};
-
-// Per-object accumulators of the printed summary.
-struct Summary {
-  int n = 0;
-  int with_gt = 0;  // poses with ground truth: Proj.2D's denominator
-  double iou0 = 0, iou = 0, proj0 = 0, proj = 0, steps = 0, seconds = 0, renders = 0;
-};
-
-// Means per pose; the cost per pose and per step asked for (the test-time budget of a method).
-// Proj.2D is null without ground truth.
-nlohmann::json to_json(const Summary& s, int steps) {
-  const double per_step = double(std::max(1, steps)) * s.n;
-  const auto percent = [&](double count) -> nlohmann::json {
-    if (s.with_gt == 0) return nullptr;
-    return 100 * count / s.with_gt;
-  };
-  return {{"poses", s.n}, {"iou_initial", s.iou0 / s.n}, {"iou", s.iou / s.n},
-          {"proj2d_5px_initial", percent(s.proj0)}, {"proj2d_5px", percent(s.proj)},
-          {"mean_steps", s.steps / s.n}, {"ms_per_pose_per_step", 1000 * s.seconds / per_step},
-          {"renders_per_pose_per_step", s.renders / per_step}};
-}
 
 std::vector<BopResult> results_at(const std::vector<EpisodeStart>& starts,
                                   const std::vector<SearchResult>& refined, size_t step,
@@ -202,138 +148,6 @@ std::vector<SearchResult> refine_batch_with_policy(const PolicyRefiner& policy, 
   });
   bar.advance((starts.size() - reported) * per_pose);
   return refined;
-}
-
-// What a run refines: the dataset (with its ground truth, or opened from the estimates of
-// --init where it has none), one start per pose to refine, and the target source.
-struct Instances {
-  BopDataset dataset;  // the starts point into it (its annotations stay in place when moved)
-  std::vector<EpisodeStart> starts;
-  TargetSource target = TargetSource::kRender;
-  // --detections: the targets, every row of --init in file order, and the start each row is
-  // refined as (its index in `starts`; -1: written as it is).
-  std::optional<DetectionTargets> detections;
-  std::vector<BopResult> rows;
-  std::vector<int> start_of_row;
-};
-
-// --detections: the estimates of --init, each matched to a detection of its class, and nothing
-// read of a ground truth (the split is opened as data without it, whatever it holds).
-Instances open_detection_instances(const RefineOptions& o) {
-  if (o.init == "noise")
-    throw std::invalid_argument("refine: --detections refines the estimates of --init FILE.csv (a pose estimator's "
-                                "BOP results); give them");
-  if (o.min_visib > 0 || !o.heldout_of.empty() || !o.masks.empty() || o.target != "auto")
-    throw std::invalid_argument("refine: --detections gives the targets (its masks) and reads no ground truth: "
-                                "--min-visib, --heldout-of, --masks and --target do not apply");
-  Instances in;
-  in.rows = read_bop_results(o.init);
-  std::vector<BopResult> estimates = in.rows;
-  if (const size_t missed = std::erase_if(estimates, is_missed_detection))
-    spdlog::info("{}: {} rows are missed detections (identity rotation, t = 0): written as they are", o.init,
-                 missed);
-  in.dataset = BopDataset::open_estimates({.root = o.dataset, .split = o.split, .objects = o.objects}, estimates);
-  in.target = TargetSource::kMaskVisib;
-  in.detections.emplace(in.dataset, read_detections(o.detections), o.detection, o.detections.string());
-  // Row k of an image that open_estimates kept is that image's annotation with gt_index k.
-  std::map<std::pair<int, int>, int> kept_of_image;
-  std::map<NoTarget, size_t> unmatched;
-  for (const BopResult& r : in.rows) {
-    int start = -1;
-    const BopImage* image = in.dataset.find_image(r.scene_id, r.im_id);
-    if (!is_missed_detection(r) && image && in.dataset.objects().contains(r.obj_id)) {
-      const BopAnnotation& a = image->annotations.at(size_t(kept_of_image[{r.scene_id, r.im_id}]++));
-      const NoTarget why = in.detections->reason(a);
-      if (why == NoTarget::kNone) {
-        start = int(in.starts.size());
-        in.starts.push_back({&a, a.pose});
-      } else {
-        ++unmatched[why];
-      }
-    }
-    in.start_of_row.push_back(start);
-  }
-  for (const auto& [why, count] : unmatched)
-    spdlog::info("{} estimates keep their start pose: {}", count, to_string(why));
-  if (o.max_poses > 0 && in.starts.size() > o.max_poses) {
-    in.starts.resize(o.max_poses);
-    for (int& k : in.start_of_row) k = k >= int(o.max_poses) ? -1 : k;
-  }
-  spdlog::info("refining {} of the {} rows of {} against the masks of {}", in.starts.size(), in.rows.size(),
-               o.init, o.detections.string());
-  return in;
-}
-
-Instances open_instances(const RefineOptions& o) {
-  if (!o.detections.empty()) return open_detection_instances(o);
-  // --heldout-of: the frames a training run held out, opened as the run opened its dataset (its
-  // split, which has ground truth: training needs it).
-  std::optional<TrainConfig> run;
-  if (!o.heldout_of.empty()) {
-    run = checkpoint_training_config(o.heldout_of);
-    if (!o.objects.empty()) run->run.objects = o.objects;
-  }
-  // Data without ground truth (no scene_gt.json: a user's own frames) refines the estimates of
-  // --init against mask files; nothing on that path reads a ground truth.
-  const bool ground_truth = run || split_has_ground_truth(o.dataset, o.split);
-  const std::string where = fmt::format("{} split '{}'", o.dataset.string(), o.split);
-  if (!ground_truth) {
-    if (o.init == "noise")
-      throw std::invalid_argument(fmt::format(
-          "refine: {} has no scene_gt.json, so there is no ground truth to add noise to: give the "
-          "initial poses with --init FILE.csv (a detector's or another method's estimates, BOP results)", where));
-    if (o.min_visib > 0)
-      throw std::invalid_argument(fmt::format("refine: --min-visib needs the visible fractions of ground truth "
-                                              "(scene_gt_info.json); {} has none", where));
-  }
-  const std::string target_name =
-      o.target != "auto" ? o.target : ground_truth && o.masks.empty() ? "render" : "mask_visib";
-  const TargetSource target = parse_target_source(target_name);
-  if (target == TargetSource::kRender && !ground_truth)
-    throw std::invalid_argument(fmt::format(
-        "refine: {} has no ground truth to render target masks from: use the scenes' mask files (--target "
-        "mask_visib or mask) or your own (--masks DIR)", where));
-  if (!o.masks.empty() && target != TargetSource::kMaskVisib)
-    throw std::invalid_argument("refine: --masks gives the visible part of each instance, i.e. --target mask_visib, "
-                                "not " + target_name);
-
-  std::vector<BopResult> estimates = o.init == "noise" ? std::vector<BopResult>{} : read_bop_results(o.init);
-  if (const size_t missed = std::erase_if(estimates, is_missed_detection))
-    spdlog::info("{}: {} rows are missed detections (identity rotation, t = 0), not estimates: they are not refined",
-                 o.init, missed);
-  const BopDatasetOptions options{.root = o.dataset, .split = o.split, .objects = o.objects,
-                                  .min_visib_fract = o.min_visib};
-  Instances in{.dataset = run            ? open_training_dataset(o.dataset, *run)
-                          : ground_truth ? BopDataset::open(options)
-                                         : BopDataset::open_estimates(options, estimates),
-               .target = target};
-  BopDataset& dataset = in.dataset;
-  // Mask files that no ground truth indexes, matched to the instances by box.
-  const bool visible = target == TargetSource::kMaskVisib;
-  if (!o.masks.empty()) {
-    match_mask_files(dataset, [&](int scene) { return o.masks / fmt::format("{:06d}", scene); }, true);
-  } else if (!ground_truth) {
-    match_mask_files(dataset, [&](int scene) {
-      return o.dataset / o.split / fmt::format("{:06d}", scene) / (visible ? "mask_visib" : "mask");
-    }, visible);
-  }
-  const auto annotations = run ? training_split(dataset, *run).test : dataset.annotations();
-  if (annotations.empty())
-    throw std::invalid_argument(
-        run ? fmt::format("refine: the run of {} held out no annotation of {}", o.heldout_of.string(), o.dataset.string())
-            : fmt::format("refine: no annotations in {} after the filters (objects, --min-visib {})", where,
-                          o.min_visib));
-  std::vector<EpisodeStart>& starts = in.starts;
-  starts = !ground_truth        ? starts_at_estimates(annotations)
-           : o.init == "noise" ? noisy_starts(annotations, InitNoiseConfig{}, o.seed)
-                               : starts_from_results(annotations, estimates);
-  if (starts.empty())
-    throw std::invalid_argument("refine: " + o.init + " holds no estimate for the dataset's objects");
-  if (o.max_poses > 0 && starts.size() > o.max_poses) starts.resize(o.max_poses);
-  if (!ground_truth)
-    spdlog::info("{} has no ground truth: refining the {} estimates of {} against {} masks; no accuracy is printed",
-                 where, starts.size(), o.init, o.masks.empty() ? target_name + " file" : o.masks.string());
-  return in;
 }
 
 // --detections: every row of --init, in file order, with its refined pose where it was refined
@@ -465,49 +279,7 @@ void run_refine(const RefineOptions& o) {
   if (in.detections) keep_starts_not_beaten(starts, refined, o.accept_margin);
   for (size_t i = 0; i < starts.size(); ++i) poses[i]["returned"] = refined[i].steps > 0 ? "refined" : "start";
 
-  std::map<int, Summary> summary;
-  std::map<int, ModelPoints> models;
-  for (size_t i = 0; i < starts.size(); ++i) {
-    const BopAnnotation& a = *starts[i].annotation;
-    Summary& s = summary[a.obj_id];
-    ++s.n;
-    s.seconds += seconds_of[i];
-    s.iou0 += refined[i].iou_initial;
-    s.iou += refined[i].iou;
-    if (a.has_ground_truth) {
-      if (!models.count(a.obj_id)) models.emplace(a.obj_id, ModelPoints::of(dataset.objects().at(a.obj_id)));
-      const auto points = models.at(a.obj_id).points();
-      const Intrinsics& K = dataset.image_of(a).K;
-      ++s.with_gt;
-      s.proj0 += proj2d_error(points, starts[i].initial, a.pose, K) < 5.0;
-      s.proj += proj2d_error(points, refined[i].pose, a.pose, K) < 5.0;
-    }
-    s.steps += refined[i].steps;
-    s.renders += double(refined[i].renders);
-  }
-
-  fmt::print("\n{:>6} {:>6} {:>17} {:>22} {:>10} {:>13} {:>14}\n", "object", "poses", "mean IoU",
-             "Proj.2D@5px (%)", "mean steps", "ms/pose/step", "renders/pose/step");
-  Summary all;
-  const auto row = [&](const std::string& name, const Summary& s) {
-    const double per_step = double(std::max(1, cfg.steps)) * s.n;
-    // Without ground truth there is no Proj.2D: a dash.
-    const auto percent = [&](double count) {
-      return s.with_gt > 0 ? fmt::format("{:.1f}", 100 * count / s.with_gt) : std::string("-");
-    };
-    fmt::print("{:>6} {:>6} {:>7.3f} -> {:>6.3f} {:>9} -> {:>9} {:>10.1f} {:>13.2f} {:>14.1f}\n", name, s.n,
-               s.iou0 / s.n, s.iou / s.n, percent(s.proj0), percent(s.proj), s.steps / s.n,
-               1000 * s.seconds / per_step, s.renders / per_step);
-  };
-  nlohmann::json json{{"method", o.method}, {"steps", cfg.steps}, {"objects", nlohmann::json::object()}};
-  for (const auto& [obj_id, s] : summary) {
-    row(std::to_string(obj_id), s);
-    json["objects"][std::to_string(obj_id)] = to_json(s, cfg.steps);
-    all.n += s.n, all.with_gt += s.with_gt, all.iou0 += s.iou0, all.iou += s.iou, all.proj0 += s.proj0, all.proj += s.proj,
-        all.steps += s.steps, all.seconds += s.seconds, all.renders += s.renders;
-  }
-  row("all", all);
-  json["all"] = to_json(all, cfg.steps);
+  nlohmann::json json = print_refine_summary(dataset, starts, refined, seconds_of, o.method, cfg.steps);
   json["poses"] = std::move(poses);
   if (!o.summary.empty()) write_file_atomically(o.summary, json.dump(2) + '\n');
   // BOP's time is per image, the same for all its estimates.

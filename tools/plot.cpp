@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "engine/atomic_file.h"
+#include "engine/text.h"
 
 namespace posefree::plot {
 namespace {
@@ -56,12 +57,6 @@ std::pair<double, double> padded(double lo, double hi) {
   if (hi - lo < 1e-12) lo -= 0.5, hi += 0.5;
   const double pad = 0.05 * (hi - lo);
   return {lo - pad, hi + pad};
-}
-
-std::string lower_extension(const std::filesystem::path& path) {
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-  return ext;
 }
 
 // Draws `chart` into `path` as `ext` (".png" or ".svg").

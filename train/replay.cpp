@@ -1,4 +1,5 @@
 #include "train/replay.h"
+#include "engine/text.h"
 
 #include <algorithm>
 #include <bit>
@@ -8,10 +9,6 @@
 
 namespace posefree::rl {
 namespace {
-
-void require(bool ok, const std::string& message) {
-  if (!ok) throw std::invalid_argument(message);
-}
 
 void check_priority(double p, const char* fn) {
   require(std::isfinite(p) && p >= 0.0,

@@ -1,4 +1,5 @@
 #include "train/returns.h"
+#include "engine/text.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,10 +8,6 @@
 
 namespace posefree::rl {
 namespace {
-
-void require(bool ok, const std::string& message) {
-  if (!ok) throw std::invalid_argument(message);
-}
 
 void require_size(size_t actual, size_t expected, const char* fn, const char* name) {
   require(actual == expected, std::string(fn) + ": " + name + " has " + std::to_string(actual) +

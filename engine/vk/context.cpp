@@ -1,4 +1,5 @@
 #include "engine/vk/context.h"
+#include "engine/text.h"
 
 #include <spdlog/spdlog.h>
 
@@ -31,11 +32,6 @@ int type_rank(vk::PhysicalDeviceType type) {
     case vk::PhysicalDeviceType::eCpu: return 3;
     default: return 4;
   }
-}
-
-std::string lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
-  return s;
 }
 
 bool env_flag(const char* name) {
