@@ -21,10 +21,11 @@ python3 - "$out/run/metrics.jsonl" <<'PY' || fail "metrics.jsonl content"
 import json, sys
 lines = [json.loads(l) for l in open(sys.argv[1])]
 assert [l["iteration"] for l in lines] == [1, 2, 3], lines
-for key in ("episode_return", "final_iou", "goal_rate", "policy_loss", "value_loss", "entropy",
-            "vtrace_value_loss", "vtrace_rho", "samples_per_s", "final_rotation_error_deg"):
+for key in ("global_step", "charts/SPS", "charts/episodic_return", "charts/final_iou", "charts/goal_rate",
+            "losses/policy_loss", "losses/value_loss", "losses/entropy", "losses/approx_kl",
+            "losses/vtrace_value_loss", "vtrace/rho", "charts/final_rotation_error_deg"):
     assert key in lines[-1], key
-assert "heldout" in lines[1], lines[1]
+assert "eval/add_0.1d" in lines[1], lines[1]
 PY
 # A wall-time budget: the run stops after the iteration that reaches it, evaluated and checkpointed.
 # 0.001 min is 60 ms: on a fast machine a tiny iteration takes less, so the run may stop after a
@@ -36,7 +37,7 @@ python3 - "$out/timed/metrics.jsonl" "$stopped" <<'PY' || fail "the timed run's 
 import json, sys
 lines = [json.loads(l) for l in open(sys.argv[1])]
 assert [l["iteration"] for l in lines] == list(range(1, int(sys.argv[2]) + 1)), lines
-assert "heldout" in lines[-1], lines[-1]
+assert "eval/add_0.1d" in lines[-1], lines[-1]
 PY
 [ -s "$out/timed/checkpoint.pt" ] || fail "the timed run's checkpoint"
 rc=0; "$bin" train --dataset "$out/data" --minutes -1 >"$out/log" 2>&1 || rc=$?

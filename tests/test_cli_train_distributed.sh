@@ -20,11 +20,11 @@ import json, sys
 one, two = ([json.loads(l) for l in open(p)] for p in sys.argv[1:])
 assert [l["iteration"] for l in two] == [1, 2], two
 for l in two:
-    assert l["world_size"] == 2 and l["replica_max_abs_diff"] == 0.0, l
-assert all(l["world_size"] == 1 and l["replica_max_abs_diff"] == 0.0 for l in one), one
+    assert l["distributed/world_size"] == 2 and l["distributed/replica_max_abs_diff"] == 0.0, l
+assert all(l["distributed/world_size"] == 1 and l["distributed/replica_max_abs_diff"] == 0.0 for l in one), one
 # Rank 0 is the one-rank run's environments (same seeds); rank 1 adds its own samples.
-assert two[0]["samples"] > one[0]["samples"], (two[0]["samples"], one[0]["samples"])
-assert "heldout" in two[1], two[1]
+assert two[0]["global_step"] > one[0]["global_step"], (two[0]["global_step"], one[0]["global_step"])
+assert "eval/add_0.1d" in two[1], two[1]
 PY
 run "$bin" train --nproc 2 --config "$tiny" --dataset "$out/data" --out "$out/two" --resume --iterations 3
 grep -q "resumed" "$out/log" || { cat "$out/log"; fail "the 2-rank resume should be reported"; }

@@ -12,6 +12,7 @@
 #include "engine/vk/context.h"
 #include "train/data_split.h"
 #include "train/distributed_config.h"
+#include "train/metrics_log.h"
 #include "train/trainer.h"
 #include "tools/commands.h"
 #include "tools/plot.h"
@@ -29,17 +30,16 @@ void write_curves(const std::filesystem::path& run) {
   std::ifstream in(run / "metrics.jsonl");
   for (std::string line; std::getline(in, line);) {
     if (line.empty()) continue;
-    const auto j = nlohmann::json::parse(line);
+    const auto j = upgrade_metrics_line(nlohmann::json::parse(line));
     const double it = j["iteration"];
-    iou.x.push_back(it), iou.y.push_back(j["final_iou"]);
-    goal.x.push_back(it), goal.y.push_back(j["goal_rate"]);
-    ret.x.push_back(it), ret.y.push_back(j["episode_return"]);
-    if (j.contains("heldout")) {
-      const auto& h = j["heldout"];
-      proj.x.push_back(it), proj.y.push_back(h["proj2d_5px"]);
-      add.x.push_back(it), add.y.push_back(h["add_0.1d"]);
-      proj0.x.push_back(it), proj0.y.push_back(h["proj2d_5px_initial"]);
-      add0.x.push_back(it), add0.y.push_back(h["add_0.1d_initial"]);
+    iou.x.push_back(it), iou.y.push_back(j["charts/final_iou"]);
+    goal.x.push_back(it), goal.y.push_back(j["charts/goal_rate"]);
+    ret.x.push_back(it), ret.y.push_back(j["charts/episodic_return"]);
+    if (j.contains("eval/n")) {
+      proj.x.push_back(it), proj.y.push_back(j["eval/proj2d_5px"]);
+      add.x.push_back(it), add.y.push_back(j["eval/add_0.1d"]);
+      proj0.x.push_back(it), proj0.y.push_back(j["eval/proj2d_5px_initial"]);
+      add0.x.push_back(it), add0.y.push_back(j["eval/add_0.1d_initial"]);
     }
   }
   if (iou.x.size() < 2) return;

@@ -319,7 +319,7 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
     load_checkpoint(checkpoint);
     if (root) {
       const nlohmann::json last = trim_metrics_log(log_path, s.iteration);  // the log matches the checkpoint
-      if (last.is_object()) elapsed = last.value("elapsed_s", 0.0);
+      if (last.is_object()) elapsed = last.value("time/elapsed_s", 0.0);
       spdlog::info("resumed {} at iteration {}", checkpoint.string(), s.iteration);
     }
     elapsed = ranks.sum(root ? elapsed : 0.0);
