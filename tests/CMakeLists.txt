@@ -1,8 +1,10 @@
 # One test executable per unit, named after it. Vulkan tests run with validation layers on and
 # fail on any validation message (tests/vk_test_env.h). The LM-O sample (LINEMOD meshes and
-# frames) comes from ../shared/data/lmo (POSEFREE_LMO_DIR overrides); without it, every test that
-# reads it is skipped with a message naming tools/get_data.sh lmo (tests/lmo_data.h), and the
-# rest of the suite runs.
+# frames) comes from POSEFREE_LMO_DIR (the environment variable of that name overrides it when a
+# test runs). Without it, the tests of the renderer, the environment and the search refiner run
+# on the shipped toy figure and a small synthetic dataset of it that each test binary writes
+# (tests/test_data.h); only the tests of LM-O's own facts are skipped, naming tools/get_data.sh
+# lmo (tests/lmo_data.h). tools/test.sh prints how many test cases ran.
 set(POSEFREE_LMO_DIR "${CMAKE_SOURCE_DIR}/../shared/data/lmo" CACHE PATH "LM-O sample in BOP format")
 # The shipped policy files, assets/policies/NAME.pt (assets/policies/README.md); a missing one (a
 # folder of your own that lacks it) is skipped.
@@ -47,7 +49,7 @@ foreach(name test_bop_dataset test_bop_results test_pose_noise test_pose_update 
 endforeach()
 
 # The trainer: the torch-free maths (fast to build) and the LibTorch parts.
-foreach(name test_returns test_replay test_train_config test_teacher test_archive_integrity)
+foreach(name test_returns test_replay test_train_config test_teacher test_archive_integrity test_metrics_log)
   posefree_unit_test(${name} posefree_rl)
 endforeach()
 # The learning smoke tests run as their own entries: minutes of real training each, without

@@ -6,13 +6,19 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <string>
 
 namespace posefree::testing {
 
+// The environment variable POSEFREE_LMO_DIR, when set, overrides the build's folder: run a test
+// binary with POSEFREE_LMO_DIR=/nonexistent to see what a clone without the sample runs.
 inline const std::filesystem::path& lmo_dir() {
-  static const std::filesystem::path dir = POSEFREE_LMO_DIR;
+  static const std::filesystem::path dir = [] {
+    const char* env = std::getenv("POSEFREE_LMO_DIR");
+    return std::filesystem::path(env && *env ? env : POSEFREE_LMO_DIR);
+  }();
   return dir;
 }
 

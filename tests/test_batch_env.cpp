@@ -1,4 +1,4 @@
-// The batched environment on real LM-O frames: termination, truncation and next-step autoreset,
+// The batched environment on real frames (tests/test_data.h: LM-O's, else synthetic ones): termination, truncation and next-step autoreset,
 // reproducibility, a reward IoU that ignores the zoom, the rewards and the bad-input errors.
 #include <gtest/gtest.h>
 
@@ -8,7 +8,7 @@
 #include "engine/mesh_lod.h"
 #include "envs/batch_env.h"
 #include "tests/error_message.h"
-#include "tests/lmo_data.h"
+#include "tests/test_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
@@ -16,18 +16,13 @@ namespace {
 
 class BatchEnvTest : public testing::VulkanTest {
  protected:
-  void SetUp() override {
-    testing::VulkanTest::SetUp();
-    POSEFREE_SKIP_WITHOUT_LMO();
-  }
-  static const BopDataset& lmo() {
-    static const BopDataset d =
-        BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {1}, .min_visib_fract = 0.8});
+  static const BopDataset& data() {
+    static const BopDataset d = testing::open_test_dataset(0.8);
     return d;
   }
   // A LOD keeps these tests fast; the environment draws whatever mesh it is given.
   static const Mesh& mesh() {
-    static const Mesh m = simplify_mesh(testing::ape(), 2048);
+    static const Mesh m = simplify_mesh(testing::object_mesh(), 2048);
     return m;
   }
   static EnvConfig small_config(int envs) {
@@ -41,11 +36,11 @@ class BatchEnvTest : public testing::VulkanTest {
 };
 
 TEST_F(BatchEnvTest, GoalTerminatesAndTheNextStepResets) {
-  const auto anns = lmo().annotations();
+  const auto anns = data().annotations();
   // Two episodes start at the ground truth (IoU 1: goal at the first step), then two more.
   std::vector<EpisodeStart> starts;
   for (int i = 0; i < 4; ++i) starts.push_back({anns[i], anns[i]->pose});
-  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::fixed(starts), small_config(2));
+  BatchEnv env(ctx(), data(), mesh(), EpisodeSource::fixed(starts), small_config(2));
   env.reset();
   for (int i = 0; i < 2; ++i) {
     EXPECT_TRUE(env.infos()[i].reset);
@@ -85,7 +80,7 @@ TEST_F(BatchEnvTest, GoalTerminatesAndTheNextStepResets) {
 TEST_F(BatchEnvTest, TruncatesAtMaxStepsAndBootstrapsFromTheFinalObservation) {
   EnvConfig config = small_config(3);
   config.max_steps = 3;
-  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(lmo().annotations()), config);
+  BatchEnv env(ctx(), data(), mesh(), EpisodeSource::noisy_ground_truth(data().annotations()), config);
   env.reset(11);
   for (int step = 1; step <= 3; ++step) {
     env.step(noops(3));
@@ -110,7 +105,7 @@ TEST_F(BatchEnvTest, TruncatesAtMaxStepsAndBootstrapsFromTheFinalObservation) {
 
 TEST_F(BatchEnvTest, SameSeedSameTrajectory) {
   auto run = [&](uint64_t seed) {
-    BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(lmo().annotations()),
+    BatchEnv env(ctx(), data(), mesh(), EpisodeSource::noisy_ground_truth(data().annotations()),
                  small_config(4));
     env.reset(seed);
     std::mt19937 actions_rng(3);
@@ -139,11 +134,11 @@ TEST_F(BatchEnvTest, SameSeedSameTrajectory) {
 TEST_F(BatchEnvTest, RewardIouDoesNotDependOnTheZoom) {
   // Same episodes and actions, two very different zoom windows: the states differ, the IoUs and
   // rewards do not (they are measured in the episode's fixed reward frame).
-  const auto starts = noisy_starts(lmo().annotations(), {}, 21);
+  const auto starts = noisy_starts(data().annotations(), {}, 21);
   auto run = [&](double zoom_scale) {
     EnvConfig config = small_config(3);
     config.zoom.scale = zoom_scale;
-    BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::fixed(starts), config);
+    BatchEnv env(ctx(), data(), mesh(), EpisodeSource::fixed(starts), config);
     env.reset();
     std::vector<double> ious;
     std::vector<DiscreteAction> a{{1, 5}, {10, 2}, {6, 11}};
@@ -160,7 +155,7 @@ TEST_F(BatchEnvTest, RewardIouDoesNotDependOnTheZoom) {
 
 TEST_F(BatchEnvTest, RewardsFollowTheReportedTerms) {
   EnvConfig config = small_config(4);
-  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(lmo().annotations()), config);
+  BatchEnv env(ctx(), data(), mesh(), EpisodeSource::noisy_ground_truth(data().annotations()), config);
   env.reset(2);
   std::vector<DiscreteAction> a{{2, 0}, {0, 6}, {9, 10}, {4, 3}};
   env.step(a);
@@ -180,14 +175,14 @@ TEST_F(BatchEnvTest, ActionScoresAreWhatEachActionPaysWhenStepped) {
   // Every discrete action's score from each episode's state equals the reward of stepping another
   // environment from that same state with that action: after the reset and after a step. The
   // probe environment replays the same two starts on every reset.
-  const auto anns = lmo().annotations();
+  const auto anns = data().annotations();
   const auto two = noisy_starts(std::span(anns).first(2), {}, 21);
   const int n = kNumDiscreteActions * kNumDiscreteActions;
   std::vector<EpisodeStart> replayed;
   for (int k = 0; k < 2 * n + 4; ++k) replayed.insert(replayed.end(), two.begin(), two.end());
   EnvConfig config = small_config(2);
   config.action_scores = ActionScores::kJoint;
-  BatchEnv scored(ctx(), lmo(), mesh(), EpisodeSource::fixed(replayed), config);
+  BatchEnv scored(ctx(), data(), mesh(), EpisodeSource::fixed(replayed), config);
   scored.reset();
   ASSERT_EQ(scored.action_scores().size(), size_t(2 * n));
   EXPECT_EQ(scored.action_scores_valid()[0], 1);
@@ -197,7 +192,7 @@ TEST_F(BatchEnvTest, ActionScoresAreWhatEachActionPaysWhenStepped) {
   scored.step(first);
   const std::vector<float> after_step(scored.action_scores().begin(), scored.action_scores().end());
 
-  BatchEnv probe(ctx(), lmo(), mesh(), EpisodeSource::fixed(replayed), small_config(2));
+  BatchEnv probe(ctx(), data(), mesh(), EpisodeSource::fixed(replayed), small_config(2));
   for (int r = 0; r < kNumDiscreteActions; ++r)
     for (int t = 0; t < kNumDiscreteActions; ++t) {
       const std::vector<DiscreteAction> a(2, {r, t});
@@ -214,7 +209,7 @@ TEST_F(BatchEnvTest, ActionScoresAreWhatEachActionPaysWhenStepped) {
     }
   // The single-op scores are the joint ones with a no-op.
   config.action_scores = ActionScores::kSingle;
-  BatchEnv single(ctx(), lmo(), mesh(), EpisodeSource::fixed(two), config);
+  BatchEnv single(ctx(), data(), mesh(), EpisodeSource::fixed(two), config);
   single.reset();
   ASSERT_EQ(single.action_scores().size(), size_t(2 * 2 * kNumDiscreteActions));
   for (int i = 0; i < 2; ++i)
@@ -227,12 +222,12 @@ TEST_F(BatchEnvTest, ActionScoresAreWhatEachActionPaysWhenStepped) {
 }
 
 TEST_F(BatchEnvTest, ActionScoresOfEpisodesThatEndAreNotValid) {
-  const auto anns = lmo().annotations();
+  const auto anns = data().annotations();
   const auto starts = noisy_starts(std::span(anns).first(2), {}, 3);
   EnvConfig config = small_config(2);
   config.max_steps = 1;
   config.action_scores = ActionScores::kSingle;
-  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::fixed(starts), config);
+  BatchEnv env(ctx(), data(), mesh(), EpisodeSource::fixed(starts), config);
   env.reset();
   env.step(noops(2));  // truncated: the next step resets them, so no action is taken from here
   for (int i = 0; i < 2; ++i) {
@@ -247,7 +242,7 @@ TEST_F(BatchEnvTest, ActionScoresOfEpisodesThatEndAreNotValid) {
 
 TEST_F(BatchEnvTest, ObservationBatchHasOneRowPerEpisode) {
   EnvConfig config = small_config(2);
-  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(lmo().annotations()), config);
+  BatchEnv env(ctx(), data(), mesh(), EpisodeSource::noisy_ground_truth(data().annotations()), config);
   env.reset(1);
   const auto obs = env.observations();
   ASSERT_EQ(obs.size(), size_t(2) * 48 * 64 * kStateChannels);
@@ -266,12 +261,12 @@ TEST_F(BatchEnvTest, ObservationBatchHasOneRowPerEpisode) {
 }
 
 TEST_F(BatchEnvTest, MaskTargetChannelShowsTheTargetSilhouette) {
-  const auto anns = lmo().annotations();
+  const auto anns = data().annotations();
   std::vector<EpisodeStart> starts;
   for (int i = 0; i < 2; ++i) starts.push_back({anns[i], anns[i]->pose});
   EnvConfig config = small_config(2);
   config.observation.target_channel = TargetChannel::kMask;
-  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::fixed(starts), config);
+  BatchEnv env(ctx(), data(), mesh(), EpisodeSource::fixed(starts), config);
   env.reset();
   // At the ground truth the rendered mask (channel 7) is the target's silhouette: the target
   // channel (rendered into the coarser reward frame, resampled) agrees with it but for the
@@ -298,7 +293,7 @@ TEST_F(BatchEnvTest, MaskTargetChannelShowsTheTargetSilhouette) {
 // bench env splits a step by these timings: the state's device-timed render and composition are
 // parts of the observation's wall time, and both are measured.
 TEST_F(BatchEnvTest, TimingsSplitTheStateIntoRenderAndComposition) {
-  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(lmo().annotations()), small_config(2));
+  BatchEnv env(ctx(), data(), mesh(), EpisodeSource::noisy_ground_truth(data().annotations()), small_config(2));
   env.reset(1);
   const std::vector<DiscreteAction> actions(2, DiscreteAction{.rotation = 1, .translation = 2});
   for (int k = 0; k < 3; ++k) env.step(actions);
@@ -310,19 +305,19 @@ TEST_F(BatchEnvTest, TimingsSplitTheStateIntoRenderAndComposition) {
 }
 
 TEST_F(BatchEnvTest, ContinuousActions) {
-  const auto anns = lmo().annotations();
-  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::fixed({{anns[0], anns[0]->pose}}), small_config(1));
+  const auto anns = data().annotations();
+  BatchEnv env(ctx(), data(), mesh(), EpisodeSource::fixed({{anns[0], anns[0]->pose}}), small_config(1));
   env.reset();
   env.step(std::vector<ContinuousAction>{{{1, 0, 0, 0}, {3.0, 0.0, 0.0}}});
-  const double fx = lmo().images().front().K.fx;
+  const double fx = data().images().front().K.fx;
   EXPECT_NEAR(env.pose(0).t.x / env.pose(0).t.z - anns[0]->pose.t.x / anns[0]->pose.t.z, 3.0 / fx, 1e-12);
   EXPECT_LT(env.infos()[0].iou, 1.0);
 }
 
 TEST_F(BatchEnvTest, BadInputGetsAClearError) {
-  const auto anns = lmo().annotations();
+  const auto anns = data().annotations();
   auto message = [](auto&& f) { return testing::invalid_argument_message(f); };
-  BatchEnv env(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(anns), small_config(2));
+  BatchEnv env(ctx(), data(), mesh(), EpisodeSource::noisy_ground_truth(anns), small_config(2));
   env.reset(0);
   EXPECT_NE(message([&] { env.step(noops(3)); }).find("3 actions for 2 episodes"), std::string::npos);
   const Pose before = env.pose(0);
@@ -336,11 +331,12 @@ TEST_F(BatchEnvTest, BadInputGetsAClearError) {
   EXPECT_NE(message([&] {
               env.step(std::vector<ContinuousAction>{{{1, 0, 0, 0}, {std::nan(""), 0, 0}}, {}});
             }).find("episode 0"), std::string::npos);
-  // LM-O's sample has no mask_visib files.
-  EnvConfig visib = small_config(1);
-  visib.target = TargetSource::kMaskVisib;
-  BatchEnv needs_masks(ctx(), lmo(), mesh(), EpisodeSource::noisy_ground_truth(anns), visib);
-  EXPECT_NE(message([&] { needs_masks.reset(0); }).find("no mask_visib file"), std::string::npos);
+  if (testing::test_data().real) {  // LM-O's sample has no mask_visib files (synthetic data has)
+    EnvConfig visib = small_config(1);
+    visib.target = TargetSource::kMaskVisib;
+    BatchEnv needs_masks(ctx(), data(), mesh(), EpisodeSource::noisy_ground_truth(anns), visib);
+    EXPECT_NE(message([&] { needs_masks.reset(0); }).find("no mask_visib file"), std::string::npos);
+  }
   Pose nan = anns[0]->pose;
   nan.R[0][0] = std::nan("");
   EXPECT_NE(message([&] { EpisodeSource::fixed({{anns[0], nan}}); }).find("not a finite"), std::string::npos);

@@ -1,4 +1,5 @@
-// GPU masks and depth against the CPU reference rasteriser, on the LINEMOD meshes.
+// GPU masks and depth against the CPU reference rasteriser, on real meshes (the LINEMOD ones where
+// the LM-O sample is, else the toy figure: tests/vk_test_env.h).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -24,7 +25,6 @@ using testing::triangle_soup;
 class BatchRendererTest : public testing::VulkanTest,
                           public ::testing::WithParamInterface<Rasterizer> {
  protected:
-  static const Mesh& ape() { return testing::ape(); }
   GpuImages render(const Mesh& mesh, const std::vector<Hypothesis>& hyps, int w, int h,
                    bool color = false) {
     return render_on_gpu(ctx(), mesh, hyps, w, h, GetParam(), color);
@@ -80,33 +80,31 @@ size_t BatchRendererTest::soup_matches_cpu(const Mesh& mesh, int w, int h) {
   const bool exact = GetParam() == Rasterizer::kCompute;  // it applies the CPU's rule exactly
   const auto cpu = cpu_rasterize(mesh, std::span(&hyp, 1), w, h);
   const auto agreement = compare_masks(gpu.mask, cpu.mask_of(0));
-  if (exact) EXPECT_EQ(agreement.differing, 0u);
+  if (exact) {
+    EXPECT_EQ(agreement.differing, 0u);
+  }
   expect_matches_cpu(mesh, {hyp}, gpu, exact ? 0.0 : 0.002);
   return agreement.union_pixels;
 }
 
 TEST_P(BatchRendererTest, SingleHypothesisMatchesCpu) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const auto hyps = random_views(ape(), 1, 128, 128, 0.8, 1);
-  expect_matches_cpu(ape(), hyps, render(ape(), hyps, 128, 128));
+  const auto hyps = random_views(testing::object_mesh(), 1, 128, 128, 0.8, 1);
+  expect_matches_cpu(testing::object_mesh(), hyps, render(testing::object_mesh(), hyps, 128, 128));
 }
 
 TEST_P(BatchRendererTest, SevenHypothesesNonSquareMatchCpu) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const auto hyps = random_views(ape(), 7, 96, 64, 0.7, 2);
-  expect_matches_cpu(ape(), hyps, render(ape(), hyps, 96, 64));
+  const auto hyps = random_views(testing::object_mesh(), 7, 96, 64, 0.7, 2);
+  expect_matches_cpu(testing::object_mesh(), hyps, render(testing::object_mesh(), hyps, 96, 64));
 }
 
 TEST_P(BatchRendererTest, Batch256MatchesCpu) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const auto hyps = random_views(ape(), 256, 128, 128, 0.8, 3);
-  expect_matches_cpu(ape(), hyps, render(ape(), hyps, 128, 128));
+  const auto hyps = random_views(testing::object_mesh(), 256, 128, 128, 0.8, 3);
+  expect_matches_cpu(testing::object_mesh(), hyps, render(testing::object_mesh(), hyps, 128, 128));
 }
 
 TEST_P(BatchRendererTest, Batch1024MatchesCpu) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const auto hyps = random_views(ape(), 1024, 64, 48, 0.8, 4);
-  expect_matches_cpu(ape(), hyps, render(ape(), hyps, 64, 48));
+  const auto hyps = random_views(testing::object_mesh(), 1024, 64, 48, 0.8, 4);
+  expect_matches_cpu(testing::object_mesh(), hyps, render(testing::object_mesh(), hyps, 64, 48));
 }
 
 // Real LM-O ground-truth poses in the real 640x480 camera, for every mesh of the sample.
@@ -135,17 +133,16 @@ TEST_P(BatchRendererTest, RealPosesOfEveryObjectMatchCpu) {
 // A crop rendered at the crop's intrinsics is the same picture as the window cut out of a full
 // render (at the same pixel scale) and, zoomed, still matches the CPU reference.
 TEST_P(BatchRendererTest, CropsRenderTheWindowDirectly) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   const Intrinsics K{572.4114, 573.57043, 325.2611, 242.04899};
-  Hypothesis full = random_views(ape(), 1, 640, 480, 0.2, 5)[0];
+  Hypothesis full = random_views(testing::object_mesh(), 1, 640, 480, 0.2, 5)[0];
   full.K = K;
   full.pose.t = full.pose.t * (1.0 / full.pose.t.z) * 600.0;  // ape ~100 px across
   full.pose.t.x += 40;
   const Window window{300, 200, 160, 120};
   Hypothesis crop = full;
   crop.K = crop_intrinsics(K, window, 160, 120);
-  const auto big = render(ape(), {full}, 640, 480);
-  const auto small = render(ape(), {crop}, 160, 120);
+  const auto big = render(testing::object_mesh(), {full}, 640, 480);
+  const auto small = render(testing::object_mesh(), {crop}, 160, 120);
   size_t differing = 0, inside = 0;
   for (int y = 0; y < 120; ++y)
     for (int x = 0; x < 160; ++x) {
@@ -159,7 +156,7 @@ TEST_P(BatchRendererTest, CropsRenderTheWindowDirectly) {
   // Zoomed 2x into a smaller window: matches the CPU reference at the same intrinsics.
   Hypothesis zoom = full;
   zoom.K = crop_intrinsics(K, Window{310, 210, 120, 90}, 240, 180);
-  expect_matches_cpu(ape(), {zoom}, render(ape(), {zoom}, 240, 180));
+  expect_matches_cpu(testing::object_mesh(), {zoom}, render(testing::object_mesh(), {zoom}, 240, 180));
 }
 
 // Triangles far larger than the raster, cut by its edges: the coverage loop's 32-bit fast path
@@ -303,40 +300,37 @@ TEST_P(BatchRendererTest, DepthIsCameraZInMillimetres) {
 }
 
 TEST_P(BatchRendererTest, BehindCameraAndOffScreenDrawNothing) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  auto hyps = random_views(ape(), 3, 128, 128, 0.8, 6);
+  auto hyps = random_views(testing::object_mesh(), 3, 128, 128, 0.8, 6);
   hyps[0].pose.t.z = -hyps[0].pose.t.z;  // behind the camera
   hyps[1].pose.t.x += 5000;              // far right, outside the raster
   hyps[2].pose.t.y -= 5000;              // far above
-  const auto gpu = render(ape(), hyps, 128, 128);
+  const auto gpu = render(testing::object_mesh(), hyps, 128, 128);
   for (uint8_t m : gpu.mask) EXPECT_EQ(m, 0);
   for (float d : gpu.depth) EXPECT_EQ(d, 0.0f);
 }
 
 TEST_P(BatchRendererTest, PartlyOffScreenKeepsOnlyVisiblePixels) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  auto hyps = random_views(ape(), 4, 128, 128, 0.8, 7);
+  auto hyps = random_views(testing::object_mesh(), 4, 128, 128, 0.8, 7);
   hyps[0].K.cx = 0;    // centred on the left edge
   hyps[1].K.cx = 127;  // right edge
   hyps[2].K.cy = 0;    // top edge
   hyps[3].K.cy = 127;  // bottom edge
-  const auto gpu = render(ape(), hyps, 128, 128);
+  const auto gpu = render(testing::object_mesh(), hyps, 128, 128);
   // Neighbouring tiles of the atlas stay untouched: each image matches its own CPU render.
-  expect_matches_cpu(ape(), hyps, gpu);
+  expect_matches_cpu(testing::object_mesh(), hyps, gpu);
 }
 
 TEST_P(BatchRendererTest, NearPlaneCrossingMatchesCpu) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   // The ape's centre 30 mm in front of the camera: the near plane (10 mm) cuts through it. A
   // wide lens (f = 20 px) keeps the cut visible inside the raster instead of filling it.
-  auto hyps = random_views(ape(), 4, 128, 128, 0.8, 8);
+  auto hyps = random_views(testing::object_mesh(), 4, 128, 128, 0.8, 8);
   for (auto& h : hyps) {
     h.pose.t += glm::dvec3(0, 0, 30.0 - h.pose.t.z);
     h.K = {20, 20, 63.5, 63.5};
   }
-  const auto gpu = render(ape(), hyps, 128, 128);
+  const auto gpu = render(testing::object_mesh(), hyps, 128, 128);
   // The same poses with a near plane behind the object's nearest point draw more.
-  const auto unclipped = cpu_rasterize(ape(), hyps, 128, 128, {.near_mm = 1.0f});
+  const auto unclipped = cpu_rasterize(testing::object_mesh(), hyps, 128, 128, {.near_mm = 1.0f});
   size_t drawn = 0, drawn_unclipped = 0;
   for (uint8_t m : gpu.mask) drawn += m != 0;
   for (uint8_t m : unclipped.mask) drawn_unclipped += m != 0;
@@ -347,12 +341,11 @@ TEST_P(BatchRendererTest, NearPlaneCrossingMatchesCpu) {
       EXPECT_GE(d, kDefaultNearMm * 0.999f);
     }
   }
-  expect_matches_cpu(ape(), hyps, gpu, 0.005);
+  expect_matches_cpu(testing::object_mesh(), hyps, gpu, 0.005);
 }
 
 TEST_P(BatchRendererTest, DegenerateTrianglesChangeNothing) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  Mesh mesh = ape();
+  Mesh mesh = testing::object_mesh();
   const uint32_t v = uint32_t(mesh.vertex_count());
   mesh.positions.push_back(mesh.positions[0]);
   mesh.positions.push_back(mesh.positions[0] + glm::vec3(1, 1, 1));
@@ -362,16 +355,16 @@ TEST_P(BatchRendererTest, DegenerateTrianglesChangeNothing) {
     mesh.colors.push_back({1, 1, 1});
   }
   mesh.indices.insert(mesh.indices.end(), {0, 0, 0, v, v, v + 1, v, v + 1, v + 2});
-  const auto hyps = random_views(ape(), 8, 96, 96, 0.8, 9);
+  const auto hyps = random_views(testing::object_mesh(), 8, 96, 96, 0.8, 9);
   const auto with = render(mesh, hyps, 96, 96);
-  const auto without = render(ape(), hyps, 96, 96);
+  const auto without = render(testing::object_mesh(), hyps, 96, 96);
   EXPECT_EQ(with.mask, without.mask);
 }
 
 TEST_P(BatchRendererTest, ColourFollowsVertexColours) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const auto hyps = random_views(ape(), 2, 96, 96, 0.8, 10);
-  const auto gpu = render(ape(), hyps, 96, 96, true);
+  POSEFREE_SKIP_WITHOUT_LMO();  // the colour checked is the ape's
+  const auto hyps = random_views(testing::ape(), 2, 96, 96, 0.8, 10);
+  const auto gpu = render(testing::ape(), hyps, 96, 96, true);
   double r = 0, g = 0, b = 0;
   size_t n = 0;
   for (size_t p = 0; p < gpu.mask.size(); ++p) {
@@ -389,10 +382,9 @@ TEST_P(BatchRendererTest, ColourFollowsVertexColours) {
 }
 
 TEST_P(BatchRendererTest, BadInputIsRejectedWithAMessage) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  GpuMeshTable mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), testing::object_mesh());
   BatchRenderer renderer(ctx(), {.width = 64, .height = 64, .max_batch = 4, .rasterizer = GetParam()});
-  auto hyps = random_views(ape(), 5, 64, 64, 0.8, 11);
+  auto hyps = random_views(testing::object_mesh(), 5, 64, 64, 0.8, 11);
   auto record = [&](std::span<const Hypothesis> batch) {
     ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) { renderer.record(cmd, mesh, batch); });
   };
@@ -414,7 +406,7 @@ TEST_P(BatchRendererTest, BadInputIsRejectedWithAMessage) {
   } catch (const std::exception& e) {
     EXPECT_NE(std::string(e.what()).find("1024"), std::string::npos) << e.what();
   }
-  Mesh broken = ape();
+  Mesh broken = testing::object_mesh();
   broken.indices.push_back(uint32_t(broken.vertex_count()) + 5);
   broken.indices.push_back(0);
   broken.indices.push_back(1);
@@ -424,9 +416,8 @@ TEST_P(BatchRendererTest, BadInputIsRejectedWithAMessage) {
 // A mixed table: three object meshes of different vertex and triangle counts and a
 // two-triangle square, so that every dispatch covers meshes smaller than its largest.
 const std::vector<Mesh>& mixed_meshes() {
-  static const std::vector<Mesh> meshes{
-      testing::ape(), load_mesh(testing::lmo_model(5)),
-      load_mesh(std::string(POSEFREE_ASSETS_DIR) + "/toy_figure.ply"), testing::camera_facing_square()};
+  static const std::vector<Mesh> meshes{testing::object_mesh(), testing::second_object_mesh(),
+                                        simplify_mesh(testing::toy_figure(), 700), testing::camera_facing_square()};
   return meshes;
 }
 
@@ -457,7 +448,6 @@ size_t differences(std::span<const T> a, std::span<const T> b) {
 // submission per mesh gives (mask, depth and colour), and its masks are the CPU reference's.
 // Every seventh hypothesis is cut by the near plane, so the clip pass sees the mix too.
 TEST_P(BatchRendererTest, MixedTableEqualsOneSubmissionPerMesh) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   const auto& meshes = mixed_meshes();
   const int w = 96, h = 80;
   auto hyps = mixed_hypotheses(meshes, 48, w, h, 21);
@@ -538,18 +528,17 @@ TEST_P(BatchRendererTest, MeshesBeyondTheLoopBudgetAreRefusedOnCpuDevices) {
 }
 
 TEST_P(BatchRendererTest, BadMeshIndexIsRejectedWithAMessage) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const std::vector<Mesh> meshes{ape(), testing::camera_facing_square()};
+  const std::vector<Mesh> meshes{testing::object_mesh(), testing::camera_facing_square()};
   GpuMeshTable table(ctx(), meshes);
   EXPECT_EQ(table.size(), 2u);
   EXPECT_EQ(table.name(1), "square");
   EXPECT_EQ(table.vertex_count(1), 4u);
   EXPECT_EQ(table.triangle_count(1), 2u);
-  EXPECT_EQ(table.max_triangle_count(), ape().triangle_count());
-  EXPECT_EQ(table.triangle_count(), ape().triangle_count() + 2);
+  EXPECT_EQ(table.max_triangle_count(), testing::object_mesh().triangle_count());
+  EXPECT_EQ(table.triangle_count(), testing::object_mesh().triangle_count() + 2);
   EXPECT_FALSE(table.textured());
   BatchRenderer renderer(ctx(), {.width = 64, .height = 64, .max_batch = 4, .rasterizer = GetParam()});
-  auto hyps = random_views(ape(), 3, 64, 64, 0.8, 12);
+  auto hyps = random_views(testing::object_mesh(), 3, 64, 64, 0.8, 12);
   hyps[1].mesh = 1;
   for (int bad : {2, -1}) {
     hyps[2].mesh = bad;

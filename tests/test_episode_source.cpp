@@ -7,19 +7,19 @@
 #include <utility>
 
 #include "envs/episode_source.h"
-#include "tests/lmo_data.h"
+#include "tests/test_data.h"
 
 namespace posefree {
 namespace {
 
-const BopDataset& lmo() {
-  static const BopDataset d = BopDataset::open({.root = POSEFREE_LMO_DIR, .min_visib_fract = 0.8});
+// Real frames (tests/test_data.h): LM-O's, else synthetic ones of the toy figure.
+const BopDataset& data() {
+  static const BopDataset d = testing::open_test_dataset(0.8);
   return d;
 }
 
 TEST(EpisodeSource, RandomDrawsComeFromTheAnnotationsWithTheirNoise) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const auto anns = lmo().annotations();
+  const auto anns = data().annotations();
   auto source = EpisodeSource::noisy_ground_truth(anns);
   std::mt19937_64 a(1), b(1);
   for (int i = 0; i < 20; ++i) {
@@ -34,8 +34,7 @@ TEST(EpisodeSource, RandomDrawsComeFromTheAnnotationsWithTheirNoise) {
 }
 
 TEST(EpisodeSource, MinScaleBringsSomeStartsCloseToTheGroundTruth) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const auto anns = lmo().annotations();
+  const auto anns = data().annotations();
   auto full = EpisodeSource::noisy_ground_truth(anns);
   auto scaled = EpisodeSource::noisy_ground_truth(anns, {}, 0.1);
   // Mean |z offset| and the share within 5 mm, over many draws: with sd 50 mm scaled by
@@ -65,8 +64,7 @@ TEST(EpisodeSource, MinScaleBringsSomeStartsCloseToTheGroundTruth) {
 }
 
 TEST(EpisodeSource, ExtraAnnotationsAreDrawnWithTheirShare) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const auto anns = lmo().annotations();
+  const auto anns = data().annotations();
   const std::vector<const BopAnnotation*> real(anns.begin(), anns.begin() + 10), extra(anns.begin() + 10, anns.end());
   const auto extra_rate = [&](double share) {
     auto source = EpisodeSource::noisy_ground_truth(real, {}, 1.0, extra, share);
@@ -88,8 +86,7 @@ TEST(EpisodeSource, ExtraAnnotationsAreDrawnWithTheirShare) {
 }
 
 TEST(EpisodeSource, FixedListsRunOutInOrder) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const auto anns = lmo().annotations();
+  const auto anns = data().annotations();
   const auto starts = noisy_starts(anns, {}, 3);
   ASSERT_EQ(starts.size(), anns.size());
   EXPECT_EQ(noisy_starts(anns, {}, 3)[5].initial.t, starts[5].initial.t);
@@ -102,8 +99,7 @@ TEST(EpisodeSource, FixedListsRunOutInOrder) {
 }
 
 TEST(EpisodeSource, StartsFromResultsMatchTheirAnnotations) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const auto anns = lmo().annotations();
+  const auto anns = data().annotations();
   std::vector<BopResult> results;
   for (int i : {4, 0, 7}) {
     Pose p = anns[i]->pose;
@@ -131,8 +127,7 @@ TEST(EpisodeSource, StartsFromResultsMatchTheirAnnotations) {
 
 // Several estimates of one instance: refine takes them all, evaluation (BOP) the highest score.
 TEST(EpisodeSource, StartsFromResultsKeepAllOrTheHighestScores) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const auto anns = lmo().annotations();
+  const auto anns = data().annotations();
   const BopAnnotation& a = *anns[0];
   auto estimate = [&](double score, double dx, int line) {
     Pose p = a.pose;
@@ -152,7 +147,6 @@ TEST(EpisodeSource, StartsFromResultsKeepAllOrTheHighestScores) {
 }
 
 TEST(EpisodeSource, NanInAGivenPoseIsAnError) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   std::istringstream csv(
       "scene_id,im_id,obj_id,score,R,t,time\n"
       "2,3,1,1,1 0 0 0 1 0 0 0 1,0 nan 500,-1\n");
@@ -164,7 +158,7 @@ TEST(EpisodeSource, NanInAGivenPoseIsAnError) {
   }
   Pose nan;
   nan.t = {0, 0, std::nan("")};
-  EXPECT_THROW(EpisodeSource::fixed({{lmo().annotations()[0], nan}}), std::invalid_argument);
+  EXPECT_THROW(EpisodeSource::fixed({{data().annotations()[0], nan}}), std::invalid_argument);
 }
 
 }  // namespace

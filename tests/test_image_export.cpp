@@ -20,18 +20,16 @@ namespace {
 
 class ImageExportTest : public testing::VulkanTest {
  protected:
-  static const Mesh& ape() { return testing::ape(); }
 };
 
 TEST_F(ImageExportTest, BatchIsContiguousAndMatchesReductions) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   const int w = 72, h = 56, n = 9;
-  auto hyps = random_views(ape(), n, w, h, 0.8, 1);
+  auto hyps = random_views(testing::object_mesh(), n, w, h, 0.8, 1);
   for (int i = 0; i < n; ++i) {  // one view, farther and farther: a different size per image
     hyps[i] = hyps[0];
     hyps[i].pose.t *= 1.0 + 0.15 * i;
   }
-  GpuMeshTable mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), testing::object_mesh());
   BatchRenderer renderer(ctx(), {.width = w, .height = h, .max_batch = 16});
   MaskReducer reducer(ctx(), renderer, nullptr);
   ImageExporter exporter(ctx(), renderer, {.mask = true, .depth = true, .color = true});
@@ -70,16 +68,15 @@ TEST_F(ImageExportTest, BatchIsContiguousAndMatchesReductions) {
 // A renderer and an exporter that outlive the meshes they drew must draw each new mesh from its
 // own buffers, even when it is allocated where a destroyed one was.
 TEST_F(ImageExportTest, NewMeshesAreDrawnFromTheirOwnBuffers) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   const int w = 64, h = 48;
-  const auto hyps = random_views(ape(), 3, w, h, 0.8, 2);
+  const auto hyps = random_views(testing::object_mesh(), 3, w, h, 0.8, 2);
   BatchRenderer renderer(ctx(), {.width = w, .height = h, .max_batch = 4});
   ImageExporter exporter(ctx(), renderer, {.mask = true});
   const Mesh square = testing::camera_facing_square();
-  const auto cpu = cpu_rasterize(ape(), hyps, w, h, {.depth = false});
+  const auto cpu = cpu_rasterize(testing::object_mesh(), hyps, w, h, {.depth = false});
   for (int round = 0; round < 4; ++round) {
     const bool draw_ape = round % 2 == 1;
-    GpuMeshTable mesh(ctx(), draw_ape ? ape() : square);
+    GpuMeshTable mesh(ctx(), draw_ape ? testing::object_mesh() : square);
     ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
       renderer.record(cmd, mesh, hyps);
       exporter.record(cmd);
@@ -134,12 +131,11 @@ testing::GpuImages render_alone(vulkan::Context& ctx, const Mesh& mesh, std::vec
 // A textured mesh keeps its texture in a table with untextured meshes: its colour is exactly that
 // of its one-mesh render, and the untextured meshes beside it stay untextured.
 TEST_F(ImageExportTest, TexturedMeshKeepsItsTextureInAMixedTable) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const std::vector<Mesh> meshes{ape(), testing::textured_square(), testing::camera_facing_square()};
+  const std::vector<Mesh> meshes{testing::object_mesh(), testing::textured_square(), testing::camera_facing_square()};
   Hypothesis facing;
   facing.pose.t = {0, 0, 500};
   facing.K = {200, 200, 63.5, 63.5};
-  const auto views = random_views(ape(), 2, 128, 128, 0.8, 3);
+  const auto views = random_views(testing::object_mesh(), 2, 128, 128, 0.8, 3);
   std::vector<Hypothesis> hyps{views[0], facing, facing, views[1], facing};
   const std::vector<int> mesh_of{0, 1, 2, 0, 1};
   for (size_t i = 0; i < hyps.size(); ++i) hyps[i].mesh = mesh_of[i];
@@ -168,11 +164,10 @@ TEST_F(ImageExportTest, TexturedMeshKeepsItsTextureInAMixedTable) {
 // and 1x2 become 2x2 layers): each mesh still shows its own texture, within a grey level of its
 // one-mesh render.
 TEST_F(ImageExportTest, TexturesOfDifferentSizesKeepTheirOwnLayer) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   Mesh tall = testing::textured_square();
   tall.name = "tall textured square";
   tall.texture = Texture{1, 2, {0, 0, 255, 255, 255, 255, 0, 255}};  // blue top, yellow bottom
-  const std::vector<Mesh> meshes{testing::textured_square(), ape(), tall};
+  const std::vector<Mesh> meshes{testing::textured_square(), testing::object_mesh(), tall};
   GpuMeshTable table(ctx(), meshes);
   EXPECT_TRUE(table.textured());
   EXPECT_TRUE(table.textured(0));
@@ -234,10 +229,9 @@ std::vector<uint8_t> shaded(vulkan::Context& ctx, const Mesh& mesh, const std::v
 // The default light is the headlight every render has had: albedo x (0.35 + 0.65 |n . v|) with
 // v towards the camera, exactly as record() without a light gives it.
 TEST_F(ImageExportTest, DefaultLightingIsTheHeadlight) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   const FacingSquare square;
-  const auto views = random_views(ape(), 3, 128, 128, 0.8, 4);
-  for (const auto& [mesh, hyps] : {std::pair{&square.mesh, std::vector{square.h}}, std::pair{&ape(), views}}) {
+  const auto views = random_views(testing::object_mesh(), 3, 128, 128, 0.8, 4);
+  for (const auto& [mesh, hyps] : {std::pair{&square.mesh, std::vector{square.h}}, std::pair{&testing::object_mesh(), views}}) {
     const auto plain = testing::render_on_gpu(ctx(), *mesh, hyps, 128, 128, Rasterizer::kCompute, true);
     EXPECT_EQ(shaded(ctx(), *mesh, hyps, {{int(hyps.size()), ExportLighting{}}}), plain.color);
     EXPECT_EQ(shaded(ctx(), *mesh, hyps, {{int(hyps.size()), {.to_light = {0, 0, 0}, .ambient = 0.35f,

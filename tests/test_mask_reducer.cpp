@@ -6,28 +6,20 @@
 #include "engine/mask_reducer.h"
 #include "engine/target_masks.h"
 #include "tests/gpu_test_util.h"
-#include "tests/lmo_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
 namespace {
 
-
 class MaskReducerTest : public testing::VulkanTest {
  protected:
-  void SetUp() override {  // every test draws the LM-O ape
-    testing::VulkanTest::SetUp();
-    POSEFREE_SKIP_WITHOUT_LMO();
-  }
-  static const Mesh& ape() { return testing::ape(); }
-
   // Renders `hyps`, reduces against `targets`, exports the masks; checks every statistic against
   // compute_mask_stats on the exported mask and the host copy of the target.
   // `host_ignore`: the targets' ignore regions as uploaded (empty: none).
   void check(const std::vector<Hypothesis>& hyps, int width, int height,
              const std::vector<std::vector<uint8_t>>& host_targets, TargetMasks* targets,
              const std::vector<std::vector<uint8_t>>& host_ignore = {}) {
-    GpuMeshTable mesh(ctx(), ape());
+    GpuMeshTable mesh(ctx(), testing::object_mesh());
     BatchRenderer renderer(ctx(), {.width = width, .height = height, .max_batch = int(hyps.size())});
     MaskReducer reducer(ctx(), renderer, targets);
     ImageExporter exporter(ctx(), renderer, {.mask = true});
@@ -76,7 +68,7 @@ void MaskReducerTest::check_uploaded(int n, int width, int height, uint32_t seed
   for (const auto& m : host) all.insert(all.end(), m.begin(), m.end());
   for (const auto& m : host_ignore) all_ignore.insert(all_ignore.end(), m.begin(), m.end());
   targets.upload(0, all, all_ignore);
-  auto hyps = random_views(ape(), n, width, height, 0.8, seed);
+  auto hyps = random_views(testing::object_mesh(), n, width, height, 0.8, seed);
   for (int i = 0; i < n; ++i) hyps[i].target = (i % 6) - 1;  // -1 (none) and each target
   check(hyps, width, height, host, &targets, host_ignore);
 }
@@ -91,8 +83,8 @@ TEST_F(MaskReducerTest, IgnoreRegionsN64NonSquare) { check_uploaded(64, 80, 48, 
 // IoU exactly 1; the host copy of the target for the CPU check is the same render, exported.
 TEST_F(MaskReducerTest, TargetsRenderedFromPoses) {
   const int w = 96, h = 72;
-  auto target_poses = random_views(ape(), 3, w, h, 0.8, 5);
-  GpuMeshTable mesh(ctx(), ape());
+  auto target_poses = random_views(testing::object_mesh(), 3, w, h, 0.8, 5);
+  GpuMeshTable mesh(ctx(), testing::object_mesh());
   BatchRenderer renderer(ctx(), {.width = w, .height = h, .max_batch = 3});
   ImageExporter exporter(ctx(), renderer, {.mask = true});
   TargetMasks targets(ctx(), w, h, 4);
@@ -109,7 +101,7 @@ TEST_F(MaskReducerTest, TargetsRenderedFromPoses) {
     host[i + 1].assign(m.begin(), m.end());
   }
   targets.upload(0, host[0]);
-  auto hyps = random_views(ape(), 8, w, h, 0.8, 6);
+  auto hyps = random_views(testing::object_mesh(), 8, w, h, 0.8, 6);
   for (int i = 0; i < 3; ++i) hyps[i] = target_poses[i];
   for (int i = 0; i < 8; ++i) hyps[i].target = i < 3 ? i + 1 : i % 4;
   check(hyps, w, h, host, &targets);
@@ -128,14 +120,14 @@ TEST_F(MaskReducerTest, TargetsRenderedFromPoses) {
 }
 
 TEST_F(MaskReducerTest, EmptyMaskHasNoCentroidAndZeroIou) {
-  auto hyps = random_views(ape(), 2, 64, 64, 0.8, 7);
+  auto hyps = random_views(testing::object_mesh(), 2, 64, 64, 0.8, 7);
   hyps[0].pose.t.z = -500;  // behind the camera
   hyps[1].pose.t.x = 1e5;   // off-screen
   for (auto& h : hyps) h.target = 0;
   const auto host = testing::random_targets(1, 64, 64, 8);
   TargetMasks targets(ctx(), 64, 64, 1);
   targets.upload(0, host[0]);
-  GpuMeshTable mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), testing::object_mesh());
   BatchRenderer renderer(ctx(), {.width = 64, .height = 64, .max_batch = 2});
   MaskReducer reducer(ctx(), renderer, &targets);
   ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
@@ -153,11 +145,11 @@ TEST_F(MaskReducerTest, EmptyMaskHasNoCentroidAndZeroIou) {
 }
 
 TEST_F(MaskReducerTest, UnknownTargetIsRejected) {
-  GpuMeshTable mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), testing::object_mesh());
   BatchRenderer renderer(ctx(), {.width = 32, .height = 32, .max_batch = 2});
   TargetMasks targets(ctx(), 32, 32, 2);
   MaskReducer reducer(ctx(), renderer, &targets);
-  auto hyps = random_views(ape(), 1, 32, 32, 0.8, 9);
+  auto hyps = random_views(testing::object_mesh(), 1, 32, 32, 0.8, 9);
   hyps[0].target = 2;
   EXPECT_THROW(ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
     renderer.record(cmd, mesh, hyps);

@@ -10,38 +10,34 @@
 #include "envs/mask_scorer.h"
 #include "envs/pose_noise.h"
 #include "tests/error_message.h"
-#include "tests/lmo_data.h"
+#include "tests/test_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
 namespace {
 
-using testing::ape;
+using testing::object_mesh;
 
 class MaskScorerTest : public testing::VulkanTest {
  protected:
-  void SetUp() override {
-    testing::VulkanTest::SetUp();
-    POSEFREE_SKIP_WITHOUT_LMO();
-  }
-  static const BopDataset& lmo() {
-    static const BopDataset d =
-        BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {1}, .min_visib_fract = 0.8});
+  // Real frames (tests/test_data.h): LM-O's ape, else synthetic images of the toy figure.
+  static const BopDataset& data() {
+    static const BopDataset d = testing::open_test_dataset(0.8);
     return d;
   }
   const BopImage& image(const BopAnnotation& a) {
-    for (const BopImage& im : lmo().images())
+    for (const BopImage& im : data().images())
       if (im.scene_id == a.scene_id && im.im_id == a.im_id) return im;
     throw std::logic_error("no image");
   }
 };
 
 TEST_F(MaskScorerTest, StatsEqualTheCpuReferenceInTheFrame) {
-  const auto anns = lmo().annotations();
+  const auto anns = data().annotations();
   ASSERT_GE(anns.size(), 3u);
-  GpuMeshTable mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), object_mesh());
   const ScorerConfig config;
-  MaskScorer scorer(ctx(), mesh, {mesh_bounds(ape())}, config, 3);
+  MaskScorer scorer(ctx(), mesh, {mesh_bounds(object_mesh())}, config, 3);
   std::vector<TargetRequest> targets;
   for (int i = 0; i < 3; ++i) targets.push_back({.slot = i, .K = image(*anns[i]).K, .pose = anns[i]->pose});
   scorer.set_targets(targets);
@@ -58,7 +54,7 @@ TEST_F(MaskScorerTest, StatsEqualTheCpuReferenceInTheFrame) {
     const TargetFrame& f = scorer.target(requests[k].slot);
     const Hypothesis target{anns[requests[k].slot]->pose, f.K_frame};
     const Hypothesis hyp{requests[k].pose, f.K_frame};
-    const auto cpu = cpu_rasterize(ape(), std::vector<Hypothesis>{target, hyp}, config.width, config.height,
+    const auto cpu = cpu_rasterize(object_mesh(), std::vector<Hypothesis>{target, hyp}, config.width, config.height,
                                    {.depth = false});
     const MaskStats ref = compute_mask_stats(cpu.mask_of(1), cpu.mask_of(0), config.width, config.height);
     const MaskStats& got = scores[k].stats;
@@ -78,10 +74,10 @@ TEST_F(MaskScorerTest, StatsEqualTheCpuReferenceInTheFrame) {
 // Scoring takes the fused silhouette pass, and the general path for a hypothesis it hands back
 // (a triangle across the near plane): either way the numbers are the general path's.
 TEST_F(MaskScorerTest, FusedScoringEqualsTheGeneralPathNearPlaneIncluded) {
-  const auto anns = lmo().annotations();
-  GpuMeshTable mesh(ctx(), ape());
-  MaskScorer fused(ctx(), mesh, {mesh_bounds(ape())}, ScorerConfig{}, 2);
-  MaskScorer general(ctx(), mesh, {mesh_bounds(ape())}, ScorerConfig{.fused = false}, 2);
+  const auto anns = data().annotations();
+  GpuMeshTable mesh(ctx(), object_mesh());
+  MaskScorer fused(ctx(), mesh, {mesh_bounds(object_mesh())}, ScorerConfig{}, 2);
+  MaskScorer general(ctx(), mesh, {mesh_bounds(object_mesh())}, ScorerConfig{.fused = false}, 2);
   std::vector<TargetRequest> targets;
   for (int i = 0; i < 2; ++i) targets.push_back({.slot = i, .K = image(*anns[i]).K, .pose = anns[i]->pose});
   fused.set_targets(targets);
@@ -92,7 +88,7 @@ TEST_F(MaskScorerTest, FusedScoringEqualsTheGeneralPathNearPlaneIncluded) {
     requests.push_back({k % 2, perturb_pose(anns[k % 2]->pose, {.rotation_sd_deg = 10,
                                                                .translation_sd_mm = {10, 10, 30}}, rng)});
   Pose close = anns[0]->pose;
-  close.t = {0, 0, 30};  // the ape's 100 mm straddle the 10 mm near plane
+  close.t = {0, 0, 30};  // the object's ~100 mm straddle the 10 mm near plane
   requests.push_back({0, close});
   const auto a = fused.score(requests), b = general.score(requests);
   for (size_t k = 0; k < requests.size(); ++k) {
@@ -108,9 +104,9 @@ TEST_F(MaskScorerTest, FusedScoringEqualsTheGeneralPathNearPlaneIncluded) {
 }
 
 TEST_F(MaskScorerTest, FrameSitsOnTheTargetBoxAndAPoseScoresTheSameInAnyBatch) {
-  const auto anns = lmo().annotations();
-  GpuMeshTable mesh(ctx(), ape());
-  MaskScorer scorer(ctx(), mesh, {mesh_bounds(ape())}, {}, 2);
+  const auto anns = data().annotations();
+  GpuMeshTable mesh(ctx(), object_mesh());
+  MaskScorer scorer(ctx(), mesh, {mesh_bounds(object_mesh())}, {}, 2);
   scorer.set_targets(std::vector<TargetRequest>{{.slot = 1, .K = image(*anns[0]).K, .pose = anns[0]->pose}});
   const TargetFrame& f = scorer.target(1);
   // BOP's bbox_obj is the box of the same silhouette at full resolution; the frame's box is
@@ -134,13 +130,13 @@ TEST_F(MaskScorerTest, FrameSitsOnTheTargetBoxAndAPoseScoresTheSameInAnyBatch) {
 }
 
 TEST_F(MaskScorerTest, GivenMaskTargetsAreResampledIntoTheirFrame) {
-  const auto anns = lmo().annotations();
+  const auto anns = data().annotations();
   const BopImage& im = image(*anns[0]);
   // A full-image mask of the ground truth, as a mask file would hold it.
-  const auto full = cpu_rasterize(ape(), std::vector<Hypothesis>{{anns[0]->pose, im.K}}, im.width,
+  const auto full = cpu_rasterize(object_mesh(), std::vector<Hypothesis>{{anns[0]->pose, im.K}}, im.width,
                                   im.height, {.depth = false});
-  GpuMeshTable mesh(ctx(), ape());
-  MaskScorer scorer(ctx(), mesh, {mesh_bounds(ape())}, {}, 1);
+  GpuMeshTable mesh(ctx(), object_mesh());
+  MaskScorer scorer(ctx(), mesh, {mesh_bounds(object_mesh())}, {}, 1);
   scorer.set_targets(std::vector<TargetRequest>{
       {.slot = 0, .K = im.K, .mask = {full.mask_of(0), im.width, im.height}}});
   const MaskStats direct = compute_mask_stats(full.mask_of(0), {}, im.width, im.height);
@@ -154,22 +150,25 @@ TEST_F(MaskScorerTest, GivenMaskTargetsAreResampledIntoTheirFrame) {
 }
 
 TEST_F(MaskScorerTest, ClippedWhenTheRenderLeavesTheFrame) {
-  const auto anns = lmo().annotations();
-  GpuMeshTable mesh(ctx(), ape());
-  MaskScorer scorer(ctx(), mesh, {mesh_bounds(ape())}, {}, 1);
+  const auto anns = data().annotations();
+  GpuMeshTable mesh(ctx(), object_mesh());
+  MaskScorer scorer(ctx(), mesh, {mesh_bounds(object_mesh())}, {}, 1);
   scorer.set_targets(std::vector<TargetRequest>{{.slot = 0, .K = image(*anns[0]).K, .pose = anns[0]->pose}});
+  // Half the frame's width to the right: the render's centre on the frame's right edge.
+  const Intrinsics K = image(*anns[0]).K;
+  const Window frame = frame_around(scorer.target(0).box, ScorerConfig{}.scale);
   Pose far = anns[0]->pose;
-  far.t.x += 0.1 * far.t.z;  // about 57 px to the right: the frame is about 2 object widths wide
+  far.t.x += 0.5 * frame.width / K.fx * far.t.z;
   const auto s = scorer.score(std::vector<ScoreRequest>{{0, anns[0]->pose}, {0, far}});
   EXPECT_FALSE(s[0].clipped);
   EXPECT_TRUE(s[1].clipped);
 }
 
 TEST_F(MaskScorerTest, BadInputGetsAClearError) {
-  const auto anns = lmo().annotations();
+  const auto anns = data().annotations();
   const Intrinsics K = image(*anns[0]).K;
-  GpuMeshTable mesh(ctx(), ape());
-  MaskScorer scorer(ctx(), mesh, {mesh_bounds(ape())}, {}, 2);
+  GpuMeshTable mesh(ctx(), object_mesh());
+  MaskScorer scorer(ctx(), mesh, {mesh_bounds(object_mesh())}, {}, 2);
   auto message = [](auto&& f) { return testing::invalid_argument_message(f); };
   std::vector<uint8_t> empty(640 * 480, 0);
   EXPECT_NE(message([&] { scorer.set_targets(std::vector<TargetRequest>{{.slot = 0, .K = K, .mask = {empty, 640, 480}}}); })

@@ -1,5 +1,5 @@
-// The 8-channel zoomed state (envs/observation.h) on real LM-O images and the real ape mesh:
-// every channel against a CPU reference crop (the target channel as a box and as a mask), rows
+// The 8-channel zoomed state (envs/observation.h) on real frames of a real mesh (tests/test_data.h:
+// LM-O's ape, else synthetic frames of the toy figure): every channel against a CPU reference crop (the target channel as a box and as a mask), rows
 // placed by slot, batches split over several submissions, and refused input.
 #include <gtest/gtest.h>
 
@@ -17,7 +17,7 @@
 #include "envs/observation.h"
 #include "envs/zoom.h"
 #include "tests/gpu_test_util.h"
-#include "tests/lmo_data.h"
+#include "tests/test_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
@@ -34,13 +34,25 @@ struct Episode {
   BoundingBox box;
 };
 
-// Scene 2 images where the ape sits near the left edge (387), the right edge (415) and in the
-// middle (110, 322), read once per test binary.
+// Four frames of the object, read once per test binary: on LM-O, scene 2 images where the ape
+// sits near the left edge (387), the right edge (415) and in the middle (110, 322); on the
+// synthetic test data (tests/test_data.h), its first four.
 const std::vector<Episode>& episodes() {
   static const std::vector<Episode> list = [] {
-    const BopDataset d = BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {1}});
+    const BopDataset d = testing::open_test_dataset(0);
+    std::vector<int> wanted{387, 415, 110, 322};
+    if (!testing::test_data().real) {  // the same roles: the leftmost, the rightmost, two others
+      std::vector<const BopImage*> by_x;
+      for (const BopImage& image : d.images()) by_x.push_back(&image);
+      const auto centre_x = [](const BopImage* im) {
+        return im->annotations.at(0).bbox_obj.x + 0.5 * im->annotations.at(0).bbox_obj.width;
+      };
+      std::sort(by_x.begin(), by_x.end(), [&](auto* a, auto* b) { return centre_x(a) < centre_x(b); });
+      const size_t n = by_x.size();
+      wanted = {by_x[0]->im_id, by_x[n - 1]->im_id, by_x[n / 3]->im_id, by_x[2 * n / 3]->im_id};
+    }
     std::vector<Episode> out;
-    for (int im : {387, 415, 110, 322})
+    for (int im : wanted)
       for (const BopImage& image : d.images())
         if (image.im_id == im)
           out.push_back({read_image(image.rgb, 3), image.K, image.annotations.at(0).pose,
@@ -88,7 +100,6 @@ bool all_zero(std::span<const uint8_t> bytes) {
 
 class ObservationTest : public testing::VulkanTest {
  protected:
-  static const Mesh& ape() { return testing::ape(); }
 
   // A renderer with episode s % 4 uploaded into every slot s.
   std::unique_ptr<ObservationRenderer> make(int capacity, int max_batch = 0) {
@@ -112,8 +123,7 @@ class ObservationTest : public testing::VulkanTest {
 };
 
 TEST_F(ObservationTest, ChannelsMatchCpuReferenceCrop) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  ASSERT_EQ(episodes().size(), 4u) << "LM-O sample missing";
+  ASSERT_EQ(episodes().size(), 4u);
   // Zoomed out past the left image edge, past the right one, the default zoom, and a window
   // stretched to another aspect (x and y scale differ).
   std::vector<StateRequest> requests{request(0, 3.0), request(1, 4.0), request(2), request(3)};
@@ -123,14 +133,14 @@ TEST_F(ObservationTest, ChannelsMatchCpuReferenceCrop) {
 
   const auto owner = make(4);
   ObservationRenderer& obs = *owner;
-  GpuMeshTable mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), testing::object_mesh());
   obs.render(mesh, requests);
 
   std::vector<Hypothesis> hyps;
   for (const StateRequest& r : requests)
     hyps.push_back({r.pose, crop_intrinsics(episodes()[r.slot].K, r.window, kW, kH), -1});
-  const auto cpu = cpu_rasterize(ape(), hyps, kW, kH);
-  const auto exported = testing::render_on_gpu(ctx(), ape(), hyps, kW, kH, Rasterizer::kCompute, true);
+  const auto cpu = cpu_rasterize(testing::object_mesh(), hyps, kW, kH);
+  const auto exported = testing::render_on_gpu(ctx(), testing::object_mesh(), hyps, kW, kH, Rasterizer::kCompute, true);
   const size_t pixels = size_t(kW) * kH;
 
   double max_observed_diff = 0;
@@ -191,7 +201,6 @@ TEST_F(ObservationTest, ChannelsMatchCpuReferenceCrop) {
 }
 
 TEST_F(ObservationTest, MaskTargetChannelIsTheTargetMaskSampledBilinearly) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   // Each slot's target: the CPU raster of the ground truth in a reward frame around its box, the
   // way MaskScorer keeps it; the frame is coarser than the state here, so the bilinear outline
   // has fractional values.
@@ -203,7 +212,7 @@ TEST_F(ObservationTest, MaskTargetChannelIsTheTargetMaskSampledBilinearly) {
     const Episode& e = episodes()[r.slot];
     r.frame = frame_around(e.box, 2.0);
     const Hypothesis h{e.gt, crop_intrinsics(e.K, r.frame, kFW, kFH), -1};
-    const auto cpu = cpu_rasterize(ape(), std::span(&h, 1), kFW, kFH);
+    const auto cpu = cpu_rasterize(testing::object_mesh(), std::span(&h, 1), kFW, kFH);
     masks.emplace_back(cpu.mask_of(0).begin(), cpu.mask_of(0).end());
     targets.upload(r.slot, masks.back());
   }
@@ -216,7 +225,7 @@ TEST_F(ObservationTest, MaskTargetChannelIsTheTargetMaskSampledBilinearly) {
   ObservationRenderer cropped(
       ctx(), {.width = kW, .height = kH, .target_crops = true}, 4, kImageW, kImageH, &targets);
   for (int s = 0; s < 4; ++s) cropped.upload_image(s, episodes()[s].image.pixels, episodes()[s].K);
-  GpuMeshTable mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), testing::object_mesh());
   obs.render(mesh, requests);
   box_owner->render(mesh, requests);
   cropped.render(mesh, requests);
@@ -260,7 +269,6 @@ TEST_F(ObservationTest, MaskTargetChannelIsTheTargetMaskSampledBilinearly) {
 }
 
 TEST_F(ObservationTest, BoxCoverageIsTheAreaOfEachPixelInsideTheBox) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   // The default zoom, a zoomed-out window and one stretched to another aspect (x and y scale
   // differ), so that the box's edges fall at different fractions of a state pixel.
   std::vector<StateRequest> requests{request(0), request(1, 2.5), request(2), request(3)};
@@ -268,7 +276,7 @@ TEST_F(ObservationTest, BoxCoverageIsTheAreaOfEachPixelInsideTheBox) {
   ObservationRenderer obs(ctx(), {.width = kW, .height = kH, .box_coverage = true}, 4, kImageW, kImageH);
   for (int s = 0; s < 4; ++s) obs.upload_image(s, episodes()[s].image.pixels, episodes()[s].K);
   const auto point_owner = make(4);
-  GpuMeshTable mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), testing::object_mesh());
   obs.render(mesh, requests);
   point_owner->render(mesh, requests);
 
@@ -306,10 +314,9 @@ TEST_F(ObservationTest, BoxCoverageIsTheAreaOfEachPixelInsideTheBox) {
 }
 
 TEST_F(ObservationTest, RowsArePlacedBySlot) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   const auto owner = make(4);
   ObservationRenderer& obs = *owner;
-  GpuMeshTable mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), testing::object_mesh());
   EXPECT_TRUE(all_zero(obs.states()));
   const std::vector<StateRequest> requests{request(3), request(0)};
   obs.render(mesh, requests);
@@ -337,13 +344,12 @@ TEST_F(ObservationTest, RowsArePlacedBySlot) {
 }
 
 TEST_F(ObservationTest, BatchesLargerThanTheRendererAreSplit) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   const auto split_owner = make(5, 2), whole_owner = make(5);
   ObservationRenderer &split = *split_owner, &whole = *whole_owner;
   EXPECT_EQ(split.max_batch(), 2);
   EXPECT_EQ(whole.max_batch(), 5);
   const std::vector<StateRequest> requests{request(4), request(1), request(3), request(0), request(2)};
-  GpuMeshTable mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), testing::object_mesh());
   split.render(mesh, requests);  // three submissions
   whole.render(mesh, requests);  // one
   const auto a = split.states(), b = whole.states();
@@ -363,7 +369,6 @@ void expect_invalid(F f, const std::string& needle) {
 }
 
 TEST_F(ObservationTest, BadInputIsRejected) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   ObservationRenderer obs(ctx(), {.width = kW, .height = kH}, 3, kImageW, kImageH);
   const Episode& e = episodes()[0];
   expect_invalid([&] { obs.upload_image(3, e.image.pixels, e.K); }, "slot 3 is out of range");
@@ -372,7 +377,7 @@ TEST_F(ObservationTest, BadInputIsRejected) {
   expect_invalid([&] { obs.upload_image(0, e.image.pixels, Intrinsics{}); }, "intrinsics");
   obs.upload_image(0, e.image.pixels, e.K);
   obs.upload_image(1, e.image.pixels, e.K);
-  GpuMeshTable mesh(ctx(), ape());
+  GpuMeshTable mesh(ctx(), testing::object_mesh());
   auto render = [&](std::vector<StateRequest> requests) { obs.render(mesh, requests); };
   StateRequest ok = request(0);
   StateRequest unknown = ok, nan_pose = ok, bad_window = ok, out_of_range = ok;

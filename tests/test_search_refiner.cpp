@@ -12,7 +12,7 @@
 #include "envs/episode_source.h"
 #include "envs/pose_metrics.h"
 #include "envs/search_refiner.h"
-#include "tests/lmo_data.h"
+#include "tests/test_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {
@@ -26,23 +26,22 @@ TEST(SearchCandidates, JointAndSingleSets) {
 }
 
 TEST_F(SearchRefinerTest, RaisesIouAndReducesProjectionError) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {1}, .min_visib_fract = 0.8});
-  const auto anns = lmo.annotations();
+  const BopDataset data = testing::open_test_dataset(0.8);
+  const auto anns = data.annotations();
   const auto starts = noisy_starts(std::span(anns).first(4), {}, 4);
-  const Intrinsics K = lmo.images().front().K;  // one camera for the whole LM-O sample
+  const Intrinsics K = data.images().front().K;  // one camera for the whole dataset
   std::vector<SearchEpisode> episodes;
   for (const auto& s : starts) episodes.push_back({.target = {.K = K, .pose = s.annotation->pose}, .initial = s.initial});
 
   SearchConfig config;
   config.steps = 12;
   config.frame = {.width = 96, .height = 72};
-  const Mesh mesh = simplify_mesh(testing::ape(), 2048);
+  const Mesh mesh = simplify_mesh(testing::object_mesh(), 2048);
   int calls = 0;
   const auto results = refine_by_search(ctx(), std::span(&mesh, 1), episodes, config, [&](int, int, int) { ++calls; });
   EXPECT_GT(calls, 1);
 
-  const auto model = ModelPoints::of(lmo.objects().at(1));
+  const auto model = ModelPoints::of(data.objects().at(1));
   const auto points = model.points();
   double iou0 = 0, iou = 0;
   for (size_t i = 0; i < results.size(); ++i) {

@@ -87,33 +87,28 @@ class SilhouetteStatsTest : public testing::VulkanTest {
 };
 
 TEST_F(SilhouetteStatsTest, FullMeshEqualsTheGeneralPath) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  check_views(testing::ape(), 64, 128, 96, 1);
+  check_views(testing::object_mesh(), 64, 128, 96, 1);
 }
 
 // Widths that are not a multiple of 32 leave a partial last word in every row.
 TEST_F(SilhouetteStatsTest, IgnoreRegionsEqualTheGeneralPath) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  check_views(testing::ape(), 64, 100, 75, 21, true);
+  check_views(testing::object_mesh(), 64, 100, 75, 21, true);
 }
 
 TEST_F(SilhouetteStatsTest, PartialWordsEqualTheGeneralPath) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  check_views(testing::ape(), 16, 100, 75, 2);
-  check_views(testing::ape(), 8, 33, 31, 3);
+  check_views(testing::object_mesh(), 16, 100, 75, 2);
+  check_views(testing::object_mesh(), 8, 33, 31, 3);
 }
 
 TEST_F(SilhouetteStatsTest, LargestRasterAndLodMeshEqualTheGeneralPath) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  check_views(testing::ape(), 8, 256, 256, 4);
-  check_views(simplify_mesh(testing::ape(), 1024), 128, 128, 96, 5);  // its vertices fit shared memory
+  check_views(testing::object_mesh(), 8, 256, 256, 4);
+  check_views(simplify_mesh(testing::object_mesh(), 1024), 128, 128, 96, 5);  // its vertices fit shared memory
 }
 
 // Several meshes in one batch, in no order: each hypothesis draws its own.
 TEST_F(SilhouetteStatsTest, MixedMeshesEqualTheGeneralPath) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  const std::vector<Mesh> meshes{testing::ape(), load_mesh(testing::lmo_model(5)),
-                                 simplify_mesh(testing::ape(), 512), testing::camera_facing_square()};
+  const std::vector<Mesh> meshes{testing::object_mesh(), testing::second_object_mesh(),
+                                 simplify_mesh(testing::object_mesh(), 512), testing::camera_facing_square()};
   std::vector<Hypothesis> hyps;
   std::mt19937 rng(6);
   for (int i = 0; i < 48; ++i) {
@@ -182,10 +177,9 @@ TEST_F(SilhouetteStatsTest, LargeTrianglesAreScoredOrHandedBack) {
 // Targets rendered from poses into their slots are packed on the device: a hypothesis at its
 // target's pose overlaps it exactly.
 TEST_F(SilhouetteStatsTest, StoredTargetsArePackedForThePass) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   const int w = 96, h = 72;
-  auto poses = random_views(testing::ape(), 3, w, h, 0.8, 10);
-  GpuMeshTable table(ctx(), testing::ape());
+  auto poses = random_views(testing::object_mesh(), 3, w, h, 0.8, 10);
+  GpuMeshTable table(ctx(), testing::object_mesh());
   BatchRenderer renderer(ctx(), {.width = w, .height = h, .max_batch = 3});
   TargetMasks targets(ctx(), w, h, 4);
   ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
@@ -193,7 +187,7 @@ TEST_F(SilhouetteStatsTest, StoredTargetsArePackedForThePass) {
     targets.record_store(cmd, renderer, 1);
   });
   for (int i = 0; i < 3; ++i) poses[i].target = i + 1;
-  const auto got = fused(std::span(&testing::ape(), 1), poses, targets);
+  const auto got = fused(std::span(&testing::object_mesh(), 1), poses, targets);
   for (const auto& s : got) {
     ASSERT_TRUE(s.has_value());
     EXPECT_GT(s->area, 100u);
@@ -205,14 +199,13 @@ TEST_F(SilhouetteStatsTest, StoredTargetsArePackedForThePass) {
 // A hypothesis with a triangle across the near plane is handed back (nullopt) for the general
 // path; the rest of its batch is scored as usual, and wholly hidden ones score an empty mask.
 TEST_F(SilhouetteStatsTest, TrianglesToClipAreHandedBack) {
-  POSEFREE_SKIP_WITHOUT_LMO();
-  auto hyps = random_views(testing::ape(), 4, 128, 96, 0.8, 11);
+  auto hyps = random_views(testing::object_mesh(), 4, 128, 96, 0.8, 11);
   hyps[1].pose.t = {0, 0, 20};    // the ape (about 100 mm) straddles the 10 mm near plane
   hyps[2].pose.t.z = -hyps[2].pose.t.z;  // wholly behind the camera: nothing to clip, nothing drawn
   for (auto& h : hyps) h.target = -1;
   TargetMasks targets(ctx(), 128, 96, 1);
-  const auto got = fused(std::span(&testing::ape(), 1), hyps, targets);
-  const auto want = general(std::span(&testing::ape(), 1), hyps, targets);
+  const auto got = fused(std::span(&testing::object_mesh(), 1), hyps, targets);
+  const auto want = general(std::span(&testing::object_mesh(), 1), hyps, targets);
   EXPECT_FALSE(got[1].has_value());
   ASSERT_TRUE(got[0] && got[2] && got[3]);
   EXPECT_EQ(got[2]->area, 0u);
@@ -287,7 +280,6 @@ TEST_F(SilhouetteStatsTest, TrianglesBeyondTheLoopBudgetAreHandedBack) {
 }
 
 TEST_F(SilhouetteStatsTest, BadInputGetsAClearError) {
-  POSEFREE_SKIP_WITHOUT_LMO();
   EXPECT_FALSE(SilhouetteStats::supports(1024, 1024));
   EXPECT_TRUE(SilhouetteStats::supports(160, 120));
   TargetMasks big(ctx(), 1024, 1024, 1);
@@ -295,8 +287,8 @@ TEST_F(SilhouetteStatsTest, BadInputGetsAClearError) {
   TargetMasks targets(ctx(), 64, 64, 2);
   EXPECT_THROW(SilhouetteStats(ctx(), targets, 0), std::invalid_argument);
   SilhouetteStats pass(ctx(), targets, 2);
-  GpuMeshTable table(ctx(), testing::ape());
-  auto hyps = random_views(testing::ape(), 1, 64, 64, 0.8, 12);
+  GpuMeshTable table(ctx(), testing::object_mesh());
+  auto hyps = random_views(testing::object_mesh(), 1, 64, 64, 0.8, 12);
   hyps[0].target = 2;  // only 0 and 1 exist
   EXPECT_THROW(ctx().submit_and_wait([&](const vk::raii::CommandBuffer& cmd) { pass.record(cmd, table, hyps); }),
                std::invalid_argument);

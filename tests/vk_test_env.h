@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "engine/mesh.h"
+#include "engine/mesh_lod.h"
 #include "engine/vk/context.h"
 #include "tests/lmo_data.h"
 
@@ -50,6 +51,23 @@ inline std::string lmo_model(int obj_id) {
 // The LINEMOD ape (obj 1, 11,678 triangles) of the LM-O sample, loaded once per test binary.
 inline const Mesh& ape() {
   static const Mesh mesh = load_mesh(lmo_model(1));
+  return mesh;
+}
+
+// The shipped toy figure (assets/toy_figure.ply: 10,352 triangles, vertex colours), loaded once.
+inline const Mesh& toy_figure() {
+  static const Mesh mesh = load_mesh(std::string(POSEFREE_ASSETS_DIR) + "/toy_figure.ply");
+  return mesh;
+}
+
+// The real mesh a test that needs one object draws: the ape where the LM-O sample is, else the
+// toy figure, so that the comparisons of GPU results with their CPU references run on any clone.
+inline const Mesh& object_mesh() { return have_lmo() ? ape() : toy_figure(); }
+
+// A second real mesh with other vertex and triangle counts: LM-O's cat (object 5), else the toy
+// figure simplified to 3,000 triangles.
+inline const Mesh& second_object_mesh() {
+  static const Mesh mesh = have_lmo() ? load_mesh(lmo_model(5)) : simplify_mesh(toy_figure(), 3000);
   return mesh;
 }
 

@@ -21,7 +21,13 @@ esac
 
 if [[ $mode == release ]]; then
   tools/build.sh
-  exec ctest --test-dir build --output-on-failure -j 2 "$@"
+  # Each GoogleTest binary reports its cases into build/test-results/, counted at the end: how
+  # many of them ran and how many were skipped (and why: the LM-O sample missing, mostly).
+  rm -rf build/test-results
+  rc=0
+  GTEST_OUTPUT="xml:$root/build/test-results/" ctest --test-dir build --output-on-failure -j 2 "$@" || rc=$?
+  [ -d build/test-results ] && python3 tools/count_test_cases.py build/test-results
+  exit "$rc"
 fi
 
 dir=build-asan
