@@ -8,10 +8,9 @@
 set -euo pipefail
 bin=$1
 mesh=$2
-source "$(dirname "$0")/cli_lib.sh"  # $out, fail, run
+source "$(dirname "$0")/cli_lib.sh"  # $out, fail, run, two_object_scenes
 
-run "$bin" synth --mesh "$mesh" --obj-id 1 --mesh "$mesh" --obj-id 2 --per-image 2 --occluders 1 \
-  --images 4 --width 320 --height 240 --seed 6 --out "$out/data"
+two_object_scenes "$bin" "$mesh" 4 6 "$out/data"
 [ -s "$out/data/train/000001/depth/000000.png" ] || fail "synth wrote no depth map"
 
 # The ground truth itself, and the same poses 0.3 diameters farther along the optical axis.

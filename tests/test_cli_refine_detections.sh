@@ -10,11 +10,10 @@
 set -euo pipefail
 bin=$1
 mesh=$2
-source "$(dirname "$0")/cli_lib.sh"  # $out, fail, run
+source "$(dirname "$0")/cli_lib.sh"  # $out, fail, run, two_object_scenes
 
 # Two instances per image (objects 1 and 2, the same shape), an occluder: six images.
-run "$bin" synth --mesh "$mesh" --obj-id 1 --mesh "$mesh" --obj-id 2 --per-image 2 --occluders 1 \
-  --images 6 --width 320 --height 240 --seed 4 --out "$out/gt"
+two_object_scenes "$bin" "$mesh" 6 4 "$out/gt"
 opts=(--split train --frame-width 96 --frame-height 72)
 margin=$("$bin" refine --help | grep -o -- '--accept-margin FLOAT[^=]*=[0-9.]*' | sed 's/.*=//')
 [[ -n "$margin" ]] || fail "no default of --accept-margin in refine --help"

@@ -9,12 +9,11 @@ set -euo pipefail
 bin=$1
 mesh=$2
 policies=$3
-source "$(dirname "$0")/cli_lib.sh"  # $out, fail, run
+source "$(dirname "$0")/cli_lib.sh"  # $out, fail, run, two_object_scenes
 
 # Two instances per image (two objects of the same shape, so only position tells their masks
 # apart), an occluder: six images.
-run "$bin" synth --mesh "$mesh" --obj-id 1 --mesh "$mesh" --obj-id 2 --per-image 2 --occluders 1 \
-  --images 6 --width 320 --height 240 --seed 4 --out "$out/gt"
+two_object_scenes "$bin" "$mesh" 6 4 "$out/gt"
 scene="$out/gt/train/000001"
 opts=(--split train --frame-width 96 --frame-height 72)
 

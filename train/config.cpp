@@ -186,15 +186,21 @@ TrainConfig load_train_config(const std::filesystem::path& path) {
   return parse_train_config(text.str(), path.string());
 }
 
-TrainConfig parse_train_config(const std::string& text, const std::string& source) {
-  struct Path { std::string s; std::string string() const { return s; } } path{source};
-  toml::table file;
+namespace {
+
+// The TOML text parsed; a syntax error names the source and line.
+toml::table parse_toml(const std::string& text, const std::string& source) {
   try {
-    file = toml::parse(text, source);
+    return toml::parse(text, source);
   } catch (const toml::parse_error& e) {
     throw std::invalid_argument(fmt::format("{}:{}: {}", source, e.source().begin.line,
                                             std::string(e.description())));
   }
+}
+
+// The configuration a parsed file gives over the defaults, checked.
+TrainConfig config_from(const toml::table& file, const std::string& source) {
+  struct Path { std::string s; std::string string() const { return s; } } path{source};
   TrainConfig c;
   std::set<std::string> known;
   for_each_field(c, [&](const char* table, const char* key, auto& field) {
@@ -262,9 +268,15 @@ TrainConfig parse_train_config(const std::string& text, const std::string& sourc
   return c;
 }
 
+}  // namespace
+
+TrainConfig parse_train_config(const std::string& text, const std::string& source) {
+  return config_from(parse_toml(text, source), source);
+}
+
 TrainConfig parse_stored_train_config(const std::string& text, const std::string& source) {
-  TrainConfig c = parse_train_config(text, source);
-  const toml::table file = toml::parse(text, source);  // parse_train_config has parsed it already
+  const toml::table file = parse_toml(text, source);
+  TrainConfig c = config_from(file, source);
   // Runs from before run.holdout existed held out images by hash.
   if (!file["run"]["holdout"]) c.run.holdout = Holdout::kHashed;
   return c;
