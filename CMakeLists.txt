@@ -7,6 +7,7 @@ endif()
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+include(GNUInstallDirs)
 
 # Every dependency is a Debian 12 package; tools/setup.sh installs them.
 find_package(Vulkan REQUIRED)
@@ -111,3 +112,4 @@ option(POSEFREE_PYTHON "Build the Python module posefree (python/)" ON)
 if(POSEFREE_PYTHON AND NOT POSEFREE_SANITIZE AND NOT POSEFREE_FUZZ)
   add_subdirectory(python)
 endif()
+include(cmake/install.cmake)

@@ -28,7 +28,8 @@ add_library(posefree_engine
   pose_renderer.cpp
   views.cpp
 )
-target_include_directories(posefree_engine PUBLIC ${CMAKE_SOURCE_DIR})
+target_include_directories(posefree_engine PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}>
+                                                  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/posefree>)
 target_compile_definitions(posefree_engine PUBLIC VULKAN_HPP_NO_CONSTRUCTORS GLM_FORCE_DEPTH_ZERO_TO_ONE)
 # TinyGLTF before assimp, and the order matters: Debian's libdraco (an assimp dependency) exports
 # its own, older build of tinygltf under the same symbol names, and the dynamic linker binds each
@@ -38,7 +39,7 @@ target_compile_definitions(posefree_engine PUBLIC VULKAN_HPP_NO_CONSTRUCTORS GLM
 # through the posefree executable itself.
 target_link_libraries(posefree_engine
   PUBLIC Vulkan::Vulkan glm::glm spdlog::spdlog fmt::fmt
-  PRIVATE posefree_shaders TinyGLTF::TinyGLTF assimp::assimp meshoptimizer::meshoptimizer
+  PRIVATE $<BUILD_INTERFACE:posefree_shaders> TinyGLTF::TinyGLTF assimp::assimp meshoptimizer::meshoptimizer
           PNG::PNG Threads::Threads)
 # `omp simd` only (the diameter's inner loop); threads are engine/parallel_for.h's.
 target_compile_options(posefree_engine PRIVATE -fopenmp-simd)

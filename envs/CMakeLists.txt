@@ -30,5 +30,6 @@ add_library(posefree_envs
   synth_scene.cpp
   zoom.cpp
 )
-target_include_directories(posefree_envs PUBLIC ${CMAKE_SOURCE_DIR})
+target_include_directories(posefree_envs PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}>
+                                                $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/posefree>)
 target_link_libraries(posefree_envs PUBLIC posefree_engine PRIVATE nlohmann_json::nlohmann_json)

@@ -40,8 +40,10 @@ endforeach()
 add_custom_target(posefree_python_files ALL DEPENDS ${package_files})
 add_dependencies(posefree_python posefree_python_files)
 
-# cmake --install BUILD puts the package where the interpreter finds it.
-set(POSEFREE_PYTHON_INSTALL_DIR "${Python3_SITEARCH}" CACHE PATH "Where cmake --install puts the posefree package")
+# cmake --install BUILD --prefix P puts the package in P/lib/python3.X/dist-packages: on Debian's
+# sys.path for the prefixes /usr/local and /usr (and so for the .deb), PYTHONPATH for others.
+set(POSEFREE_PYTHON_INSTALL_DIR "lib/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/dist-packages"
+    CACHE STRING "Where cmake --install puts the posefree package, relative to the prefix")
 install(TARGETS posefree_python LIBRARY DESTINATION ${POSEFREE_PYTHON_INSTALL_DIR}/posefree)
 foreach(file IN LISTS python_sources)
   install(FILES posefree/${file} DESTINATION ${POSEFREE_PYTHON_INSTALL_DIR}/posefree)

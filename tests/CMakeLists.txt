@@ -74,6 +74,14 @@ add_test(NAME test_cli_render
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_render.sh $<TARGET_FILE:posefree>
                  ${CMAKE_SOURCE_DIR}/assets)
 set_tests_properties(test_cli_render PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 300)
+# Installing, building a C++ program against the installed package and the Debian package; not
+# in the instrumented builds, whose static libraries need the sanitizer runtimes to link against.
+if(NOT POSEFREE_SANITIZE)
+  add_test(NAME test_install
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_install.sh ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR}
+                   $<IF:$<TARGET_EXISTS:posefree_python>,1,0>)
+  set_tests_properties(test_install PROPERTIES TIMEOUT 300)
+endif()
 add_test(NAME test_cli_refine
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_refine.sh $<TARGET_FILE:posefree>
                  ${POSEFREE_LMO_DIR} ${POSEFREE_POLICY_DIR})

@@ -16,6 +16,7 @@ add_executable(posefree
   cmd_train.cpp
   cmd_bench_train.cpp
   train_options.cpp
+  shipped_assets.cpp
   overlay.cpp
   cmd_viz.cpp
 )

@@ -26,6 +26,7 @@
 #include "envs/search_refiner.h"
 #include "train/policy_refiner.h"
 #include "tools/commands.h"
+#include "tools/shipped_assets.h"
 #include "tools/progress.h"
 #include "tools/refine_inputs.h"
 #include "tools/refine_options.h"
@@ -315,14 +316,16 @@ void add_refine_command(CLI::App& app) {
   cmd->add_option("--method", o->method,
                   "search: greedy batched search over the discrete actions; policy: a trained policy "
                   "(--checkpoint), greedy")->capture_default_str()->check(CLI::IsMember({"search", "policy"}));
-  cmd->add_option("--checkpoint", o->checkpoint, "RUN/checkpoint.pt of posefree train (--method policy)")
-      ->check(CLI::ExistingFile);
+  cmd->add_option("--checkpoint", o->checkpoint,
+                  "RUN/checkpoint.pt of posefree train, or a shipped policy by name (ape_box, ape_mask, lmo_box: "
+                  "assets/policies/) (--method policy)")
+      ->transform(shipped_file({"policies"}, ".pt"));
   cmd->add_option("--dataset", o->dataset, "BOP dataset folder (models/, SPLIT/)")->required()->check(CLI::ExistingDirectory);
   cmd->add_option("--split", o->split, "Split folder under the dataset")->capture_default_str();
   cmd->add_option("--heldout-of", o->heldout_of,
                   "A checkpoint of posefree train: refine only the instances its run held out (its split, "
-                  "min visib and objects; --split and --min-visib are then the run's)")
-      ->check(CLI::ExistingFile);
+                  "min visib and objects; --split and --min-visib are then the run's); a shipped policy by name")
+      ->transform(shipped_file({"policies"}, ".pt"));
   cmd->add_option("--objects", o->objects, "Object ids to refine (default: all with a mesh)")->delimiter(',');
   cmd->add_option("--min-visib", o->min_visib, "Keep instances with visib_fract at least this")
       ->capture_default_str()->check(CLI::Range(0.0, 1.0));

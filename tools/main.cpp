@@ -2,22 +2,14 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
-#include <cstdlib>
 #include <exception>
-#include <filesystem>
 
 #include "tools/commands.h"
-
-#ifndef POSEFREE_ASSETS_DIR
-#define POSEFREE_ASSETS_DIR "assets"
-#endif
+#include "tools/shipped_assets.h"
 
 namespace posefree::cli {
 
-std::string default_mesh_path() {
-  if (const char* env = std::getenv("POSEFREE_ASSETS")) return std::string(env) + "/toy_figure.ply";
-  return std::string(POSEFREE_ASSETS_DIR) + "/toy_figure.ply";
-}
+std::string default_mesh_path() { return (assets_dir() / "toy_figure.ply").string(); }
 
 }  // namespace posefree::cli
 

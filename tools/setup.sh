@@ -4,7 +4,7 @@
 set -euo pipefail
 
 packages=(
-  build-essential cmake ninja-build pkg-config git python3 curl unzip  # with GCC's ASan, UBSan and TSan runtimes (tools/test.sh --sanitize, --tsan)
+  build-essential dpkg-dev cmake ninja-build pkg-config git python3 curl unzip  # dpkg-dev: cpack -G DEB; with GCC's ASan, UBSan and TSan runtimes (tools/test.sh --sanitize, --tsan)
   libvulkan-dev mesa-vulkan-drivers vulkan-validationlayers vulkan-tools
   glslang-tools spirv-tools
   libglm-dev libtinygltf-dev libassimp-dev libmeshoptimizer-dev libnanoflann-dev libeigen3-dev

@@ -9,6 +9,7 @@
 
 #include "engine/vk/context.h"
 #include "train/local_ranks.h"
+#include "tools/shipped_assets.h"
 
 namespace posefree::cli {
 
@@ -22,8 +23,10 @@ TrainConfig config_of(const TrainOptions& o) {
 }
 
 void add_common_options(CLI::App* cmd, TrainOptions& o) {
-  cmd->add_option("--config", o.config, "TOML configuration (default: built-in CPU defaults; see train/config.h)")
-      ->check(CLI::ExistingFile);
+  cmd->add_option("--config", o.config,
+                  "TOML configuration, or a shipped one by name (demo_train, ape_box, lmo_box, ...: assets/ and "
+                  "assets/policies/) (default: built-in CPU defaults; see train/config.h)")
+      ->transform(shipped_file({"", "policies"}, ".toml"));
   cmd->add_option("--dataset", o.dataset, "BOP dataset folder")->required()->check(CLI::ExistingDirectory);
   cmd->add_option("--split", o.split, "Split folder (overrides run.split)");
   cmd->add_option("--out", o.out, "Run folder")->capture_default_str();

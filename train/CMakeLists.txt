@@ -11,7 +11,8 @@ add_library(posefree_rl
   replay.cpp
   teacher.cpp
 )
-target_include_directories(posefree_rl PUBLIC ${CMAKE_SOURCE_DIR})
+target_include_directories(posefree_rl PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}>
+                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/posefree>)
 target_link_libraries(posefree_rl PUBLIC posefree_envs nlohmann_json::nlohmann_json
                       PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB)
 
@@ -30,6 +31,7 @@ add_library(posefree_train
   weight_average.cpp
   trainer.cpp
 )
-target_include_directories(posefree_train PUBLIC ${CMAKE_SOURCE_DIR} ${GLOO_INCLUDE_DIR})
+target_include_directories(posefree_train PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}>
+                                                 $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/posefree> ${GLOO_INCLUDE_DIR})
 target_link_libraries(posefree_train PUBLIC posefree_rl posefree_envs PRIVATE ${TORCH_LIBRARIES}
                       nlohmann_json::nlohmann_json)
