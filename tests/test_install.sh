@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # posefree installed as a user installs it, and used from another folder:
-# - cmake --install BUILD --prefix P: P/bin/posefree finds its shipped assets by name (the toy
-#   figure as synth's default mesh, `--checkpoint ape_box`, `train --config tiny_train`), and an
-#   unknown name's error lists the shipped ones;
+# - cmake --install BUILD --prefix P: P/bin/posefree runs the README's quick start in small and
+#   finds its shipped assets by name (the toy figure as synth's default mesh, `train --config
+#   tiny_train`, `--checkpoint ape_box`), and an unknown name's error lists the shipped ones;
 # - the Python module under P/lib/python3.X/dist-packages imports and scores a pose;
 # - examples/score_poses, a C++ program, configures with find_package(posefree), builds against
 #   the installed libraries and headers, and its scores pass its own checks;
@@ -17,24 +17,33 @@ prefix=$out/prefix
 run cmake --install "$build" --prefix "$prefix"
 cd "$out"  # nowhere near the source or build tree
 
-# use BINARY DIR: what a user runs first, in DIR, with the assets installed beside BINARY
-# (../share/posefree) found by name, not those of the source tree it was built from.
+# use BINARY DIR: the README's quick start (tools/demo.sh's steps: synthetic data, training,
+# refinement by the policy and by the search, evaluation, contours) in small, in DIR, with the
+# assets installed beside BINARY (../share/posefree) found by name, not the source tree's.
 use() {
   local bin=$1 where=$2 assets
   assets=$(dirname "$(dirname "$1")")/share/posefree
-  rm -rf "$where" && mkdir -p "$where"
-  run "$bin" synth --out "$where/data" --images 3 --seed 4
-  run "$bin" refine --dataset "$where/data" --split train --method policy --checkpoint ape_box --init noise \
-    --steps 2 --out "$where/refined.csv"
-  [[ $(wc -l <"$where/refined.csv") == 4 ]] || fail "refine with --checkpoint ape_box wrote $(wc -l <"$where/refined.csv") lines"
-  run "$bin" train --config tiny_train --dataset "$where/data" --split train --iterations 1 --out "$where/run"
-  [[ -s $where/run/policy.pt ]] || fail "train --config tiny_train wrote no policy"
-  if "$bin" refine --dataset "$where/data" --split train --method policy --checkpoint no_such_policy \
-      --out "$where/x.csv" 2>"$where/err"; then
+  rm -rf "$where" && mkdir -p "$where" && cd "$where"
+  run "$bin" synth --out data --images 6 --seed 4  # the toy figure, the default mesh
+  run "$bin" train --config tiny_train --dataset data --iterations 1 --out run
+  [[ -s run/policy.pt ]] || fail "train --config tiny_train wrote no policy"
+  run "$bin" refine --method policy --checkpoint run/policy.pt --heldout-of run/checkpoint.pt --dataset data \
+    --init noise --seed 7 --steps 3 --out policy.csv --trajectory-dir steps_policy
+  run "$bin" refine --heldout-of run/checkpoint.pt --dataset data --init noise --seed 7 --steps 3 --out search.csv \
+    --trajectory-dir steps_search
+  run "$bin" eval --dataset data --split train --results search.csv --init steps_search/step_000.csv --out eval
+  [[ -s eval/metrics.json ]] || fail "eval wrote no metrics"
+  run "$bin" viz --dataset data --split train --results search.csv --init steps_search/step_000.csv --out viz --frames 2
+  [[ -s viz/contours_grid.png ]] || fail "viz drew no contours"
+  run "$bin" refine --dataset data --split train --method policy --checkpoint ape_box --init noise --steps 2 \
+    --out shipped.csv
+  [[ $(wc -l <shipped.csv) == 7 ]] || fail "refine with --checkpoint ape_box wrote $(wc -l <shipped.csv) lines"
+  if "$bin" refine --dataset data --split train --method policy --checkpoint no_such_policy --out x.csv 2>err; then
     fail "an unknown policy name was accepted"
   fi
-  grep -q "(ape_box, ape_mask, lmo_box; in $assets)" "$where/err" ||
-    { cat "$where/err"; fail "the error does not list the policies shipped in $assets"; }
+  grep -q "(ape_box, ape_mask, lmo_box; in $assets)" err ||
+    { cat err; fail "the error does not list the policies shipped in $assets"; }
+  cd "$out"
 }
 use "$prefix/bin/posefree" "$out/use_installed"
 [[ -s $prefix/share/posefree/policies/lmo_box.pt ]] || fail "no lmo_box.pt under share/posefree/policies"
