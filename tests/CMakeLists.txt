@@ -96,6 +96,10 @@ add_test(NAME test_cli_refine_detections
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_refine_detections.sh $<TARGET_FILE:posefree>
                  ${CMAKE_SOURCE_DIR}/assets/toy_figure.ply)
 set_tests_properties(test_cli_refine_detections PROPERTIES ENVIRONMENT "POSEFREE_VALIDATION=1" TIMEOUT 300)
+add_test(NAME test_cli_refine_ranks
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_refine_ranks.sh $<TARGET_FILE:posefree>
+                 ${CMAKE_SOURCE_DIR}/assets/toy_figure.ply)
+set_tests_properties(test_cli_refine_ranks PROPERTIES TIMEOUT 300)
 add_test(NAME test_cli_eval_vsd
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_eval_vsd.sh $<TARGET_FILE:posefree>
                  ${CMAKE_SOURCE_DIR}/assets/toy_figure.ply)

@@ -11,12 +11,14 @@ add_executable(posefree
   cmd_refine.cpp
   refine_inputs.cpp
   refine_parts.cpp
+  refine_batches.cpp
   refine_summary.cpp
   cmd_eval.cpp
   cmd_train.cpp
   cmd_bench_train.cpp
   train_options.cpp
   shipped_assets.cpp
+  rank_launch.cpp
   overlay.cpp
   cmd_viz.cpp
 )

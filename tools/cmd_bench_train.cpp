@@ -17,6 +17,7 @@
 #include "train/trainer.h"
 #include "tools/commands.h"
 #include "tools/progress.h"
+#include "tools/rank_launch.h"
 #include "tools/train_options.h"
 
 namespace posefree::cli {

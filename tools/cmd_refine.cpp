@@ -24,14 +24,18 @@
 #include "envs/episode_source.h"
 #include "envs/object_meshes.h"
 #include "envs/search_refiner.h"
+#include "train/distributed_config.h"
 #include "train/policy_refiner.h"
+#include "train/rank_group.h"
 #include "tools/commands.h"
-#include "tools/shipped_assets.h"
 #include "tools/progress.h"
 #include "tools/refine_inputs.h"
 #include "tools/refine_options.h"
+#include "tools/rank_launch.h"
+#include "tools/refine_batches.h"
 #include "tools/refine_parts.h"
 #include "tools/refine_summary.h"
+#include "tools/shipped_assets.h"
 
 namespace posefree::cli {
 namespace {
@@ -53,24 +57,6 @@ std::vector<BopResult> results_at(const std::vector<EpisodeStart>& starts,
                    .pose = traj[std::min(step, traj.size() - 1)],
                    .time_s = image_seconds.at({a.scene_id, a.im_id})});
   }
-  return out;
-}
-
-// `starts` in consecutive batches of at most `images` whole images each (0: one batch).
-std::vector<std::span<const EpisodeStart>> image_batches(std::span<const EpisodeStart> starts, size_t images) {
-  std::vector<std::span<const EpisodeStart>> out;
-  size_t begin = 0, count = 0;
-  for (size_t i = 0; i < starts.size(); ++i) {
-    const BopAnnotation& a = *starts[i].annotation;
-    const bool new_image = i == 0 || a.scene_id != starts[i - 1].annotation->scene_id ||
-                           a.im_id != starts[i - 1].annotation->im_id;
-    if (new_image && images > 0 && count == images) {
-      out.push_back(starts.subspan(begin, i - begin));
-      begin = i, count = 0;
-    }
-    count += new_image;
-  }
-  if (begin < starts.size()) out.push_back(starts.subspan(begin));
   return out;
 }
 
@@ -192,6 +178,12 @@ void keep_starts_not_beaten(std::span<const EpisodeStart> starts, std::vector<Se
 }
 
 void run_refine(const RefineOptions& o) {
+  const DistributedConfig distributed = distributed_config_from_environment();
+  if (o.nproc > 1)
+    return launch_local_ranks("refine", o.nproc, distributed, o.out.string(),
+                              "; --resume redoes none of the batches they finished");
+  quiet_unless_root(distributed);
+  const bool root = distributed.rank == 0;
   if (o.method == "search" && o.keep != "last")
     throw std::invalid_argument("refine: --keep applies to --method policy (the search refiner's poses only ever "
                                 "improve the IoU, so its last is its best)");
@@ -217,6 +209,7 @@ void run_refine(const RefineOptions& o) {
                .per_depth_percent = o.prior_depth.value_or(prior.per_depth_percent)};
 
   if (starts.empty() && in.detections) {  // nothing to refine: every row as it is
+    if (!root) return;
     write_bop_results(o.out, rows_at(in, {}, 0, {}));
     spdlog::warn("no estimate of {} has a detection to refine against: wrote its {} rows unchanged to {}", o.init,
                  in.rows.size(), o.out.string());
@@ -225,7 +218,7 @@ void run_refine(const RefineOptions& o) {
   std::vector<int> objects;
   for (const EpisodeStart& st : starts) objects.push_back(st.annotation->obj_id);
 
-  vulkan::Context ctx({.device = o.device});
+  vulkan::Context ctx({.device = device_of_rank(o.device, distributed)});
   // What every batch uses, loaded once: the search refiner's mesh table, or the policy and its meshes.
   MeshTable search_meshes;  // the search refiner's, one table for every batch
   std::optional<PolicyRefiner> policy;
@@ -238,35 +231,51 @@ void run_refine(const RefineOptions& o) {
                                       .lod = o.lod,
                                       .keep = o.keep == "best-iou" ? PolicyKeep::kBestIou : PolicyKeep::kLast});
   }
-  const auto batches = image_batches(starts, o.batch_images);
-  const RefineParts parts(o.out, run_description(o), o.resume);
+  // Each rank refines its share of the images, batch by batch, into the parts folder; rank 0 then
+  // writes the results of all of them. The ranks wait at most a day for the slowest.
+  RankGroup ranks(distributed, std::chrono::hours(24));
+  const std::vector<RefineBatch> batches = refine_batches(starts, o.batch_images, ranks.world_size());
+  std::optional<RefineParts> parts;
+  if (root) parts.emplace(o.out, run_description(o), o.resume);  // set up (or checked) by rank 0 alone
+  ranks.barrier("refine: waiting for rank 0 to set up " + o.out.string() + ".parts");
+  if (!root) parts.emplace(o.out, run_description(o), /*resume=*/true);
   const size_t per_pose = size_t(std::max(1, cfg.steps));
-  Progress bar(fmt::format("{} ({} poses, {} batch{})", o.method, starts.size(), batches.size(),
-                           batches.size() == 1 ? "" : "es"),
-               starts.size() * per_pose);
-  std::vector<SearchResult> refined;
-  std::vector<double> seconds_of;  // each pose's share of its batch's time
-  size_t resumed = 0;
+  size_t own_poses = 0, own_batches = 0, resumed = 0;
+  for (const RefineBatch& b : batches)
+    if (b.rank == ranks.rank()) own_poses += b.starts.size(), ++own_batches;
+  Progress bar(fmt::format("{} ({} poses, {} batch{}{})", o.method, own_poses, own_batches, own_batches == 1 ? "" : "es",
+                           ranks.world_size() > 1 ? fmt::format(" of rank 0 of {}", ranks.world_size()) : ""),
+               own_poses * per_pose, 0, root);
   for (size_t k = 0; k < batches.size(); ++k) {
-    const std::span<const EpisodeStart> batch = batches[k];
-    std::optional<RefinedBatch> done = parts.load(k, batch);
-    if (done) {
+    const RefineBatch& b = batches[k];
+    if (b.rank != ranks.rank()) continue;
+    if (parts->load(k, b.starts)) {
       ++resumed;
-      bar.advance(batch.size() * per_pose);
-    } else {
-      const auto t0 = std::chrono::steady_clock::now();
-      done.emplace();
-      done->results = policy ? refine_batch_with_policy(*policy, batch, cfg, bar)
-                             : refine_batch_by_search(ctx, dataset, search_meshes, batch, cfg, target,
-                                                      in.detections ? &*in.detections : nullptr, bar);
-      done->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      parts.save(k, batch, *done);
+      bar.advance(b.starts.size() * per_pose);
+      continue;
     }
-    for (SearchResult& r : done->results) refined.push_back(std::move(r));
-    seconds_of.insert(seconds_of.end(), batch.size(), done->seconds / double(batch.size()));
+    const auto t0 = std::chrono::steady_clock::now();
+    RefinedBatch done;
+    done.results = policy ? refine_batch_with_policy(*policy, b.starts, cfg, bar)
+                          : refine_batch_by_search(ctx, dataset, search_meshes, b.starts, cfg, target,
+                                                   in.detections ? &*in.detections : nullptr, bar);
+    done.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    parts->save(k, b.starts, done);
   }
   bar.finish();
-  if (resumed > 0) spdlog::info("resumed: {} of {} batches were finished before", resumed, batches.size());
+  if (resumed > 0) spdlog::info("resumed: {} of {} batches were finished before", resumed, own_batches);
+  ranks.barrier("refine: rank " + std::to_string(ranks.rank()) + " waiting for the other ranks' batches");
+  if (!root) return;
+  std::vector<SearchResult> refined;
+  std::vector<double> seconds_of;  // each pose's share of its batch's time
+  for (size_t k = 0; k < batches.size(); ++k) {
+    std::optional<RefinedBatch> done = parts->load(k, batches[k].starts);
+    if (!done)
+      throw std::runtime_error(fmt::format("refine: batch {} of rank {} is not in {}: run again with --resume",
+                                           k, batches[k].rank, parts->folder().string()));
+    for (SearchResult& r : done->results) refined.push_back(std::move(r));
+    seconds_of.insert(seconds_of.end(), batches[k].starts.size(), done->seconds / double(batches[k].starts.size()));
+  }
   // Each pose's scores as the search left them, before the never-worse rule, for --summary.
   nlohmann::json poses = nlohmann::json::array();
   for (size_t i = 0; i < starts.size(); ++i) {
@@ -298,7 +307,7 @@ void run_refine(const RefineOptions& o) {
       write_bop_results(o.trajectory_dir / fmt::format("step_{:03d}.csv", step), results_after(step));
   }
 
-  parts.remove();
+  parts->remove();
   spdlog::info("wrote {} estimates to {}{}", starts.size(), o.out.string(),
                o.trajectory_dir.empty() ? "" : " and one results file per step to " + o.trajectory_dir.string());
 }
@@ -422,6 +431,11 @@ void add_refine_command(CLI::App& app) {
   cmd->add_flag("--resume", o->resume,
                 "Continue an interrupted run with the same options: the batches it finished are not "
                 "refined again");
+  cmd->add_option("--nproc", o->nproc,
+                  "Data-parallel ranks to start on this machine, each refining its share of the images "
+                  "(docs/distributed.md); rank 0 writes the one results file. Under torchrun or srun, leave it "
+                  "out: RANK, WORLD_SIZE, MASTER_ADDR and MASTER_PORT are read")
+      ->check(CLI::PositiveNumber);
   cmd->callback([o] { run_refine(*o); });
 }
 

@@ -17,6 +17,7 @@
 #include "tools/commands.h"
 #include "tools/plot.h"
 #include "tools/progress.h"
+#include "tools/rank_launch.h"
 #include "tools/train_options.h"
 
 namespace posefree::cli {
@@ -53,14 +54,9 @@ void write_curves(const std::filesystem::path& run) {
 void run_train(const TrainOptions& o) {
   const TrainConfig config = config_of(o);
   const DistributedConfig distributed = distributed_config_from_environment();
-  if (o.nproc > 1) {
-    if (distributed.world_size > 1)
-      throw std::invalid_argument("train: --nproc starts ranks itself; it cannot run inside a launched rank "
-                                  "(WORLD_SIZE is set): drop --nproc under torchrun or srun");
-    spdlog::info("starting {} ranks on this machine (rank 0 writes {})", o.nproc, o.out.string());
-    return launch_ranks(rank_command({"--nproc"}), o.nproc, fmt::format("train --nproc {}", o.nproc),
-                        "; --resume continues from the last checkpoint");
-  }
+  if (o.nproc > 1)
+    return launch_local_ranks("train", o.nproc, distributed, o.out.string(),
+                              "; --resume continues from the last checkpoint");
   const bool root = distributed.rank == 0;
   quiet_unless_root(distributed);
   const BopDataset dataset = open_training_dataset(o.dataset, config);

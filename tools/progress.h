@@ -12,20 +12,21 @@ namespace posefree {
 class Progress {
  public:
   // time_limit_s > 0: the work stops by then whatever is left (a training run's minutes), so the
-  // ETA is the sooner of the two.
-  Progress(std::string label, size_t total, double time_limit_s = 0)
-      : label_(std::move(label)), total_(total), time_limit_s_(time_limit_s) {}
+  // ETA is the sooner of the two. shown = false draws nothing (a rank other than 0).
+  Progress(std::string label, size_t total, double time_limit_s = 0, bool shown = true)
+      : label_(std::move(label)), total_(total), time_limit_s_(time_limit_s), shown_(shown) {}
   ~Progress() { finish(); }
 
   void advance(size_t n = 1) {
     done_ += n;
+    if (!shown_) return;
     const auto now = Clock::now();
     if (done_ < total_ && now - last_draw_ < std::chrono::milliseconds(250)) return;
     last_draw_ = now;
     draw(now);
   }
   void finish() {
-    if (finished_) return;
+    if (finished_ || !shown_) return;
     finished_ = true;
     draw(Clock::now());
     std::fputc('\n', stderr);
@@ -62,7 +63,7 @@ class Progress {
   std::string label_;
   size_t total_, done_ = 0;
   double time_limit_s_ = 0;
-  bool finished_ = false;
+  bool shown_ = true, finished_ = false;
   Clock::time_point start_ = Clock::now(), last_draw_{};
 };
 

@@ -45,6 +45,7 @@ struct RefineOptions {
   SearchConfig search;
   size_t batch_images = 64;  // images refined together; 0: all in one batch
   bool resume = false;
+  int nproc = 1;  // local data-parallel ranks to start (tools/rank_launch.h)
 };
 
 }  // namespace posefree::cli

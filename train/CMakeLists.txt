@@ -30,6 +30,7 @@ add_library(posefree_train
   learner.cpp
   weight_average.cpp
   trainer.cpp
+  rank_group.cpp
 )
 target_include_directories(posefree_train PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}>
                                                  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/posefree> ${GLOO_INCLUDE_DIR})
