@@ -50,6 +50,31 @@ TEST(Teacher, JointScoresRateAnOpByTheBestStepItTakesPartIn) {
   EXPECT_NEAR(soft.translation[0] / soft.translation[5], std::exp(-2.0), 1e-5);
 }
 
+TEST(Teacher, AHeadWhoseBestOpGainsLessThanTheMarginIsLabelledWithItsNoOp) {
+  std::vector<float> row(kN * kN, -0.01f);
+  row[0] = 0.0f;                // the no-op pair
+  row[kN * 2 + 5] = 0.05f;      // {2, 5}: the best step
+  row[kN * 0 + 5] = 0.045f;     // {0, 5}: without the rotation almost as good
+  // q_R(2) - q_R(0) = 0.005, q_T(5) - q_T(0) = 0.05 - 0.0 = 0.05.
+  const TeacherTargets plain = teacher_targets(row, ActionScores::kJoint, 0.0);
+  EXPECT_EQ(plain.best_rotation, 2);
+  EXPECT_FLOAT_EQ(plain.rotation[2], 1.0f);
+  const TeacherTargets gated = teacher_targets(row, ActionScores::kJoint, 0.0, std::nullopt, 0.01);
+  EXPECT_EQ(gated.best_rotation, 0);  // the rotation gains 0.005 < 0.01: not taken
+  EXPECT_FLOAT_EQ(gated.rotation[0], 1.0f);
+  EXPECT_FLOAT_EQ(std::accumulate(gated.rotation.begin(), gated.rotation.end(), 0.0f), 1.0f);
+  EXPECT_EQ(gated.best_translation, 5);  // the translation gains 0.05: kept
+  EXPECT_FLOAT_EQ(gated.translation[5], 1.0f);
+  // With a temperature too the gated head is the one-hot no-op; the other keeps its softmax.
+  const TeacherTargets soft = teacher_targets(row, ActionScores::kJoint, 0.01, std::nullopt, 0.01);
+  EXPECT_FLOAT_EQ(soft.rotation[0], 1.0f);
+  EXPECT_LT(soft.translation[5], 1.0f);
+  // A margin the rotation clears leaves the labels as they were.
+  const TeacherTargets loose = teacher_targets(row, ActionScores::kJoint, 0.0, std::nullopt, 0.004);
+  EXPECT_EQ(loose.best_rotation, 2);
+  EXPECT_THROW(teacher_targets(row, ActionScores::kJoint, 0.0, std::nullopt, -0.1), std::invalid_argument);
+}
+
 TEST(Teacher, ConditionedOnTheStudentEachHeadRepliesToTheOtherHeadsOwnOp) {
   std::vector<float> row(kN * kN, -0.01f);
   row[0] = 0.0f;                // the no-op pair

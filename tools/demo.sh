@@ -19,7 +19,8 @@ $bin synth --out out/demo/data --images 80 --overwrite
 $bin train --config assets/demo_train.toml --dataset out/demo/data --out out/demo/run
 for method in policy search; do
   extra=()
-  [ "$method" = policy ] && extra=(--checkpoint out/demo/run/policy.pt)
+  # The policy's state shows the target mask, so its best-overlapping pose can be returned.
+  [ "$method" = policy ] && extra=(--checkpoint out/demo/run/policy.pt --keep best-iou)
   # --heldout-of: only the images the training run held out, for both methods.
   $bin refine --method $method "${extra[@]}" --dataset out/demo/data --heldout-of out/demo/run/checkpoint.pt \
     --init noise --seed 7 --steps 20 --out out/demo/$method.csv --trajectory-dir out/demo/steps_$method \

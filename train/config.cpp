@@ -80,6 +80,7 @@ void for_each_field(Config& c, F&& f) {
   f("imitation", "teacher", c.imitation.teacher);
   f("imitation", "temperature", c.imitation.temperature);
   f("imitation", "condition_on_student", c.imitation.condition_on_student);
+  f("imitation", "noop_margin", c.imitation.noop_margin);
   f("imitation", "teacher_start", c.imitation.teacher_start);
   f("imitation", "teacher_end", c.imitation.teacher_end);
   f("imitation", "teacher_iterations", c.imitation.teacher_iterations);
@@ -156,6 +157,7 @@ void validate(const TrainConfig& c) {
           "needs discrete actions (network.discrete = true): the teacher scores the discrete ops");
   require_key(im.teacher != ActionScores::kNone, "imitation.teacher", "must be \"single\" or \"joint\"");
   require_key(im.temperature >= 0, "imitation.temperature", "must be >= 0 (0: the teacher's argmax)");
+  require_key(im.noop_margin >= 0, "imitation.noop_margin", "must be >= 0 (0: none)");
   require_key(!im.condition_on_student || im.teacher == ActionScores::kJoint, "imitation.condition_on_student",
           "needs imitation.teacher = \"joint\" (single-op scores hold no pairs of two ops)");
   require_key(im.teacher_start >= 0 && im.teacher_start <= 1 && im.teacher_end >= 0 && im.teacher_end <= 1,

@@ -98,6 +98,10 @@ struct ImitationConfig {
   // With the joint teacher: value each head's ops beside the student's own greedy op of the other
   // head instead of beside the other head's best op (train/teacher.h; docs/training.md).
   bool condition_on_student = false;
+  // A head whose best op gains less than this (in reward) over its no-op is labelled with the
+  // no-op, and the teacher's own op is the no-op too: where an op barely matters its argmax is
+  // noise, and a student that learns it drifts (the rotation head, most: docs/training.md).
+  double noop_margin = 0;
   // DAgger's mixing: the share of steps on which the teacher's own action is taken instead of
   // the student's sample, from teacher_start at iteration 1 linearly to teacher_end at
   // teacher_iterations (and teacher_end after). Early steps led by the teacher reach the states

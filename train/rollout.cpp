@@ -108,7 +108,8 @@ RolloutLog collect_rollout(BatchEnv& env, PolicyNet& net, const TrainConfig& con
             const auto row = env.action_scores().subspan(size_t(b) * n, n);
             const TeacherTargets targets = teacher_targets(
                 row, layout, temperature,
-                student ? std::optional(StudentOps{int(student[2 * b]), int(student[2 * b + 1])}) : std::nullopt);
+                student ? std::optional(StudentOps{int(student[2 * b]), int(student[2 * b + 1])}) : std::nullopt,
+                config.imitation.noop_margin);
             r.teacher_rotation[t][b].copy_(torch::from_blob(const_cast<float*>(targets.rotation.data()), {kNumDiscreteActions}));
             r.teacher_translation[t][b].copy_(torch::from_blob(const_cast<float*>(targets.translation.data()), {kNumDiscreteActions}));
             best_rotation[b] = targets.best_rotation, best_translation[b] = targets.best_translation;

@@ -37,11 +37,12 @@ float action_score(std::span<const float> scores, ActionScores layout, int r, in
 }
 
 TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layout, double temperature,
-                               std::optional<StudentOps> student) {
+                               std::optional<StudentOps> student, double noop_margin) {
   if (layout == ActionScores::kNone || int(scores.size()) != action_score_count(layout))
     throw std::invalid_argument("teacher: a row of " + std::to_string(scores.size()) + " scores is not a " +
                                 to_string(layout) + " row (" + std::to_string(action_score_count(layout)) + ")");
   if (!(temperature >= 0)) throw std::invalid_argument("teacher: temperature must be >= 0");
+  if (!(noop_margin >= 0)) throw std::invalid_argument("teacher: the no-op margin must be >= 0");
   for (float v : scores)
     if (!std::isfinite(v)) throw std::invalid_argument("teacher: the action scores hold a non-finite value");
   if (student && layout != ActionScores::kJoint)
@@ -60,16 +61,26 @@ TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layou
       if (layout == ActionScores::kJoint || t == 0) q_rotation[r] = std::max(q_rotation[r], v);
       if (layout == ActionScores::kJoint || r == 0) q_translation[t] = std::max(q_translation[t], v);
     }
+  // Op 0 of a head is its no-op; a best op that gains less than the margin over it is not taken.
+  const auto gains_little = [&](const std::array<float, kN>& q) { return q[argmax(q)] - q[0] < noop_margin; };
   TeacherTargets out;
-  out.best_rotation = argmax(q_rotation);  // the teacher's own action, whatever the labels are
-  out.best_translation = argmax(q_translation);
+  out.best_rotation = gains_little(q_rotation) ? 0 : argmax(q_rotation);  // the teacher's own action
+  out.best_translation = gains_little(q_translation) ? 0 : argmax(q_translation);
   if (student)
     for (int a = 0; a < kN; ++a) {
       q_rotation[a] = action_score(scores, layout, a, student->translation);
       q_translation[a] = action_score(scores, layout, student->rotation, a);
     }
-  to_distribution(q_rotation, temperature, out.rotation);
-  to_distribution(q_translation, temperature, out.translation);
+  const auto label = [&](const std::array<float, kN>& q, std::array<float, kN>& p) {
+    if (noop_margin > 0 && gains_little(q)) {
+      p.fill(0.f);
+      p[0] = 1.f;
+    } else {
+      to_distribution(q, temperature, p);
+    }
+  };
+  label(q_rotation, out.rotation);
+  label(q_translation, out.translation);
   return out;
 }
 

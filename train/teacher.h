@@ -36,10 +36,14 @@ struct StudentOps {
 // the heads act together, so a head's best op is the best reply to what the other head does,
 // not to the other head's best op, which a student that cannot read rotation does not take
 // (docs/training.md, "Each head's label given the student's other head"); the teacher's own
-// action stays as above. Throws std::invalid_argument for a row of the wrong length, a non-finite
-// score, kNone, a negative temperature, or student ops with a kSingle row or out of range.
+// action stays as above.
+// With noop_margin > 0, a head whose best value gains less than noop_margin over its no-op's
+// (op 0) gets the one-hot no-op as its distribution, and the teacher's own op of that head is
+// the no-op (`[imitation] noop_margin`). Throws std::invalid_argument for a row of the wrong
+// length, a non-finite score, kNone, a negative temperature or margin, or student ops with a
+// kSingle row or out of range.
 TeacherTargets teacher_targets(std::span<const float> scores, ActionScores layout, double temperature,
-                               std::optional<StudentOps> student = std::nullopt);
+                               std::optional<StudentOps> student = std::nullopt, double noop_margin = 0);
 
 // The score of action {rotation, translation} in a row. kSingle rows hold only pairs with at
 // least one no-op; throws std::invalid_argument for another pair.
