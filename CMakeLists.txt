@@ -112,4 +112,7 @@ option(POSEFREE_PYTHON "Build the Python module posefree (python/)" ON)
 if(POSEFREE_PYTHON AND NOT POSEFREE_SANITIZE AND NOT POSEFREE_FUZZ)
   add_subdirectory(python)
 endif()
-include(cmake/install.cmake)
+# Installing and packaging (docs/install.md); not the instrumented builds, which are for testing.
+if(NOT POSEFREE_SANITIZE AND NOT POSEFREE_FUZZ)
+  include(cmake/install.cmake)
+endif()
