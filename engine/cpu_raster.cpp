@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -187,6 +188,90 @@ void fill_triangle(ScreenVertex a, ScreenVertex b, ScreenVertex c, const Raster&
   }
 }
 
+// A silhouette as a bit mask: bit x % 32 of word y * words_per_row + x / 32 is pixel (x, y).
+struct BitRaster {
+  int width, height, words_per_row;
+  uint32_t* words;
+};
+
+// The samples [i0, i1] of a row where the edge function w + i step (i counted from i0) is >= 0,
+// intersected into [lo, hi]: a lower bound for a rising edge, an upper one for a falling edge,
+// all or nothing for a level one. Exact integer division: measured, a double estimate settled by
+// evaluating the edge function beside it ran at half the rate.
+void clip_span(int64_t w, int64_t step, int64_t& lo, int64_t& hi) {
+  if (step > 0) {
+    if (w < 0) lo = std::max(lo, (-w + step - 1) / step);
+  } else if (step < 0) {
+    hi = w < 0 ? -1 : std::min(hi, w / -step);
+  } else if (w < 0) {
+    hi = -1;
+  }
+}
+
+// fill_triangle's coverage, solved per row instead of tested per pixel, OR-ed into a bit mask.
+void fill_spans(ScreenVertex a, ScreenVertex b, ScreenVertex c, const BitRaster& r) {
+  const int64_t i0 = std::max<int64_t>(0, floor_div_one(std::min({a.x, b.x, c.x}) - kHalf + kOne - 1));
+  const int64_t i1 = std::min<int64_t>(r.width - 1, floor_div_one(std::max({a.x, b.x, c.x}) - kHalf));
+  const int64_t j0 = std::max<int64_t>(0, floor_div_one(std::min({a.y, b.y, c.y}) - kHalf + kOne - 1));
+  const int64_t j1 = std::min<int64_t>(r.height - 1, floor_div_one(std::max({a.y, b.y, c.y}) - kHalf));
+  if (i0 > i1 || j0 > j1) return;
+  const int64_t area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+  if (area2 == 0) return;
+  if (area2 < 0) std::swap(b, c);
+  const int64_t x0 = i0 * kOne + kHalf, y0 = j0 * kOne + kHalf;
+  Edge e0 = make_edge(b, c, x0, y0), e1 = make_edge(c, a, x0, y0), e2 = make_edge(a, b, x0, y0);
+  for (int64_t j = j0; j <= j1; ++j) {
+    int64_t lo = 0, hi = i1 - i0;
+    clip_span(e0.row, e0.step_x, lo, hi);
+    clip_span(e1.row, e1.step_x, lo, hi);
+    clip_span(e2.row, e2.step_x, lo, hi);
+    if (lo <= hi) {
+      const int x_lo = int(i0 + lo), x_hi = int(i0 + hi);
+      uint32_t* row = r.words + j * r.words_per_row;
+      for (int w = x_lo >> 5; w <= x_hi >> 5; ++w) {
+        const int b0 = std::max(x_lo - 32 * w, 0), b1 = std::min(x_hi - 32 * w, 31);
+        row[w] |= (0xFFFFFFFFu >> (31 - (b1 - b0))) << b0;
+      }
+    }
+    e0.row += e0.step_y;
+    e1.row += e1.step_y;
+    e2.row += e2.step_y;
+  }
+}
+
+// compute_mask_stats of a bit mask against a packed target (no ignore region), by popcounts.
+MaskStats bit_mask_stats(std::span<const uint32_t> mask, std::span<const uint32_t> target, int width, int height,
+                         int words_per_row) {
+  MaskStats s;
+  uint64_t sum_x = 0, sum_y = 0;
+  int min_x = width, min_y = height, max_x = -1, max_y = -1;
+  for (int y = 0; y < height; ++y)
+    for (int w = 0; w < words_per_row; ++w) {
+      const size_t k = size_t(y) * words_per_row + w;
+      const uint32_t m = mask[k], t = target.empty() ? 0u : target[k];
+      const int n = std::popcount(m);
+      s.area += n;
+      s.target_area += std::popcount(t);
+      s.intersection += std::popcount(m & t);
+      s.union_area += std::popcount(m | t);
+      if (!m) continue;
+      // A set bit's column is 32 w plus its index, whose binary digits the masks count.
+      sum_x += uint64_t(32 * w) * n + std::popcount(m & 0xAAAAAAAAu) + 2 * std::popcount(m & 0xCCCCCCCCu) +
+               4 * std::popcount(m & 0xF0F0F0F0u) + 8 * std::popcount(m & 0xFF00FF00u) +
+               16 * std::popcount(m & 0xFFFF0000u);
+      sum_y += uint64_t(y) * n;
+      min_x = std::min(min_x, 32 * w + std::countr_zero(m));
+      max_x = std::max(max_x, 32 * w + 31 - std::countl_zero(m));
+      min_y = std::min(min_y, y);
+      max_y = std::max(max_y, y);
+    }
+  if (s.area > 0) {
+    s.centroid = glm::dvec2(double(sum_x) / s.area, double(sum_y) / s.area);
+    s.bbox = BoundingBox{min_x, min_y, max_x - min_x + 1, max_y - min_y + 1};
+  }
+  return s;
+}
+
 // Point where segment inside -> outside crosses a plane. Always interpolating from the kept
 // vertex makes an edge shared by two triangles clip to the bit-identical point in both, so the
 // mesh stays watertight after clipping.
@@ -197,9 +282,8 @@ glm::dvec3 crossing(const glm::dvec3& inside, const glm::dvec3& outside, double 
 
 // Sutherland-Hodgman in camera space against the planes in `planes`, then a fan of the convex
 // result. Fan triangles share snapped vertices, so the fill rule draws their diagonals once.
-template <bool kDepth>
-void draw_clipped(const std::array<glm::dvec3, 3>& triangle, uint8_t planes, const Camera& c,
-                  const Raster& r) {
+template <class Fill>
+void draw_clipped(const std::array<glm::dvec3, 3>& triangle, uint8_t planes, const Camera& c, const Fill& fill) {
   std::array<glm::dvec3, kMaxPolygon> buffers[2];
   std::copy(triangle.begin(), triangle.end(), buffers[0].begin());
   int n = 3, current = 0;
@@ -222,7 +306,7 @@ void draw_clipped(const std::array<glm::dvec3, 3>& triangle, uint8_t planes, con
   if (n < 3) return;
   std::array<ScreenVertex, kMaxPolygon> screen;
   for (int v = 0; v < n; ++v) screen[v] = to_screen(c, buffers[current][v]);
-  for (int v = 1; v + 1 < n; ++v) fill_triangle<kDepth>(screen[0], screen[v], screen[v + 1], r);
+  for (int v = 1; v + 1 < n; ++v) fill(screen[0], screen[v], screen[v + 1]);
 }
 
 bool is_finite(const Hypothesis& h) {
@@ -236,10 +320,10 @@ bool is_finite(const Hypothesis& h) {
 }
 
 // One hypothesis: every vertex transformed, classified and (where unclipped) projected once;
-// then each triangle is rejected, filled directly, or clipped first.
-template <bool kDepth>
-void rasterize_one(const Mesh& mesh, const Hypothesis& h, double near, Scratch& s,
-                   const Raster& r) {
+// then each triangle is rejected, filled directly, or clipped first. fill(a, b, c) draws one
+// snapped triangle: into bytes and depth (fill_triangle) or into a bit mask (fill_spans).
+template <class Fill>
+void rasterize_one(const Mesh& mesh, const Hypothesis& h, double near, Scratch& s, const Fill& fill) {
   if (!is_finite(h)) return;  // nothing sensible to draw; the images stay empty
   const Camera c{h.K.fx, h.K.fy, h.K.cx, h.K.cy, near};
   for (size_t v = 0; v < mesh.positions.size(); ++v) {
@@ -252,10 +336,9 @@ void rasterize_one(const Mesh& mesh, const Hypothesis& h, double near, Scratch& 
   for (size_t t = 0; t < mesh.triangle_count(); ++t, idx += 3) {
     const uint8_t o0 = s.outcode[idx[0]], o1 = s.outcode[idx[1]], o2 = s.outcode[idx[2]];
     if ((o0 | o1 | o2) == 0) {
-      fill_triangle<kDepth>(s.screen[idx[0]], s.screen[idx[1]], s.screen[idx[2]], r);
+      fill(s.screen[idx[0]], s.screen[idx[1]], s.screen[idx[2]]);
     } else if ((o0 & o1 & o2) == 0 && !((o0 | o1 | o2) & kInvalid)) {
-      draw_clipped<kDepth>({s.camera[idx[0]], s.camera[idx[1]], s.camera[idx[2]]}, o0 | o1 | o2, c,
-                           r);
+      draw_clipped({s.camera[idx[0]], s.camera[idx[1]], s.camera[idx[2]]}, o0 | o1 | o2, c, fill);
     }  // else wholly beyond one plane (e.g. behind the near plane), or not finite
   }
 }
@@ -319,11 +402,55 @@ CpuRasterOutput cpu_rasterize(std::span<const Mesh> meshes, std::span<const Hypo
                    options.depth ? out.depth.data() + i * pixels : nullptr};
     const Mesh& mesh = meshes[size_t(hypotheses[i].mesh)];
     if (options.depth) {
-      rasterize_one<true>(mesh, hypotheses[i], near, scratch[size_t(worker)], r);
+      rasterize_one(mesh, hypotheses[i], near, scratch[size_t(worker)],
+                    [&](const ScreenVertex& a, const ScreenVertex& b, const ScreenVertex& c) {
+                      fill_triangle<true>(a, b, c, r);
+                    });
       depth_to_camera_z(r.depth, pixels, near);
     } else {
-      rasterize_one<false>(mesh, hypotheses[i], near, scratch[size_t(worker)], r);
+      rasterize_one(mesh, hypotheses[i], near, scratch[size_t(worker)],
+                    [&](const ScreenVertex& a, const ScreenVertex& b, const ScreenVertex& c) {
+                      fill_triangle<false>(a, b, c, r);
+                    });
     }
+  });
+  return out;
+}
+
+std::vector<MaskStats> cpu_silhouette_stats(std::span<const Mesh> meshes, std::span<const Hypothesis> hypotheses,
+                                            std::span<const uint8_t> targets, int width, int height,
+                                            const CpuRasterOptions& options) {
+  validate(meshes, hypotheses, width, height, options);
+  const size_t pixels = size_t(width) * size_t(height);
+  if (targets.size() % pixels != 0)
+    throw std::invalid_argument("cpu_silhouette_stats: the targets are not a whole number of width x height masks");
+  const int words_per_row = (width + 31) / 32;
+  const size_t words = size_t(words_per_row) * height, target_count = targets.size() / pixels;
+  std::vector<uint32_t> target_bits(target_count * words, 0);  // packed once for the batch
+  for (size_t t = 0; t < target_count; ++t)
+    for (int y = 0; y < height; ++y)
+      for (int x = 0; x < width; ++x)
+        if (targets[t * pixels + size_t(y) * width + x])
+          target_bits[t * words + size_t(y) * words_per_row + x / 32] |= 1u << (x % 32);
+  for (size_t i = 0; i < hypotheses.size(); ++i)
+    if (hypotheses[i].target >= int(target_count))
+      throw std::invalid_argument("cpu_silhouette_stats: hypothesis " + std::to_string(i) + " names target " +
+                                  std::to_string(hypotheses[i].target) + " of " + std::to_string(target_count));
+  const int threads = worker_threads(options.threads);
+  size_t vertices = 0;
+  for (const Mesh& mesh : meshes) vertices = std::max(vertices, mesh.positions.size());
+  std::vector<Scratch> scratch(threads, Scratch(vertices));
+  std::vector<std::vector<uint32_t>> bits(threads, std::vector<uint32_t>(words));
+  std::vector<MaskStats> out(hypotheses.size());
+  parallel_for(hypotheses.size(), threads, 1, [&](int worker, size_t i) {
+    std::vector<uint32_t>& mask = bits[size_t(worker)];
+    std::fill(mask.begin(), mask.end(), 0u);
+    const BitRaster r{width, height, words_per_row, mask.data()};
+    rasterize_one(meshes[size_t(hypotheses[i].mesh)], hypotheses[i], options.near_mm, scratch[size_t(worker)],
+                  [&](const ScreenVertex& a, const ScreenVertex& b, const ScreenVertex& c) { fill_spans(a, b, c, r); });
+    const int t = hypotheses[i].target;
+    out[i] = bit_mask_stats(mask, t >= 0 ? std::span<const uint32_t>(target_bits).subspan(size_t(t) * words, words)
+                                         : std::span<const uint32_t>(), width, height, words_per_row);
   });
   return out;
 }

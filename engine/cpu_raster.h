@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "engine/geometry.h"
+#include "engine/mask_stats.h"
 #include "engine/mesh.h"
 
 namespace posefree {
@@ -53,5 +54,17 @@ CpuRasterOutput cpu_rasterize(std::span<const Mesh> meshes, std::span<const Hypo
 // The same with one mesh (every hypothesis' mesh index must be 0).
 CpuRasterOutput cpu_rasterize(const Mesh& mesh, std::span<const Hypothesis> hypotheses, int width,
                               int height, const CpuRasterOptions& options = {});
+
+// Each hypothesis' MaskStats against its target (`targets`: masks of width x height bytes, one
+// after another; hypothesis.target indexes them, -1 for none; no ignore regions), from a bit mask
+// its silhouette's row spans are OR-ed into and popcounts: the reward's statistics without an
+// image, as the fused silhouette pass computes them on the GPU (engine/silhouette_stats.h), here
+// as the scalar floor that pass is measured against (posefree bench render --backends span).
+// Coverage is cpu_rasterize's, exactly (options.depth is not read). Throws as cpu_rasterize
+// does, and std::invalid_argument for targets that are not whole masks or a target index
+// beyond them.
+std::vector<MaskStats> cpu_silhouette_stats(std::span<const Mesh> meshes, std::span<const Hypothesis> hypotheses,
+                                            std::span<const uint8_t> targets, int width, int height,
+                                            const CpuRasterOptions& options = {});
 
 }  // namespace posefree

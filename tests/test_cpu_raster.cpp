@@ -621,6 +621,54 @@ TEST(CpuRaster, MeshListDrawsEachHypothesisOwnMesh) {
   EXPECT_THROW(cpu_rasterize(std::span<const Mesh>(), {}, 64, 64), std::invalid_argument);
 }
 
+// The span rasteriser's statistics (bit masks, row spans, popcounts) against compute_mask_stats
+// of the reference's masks: the same numbers, exactly, at raster widths that are and are not a
+// multiple of 32, for meshes of both windings, a hypothesis crossing the near plane, and without
+// a target.
+TEST(CpuRaster, SilhouetteStatsFromSpansEqualTheReferenceMasksStats) {
+  const std::vector<Mesh> meshes{test_object(), uv_sphere(20, 8, 16)};
+  for (const auto [w, h] : {std::pair{64, 64}, std::pair{70, 45}, std::pair{33, 97}}) {
+    std::vector<Hypothesis> hyps = random_hypotheses(24, unsigned(w + h));
+    std::vector<Hypothesis> targets(hyps.begin(), hyps.begin() + 3);
+    for (size_t i = 0; i < hyps.size(); ++i) {
+      hyps[i].mesh = int(i % 2);
+      hyps[i].target = i == 5 ? -1 : int(i % 3);
+      hyps[i].K.cx *= w / 64.0, hyps[i].K.cy *= h / 64.0;
+    }
+    for (Hypothesis& t : targets) t.K = hyps[0].K;
+    const CpuRasterOutput target_masks = cpu_rasterize(meshes, targets, w, h, {.depth = false});
+    const CpuRasterOutput masks = cpu_rasterize(meshes, hyps, w, h, {.depth = false});
+    const std::vector<MaskStats> stats = cpu_silhouette_stats(meshes, hyps, target_masks.mask, w, h, {.threads = 2});
+    ASSERT_EQ(stats.size(), hyps.size());
+    uint32_t drawn = 0;
+    for (size_t i = 0; i < hyps.size(); ++i) {
+      const int t = hyps[i].target;
+      const MaskStats want = compute_mask_stats(masks.mask_of(int(i)),
+                                                t >= 0 ? target_masks.mask_of(t) : std::span<const uint8_t>(), w, h);
+      const MaskStats& got = stats[i];
+      EXPECT_EQ(got.area, want.area) << w << "x" << h << " " << i;
+      EXPECT_EQ(got.target_area, want.target_area) << i;
+      EXPECT_EQ(got.intersection, want.intersection) << i;
+      EXPECT_EQ(got.union_area, want.union_area) << i;
+      ASSERT_EQ(got.centroid.has_value(), want.centroid.has_value()) << i;
+      if (want.centroid) EXPECT_EQ(*got.centroid, *want.centroid) << i;
+      ASSERT_EQ(got.bbox.has_value(), want.bbox.has_value()) << i;
+      if (want.bbox) {
+        EXPECT_EQ(got.bbox->x, want.bbox->x) << i;
+        EXPECT_EQ(got.bbox->y, want.bbox->y) << i;
+        EXPECT_EQ(got.bbox->width, want.bbox->width) << i;
+        EXPECT_EQ(got.bbox->height, want.bbox->height) << i;
+      }
+      drawn += got.area;
+    }
+    EXPECT_GT(drawn, 1000u) << w << "x" << h;
+  }
+  std::vector<Hypothesis> hyps = random_hypotheses(4, 1);
+  hyps[2].target = 1;  // one target given
+  EXPECT_THROW(cpu_silhouette_stats(meshes, hyps, std::vector<uint8_t>(64 * 64), 64, 64), std::invalid_argument);
+  EXPECT_THROW(cpu_silhouette_stats(meshes, hyps, std::vector<uint8_t>(100), 64, 64), std::invalid_argument);
+}
+
 TEST(CpuRaster, ThreadCountDoesNotChangeResults) {
   const Mesh mesh = test_object();
   const std::vector<Hypothesis> hyps = random_hypotheses(17, 7);

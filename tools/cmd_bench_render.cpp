@@ -9,13 +9,15 @@
 // Backends: silhouette (batched, fused silhouette rasterisation and reduction: the scoring path),
 // vulkan (batched, compute rasteriser into the visibility buffer), pipeline (batched, fixed-function
 // rasteriser, atlas of tiles), layers (the same with one framebuffer layer per hypothesis),
-// cpu (CPU reference, all cores), conventional.
+// cpu (CPU reference, all cores), span (the scalar floor: the reference's coverage as row spans
+// into bit masks and popcount statistics, all cores), conventional.
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <span>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
@@ -119,6 +121,8 @@ void bench_rows(vulkan::Context& ctx, const BenchRenderConfig& cfg, const GpuMes
     }
   if (wants(cfg, "cpu"))
     finish(bench_cpu(set.meshes, fulls, set.job, cfg.cpu_batch, cfg.min_seconds), "cpu", cfg.cpu_batch);
+  if (wants(cfg, "span"))
+    finish(bench_span(set.meshes, fulls, set.job, cfg.cpu_batch, cfg.min_seconds), "span", cfg.cpu_batch);
   if (wants(cfg, "conventional") && set.kind == "full" && set.meshes.size() == 1)
     finish(bench_conventional(ctx, table, set.job, cfg.min_seconds), "conventional", 1);
 }
@@ -126,10 +130,8 @@ void bench_rows(vulkan::Context& ctx, const BenchRenderConfig& cfg, const GpuMes
 void run_bench_render(BenchRenderConfig cfg) {
   if (cfg.meshes.empty()) cfg.meshes = {default_mesh_path()};
   for (const auto& b : cfg.backends)
-    if (b != "silhouette" && b != "vulkan" && b != "pipeline" && b != "layers" && b != "cpu" &&
-        b != "conventional")
-      throw std::invalid_argument("--backends: unknown backend '" + b +
-                                  "' (use silhouette, vulkan, pipeline, layers, cpu, conventional)");
+    if (std::find(kBackends.begin(), kBackends.end(), b) == kBackends.end())
+      throw std::invalid_argument(fmt::format("--backends: unknown backend '{}' (use {})", b, fmt::join(kBackends, ", ")));
   vulkan::Context ctx({.device = cfg.device});
   std::vector<Mesh> fulls;
   for (const auto& path : cfg.meshes) {
@@ -236,10 +238,10 @@ void add_bench_render_command(CLI::App& bench) {
   cmd->add_option("--batch", cfg->batches, "Hypotheses per submission (list)")->capture_default_str();
   cmd->add_option("--res", cfg->resolutions, "Square resolutions (list)")->capture_default_str();
   cmd->add_option("--lod", cfg->lod, "LOD rows: auto, a triangle count, or none")->capture_default_str();
-  cmd->add_option("--backends", cfg->backends, "Any of silhouette, vulkan, pipeline, layers, cpu, conventional")
+  cmd->add_option("--backends", cfg->backends, "Any of silhouette, vulkan, pipeline, layers, cpu, span, conventional")
       ->capture_default_str();
   cmd->add_option("--min-time", cfg->min_seconds, "Seconds of timing per row")->capture_default_str();
-  cmd->add_option("--cpu-batch", cfg->cpu_batch, "Hypotheses per CPU-reference row")->capture_default_str();
+  cmd->add_option("--cpu-batch", cfg->cpu_batch, "Hypotheses per row of the CPU backends (cpu, span)")->capture_default_str();
   cmd->add_option("--out", cfg->out,
                   "Folder of the results: bench_render.json and two charts per resolution, against the batch size "
                   "(bench_render_<res>px.png) and against triangles (bench_render_triangles_<res>px.png)")

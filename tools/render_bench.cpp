@@ -196,6 +196,22 @@ Row bench_cpu(std::span<const Mesh> meshes, std::span<const Mesh> full_meshes, c
   return row;
 }
 
+Row bench_span(std::span<const Mesh> meshes, std::span<const Mesh> full_meshes, const Job& job,
+               int batch, double min_seconds) {
+  const Workload& w = job.poses;
+  const auto targets = cpu_rasterize(full_meshes, job.targets, w.width, w.height, {.depth = false});
+  const auto hyps = take(w, batch);
+  Row row;
+  row.set(rate_of(
+      [&] {
+        row.checksum = 0;
+        for (const MaskStats& s : cpu_silhouette_stats(meshes, hyps, targets.mask, w.width, w.height))
+          row.checksum += s.area;
+      },
+      batch, min_seconds));
+  return row;
+}
+
 void print_breakdown(vulkan::Context& ctx, const GpuMeshTable& mesh, const Job& job, int batch,
                      const std::string& label, nlohmann::json& out) {
   const Workload& w = job.poses;

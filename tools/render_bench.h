@@ -22,7 +22,10 @@ namespace posefree::cli::render_bench {
 using Clock = std::chrono::steady_clock;
 
 // Every backend, in the order of the rows and the charts' legends.
-inline const std::vector<std::string> kBackends{"silhouette", "vulkan", "pipeline", "layers", "cpu", "conventional"};
+inline const std::vector<std::string> kBackends{"silhouette", "vulkan", "pipeline", "layers", "cpu", "span",
+                                                "conventional"};
+// Those that score their hypotheses on the CPU, in fixed batches (--cpu-batch).
+inline bool is_cpu_backend(const std::string& backend) { return backend == "cpu" || backend == "span"; }
 
 // The hypotheses of one resolution: the object centred in a res x res crop (as a zoomed state
 // crop is), its diameter spanning about 80% of it, under random rotations and a little jitter.
@@ -117,6 +120,10 @@ Row bench_conventional(vulkan::Context& ctx, const GpuMeshTable& mesh, const Job
 // CPU reference rasteriser (all cores) plus CPU statistics.
 Row bench_cpu(std::span<const Mesh> meshes, std::span<const Mesh> full_meshes, const Job& job,
               int batch, double min_seconds);
+// The scalar floor (all cores): the reference's coverage as row spans in bit masks, statistics by
+// popcount (cpu_silhouette_stats), the CPU twin of the fused silhouette pass.
+Row bench_span(std::span<const Mesh> meshes, std::span<const Mesh> full_meshes, const Job& job,
+               int batch, double min_seconds);
 
 // Where the time of one batched submission (compute rasteriser) goes, by subtraction of runs
 // that do less: submission alone; clear + vertex work (every hypothesis far off-screen, so each

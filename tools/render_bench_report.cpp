@@ -63,7 +63,7 @@ void write_triangle_charts(const std::filesystem::path& out, const std::vector<i
     for (const std::string& backend : kBackends) {
       std::vector<std::pair<double, double>> points;
       for (const Row& r : rows) {
-        const bool batched = r.backend != "cpu" && r.backend != "conventional";
+        const bool batched = !is_cpu_backend(r.backend) && r.backend != "conventional";
         if (r.width == res && r.backend == backend && r.object != "mixed" && r.hypotheses_per_s > 0 &&
             (!batched || r.batch == batch))
           points.emplace_back(double(r.triangles), r.hypotheses_per_s);
