@@ -265,10 +265,7 @@ MaskStats bit_mask_stats(std::span<const uint32_t> mask, std::span<const uint32_
       min_y = std::min(min_y, y);
       max_y = std::max(max_y, y);
     }
-  if (s.area > 0) {
-    s.centroid = glm::dvec2(double(sum_x) / s.area, double(sum_y) / s.area);
-    s.bbox = BoundingBox{min_x, min_y, max_x - min_x + 1, max_y - min_y + 1};
-  }
+  set_centroid_and_box(s, sum_x, sum_y, min_x, min_y, max_x, max_y);
   return s;
 }
 

@@ -35,11 +35,14 @@ MaskStats compute_mask_stats(std::span<const uint8_t> mask, std::span<const uint
       }
     }
   }
-  if (s.area > 0) {
-    s.centroid = glm::dvec2(double(sum_x) / s.area, double(sum_y) / s.area);
-    s.bbox = BoundingBox{min_x, min_y, max_x - min_x + 1, max_y - min_y + 1};
-  }
+  set_centroid_and_box(s, sum_x, sum_y, min_x, min_y, max_x, max_y);
   return s;
+}
+
+void set_centroid_and_box(MaskStats& s, uint64_t sum_x, uint64_t sum_y, int min_x, int min_y, int max_x, int max_y) {
+  if (s.area == 0) return;
+  s.centroid = glm::dvec2(double(sum_x) / s.area, double(sum_y) / s.area);
+  s.bbox = BoundingBox{min_x, min_y, max_x - min_x + 1, max_y - min_y + 1};
 }
 
 }  // namespace posefree

@@ -32,6 +32,10 @@ struct MaskStats {
   double iou() const { return union_area == 0 ? 0.0 : double(intersection) / double(union_area); }
 };
 
+// Sets s.centroid and s.bbox (none where s.area is 0) from the sums and bounds of the mask's
+// pixel coordinates: the tail that every way of counting a mask shares.
+void set_centroid_and_box(MaskStats& s, uint64_t sum_x, uint64_t sum_y, int min_x, int min_y, int max_x, int max_y);
+
 // Stats of `mask` (W*H bytes, row-major, nonzero = inside) against `target` (same layout, may be
 // empty for "no target": target_area, intersection = 0 and union = area). `ignore` (same layout,
 // may be empty; nonzero where the target's object may be hidden, e.g. other objects' visible

@@ -120,9 +120,9 @@ void bench_rows(vulkan::Context& ctx, const BenchRenderConfig& cfg, const GpuMes
       finish(bench_silhouette(ctx, full_table, table, set.job, batch, cfg.min_seconds), "silhouette", batch);
     }
   if (wants(cfg, "cpu"))
-    finish(bench_cpu(set.meshes, fulls, set.job, cfg.cpu_batch, cfg.min_seconds), "cpu", cfg.cpu_batch);
+    finish(bench_cpu(set.meshes, fulls, set.job, cfg.cpu_batch, cfg.min_seconds, false), "cpu", cfg.cpu_batch);
   if (wants(cfg, "span"))
-    finish(bench_span(set.meshes, fulls, set.job, cfg.cpu_batch, cfg.min_seconds), "span", cfg.cpu_batch);
+    finish(bench_cpu(set.meshes, fulls, set.job, cfg.cpu_batch, cfg.min_seconds, true), "span", cfg.cpu_batch);
   if (wants(cfg, "conventional") && set.kind == "full" && set.meshes.size() == 1)
     finish(bench_conventional(ctx, table, set.job, cfg.min_seconds), "conventional", 1);
 }

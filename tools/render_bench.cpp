@@ -179,34 +179,23 @@ Row bench_conventional(vulkan::Context& ctx, const GpuMeshTable& mesh, const Job
 }
 
 Row bench_cpu(std::span<const Mesh> meshes, std::span<const Mesh> full_meshes, const Job& job,
-              int batch, double min_seconds) {
+              int batch, double min_seconds, bool spans) {
   const Workload& w = job.poses;
   const auto targets = cpu_rasterize(full_meshes, job.targets, w.width, w.height, {.depth = false});
   const auto hyps = take(w, batch);
   Row row;
   row.set(rate_of(
       [&] {
-        const auto out = cpu_rasterize(meshes, hyps, w.width, w.height, {.depth = false});
         row.checksum = 0;
+        if (spans) {
+          for (const MaskStats& s : cpu_silhouette_stats(meshes, hyps, targets.mask, w.width, w.height))
+            row.checksum += s.area;
+          return;
+        }
+        const auto out = cpu_rasterize(meshes, hyps, w.width, w.height, {.depth = false});
         for (int i = 0; i < batch; ++i)
           row.checksum += compute_mask_stats(out.mask_of(i), targets.mask_of(hyps[i].target), w.width,
                                              w.height).area;
-      },
-      batch, min_seconds));
-  return row;
-}
-
-Row bench_span(std::span<const Mesh> meshes, std::span<const Mesh> full_meshes, const Job& job,
-               int batch, double min_seconds) {
-  const Workload& w = job.poses;
-  const auto targets = cpu_rasterize(full_meshes, job.targets, w.width, w.height, {.depth = false});
-  const auto hyps = take(w, batch);
-  Row row;
-  row.set(rate_of(
-      [&] {
-        row.checksum = 0;
-        for (const MaskStats& s : cpu_silhouette_stats(meshes, hyps, targets.mask, w.width, w.height))
-          row.checksum += s.area;
       },
       batch, min_seconds));
   return row;

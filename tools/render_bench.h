@@ -117,13 +117,11 @@ Row bench_silhouette(vulkan::Context& ctx, const GpuMeshTable& full_meshes, cons
 Row bench_conventional(vulkan::Context& ctx, const GpuMeshTable& mesh, const Job& job,
                        double min_seconds);
 
-// CPU reference rasteriser (all cores) plus CPU statistics.
+// The CPU backends, all cores: the reference rasteriser's masks and compute_mask_stats ("cpu"),
+// or with `spans` the scalar floor ("span"): the reference's coverage as row spans in bit
+// masks, statistics by popcount (cpu_silhouette_stats), the CPU twin of the fused pass.
 Row bench_cpu(std::span<const Mesh> meshes, std::span<const Mesh> full_meshes, const Job& job,
-              int batch, double min_seconds);
-// The scalar floor (all cores): the reference's coverage as row spans in bit masks, statistics by
-// popcount (cpu_silhouette_stats), the CPU twin of the fused silhouette pass.
-Row bench_span(std::span<const Mesh> meshes, std::span<const Mesh> full_meshes, const Job& job,
-               int batch, double min_seconds);
+              int batch, double min_seconds, bool spans);
 
 // Where the time of one batched submission (compute rasteriser) goes, by subtraction of runs
 // that do less: submission alone; clear + vertex work (every hypothesis far off-screen, so each
