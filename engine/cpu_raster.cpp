@@ -423,12 +423,7 @@ std::vector<MaskStats> cpu_silhouette_stats(std::span<const Mesh> meshes, std::s
     throw std::invalid_argument("cpu_silhouette_stats: the targets are not a whole number of width x height masks");
   const int words_per_row = (width + 31) / 32;
   const size_t words = size_t(words_per_row) * height, target_count = targets.size() / pixels;
-  std::vector<uint32_t> target_bits(target_count * words, 0);  // packed once for the batch
-  for (size_t t = 0; t < target_count; ++t)
-    for (int y = 0; y < height; ++y)
-      for (int x = 0; x < width; ++x)
-        if (targets[t * pixels + size_t(y) * width + x])
-          target_bits[t * words + size_t(y) * words_per_row + x / 32] |= 1u << (x % 32);
+  const std::vector<uint32_t> target_bits = pack_mask_bits(targets, width, height, int(target_count));
   for (size_t i = 0; i < hypotheses.size(); ++i)
     if (hypotheses[i].target >= int(target_count))
       throw std::invalid_argument("cpu_silhouette_stats: hypothesis " + std::to_string(i) + " names target " +

@@ -39,6 +39,15 @@ MaskStats compute_mask_stats(std::span<const uint8_t> mask, std::span<const uint
   return s;
 }
 
+std::vector<uint32_t> pack_mask_bits(std::span<const uint8_t> masks, int width, int height, int count) {
+  const int words = (width + 31) / 32;
+  std::vector<uint32_t> out(size_t(count) * height * words, 0);
+  for (size_t row = 0; row < size_t(count) * height; ++row)
+    for (int x = 0; x < width; ++x)
+      if (masks[row * width + x]) out[row * words + x / 32] |= 1u << (x % 32);
+  return out;
+}
+
 void set_centroid_and_box(MaskStats& s, uint64_t sum_x, uint64_t sum_y, int min_x, int min_y, int max_x, int max_y) {
   if (s.area == 0) return;
   s.centroid = glm::dvec2(double(sum_x) / s.area, double(sum_y) / s.area);

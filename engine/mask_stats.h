@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <optional>
 #include <span>
+#include <vector>
 
 #include <glm/glm.hpp>
 
@@ -31,6 +32,11 @@ struct MaskStats {
   // Intersection over union; 0 when both masks are empty (never NaN).
   double iou() const { return union_area == 0 ? 0.0 : double(intersection) / double(union_area); }
 };
+
+// The bit masks of `count` byte masks of width x height (nonzero = set), as the GPU keeps targets
+// (layout: shaders/gpu_layouts.h; pack_masks.comp makes the same): bit x % 32 of word
+// y * ceil(width / 32) + x / 32 of each mask is pixel (x, y).
+std::vector<uint32_t> pack_mask_bits(std::span<const uint8_t> masks, int width, int height, int count);
 
 // Sets s.centroid and s.bbox (none where s.area is 0) from the sums and bounds of the mask's
 // pixel coordinates: the tail that every way of counting a mask shares.

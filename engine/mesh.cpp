@@ -1,7 +1,6 @@
 #include "engine/mesh.h"
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <fstream>
 
@@ -108,11 +107,6 @@ void fill_normals(Mesh& m) {
 // --- What the loaders share (engine/mesh_loaders.h) ---------------------------------------------
 
 namespace mesh_loaders {
-
-std::string trimmed(std::string s) {
-  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.pop_back();
-  return s;
-}
 
 bool claim_texture(Gathered& g, const std::string& source, const fs::path& path) {
   if (g.texture_source.empty()) {

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include "engine/mesh_loaders.h"
+#include "engine/text.h"
 
 namespace posefree::mesh_loaders {
 namespace {

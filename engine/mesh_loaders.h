@@ -14,9 +14,6 @@ namespace posefree::mesh_loaders {
 // The colour of a vertex whose file gives none.
 inline const glm::vec3 kWhite{1.0f};
 
-// `s` without its trailing white space (the libraries' messages may end in a newline).
-std::string trimmed(std::string s);
-
 // Vertex attributes are gathered part by part (assimp meshes, glTF primitives). A part without
 // normals contributes zero normals and one without texcoords contributes (0, 0), so the arrays
 // stay parallel; finish_mesh() fills the normals in and drops texcoords nobody had.

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/mask_stats.h"
 #include "engine/shader_library.h"
 #include "shaders/gpu_layouts.h"
 
@@ -14,15 +15,6 @@ using S = vk::PipelineStageFlagBits2;
 using A = vk::AccessFlagBits2;
 using DT = vk::DescriptorType;
 
-// The bit masks of `count` byte masks (layout: shaders/gpu_layouts.h), as pack_masks.comp makes them.
-std::vector<uint32_t> pack_bits(std::span<const uint8_t> masks, int width, int height, int count) {
-  const int words = (width + 31) / 32;
-  std::vector<uint32_t> out(size_t(count) * height * words, 0);
-  for (size_t row = 0; row < size_t(count) * height; ++row)
-    for (int x = 0; x < width; ++x)
-      if (masks[row * width + x]) out[row * words + x / 32] |= 1u << (x % 32);
-  return out;
-}
 }  // namespace
 
 TargetMasks::TargetMasks(vulkan::Context& ctx, int width, int height, int capacity)
@@ -66,11 +58,11 @@ void TargetMasks::upload(int first_slot, std::span<const uint8_t> masks, std::sp
   check_slots(first_slot, count);
   vulkan::upload_into(ctx_, pixels_, first_slot * per_mask, std::as_bytes(masks));
   const vk::DeviceSize offset = vk::DeviceSize(first_slot) * height_ * words_per_row() * sizeof(uint32_t);
-  const auto bits = pack_bits(masks, width_, height_, count);
+  const auto bits = pack_mask_bits(masks, width_, height_, count);
   vulkan::upload_into(ctx_, bits_, offset, std::as_bytes(std::span(bits)));
   std::vector<uint8_t> ignored(masks.size(), 0);  // a target pixel is never ignored
   for (size_t i = 0; i < ignore.size(); ++i) ignored[i] = ignore[i] && !masks[i];
-  const auto ignore_bits = pack_bits(ignored, width_, height_, count);
+  const auto ignore_bits = pack_mask_bits(ignored, width_, height_, count);
   vulkan::upload_into(ctx_, ignore_bits_, offset, std::as_bytes(std::span(ignore_bits)));
 }
 

@@ -1,4 +1,4 @@
-// Small helpers every layer uses: argument checks and case-folding of names.
+// Small helpers every layer uses: argument checks, case-folding of names, trimming messages.
 #pragma once
 
 #include <algorithm>
@@ -22,5 +22,11 @@ inline std::string lower(std::string s) {
 
 // The extension of `path` with its dot, lower case: ".ply" for "obj_000001.PLY".
 inline std::string lower_extension(const std::filesystem::path& path) { return lower(path.extension().string()); }
+
+// `s` without its trailing white space (a library's message ending in a newline).
+inline std::string trimmed(std::string s) {
+  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.pop_back();
+  return s;
+}
 
 }  // namespace posefree

@@ -9,19 +9,13 @@
 
 #include <fmt/format.h>
 
+#include "engine/text.h"
+#include "envs/episode_source.h"
+
 namespace posefree {
 namespace {
 
 using ImageKey = std::pair<int, int>;  // (scene_id, im_id)
-
-// splitmix64's finaliser: a fixed, well-mixed hash, so that the hashed split is the same on
-// every platform (std::shuffle's use of the generator is implementation-defined).
-uint64_t mix(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ull;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
-  return x ^ (x >> 31);
-}
 
 size_t share(double fraction, size_t n) { return size_t(std::llround(fraction * double(n))); }
 
@@ -30,7 +24,9 @@ std::set<ImageKey> hashed_test_images(const std::set<ImageKey>& images, const Sp
   std::vector<std::pair<uint64_t, ImageKey>> ranked;  // images in a seeded pseudo-random order
   for (const ImageKey& key : images) {
     const uint64_t id = (uint64_t(uint32_t(key.first)) << 32) | uint32_t(key.second);
-    ranked.emplace_back(mix(rule.seed ^ mix(id)), key);
+    // splitmix64 (mix_seed): the same order on every platform, which std::shuffle's use of a
+    // generator is not.
+    ranked.emplace_back(mix_seed(rule.seed ^ mix_seed(id, 0), 0), key);
   }
   std::sort(ranked.begin(), ranked.end());  // ties (vanishingly rare) broken by the key
   std::set<ImageKey> test;
@@ -49,10 +45,10 @@ Holdout parse_holdout(const std::string& name) {
 std::string to_string(Holdout holdout) { return holdout == Holdout::kBlock ? "block" : "hashed"; }
 
 Split split_annotations(const std::vector<const BopAnnotation*>& annotations, const SplitRule& rule) {
-  if (!(rule.test_fraction >= 0 && rule.test_fraction <= 1))
-    throw std::invalid_argument(fmt::format("test_fraction must be in [0, 1], got {}", rule.test_fraction));
-  if (!(rule.gap_fraction >= 0 && rule.gap_fraction <= 1))
-    throw std::invalid_argument(fmt::format("gap_fraction must be in [0, 1], got {}", rule.gap_fraction));
+  require(rule.test_fraction >= 0 && rule.test_fraction <= 1,
+          fmt::format("test_fraction must be in [0, 1], got {}", rule.test_fraction));
+  require(rule.gap_fraction >= 0 && rule.gap_fraction <= 1,
+          fmt::format("gap_fraction must be in [0, 1], got {}", rule.gap_fraction));
   std::set<ImageKey> images;
   for (const BopAnnotation* a : annotations) images.insert({a->scene_id, a->im_id});
 

@@ -110,7 +110,7 @@ TEST_P(BatchRendererTest, Batch1024MatchesCpu) {
 // Real LM-O ground-truth poses in the real 640x480 camera, for every mesh of the sample.
 TEST_P(BatchRendererTest, RealPosesOfEveryObjectMatchCpu) {
   POSEFREE_SKIP_WITHOUT_LMO();
-  std::ifstream f(std::string(POSEFREE_LMO_DIR) + "/test/000002/scene_gt.json");
+  std::ifstream f(testing::lmo_dir() / "test" / "000002" / "scene_gt.json");
   ASSERT_TRUE(f) << "LM-O sample missing";
   const auto gt = nlohmann::json::parse(f);
   const Intrinsics K{572.4114, 573.57043, 325.2611, 242.04899};

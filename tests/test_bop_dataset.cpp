@@ -27,7 +27,7 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-const fs::path kLmo = POSEFREE_LMO_DIR;
+const fs::path kLmo = testing::lmo_dir();
 const fs::path kScene = kLmo / "test" / "000002";
 
 json read_json_file(const fs::path& path) {

@@ -11,7 +11,6 @@
 #include "engine/mask_readback.h"
 #include "engine/mask_reducer.h"
 #include "tests/gpu_test_util.h"
-#include "tests/lmo_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {

@@ -22,7 +22,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-const fs::path kModels = fs::path(POSEFREE_LMO_DIR) / "models";
+const fs::path kModels = testing::lmo_dir() / "models";
 const fs::path kApe = kModels / "obj_000001.ply";
 const fs::path kToyFigure = fs::path(POSEFREE_ASSETS_DIR) / "toy_figure.ply";
 

@@ -13,7 +13,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-const fs::path kApe = fs::path(POSEFREE_LMO_DIR) / "models" / "obj_000001.ply";
+const fs::path kApe = testing::lmo_dir() / "models" / "obj_000001.ply";
 const fs::path kToyFigure = fs::path(POSEFREE_ASSETS_DIR) / "toy_figure.ply";
 
 // The simplified outline may move inwards or outwards by `fraction` of the bounds' diagonal.

@@ -215,7 +215,7 @@ TEST(Evaluation, AccuraciesArePercentOfEstimatesPerObject) {
 
 TEST(Evaluation, SymmetricObjectsUseAdds) {
   POSEFREE_SKIP_WITHOUT_LMO();
-  const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {11}, .min_visib_fract = 0.8});
+  const BopDataset lmo = BopDataset::open({.root = testing::lmo_dir(), .objects = {11}, .min_visib_fract = 0.8});
   const auto anns = lmo.annotations();
   ASSERT_FALSE(anns.empty());
   // The glue turned half a turn about its long axis: ADD sees it, ADD-S much less.
@@ -234,7 +234,7 @@ TEST(Evaluation, SymmetricObjectsUseAdds) {
 
 TEST(Evaluation, TheGluesListedSymmetryCostsNothingInMssd) {
   POSEFREE_SKIP_WITHOUT_LMO();
-  const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {11}, .min_visib_fract = 0.8});
+  const BopDataset lmo = BopDataset::open({.root = testing::lmo_dir(), .objects = {11}, .min_visib_fract = 0.8});
   const BopObjectInfo& glue = lmo.objects().at(11);
   ASSERT_EQ(glue.symmetries_discrete.size(), 1u);  // models_info.json: one discrete symmetry
   const BopAnnotation& a = *lmo.annotations()[0];

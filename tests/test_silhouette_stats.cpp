@@ -13,7 +13,6 @@
 #include "engine/target_masks.h"
 #include "engine/views.h"
 #include "tests/gpu_test_util.h"
-#include "tests/lmo_data.h"
 #include "tests/vk_test_env.h"
 
 namespace posefree {

@@ -407,7 +407,7 @@ TEST_F(TrainerTest, MaskHeadAndSegmenterLearnTheTargetCropsBesideImitation) {
 // validation layers). Measured: 0.58-0.70 against the no-op policy's 0.391.
 TEST_F(TrainerTest, ShortRunBeatsTheNoOpPolicyOnHeldOutPoses) {
   POSEFREE_SKIP_WITHOUT_LMO();
-  const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .objects = {1}, .min_visib_fract = 0.5});
+  const BopDataset lmo = BopDataset::open({.root = testing::lmo_dir(), .objects = {1}, .min_visib_fract = 0.5});
   TrainConfig c;  // 16 environments, 50-step episodes, the light network
   c.run.iterations = 20;
   c.run.threads = 1;  // ctest runs the two learning tests side by side on 2 cores (LP_NUM_THREADS=1 too)
@@ -442,7 +442,7 @@ TEST_F(TrainerTest, ShortRunBeatsTheNoOpPolicyOnHeldOutPoses) {
 // Registered as its own ctest entry (test_train_learns_objects, without validation layers).
 TEST_F(TrainerTest, ClassAgnosticImitationBeatsTheNoOpPolicyOnHeldOutPoses) {
   POSEFREE_SKIP_WITHOUT_LMO();
-  const BopDataset lmo = BopDataset::open({.root = POSEFREE_LMO_DIR, .min_visib_fract = 0.5});
+  const BopDataset lmo = BopDataset::open({.root = testing::lmo_dir(), .min_visib_fract = 0.5});
   ASSERT_EQ(lmo.objects().size(), 6u);
   TrainConfig c;
   c.run.iterations = 8;

@@ -246,21 +246,22 @@ void run_refine(const RefineOptions& o) {
   Progress bar(fmt::format("{} ({} poses, {} batch{}{})", o.method, own_poses, own_batches, own_batches == 1 ? "" : "es",
                            ranks.world_size() > 1 ? fmt::format(" of rank 0 of {}", ranks.world_size()) : ""),
                own_poses * per_pose, 0, root);
+  std::vector<std::optional<RefinedBatch>> done(batches.size());  // this rank's, then rank 0's all
   for (size_t k = 0; k < batches.size(); ++k) {
     const RefineBatch& b = batches[k];
     if (b.rank != ranks.rank()) continue;
-    if (parts->load(k, b.starts)) {
+    if ((done[k] = parts->load(k, b.starts))) {
       ++resumed;
       bar.advance(b.starts.size() * per_pose);
       continue;
     }
     const auto t0 = std::chrono::steady_clock::now();
-    RefinedBatch done;
-    done.results = policy ? refine_batch_with_policy(*policy, b.starts, cfg, bar)
-                          : refine_batch_by_search(ctx, dataset, search_meshes, b.starts, cfg, target,
-                                                   in.detections ? &*in.detections : nullptr, bar);
-    done.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    parts->save(k, b.starts, done);
+    done[k].emplace();
+    done[k]->results = policy ? refine_batch_with_policy(*policy, b.starts, cfg, bar)
+                              : refine_batch_by_search(ctx, dataset, search_meshes, b.starts, cfg, target,
+                                                       in.detections ? &*in.detections : nullptr, bar);
+    done[k]->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    parts->save(k, b.starts, *done[k]);
   }
   bar.finish();
   if (resumed > 0) spdlog::info("resumed: {} of {} batches were finished before", resumed, own_batches);
@@ -269,12 +270,12 @@ void run_refine(const RefineOptions& o) {
   std::vector<SearchResult> refined;
   std::vector<double> seconds_of;  // each pose's share of its batch's time
   for (size_t k = 0; k < batches.size(); ++k) {
-    std::optional<RefinedBatch> done = parts->load(k, batches[k].starts);
-    if (!done)
+    if (!done[k]) done[k] = parts->load(k, batches[k].starts);  // another rank's
+    if (!done[k])
       throw std::runtime_error(fmt::format("refine: batch {} of rank {} is not in {}: run again with --resume",
                                            k, batches[k].rank, parts->folder().string()));
-    for (SearchResult& r : done->results) refined.push_back(std::move(r));
-    seconds_of.insert(seconds_of.end(), batches[k].starts.size(), done->seconds / double(batches[k].starts.size()));
+    for (SearchResult& r : done[k]->results) refined.push_back(std::move(r));
+    seconds_of.insert(seconds_of.end(), batches[k].starts.size(), done[k]->seconds / double(batches[k].starts.size()));
   }
   // Each pose's scores as the search left them, before the never-worse rule, for --summary.
   nlohmann::json poses = nlohmann::json::array();

@@ -5,7 +5,6 @@
 #include <plplot/plplot.h>
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <stdexcept>
 

@@ -23,8 +23,9 @@ std::vector<RefineBatch> refine_batches(std::span<const EpisodeStart> starts, si
   for (int r = 0; r < ranks; ++r) {
     // Rank r's images: [r n / ranks, (r + 1) n / ranks).
     const size_t first = n * size_t(r) / size_t(ranks), last = n * size_t(r + 1) / size_t(ranks);
-    for (size_t b = first; b < last; b += images > 0 ? images : last - first) {
-      const size_t end_image = std::min(last, b + (images > 0 ? images : last - first));
+    const size_t per_batch = images > 0 ? images : last - first;
+    for (size_t b = first; b < last; b += per_batch) {
+      const size_t end_image = std::min(last, b + per_batch);
       const size_t begin = image_begins[b], end = end_image < n ? image_begins[end_image] : starts.size();
       out.push_back({starts.subspan(begin, end - begin), r});
     }
