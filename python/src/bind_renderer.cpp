@@ -4,6 +4,7 @@
 #include <memory>
 
 #include <pybind11/stl.h>
+#include <pybind11/stl/filesystem.h>
 
 #include "engine/mesh.h"
 #include "engine/pose_renderer.h"
@@ -30,7 +31,7 @@ ScoreRow to_row(const MaskStats& s) {
 
 class Renderer {
  public:
-  Renderer(const std::string& mesh_path, int width, int height, const std::string& lod,
+  Renderer(const std::filesystem::path& mesh_path, int width, int height, const std::string& lod,
            std::shared_ptr<Device> device, int max_batch)
       : device_(device ? std::move(device) : default_device()),
         renderer_(device_->context(), load_mesh(mesh_path),
@@ -118,7 +119,7 @@ mesh_path: PLY, OBJ, STL or glTF in millimetres. lod: the hypotheses' mesh, "non
 coarsest that keeps the silhouette at this size) or a triangle count. device: a posefree.Device
 (default: the shared default_device()). Poses are BOP's: R [N, 3, 3] (row-major rotation), t [N, 3]
 in mm, object to camera; K [3, 3] the OpenCV camera.)doc")
-      .def(py::init<const std::string&, int, int, const std::string&, std::shared_ptr<Device>, int>(),
+      .def(py::init<const std::filesystem::path&, int, int, const std::string&, std::shared_ptr<Device>, int>(),
            py::arg("mesh_path"), py::arg("width"), py::arg("height"), py::arg("lod") = "auto",
            py::arg("device") = py::none(), py::arg("max_batch") = 256)
       .def("score", &Renderer::score, py::arg("R"), py::arg("t"), py::arg("K"), py::arg("target"), R"doc(
