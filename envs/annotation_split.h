@@ -26,18 +26,25 @@ struct SplitRule {
   // kBlock: share of each scene's images, just before its held-out block, used for neither
   // training nor evaluation, so that no training frame is a neighbour of a held-out frame.
   double gap_fraction = 0.05;
+  // Share of the images set aside to choose among a run's policies (early stopping), never
+  // trained on and apart from the held-out ones. kBlock: per scene, a block just before the
+  // held-out block's gap, with a gap of gap_fraction before it too. kHashed: the images ranked
+  // next after the held-out ones. 0: none.
+  double validation_fraction = 0;
   uint64_t seed = 0;  // kHashed only
 };
 
 struct Split {
-  std::vector<const BopAnnotation*> train, test;  // each in the input's order
+  std::vector<const BopAnnotation*> train, validation, test;  // each in the input's order
 };
 
-// Splits by image. kBlock: per scene, round(test_fraction * n) of its n images with the largest
-// ids go to `test`, the round(gap_fraction * n) images before them to neither list, the rest to
-// `train`. kHashed: round(test_fraction * number of distinct images) images, chosen by a hash of
-// the seed and the image ids, go to `test`. Either depends only on the rule and the set of
-// annotations, on any platform. Throws std::invalid_argument unless both fractions are in [0, 1].
+// Splits by image. kBlock: per scene of n images in id order, from the last: round(test_fraction
+// * n) to `test`, round(gap_fraction * n) to no list, then (with a validation block)
+// round(validation_fraction * n) to `validation` and another round(gap_fraction * n) to no list,
+// the rest to `train`. kHashed: of the images ranked by a hash of the seed and the image ids,
+// the first round(test_fraction * m) go to `test`, the next round(validation_fraction * m) to
+// `validation`, the rest to `train`. Either depends only on the rule and the set of annotations,
+// on any platform. Throws std::invalid_argument unless every fraction is in [0, 1].
 Split split_annotations(const std::vector<const BopAnnotation*>& annotations, const SplitRule& rule);
 
 }  // namespace posefree

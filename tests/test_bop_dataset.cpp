@@ -273,6 +273,42 @@ TEST(AnnotationSplit, BlockHoldsOutTheLastImagesOfEachSceneAfterAGap) {
   EXPECT_THROW(parse_holdout("random"), std::invalid_argument);
 }
 
+// A validation block sits before the held-out block's gap, with a gap of its own before it, so
+// that no validation image neighbours a training or a held-out one.
+TEST(AnnotationSplit, ValidationBlockLiesBetweenTwoGapsBeforeTheHeldOutBlock) {
+  std::vector<BopAnnotation> store;
+  for (int im = 20; im >= 1; --im) store.push_back({.scene_id = 1, .im_id = im, .obj_id = 5});
+  std::vector<const BopAnnotation*> all;
+  for (const BopAnnotation& a : store) all.push_back(&a);
+  const auto ids = [](const std::vector<const BopAnnotation*>& list) {
+    std::set<int> images;
+    for (const BopAnnotation* a : list) images.insert(a->im_id);
+    return images;
+  };
+  const SplitRule rule{.test_fraction = 0.3, .gap_fraction = 0.1, .validation_fraction = 0.15};
+  const Split split = split_annotations(all, rule);
+  // 20 images: 6 held out (15..20), 2 left out (13, 14), 3 for validation (10..12), 2 left out (8, 9).
+  EXPECT_EQ(ids(split.test), (std::set<int>{15, 16, 17, 18, 19, 20}));
+  EXPECT_EQ(ids(split.validation), (std::set<int>{10, 11, 12}));
+  EXPECT_EQ(ids(split.train), (std::set<int>{1, 2, 3, 4, 5, 6, 7}));
+  // Without a validation share the split is the one of before, with the list empty.
+  const Split plain = split_annotations(all, {.test_fraction = 0.3, .gap_fraction = 0.1});
+  EXPECT_TRUE(plain.validation.empty());
+  EXPECT_EQ(ids(plain.train).size(), 12u);
+  EXPECT_EQ(ids(plain.test), ids(split.test));
+  // Hashed: the images ranked after the held-out ones, disjoint from both other lists.
+  const Split hashed = split_annotations(
+      all, {.test_fraction = 0.3, .holdout = Holdout::kHashed, .validation_fraction = 0.2, .seed = 3});
+  EXPECT_EQ(hashed.test.size(), 6u);
+  EXPECT_EQ(hashed.validation.size(), 4u);
+  EXPECT_EQ(hashed.train.size(), 10u);
+  for (int im : ids(hashed.validation)) {
+    EXPECT_FALSE(ids(hashed.test).contains(im));
+    EXPECT_FALSE(ids(hashed.train).contains(im));
+  }
+  EXPECT_THROW(split_annotations(all, {.validation_fraction = 1.5}), std::invalid_argument);
+}
+
 TEST(BopDatasetLmo, OpensQuickly) {
   POSEFREE_SKIP_WITHOUT_LMO();
   const auto start = std::chrono::steady_clock::now();

@@ -17,6 +17,14 @@ done
 run "$bin" train --config "$out/tiny.toml" --dataset "$out/data" --out "$out/run" --resume --iterations 3
 grep -q "resumed" "$out/log" || fail "resume not reported"
 [ "$(wc -l <"$out/run/metrics.jsonl")" = 3 ] || fail "the resumed run should add the third iteration only"
+# A resume that would split the images otherwise is refused, naming the key, and changes nothing.
+sed 's/^\[run\]/[run]\ntest_fraction = 0.4/' "$out/tiny.toml" >"$out/resplit.toml"
+if "$bin" train --config "$out/resplit.toml" --dataset "$out/data" --out "$out/run" --resume --iterations 4 \
+  >"$out/log" 2>&1; then
+  fail "a resume with another held-out share should be refused"
+fi
+grep -q "run.test_fraction = 0.4 (0.3)" "$out/log" || { cat "$out/log"; fail "the refusal should name run.test_fraction"; }
+[ "$(wc -l <"$out/run/metrics.jsonl")" = 3 ] || fail "a refused resume should leave the log as it was"
 python3 - "$out/run/metrics.jsonl" <<'PY' || fail "metrics.jsonl content"
 import json, sys
 lines = [json.loads(l) for l in open(sys.argv[1])]
@@ -40,6 +48,31 @@ assert [l["iteration"] for l in lines] == list(range(1, int(sys.argv[2]) + 1)), 
 assert "eval/add_0.1d" in lines[-1], lines[-1]
 PY
 [ -s "$out/timed/checkpoint.pt" ] || fail "the timed run's checkpoint"
+# A validation block: every evaluation is of it, best_policy.pt is the best one's policy, and with
+# patience 1 the run stops at the first evaluation that is not better than all before (or runs to
+# the end if each is).
+sed -e 's/^eval_every = 2/eval_every = 1/' -e 's/^\[run\]/[run]\nvalidation_fraction = 0.2\npatience = 1/' \
+  "$out/tiny.toml" >"$out/validated.toml"
+run "$bin" train --config "$out/validated.toml" --dataset "$out/data" --out "$out/validated" --iterations 6
+grep -q "validation" "$out/log" || fail "the run should report its validation instances"
+[ -s "$out/validated/best_policy.pt" ] || fail "train did not write best_policy.pt"
+[ -s "$out/validated/validation_refined.csv" ] || fail "train did not write validation_refined.csv"
+python3 - "$out/validated/metrics.jsonl" <<'PY' || { cat "$out/log"; fail "early stopping"; }
+import json, sys
+lines = [json.loads(l) for l in open(sys.argv[1])]
+assert all(l["eval/set"] == "validation" for l in lines), lines
+assert lines[0]["eval/best"], lines[0]
+not_better = [l["iteration"] for l in lines if not l["eval/best"]]
+assert len(lines) == (not_better[0] if not_better else 6), [(l["iteration"], l["eval/best"]) for l in lines]
+score = lambda l: l["eval/add_0.1d"] + l["eval/proj2d_5px"]
+best = [l for l in lines if l["eval/best"]]
+assert all(score(b) > score(a) for a, b in zip(best, best[1:])), best
+PY
+if [ "$(wc -l <"$out/validated/metrics.jsonl")" -lt 6 ]; then
+  grep -q "run.patience = 1: no better validation score" "$out/log" || fail "early stopping should be reported"
+fi
+run "$bin" refine --method policy --checkpoint "$out/validated/best_policy.pt" --dataset "$out/data" \
+  --split train --max-poses 2 --steps 2 --out "$out/best.csv"
 rc=0; "$bin" train --dataset "$out/data" --minutes -1 >"$out/log" 2>&1 || rc=$?
 [ "$rc" = 2 ] || { cat "$out/log"; fail "a bad option should exit with status 2, not $rc"; }
 run "$bin" refine --method policy --checkpoint "$out/run/checkpoint.pt" --dataset "$out/data" \

@@ -76,5 +76,39 @@ TEST(MetricsLog, TrimKeepsFinishedIterationsInTodaysKeys) {
   std::filesystem::remove(path);
 }
 
+// best_policy.pt and early stopping: the best is the first of the highest ADD + Proj.2D, and a
+// resumed run counts the evaluations after it from the log, held-out evaluations not among them.
+TEST(MetricsLog, ValidationProgressCountsEvaluationsSinceTheBest) {
+  ValidationProgress p;
+  const HeldOut starts_at_15{.proj2d_5px = 0, .proj2d_5px_initial = 15};
+  EXPECT_TRUE(p.add(starts_at_15, 5));
+  EXPECT_FALSE(p.add(starts_at_15, 6));  // not better, but nothing learnt yet: not counted
+  EXPECT_EQ(p.since_best, 0);
+  EXPECT_TRUE(p.add({.proj2d_5px = 10, .add_01d = 0}, 10));
+  EXPECT_TRUE(p.add({.proj2d_5px = 20, .add_01d = 5}, 20));
+  EXPECT_FALSE(p.add({.proj2d_5px = 25, .add_01d = 0}, 30));  // 25 = 25: not better
+  EXPECT_FALSE(p.add({.proj2d_5px = 5, .add_01d = 5}, 40));
+  EXPECT_EQ(p.best_iteration, 20);
+  EXPECT_EQ(p.best_score, 25);
+  EXPECT_EQ(p.since_best, 2);
+
+  const auto path = std::filesystem::temp_directory_path() / "posefree_test_validation.jsonl";
+  const auto evaluation = [](int iteration, double proj, const char* set) {
+    IterationMetrics m{.iteration = iteration};
+    m.evaluated = true, m.eval_set = set, m.heldout = {.n = 4, .proj2d_5px = proj};
+    return to_json(m).dump();
+  };
+  std::ofstream(path) << evaluation(10, 30, "validation") << '\n' << to_json({.iteration = 11}).dump() << '\n'
+                      << evaluation(20, 50, "validation") << '\n' << evaluation(25, 90, "held-out") << '\n'
+                      << evaluation(30, 40, "validation") << '\n';
+  const ValidationProgress logged = validation_progress(path);
+  EXPECT_EQ(logged.best_iteration, 20);
+  EXPECT_EQ(logged.best_score, 50);
+  EXPECT_EQ(logged.since_best, 1);
+  EXPECT_EQ(nlohmann::json::parse(evaluation(10, 30, "validation"))["eval/set"], "validation");
+  std::filesystem::remove(path);
+  EXPECT_EQ(validation_progress(path).best_score, -1);  // no log: no evaluation yet
+}
+
 }  // namespace
 }  // namespace posefree

@@ -155,6 +155,20 @@ TEST(TrainConfig, HoldoutDefaultsToABlockAndOldRunsKeepTheirHashedSplit) {
   EXPECT_NE(error_of("[run]\ntest_fraction = 0.5\nholdout_gap = 0.5\n").find("run.holdout_gap"), std::string::npos);
 }
 
+TEST(TrainConfig, ValidationBlockAndPatience) {
+  const TrainConfig c = parse_train_config("[run]\nvalidation_fraction = 0.1\npatience = 6\n", "file");
+  EXPECT_EQ(c.run.validation_fraction, 0.1);
+  EXPECT_EQ(c.run.patience, 6);
+  const TrainConfig again = parse_stored_train_config(to_toml(c), "stored");
+  EXPECT_EQ(again.run.validation_fraction, 0.1);
+  EXPECT_EQ(again.run.patience, 6);
+  EXPECT_EQ(parse_train_config("", "defaults").run.validation_fraction, 0);  // none unless asked for
+  const std::string alone = error_of("[run]\npatience = 3\n");
+  EXPECT_NE(alone.find("run.patience stops on the validation block"), std::string::npos) << alone;
+  EXPECT_NE(error_of("[run]\nvalidation_fraction = 0.7\n").find("run.validation_fraction"), std::string::npos);
+  EXPECT_NE(error_of("[run]\nvalidation_fraction = 0.1\npatience = -1\n").find("run.patience"), std::string::npos);
+}
+
 TEST(TrainConfig, ErrorsNameTheKey) {
   EXPECT_NE(error_of("[ppo]\nlearning_rate = 1\n").find("unknown key ppo.learning_rate"), std::string::npos);
   EXPECT_NE(error_of("[ppo]\nepochs = \"four\"\n").find("ppo.epochs must be an integer"), std::string::npos);

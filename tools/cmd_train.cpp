@@ -23,11 +23,13 @@
 namespace posefree::cli {
 namespace {
 
-// Curves from RUN/metrics.jsonl: training (final IoU, goal rate, return) and held-out accuracy.
+// Curves from RUN/metrics.jsonl: training (final IoU, goal rate, return) and the evaluations'
+// accuracy (of the validation block where the run has one, else of the held-out images).
 void write_curves(const std::filesystem::path& run) {
   plot::Series iou{"final IoU of episodes", {}, {}}, goal{"goal rate", {}, {}}, ret{"episode return", {}, {}};
-  plot::Series proj{"held-out Proj.2D@5px (%)", {}, {}}, add{"held-out ADD(-S)@0.1d (%)", {}, {}};
+  plot::Series proj{"refined Proj.2D@5px (%)", {}, {}}, add{"refined ADD(-S)@0.1d (%)", {}, {}};
   plot::Series proj0{"initial Proj.2D@5px (%)", {}, {}}, add0{"initial ADD(-S)@0.1d (%)", {}, {}};
+  std::string evaluated = "held-out";
   std::ifstream in(run / "metrics.jsonl");
   for (std::string line; std::getline(in, line);) {
     if (line.empty()) continue;
@@ -37,6 +39,7 @@ void write_curves(const std::filesystem::path& run) {
     goal.x.push_back(it), goal.y.push_back(j["charts/goal_rate"]);
     ret.x.push_back(it), ret.y.push_back(j["charts/episodic_return"]);
     if (j.contains("eval/n")) {
+      evaluated = j.value("eval/set", "held-out");
       proj.x.push_back(it), proj.y.push_back(j["eval/proj2d_5px"]);
       add.x.push_back(it), add.y.push_back(j["eval/add_0.1d"]);
       proj0.x.push_back(it), proj0.y.push_back(j["eval/proj2d_5px_initial"]);
@@ -47,8 +50,8 @@ void write_curves(const std::filesystem::path& run) {
   plot::write_chart({"Training episodes", "iteration", "IoU / rate", false, false, {iou, goal}}, run / "curves.png");
   plot::write_chart({"Training return", "iteration", "return", false, false, {ret}}, run / "return.png");
   if (proj.x.size() >= 2)
-    plot::write_chart({"Held-out accuracy (greedy policy)", "iteration", "accuracy (%)", false, false,
-                       {proj, add, proj0, add0}}, run / "heldout.png");
+    plot::write_chart({fmt::format("Accuracy on the {} images (greedy policy)", evaluated), "iteration",
+                       "accuracy (%)", false, false, {proj, add, proj0, add0}}, run / "heldout.png");
 }
 
 void run_train(const TrainOptions& o) {
@@ -82,9 +85,10 @@ void run_train(const TrainOptions& o) {
                    m.phase == "imitation" ? fmt::format(", teacher agreement {:.0f}% / {:.0f}%",
                                                         100 * m.agreement_rotation, 100 * m.agreement_translation)
                                           : "",
-                   m.evaluated ? fmt::format("; held-out IoU {:.3f} (initial {:.3f}), Proj.2D@5px {:.1f}% ({:.1f}%), "
-                                             "ADD@0.1d {:.1f}% ({:.1f}%)", h.iou, h.iou_initial, h.proj2d_5px,
-                                             h.proj2d_5px_initial, h.add_01d, h.add_01d_initial)
+                   m.evaluated ? fmt::format("; {} IoU {:.3f} (initial {:.3f}), Proj.2D@5px {:.1f}% ({:.1f}%), "
+                                             "ADD@0.1d {:.1f}% ({:.1f}%){}", m.eval_set, h.iou, h.iou_initial,
+                                             h.proj2d_5px, h.proj2d_5px_initial, h.add_01d, h.add_01d_initial,
+                                             m.best ? ", the best so far" : "")
                                : "");
     }
     if (m.iteration % config.run.checkpoint_every == 0 && !m.last) write_curves(o.out);  // the last: below
@@ -92,7 +96,9 @@ void run_train(const TrainOptions& o) {
   if (!root) return;
   if (bar) bar->finish();
   write_curves(o.out);
-  spdlog::info("run in {}: checkpoint.pt (resumes), policy.pt (refines), metrics.jsonl, config.toml, curves.png, heldout.png", o.out.string());
+  spdlog::info("run in {}: checkpoint.pt (resumes), policy.pt (refines){}, metrics.jsonl, config.toml, curves.png, "
+               "heldout.png", o.out.string(),
+               config.run.validation_fraction > 0 ? ", best_policy.pt (the best on the validation block)" : "");
 }
 
 }  // namespace
@@ -102,7 +108,8 @@ void add_train_command(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "train", "Train a refinement policy on the objects of a BOP dataset (one policy for all of run.objects): "
                "optionally imitation of the mask-search teacher first, then PPO + V-trace value updates; "
-               "held-out images are evaluated every run.eval_every iterations");
+               "the held-out images (or a validation block: run.validation_fraction) are evaluated every "
+               "run.eval_every iterations");
   add_common_options(cmd, *o);
   cmd->add_option("--iterations", o->iterations, "Overrides run.iterations")->check(CLI::PositiveNumber);
   cmd->add_option("--minutes", o->minutes,

@@ -96,6 +96,8 @@ void for_each_field(Config& c, F&& f) {
   f("run", "holdout", c.run.holdout);
   f("run", "holdout_gap", c.run.holdout_gap);
   f("run", "split_seed", c.run.split_seed);
+  f("run", "validation_fraction", c.run.validation_fraction);
+  f("run", "patience", c.run.patience);
   f("run", "eval_every", c.run.eval_every);
   f("run", "eval_episodes", c.run.eval_episodes);
   f("run", "eval_repeats", c.run.eval_repeats);
@@ -147,6 +149,14 @@ void validate(const TrainConfig& c) {
   require_key(c.run.test_fraction >= 0 && c.run.test_fraction < 1, "run.test_fraction", "must be in [0, 1)");
   require_key(c.run.holdout_gap >= 0 && c.run.test_fraction + c.run.holdout_gap < 1, "run.holdout_gap",
           "must be >= 0, with run.test_fraction + run.holdout_gap < 1 (some images must be left to train on)");
+  require_key(c.run.validation_fraction >= 0 &&
+                  c.run.test_fraction + c.run.validation_fraction + 2 * c.run.holdout_gap < 1,
+              "run.validation_fraction",
+              "must be >= 0, with run.test_fraction + run.validation_fraction + 2 run.holdout_gap < 1 (a gap "
+              "precedes each of the validation and held-out blocks; some images must be left to train on)");
+  require_key(c.run.patience >= 0, "run.patience", "must be >= 0 (0: no early stopping)");
+  require_key(c.run.patience == 0 || (c.run.validation_fraction > 0 && c.run.eval_every > 0), "run.patience",
+              "stops on the validation block's figures: it needs run.validation_fraction > 0 and run.eval_every > 0");
   for (int id : c.run.objects) require_key(id > 0, "run.objects", "must hold positive object ids");
   require_key(c.run.extra_share >= 0 && c.run.extra_share <= 1, "run.extra_share", "must be in [0, 1]");
   require_key(c.run.eval_repeats > 0 && c.run.eval_episodes >= 0 && c.run.eval_steps >= 0,

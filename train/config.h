@@ -128,8 +128,15 @@ struct RunConfig {
   Holdout holdout = Holdout::kBlock;
   double holdout_gap = 0.05;
   uint64_t split_seed = 0;     // "hashed" only
-  int eval_every = 10;         // iterations between held-out evaluations (0: never)
-  int eval_episodes = 32;      // held-out instances per evaluation (per object)
+  // Images set aside to choose the run's policy (envs/annotation_split.h): with a share here,
+  // the evaluations run on them instead of the held-out images, RUN/best_policy.pt keeps the
+  // policy of the best one (ADD@0.1d + Proj.2D@5px), and the held-out images are never looked
+  // at during the run. 0: none; the evaluations are of the held-out images.
+  double validation_fraction = 0;
+  int patience = 0;            // evaluations without a better validation score before the run
+                               // stops (early stopping; needs a validation block); 0: never
+  int eval_every = 10;         // iterations between evaluations (0: never)
+  int eval_episodes = 32;      // evaluated instances per evaluation (per object)
   int eval_repeats = 1;        // noisy starts per held-out instance (seeds 99, 100, ...): more, steadier figures
   int eval_steps = 20;         // steps per held-out episode (paper: saturates after 15-20)
   BoxSource eval_box = BoxSource::kTarget;  // held-out box channel: the target mask's box (a 2D

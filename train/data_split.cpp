@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 namespace posefree {
 
@@ -25,7 +26,25 @@ std::vector<int> training_objects(const BopDataset& dataset, const TrainConfig& 
 
 SplitRule split_rule(const TrainConfig& config) {
   return {.test_fraction = config.run.test_fraction, .holdout = config.run.holdout,
-          .gap_fraction = config.run.holdout_gap, .seed = config.run.split_seed};
+          .gap_fraction = config.run.holdout_gap, .validation_fraction = config.run.validation_fraction,
+          .seed = config.run.split_seed};
+}
+
+std::string split_keys_differing(const TrainConfig& a, const TrainConfig& b) {
+  std::vector<std::string> keys;
+  const auto compare = [&](const char* key, const auto& x, const auto& y) {
+    if (x != y) keys.push_back(fmt::format("run.{} = {} ({})", key, x, y));
+  };
+  const RunConfig &x = a.run, &y = b.run;
+  compare("objects", fmt::format("[{}]", fmt::join(x.objects, ", ")), fmt::format("[{}]", fmt::join(y.objects, ", ")));
+  compare("split", x.split, y.split);
+  compare("min_visib", x.min_visib, y.min_visib);
+  compare("test_fraction", x.test_fraction, y.test_fraction);
+  compare("holdout", to_string(x.holdout), to_string(y.holdout));
+  compare("holdout_gap", x.holdout_gap, y.holdout_gap);
+  compare("validation_fraction", x.validation_fraction, y.validation_fraction);
+  if (x.holdout == Holdout::kHashed || y.holdout == Holdout::kHashed) compare("split_seed", x.split_seed, y.split_seed);
+  return fmt::format("{}", fmt::join(keys, ", "));
 }
 
 // `dataset` must be opened as open_training_dataset does (its min visib filter included).
@@ -57,6 +76,7 @@ TrainingData training_data(const BopDataset& dataset, const TrainConfig& config)
   }
   Split split = split_annotations(own, split_rule(config));
   data.train = std::move(split.train);
+  data.validation = std::move(split.validation);
   data.test = std::move(split.test);
   return data;
 }

@@ -15,6 +15,27 @@ struct HeldOut {
   double iou_initial = 0, proj2d_5px_initial = 0, add_01d_initial = 0;
 };
 
+// What a run chooses its policy by on the validation block: ADD@0.1d + Proj.2D@5px (percent points).
+inline double validation_score(const HeldOut& h) { return h.add_01d + h.proj2d_5px; }
+
+// The validation evaluations of a run so far, for best_policy.pt and early stopping.
+struct ValidationProgress {
+  double best_score = -1;  // validation_score of the best evaluation; -1: none yet
+  int best_iteration = 0;
+  int since_best = 0;      // evaluations after the best one, once it beats its starts
+  // Takes an evaluation; true when it is better than every one before (the first is). The count
+  // of evaluations since the best starts only once the best refines the starts beyond where they
+  // were: a run whose policy has not learnt anything yet has nothing to stop at.
+  bool add(const HeldOut& h, int iteration) {
+    if (validation_score(h) > best_score) {
+      best_score = validation_score(h), best_iteration = iteration, since_best = 0;
+      return true;
+    }
+    if (best_score > h.add_01d_initial + h.proj2d_5px_initial) ++since_best;
+    return false;
+  }
+};
+
 // What one iteration did (also a line of RUN/metrics.jsonl).
 struct IterationMetrics {
   int iteration = 0;
@@ -43,8 +64,11 @@ struct IterationMetrics {
   double vtrace_value_loss = 0, vtrace_rho = 0, vtrace_rho_clipped = 0, vtrace_target = 0;
   int vtrace_updates = 0;
   double final_rotation_deg = 0, final_proj2d_px = 0;  // of ended episodes; logging only
-  // Held-out evaluation (when run this iteration): all instances, and per object.
+  // The evaluation (when run this iteration) of the validation block, or of the held-out images
+  // where the run has none (eval_set says which): all instances, and per object.
   bool evaluated = false;
+  std::string eval_set;    // "validation" or "held-out"
+  bool best = false;       // validation: the best evaluation so far (its policy is best_policy.pt)
   bool last = false;  // the run's last iteration: run.iterations reached or run.minutes spent
   HeldOut heldout;
   std::map<int, HeldOut> heldout_objects;

@@ -75,6 +75,8 @@ nlohmann::json to_json(const IterationMetrics& m) {
             {"vtrace/rho", m.vtrace_rho}, {"vtrace/rho_clipped", m.vtrace_rho_clipped},
             {"vtrace/target", m.vtrace_target}, {"vtrace/updates", m.vtrace_updates}});
   if (m.evaluated) {
+    j["eval/set"] = m.eval_set;
+    if (m.eval_set == "validation") j["eval/best"] = m.best;
     put_heldout(j, "eval/", m.heldout);
     if (m.heldout_objects.size() > 1)
       for (const auto& [id, h] : m.heldout_objects) put_heldout(j, "eval/obj_" + std::to_string(id) + "/", h);
@@ -123,6 +125,21 @@ nlohmann::json trim_metrics_log(const std::filesystem::path& path, int iteration
   }
   write_file_atomically(path, kept);
   return last;
+}
+
+ValidationProgress validation_progress(const std::filesystem::path& path) {
+  ValidationProgress progress;
+  std::ifstream in(path);
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty()) continue;
+    const nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
+    if (!j.is_object() || j.value("eval/set", "") != "validation") continue;
+    progress.add({.proj2d_5px = j.value("eval/proj2d_5px", 0.0), .add_01d = j.value("eval/add_0.1d", 0.0),
+                  .proj2d_5px_initial = j.value("eval/proj2d_5px_initial", 0.0),
+                  .add_01d_initial = j.value("eval/add_0.1d_initial", 0.0)},
+                 j.value("iteration", 0));
+  }
+  return progress;
 }
 
 }  // namespace posefree

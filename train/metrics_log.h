@@ -26,4 +26,8 @@ nlohmann::json upgrade_metrics_line(const nlohmann::json& line);
 // is dropped; throws std::invalid_argument naming the file and line for any other.
 nlohmann::json trim_metrics_log(const std::filesystem::path& path, int iteration);
 
+// The validation evaluations logged in `path` (a resumed run's early stopping carries on from
+// them); none for a missing log or a run without a validation block.
+ValidationProgress validation_progress(const std::filesystem::path& path);
+
 }  // namespace posefree

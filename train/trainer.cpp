@@ -45,7 +45,7 @@ struct Trainer::Impl {
   uint64_t seed;                          // this rank's minibatches and replay (rank_seed)
   std::unique_ptr<DataParallel> replicas;  // the run's ranks; one: every call is the identity
   ObjectMeshes meshes;
-  std::vector<const BopAnnotation*> train_set, extra_set, test_set;
+  std::vector<const BopAnnotation*> train_set, extra_set, validation_set, test_set;
   std::map<int, ModelPoints> models;  // logging of pose errors only
   std::unique_ptr<BatchEnv> env;
   PolicyNet net{nullptr};
@@ -56,6 +56,7 @@ struct Trainer::Impl {
   int iteration = 0;
   int64_t samples = 0;
   Timings timings;
+  ValidationProgress validation;  // rank 0's is the one that counts (a resumed run reads it from the log)
 
   Impl(vulkan::Context& c, const TrainConfig& cfg, std::filesystem::path dir, const DistributedConfig& distributed)
       : ctx(c), config(cfg), run_dir(std::move(dir)), seed(rank_seed(cfg.run.seed, distributed.rank)),
@@ -158,9 +159,11 @@ IterationMetrics Trainer::Impl::iterate() {
 }
 
 void Trainer::Impl::evaluate(IterationMetrics& m) {
-  // The first eval_episodes held-out instances of every object, each from eval_repeats seeds' noise.
+  // The first eval_episodes instances of every object of the validation block (the held-out
+  // images where there is none), each from eval_repeats seeds' noise.
+  const bool validating = !validation_set.empty();
   std::map<int, std::vector<const BopAnnotation*>> by_object;
-  for (const BopAnnotation* a : test_set)
+  for (const BopAnnotation* a : validating ? validation_set : test_set)
     if (int(by_object[a->obj_id].size()) < config.run.eval_episodes) by_object[a->obj_id].push_back(a);
   std::vector<const BopAnnotation*> chosen;
   for (const auto& [id, list] : by_object) chosen.insert(chosen.end(), list.begin(), list.end());
@@ -189,8 +192,9 @@ void Trainer::Impl::evaluate(IterationMetrics& m) {
   // rank waits on another's evaluation); rank 0 writes.
   if (replicas->is_root()) {
     std::filesystem::create_directories(run_dir);
-    write_bop_results(run_dir / "heldout_initial.csv", initial_csv);
-    write_bop_results(run_dir / "heldout_refined.csv", refined_csv);
+    const std::string prefix = validating ? "validation" : "heldout";
+    write_bop_results(run_dir / (prefix + "_initial.csv"), initial_csv);
+    write_bop_results(run_dir / (prefix + "_refined.csv"), refined_csv);
   }
   const AccuracyReport after = report(evaluate_estimates(dataset, refined, eval), eval);
   const AccuracyReport before = report(evaluate_estimates(dataset, starts, eval), eval);
@@ -205,6 +209,7 @@ void Trainer::Impl::evaluate(IterationMetrics& m) {
     return h;
   };
   m.evaluated = true;
+  m.eval_set = validating ? "validation" : "held-out";
   m.heldout = held_out(after.all, before.all, 0);
   for (const auto& [id, acc] : after.objects) m.heldout_objects[id] = held_out(acc, before.objects.at(id), id);
 }
@@ -220,6 +225,7 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
   s.dataset = std::move(data.merged);  // the pointers stay valid: moves keep the images' storage
   s.train_set = std::move(data.train);
   s.extra_set = std::move(data.extra);
+  s.validation_set = std::move(data.validation);
   s.test_set = std::move(data.test);
   if (s.train_set.empty())
     throw std::invalid_argument(fmt::format("trainer: no training annotations of objects {}", fmt::join(objects, ", ")));
@@ -244,11 +250,12 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
     spdlog::info("rank {} of {}: environment slots {}-{} of {}, minibatch and replay seed {}", distributed.rank,
                  distributed.world_size, env_config.first_slot, env_config.first_slot + config.env.num_envs - 1,
                  int64_t(distributed.world_size) * config.env.num_envs, s.seed);
-  spdlog::info("training objects {}: {} training{} and {} held-out instances, {} network, {} environments{}",
+  spdlog::info("training objects {}: {} training{}{} and {} held-out instances, {} network, {} environments{}",
                fmt::join(objects, ", "), s.train_set.size(),
                s.extra_set.empty() ? std::string()
                                    : fmt::format(" (and {} from extra datasets, {:.0f}% of episodes)",
                                                  s.extra_set.size(), 100 * config.run.extra_share),
+               s.validation_set.empty() ? std::string() : fmt::format(", {} validation", s.validation_set.size()),
                s.test_set.size(), config.network.backbone,
                config.env.num_envs,
                config.imitation.iterations > 0
@@ -316,10 +323,17 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
         "folder (a shared filesystem, or a copy at the same path)", ranks.rank(), checkpoint.string()));
   if (root) std::filesystem::create_directories(s.run_dir);
   if (resume) {
+    const std::string changed = split_keys_differing(s.config, checkpoint_config(checkpoint));
+    if (!changed.empty())
+      throw std::invalid_argument(fmt::format(
+          "--resume: this configuration splits the images otherwise than the run in {} did ({}; the checkpoint's "
+          "value in brackets): images it held out could be trained on. Set them as the checkpoint has them, or "
+          "train into a new folder", s.run_dir.string(), changed));
     load_checkpoint(checkpoint);
     if (root) {
       const nlohmann::json last = trim_metrics_log(log_path, s.iteration);  // the log matches the checkpoint
       if (last.is_object()) elapsed = last.value("time/elapsed_s", 0.0);
+      s.validation = validation_progress(log_path);
       spdlog::info("resumed {} at iteration {}", checkpoint.string(), s.iteration);
     }
     elapsed = ranks.sum(root ? elapsed : 0.0);
@@ -345,7 +359,19 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
     // last of run.iterations would be (on every rank once any is out of time).
     m.last = ranks.any(s.iteration == s.config.run.iterations || (budget_s > 0 && m.elapsed_s >= budget_s));
     if (m.last && !m.evaluated && s.config.run.eval_every > 0) s.evaluate(m);
+    // Early stopping: rank 0's count of evaluations without a better validation score decides.
+    const int patience = s.config.run.patience;
+    if (m.evaluated && m.eval_set == "validation") m.best = s.validation.add(m.heldout, s.iteration);
+    const bool stop = root && patience > 0 && s.validation.since_best >= patience;
+    if (!m.last && ranks.any(stop)) {
+      m.last = true;
+      if (root)
+        spdlog::info("run.patience = {}: no better validation score in {} evaluation{} since iteration {}; "
+                     "stopping at iteration {} (best_policy.pt is iteration {}'s)", patience, patience,
+                     patience == 1 ? "" : "s", s.validation.best_iteration, s.iteration, s.validation.best_iteration);
+    }
     if (root) {
+      if (m.best) save_policy(s.run_dir / "best_policy.pt");
       *log << to_json(m).dump() << '\n' << std::flush;
       if (s.iteration % s.config.run.checkpoint_every == 0 || m.last) {
         save_checkpoint(checkpoint);

@@ -35,7 +35,8 @@ namespace posefree {
 class Trainer {
  public:
   // Trains one policy on config.run.objects of `dataset` together (all with a mesh when empty;
-  // its images split by config.run.test_fraction, the held-out part for evaluation only).
+  // its images split by config.run.test_fraction and validation_fraction, the held-out part for
+  // evaluation only).
   // Writes into `run_dir`. With distributed.world_size > 1 this is one rank of a data-parallel
   // run (docs/distributed.md): it meets the other ranks first; each has its own environments
   // and seeds, all take the same averaged steps, and rank 0 alone writes into run_dir (which
@@ -45,13 +46,17 @@ class Trainer {
   ~Trainer();
 
   // Runs iterations up to config.run.iterations, from the checkpoint in run_dir when `resume`.
-  // Logs RUN/metrics.jsonl, writes RUN/checkpoint.pt (atomically) and RUN/config.toml.
+  // Logs RUN/metrics.jsonl, writes RUN/checkpoint.pt (atomically), RUN/policy.pt and
+  // RUN/config.toml; with a validation block (run.validation_fraction), also RUN/best_policy.pt
+  // at every evaluation better than all before, and it stops early after run.patience
+  // evaluations without one.
   void train(bool resume, const std::function<void(const IterationMetrics&)>& on_iteration = {});
   // One iteration (rollout + updates), for benchmarks and tests.
   IterationMetrics iterate();
-  // The held-out evaluation alone (greedy policy from noisy starts, box channel from
-  // run.eval_box), filling the heldout fields; also writes both pose sets as BOP results,
-  // RUN/heldout_initial.csv and RUN/heldout_refined.csv, for posefree eval.
+  // The evaluation alone (greedy policy from noisy starts, box channel from run.eval_box) of the
+  // validation block, or of the held-out images where the run has none, filling the heldout
+  // fields and eval_set; also writes both pose sets as BOP results, RUN/validation_initial.csv
+  // and RUN/validation_refined.csv (RUN/heldout_*.csv), for posefree eval.
   void evaluate(IterationMetrics& metrics);
 
   void save_checkpoint(const std::filesystem::path& path) const;
