@@ -156,7 +156,7 @@ Intrinsics linemod_camera(int width, int height) {
 
 std::vector<SynthAnnotation> write_synthetic_dataset(vulkan::Context& ctx, const SynthConfig& input,
                                                      const SynthProgress& progress) {
-  const SynthConfig config = with_camera(input);
+  const SynthConfig config = resolved(input);
   check_numbers(config);
   const std::vector<SynthObject> objects = scene_objects(config);
   check_output(config);

@@ -37,7 +37,9 @@
 // that image by more than max_overlap of the smaller box: occlusion is wanted, total occlusion
 // is not.
 //
-// Backgrounds (random_background): a bilinear blend of four random corner colours, overlaid
+// Backgrounds: photographs (SynthConfig::backgrounds; e.g. a real dataset's training frames, so
+// that a policy sees real clutter and lighting around its synthetic objects, never its held-out
+// frames), or random_background: a bilinear blend of four random corner colours, overlaid
 // with 20-60 random ellipses from 1% to 35% of the image across (log-uniform, so many are at the
 // scale of the object's parts); each has a smooth colour ramp or, one in three, stripes 3-30 px
 // apart, and a hard or soft (up to 4 px) edge. Then uniform per-pixel noise goes over the whole
@@ -131,6 +133,11 @@ struct SynthConfig {
   bool lighting = false;             // a random light per image instead of the headlight
   std::filesystem::path camera;      // a BOP camera.json (width, height, fx, fy, cx, cy): when
                                      // given, it replaces width, height and K
+  // Real photographs to draw the backgrounds from instead of random_background: PNG or JPEG
+  // files, or folders of them (every .png, .jpg and .jpeg inside, in name order). Each image
+  // takes one, chosen uniformly, flipped left-right with probability 1/2 and resized
+  // (bilinear) to width x height when its size differs. Empty: random backgrounds.
+  std::vector<std::filesystem::path> backgrounds;
 };
 
 // One object instance of one image, as written.

@@ -43,8 +43,10 @@ PaddedRaster padded_raster(const SynthConfig& c) {
   return p;
 }
 
-SynthConfig with_camera(SynthConfig c) {
-  if (c.camera.empty()) return c;
+namespace {
+
+// The camera file's image size and intrinsics, in place of c's.
+void read_camera(SynthConfig& c) {
   const std::string name = "camera file '" + c.camera.string() + "'";
   std::ifstream in(c.camera, std::ios::binary);
   if (!in) bad_config(name + (fs::exists(c.camera) ? " cannot be read" : " not found"));
@@ -68,6 +70,38 @@ SynthConfig with_camera(SynthConfig c) {
   c.width = int(number("width", true));
   c.height = int(number("height", true));
   c.K = {number("fx", false), number("fy", false), number("cx", false), number("cy", false)};
+}
+
+bool is_image_file(const fs::path& path) {
+  const std::string ext = lower_extension(path);
+  return ext == ".png" || ext == ".jpg" || ext == ".jpeg";
+}
+
+// Background folders replaced by their image files, in name order.
+std::vector<fs::path> background_files(const std::vector<fs::path>& given) {
+  std::vector<fs::path> files;
+  for (const fs::path& path : given) {
+    if (fs::is_regular_file(path)) {
+      files.push_back(path);
+    } else if (fs::is_directory(path)) {
+      std::vector<fs::path> inside;
+      for (const auto& entry : fs::directory_iterator(path))
+        if (entry.is_regular_file() && is_image_file(entry.path())) inside.push_back(entry.path());
+      if (inside.empty()) bad_config("background folder '" + path.string() + "' holds no PNG or JPEG image");
+      std::sort(inside.begin(), inside.end());
+      files.insert(files.end(), inside.begin(), inside.end());
+    } else {
+      bad_config("background image '" + path.string() + "' not found");
+    }
+  }
+  return files;
+}
+
+}  // namespace
+
+SynthConfig resolved(SynthConfig c) {
+  if (!c.camera.empty()) read_camera(c);
+  c.backgrounds = background_files(c.backgrounds);
   return c;
 }
 

@@ -27,8 +27,10 @@ struct PaddedRaster {
 
 PaddedRaster padded_raster(const SynthConfig& c);
 
-// The config with camera.json's image size and intrinsics in place of its own, when it names one.
-SynthConfig with_camera(SynthConfig c);
+// The config as the generator uses it: camera.json's image size and intrinsics in place of its
+// own, when it names one, and its background folders replaced by their image files (throws,
+// naming the path, for one that is missing or a folder without images).
+SynthConfig resolved(SynthConfig c);
 
 // Throws (bad_config) unless every number of the config is in its range.
 void check_numbers(const SynthConfig& c);

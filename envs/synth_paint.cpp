@@ -1,4 +1,4 @@
-// Paints the images (envs/synth_paint.h): random backgrounds (random_background, envs/synth.h),
+// Paints the images (envs/synth_paint.h): backgrounds (photographs, or random_background: envs/synth.h),
 // the composite of the instances over them, occluders and noise.
 #include "envs/synth_paint.h"
 
@@ -192,6 +192,34 @@ void paint_occluders(Image8& rgb, std::vector<uint8_t>& owner, int count, std::m
   }
 }
 
+// One of the photographs, chosen and flipped by `rng`, at width x height (bilinear, pixel
+// centres aligned, where its size differs).
+Image8 photo_background(const std::vector<std::filesystem::path>& photos, int width, int height,
+                        std::mt19937& rng) {
+  const auto& path = photos[std::uniform_int_distribution<size_t>(0, photos.size() - 1)(rng)];
+  const bool flip = std::bernoulli_distribution(0.5)(rng);
+  const Image8 photo = read_image(path, 3);
+  Image8 out{width, height, 3, std::vector<uint8_t>(size_t(width) * height * 3)};
+  const double sx = double(photo.width) / width, sy = double(photo.height) / height;
+  for (int y = 0; y < height; ++y) {
+    const double fy = std::clamp((y + 0.5) * sy - 0.5, 0.0, double(photo.height - 1));
+    const int y0 = int(fy), y1 = std::min(y0 + 1, photo.height - 1);
+    const double wy = fy - y0;
+    for (int x = 0; x < width; ++x) {
+      const double fx = std::clamp((x + 0.5) * sx - 0.5, 0.0, double(photo.width - 1));
+      const int x0 = int(fx), x1 = std::min(x0 + 1, photo.width - 1);
+      const double wx = fx - x0;
+      const int to = flip ? width - 1 - x : x;
+      for (int ch = 0; ch < 3; ++ch) {
+        const auto at = [&](int px, int py) { return double(photo.pixels[(size_t(py) * photo.width + px) * 3 + ch]); };
+        const double v = (1 - wy) * ((1 - wx) * at(x0, y0) + wx * at(x1, y0)) + wy * ((1 - wx) * at(x0, y1) + wx * at(x1, y1));
+        out.pixels[(size_t(y) * width + to) * 3 + ch] = uint8_t(std::lround(v));
+      }
+    }
+  }
+  return out;
+}
+
 // Sensor-like noise over everything, so that a noise-free region does not mark the object.
 void add_noise(Image8& rgb, int amplitude, std::mt19937& rng) {
   if (amplitude == 0) return;
@@ -205,7 +233,8 @@ Composite compose(const SynthConfig& c, int im_id, std::span<const InstanceRende
                   const ImageLight* light) {
   std::seed_seq seeds{c.seed, uint32_t(im_id), kBackgroundStream};
   std::mt19937 rng(seeds);
-  Composite out{random_background(c.width, c.height, rng),
+  Composite out{c.backgrounds.empty() ? random_background(c.width, c.height, rng)
+                                     : photo_background(c.backgrounds, c.width, c.height, rng),
                 nearest_instances(instances, size_t(c.width) * c.height)};
   composite(out.rgb, out.owner, instances, light);
   if (c.occluders > 0) {

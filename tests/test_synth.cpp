@@ -654,6 +654,68 @@ TEST_F(SynthTest, CameraFileSetsSizeAndIntrinsics) {
   EXPECT_EQ(read_image(image.rgb, 3).width, 200);
 }
 
+// Photographs as backgrounds: outside every instance's silhouette each image shows one of the
+// photographs, resized to the image and flipped or not; a folder stands for its images; a
+// missing path or an empty folder is refused naming it.
+TEST_F(SynthTest, PhotographsBecomeTheBackgrounds) {
+  // Two photographs at half the image's size: a red one with a horizontal ramp in green (so a flip
+  // shows), and a flat blue one; a folder holds them, with a file that is not an image.
+  const fs::path photos = dir_ / "photos";
+  fs::create_directories(photos);
+  std::vector<uint8_t> ramp(80 * 60 * 3), flat(80 * 60 * 3);
+  for (int y = 0; y < 60; ++y)
+    for (int x = 0; x < 80; ++x) {
+      const size_t p = (size_t(y) * 80 + x) * 3;
+      ramp[p] = 200, ramp[p + 1] = uint8_t(3 * x), ramp[p + 2] = 0;
+      flat[p] = 0, flat[p + 1] = 0, flat[p + 2] = 180;
+    }
+  write_png(photos / "a.png", ramp, 80, 60, 3);
+  write_png(photos / "b.png", flat, 80, 60, 3);
+  std::ofstream(photos / "notes.txt") << "not an image";
+  SynthConfig c = small("over_photos");
+  c.noise_amplitude = 0;
+  c.backgrounds = {photos};
+  write_synthetic_dataset(ctx(), c);
+  const BopDataset dataset = BopDataset::open({.root = c.out, .split = "train"});
+  std::set<std::string> kinds;
+  for (const BopImage& image : dataset.images()) {
+    const Image8 rgb = read_image(image.rgb, 3);
+    const Image8 mask = read_image(image.annotations.at(0).mask, 1);
+    // Away from the silhouette (2 px: the photo's bilinear ramp and the object's edge), the
+    // background is the flat photo, or the ramp read left to right or right to left.
+    int flat_px = 0, ramp_px = 0, flipped_px = 0, background = 0;
+    for (int y = 0; y < 120; ++y)
+      for (int x = 2; x < 158; ++x) {
+        bool near = false;
+        for (int dy = -2; dy <= 2 && !near; ++dy)
+          for (int dx = -2; dx <= 2 && !near; ++dx) {
+            const int yy = std::clamp(y + dy, 0, 119);
+            near = mask.pixels[size_t(yy) * 160 + x + dx] != 0;
+          }
+        if (near) continue;
+        ++background;
+        const uint8_t* px = &rgb.pixels[(size_t(y) * 160 + x) * 3];
+        // The photo's column under image column x (bilinear, pixel centres aligned): (x + 0.5) / 2 - 0.5.
+        const auto green = [](int column) { return 3.0 * std::clamp((column + 0.5) / 2 - 0.5, 0.0, 79.0); };
+        flat_px += px[0] == 0 && px[1] == 0 && px[2] == 180;
+        ramp_px += px[0] == 200 && std::abs(px[1] - green(x)) <= 1 && px[2] == 0;
+        flipped_px += px[0] == 200 && std::abs(px[1] - green(159 - x)) <= 1 && px[2] == 0;
+      }
+    ASSERT_GT(background, 0);
+    const int best = std::max({flat_px, ramp_px, flipped_px});
+    EXPECT_EQ(best, background) << "image " << image.im_id;
+    kinds.insert(best == flat_px ? "flat" : best == ramp_px ? "ramp" : "flipped");
+  }
+  EXPECT_EQ(kinds.size(), 3u) << "12 images should show each photograph, and the ramp both ways";
+
+  expect_refused({
+      {"missing photograph", [](SynthConfig& c) { c.backgrounds = {"/no/photo.png"}; },
+       "background image '/no/photo.png' not found"},
+      {"empty folder", [&](SynthConfig& c) { fs::create_directories(dir_ / "empty"); c.backgrounds = {dir_ / "empty"}; },
+       "holds no PNG or JPEG image"},
+  });
+}
+
 // Bad scene settings are refused with a message that names them, before anything is written.
 TEST_F(SynthTest, BadSceneConfigIsRefusedBeforeWriting) {
   const fs::path no_info = dir_ / "no_info";

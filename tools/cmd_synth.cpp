@@ -135,6 +135,11 @@ void add_synth_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("--lighting", cfg.lighting,
                 "A random light per image (direction, ambient, diffuse, colour gain) instead of the headlight");
+  cmd->add_option("--backgrounds", cfg.backgrounds,
+                  "Photographs to draw the backgrounds from instead of random ones: PNG/JPEG files or folders "
+                  "of them (e.g. a real dataset's training frames only); one per image, flipped at random, "
+                  "resized to the image size")
+      ->expected(1, -1);
   cmd->add_option("--camera", cfg.camera,
                   "A BOP camera.json: its image size and intrinsics instead of --width, --height and "
                   "the LINEMOD camera");
