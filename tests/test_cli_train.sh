@@ -70,6 +70,11 @@ assert all(score(b) > score(a) for a, b in zip(best, best[1:])), best
 PY
 if [ "$(wc -l <"$out/validated/metrics.jsonl")" -lt 6 ]; then
   grep -q "run.patience = 1: no better validation score" "$out/log" || fail "early stopping should be reported"
+  # Resumed, a run that stopped early stays stopped.
+  lines=$(wc -l <"$out/validated/metrics.jsonl")
+  run "$bin" train --config "$out/validated.toml" --dataset "$out/data" --out "$out/validated" --iterations 6 --resume
+  grep -q "the run stopped early" "$out/log" || { cat "$out/log"; fail "a resumed early-stopped run should say so"; }
+  [ "$(wc -l <"$out/validated/metrics.jsonl")" = "$lines" ] || fail "a resumed early-stopped run should not go on"
 fi
 run "$bin" refine --method policy --checkpoint "$out/validated/best_policy.pt" --dataset "$out/data" \
   --split train --max-poses 2 --steps 2 --out "$out/best.csv"

@@ -352,6 +352,13 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
                  elapsed / 60);
     return;
   }
+  const int patience = s.config.run.patience;
+  if (ranks.any(root && patience > 0 && s.validation.since_best >= patience)) {
+    if (root)
+      spdlog::info("run.patience = {}: the run stopped early after iteration {}'s best validation score; nothing "
+                   "to do (raise run.patience to go on)", patience, s.validation.best_iteration);
+    return;
+  }
   while (s.iteration < s.config.run.iterations) {
     IterationMetrics m = s.iterate();
     m.elapsed_s = elapsed + since(start);
@@ -360,7 +367,6 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
     m.last = ranks.any(s.iteration == s.config.run.iterations || (budget_s > 0 && m.elapsed_s >= budget_s));
     if (m.last && !m.evaluated && s.config.run.eval_every > 0) s.evaluate(m);
     // Early stopping: rank 0's count of evaluations without a better validation score decides.
-    const int patience = s.config.run.patience;
     if (m.evaluated && m.eval_set == "validation") m.best = s.validation.add(m.heldout, s.iteration);
     const bool stop = root && patience > 0 && s.validation.since_best >= patience;
     if (!m.last && ranks.any(stop)) {
