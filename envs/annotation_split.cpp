@@ -65,19 +65,18 @@ Split split_annotations(const std::vector<const BopAnnotation*>& annotations, co
     std::map<int, std::vector<int>> scenes;  // scene id -> its image ids, ascending (set order)
     for (const auto& [scene, im] : images) scenes[scene].push_back(im);
     for (const auto& [scene, ids] : scenes) {
-      // Blocks taken from the end of the scene's images: each at most what is left.
+      // Blocks taken from the end of the scene's images, each at most what is left; the
+      // gap before the validation block only where the scene has one.
       size_t end = ids.size();
       const auto take = [&](double share_of_scene, std::set<ImageKey>& into) {
         const size_t n = std::min(share(share_of_scene, ids.size()), end);
         for (size_t i = end - n; i < end; ++i) into.insert({scene, ids[i]});
         end -= n;
+        return n;
       };
       take(rule.test_fraction, test);
       take(rule.gap_fraction, left_out);
-      if (rule.validation_fraction > 0) {
-        take(rule.validation_fraction, validation);
-        take(rule.gap_fraction, left_out);
-      }
+      if (take(rule.validation_fraction, validation) > 0) take(rule.gap_fraction, left_out);
     }
   }
   Split split;

@@ -40,7 +40,8 @@ struct Split {
 
 // Splits by image. kBlock: per scene of n images in id order, from the last: round(test_fraction
 // * n) to `test`, round(gap_fraction * n) to no list, then (with a validation block)
-// round(validation_fraction * n) to `validation` and another round(gap_fraction * n) to no list,
+// round(validation_fraction * n) to `validation` and, when that is not 0, another
+// round(gap_fraction * n) to no list,
 // the rest to `train`. kHashed: of the images ranked by a hash of the seed and the image ids,
 // the first round(test_fraction * m) go to `test`, the next round(validation_fraction * m) to
 // `validation`, the rest to `train`. Either depends only on the rule and the set of annotations,

@@ -82,6 +82,7 @@ std::vector<fs::path> background_files(const std::vector<fs::path>& given) {
   std::vector<fs::path> files;
   for (const fs::path& path : given) {
     if (fs::is_regular_file(path)) {
+      if (!is_image_file(path)) bad_config("background image '" + path.string() + "' is not a PNG or JPEG file");
       files.push_back(path);
     } else if (fs::is_directory(path)) {
       std::vector<fs::path> inside;

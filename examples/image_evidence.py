@@ -9,10 +9,12 @@ image by three measures:
   edges     the image's colour gradient across the rendered outline (its component along the
             outline's normal), averaged over the outline where the detection says the object is seen
   visible   the refiner's visible-part score (docs/refining_your_data.md): (|R & T| - 0.1 |R \\ (T | I)|) / |T|,
-            T the detection's mask, I the other detections and a band around T
+            T the detection's mask, I the other detections and a band of 3 px around T (the
+            refiner's band is 4 % of the mask's box: 2-6 px on these objects)
   iou       the IoU of the rendered silhouette with the detection's mask
 
-and prints, per comparison, the share of instances where the ground truth scores higher. A share
+and prints, per comparison, the share of instances where the ground truth scores higher. An
+instance's detection is the one of its class that overlaps the start's silhouette most. A share
 near 50 % means the measure cannot tell the two poses apart; below 50 %, it prefers the other.
 
     PYTHONPATH=build/python /usr/bin/python3 examples/image_evidence.py DATASET RESULTS.csv DETECTIONS.json \\

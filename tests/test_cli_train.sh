@@ -49,8 +49,8 @@ assert "eval/add_0.1d" in lines[-1], lines[-1]
 PY
 [ -s "$out/timed/checkpoint.pt" ] || fail "the timed run's checkpoint"
 # A validation block: every evaluation is of it, best_policy.pt is the best one's policy, and with
-# patience 1 the run stops at the first evaluation that is not better than all before (or runs to
-# the end if each is).
+# patience 1 the run stops at the first evaluation that is not better than all before, once the
+# best beats its starts (or runs to the end if none qualifies).
 sed -e 's/^eval_every = 2/eval_every = 1/' -e 's/^\[run\]/[run]\nvalidation_fraction = 0.2\npatience = 1/' \
   "$out/tiny.toml" >"$out/validated.toml"
 run "$bin" train --config "$out/validated.toml" --dataset "$out/data" --out "$out/validated" --iterations 6
@@ -62,9 +62,13 @@ import json, sys
 lines = [json.loads(l) for l in open(sys.argv[1])]
 assert all(l["eval/set"] == "validation" for l in lines), lines
 assert lines[0]["eval/best"], lines[0]
-not_better = [l["iteration"] for l in lines if not l["eval/best"]]
-assert len(lines) == (not_better[0] if not_better else 6), [(l["iteration"], l["eval/best"]) for l in lines]
 score = lambda l: l["eval/add_0.1d"] + l["eval/proj2d_5px"]
+start = lambda l: l["eval/add_0.1d_initial"] + l["eval/proj2d_5px_initial"]
+best_score, stop = -1, 6
+for l in lines:
+    if score(l) > best_score: best_score = score(l)
+    elif best_score > start(l): stop = l["iteration"]; break
+assert len(lines) == stop, [(l["iteration"], l["eval/best"], score(l), start(l)) for l in lines]
 best = [l for l in lines if l["eval/best"]]
 assert all(score(b) > score(a) for a, b in zip(best, best[1:])), best
 PY

@@ -673,6 +673,7 @@ TEST_F(SynthTest, PhotographsBecomeTheBackgrounds) {
   write_png(photos / "b.png", flat, 80, 60, 3);
   std::ofstream(photos / "notes.txt") << "not an image";
   SynthConfig c = small("over_photos");
+  c.images = 24;  // each kind below is then drawn at least once but for odds of about 1 in 1,000
   c.noise_amplitude = 0;
   c.backgrounds = {photos};
   write_synthetic_dataset(ctx(), c);
@@ -706,11 +707,12 @@ TEST_F(SynthTest, PhotographsBecomeTheBackgrounds) {
     EXPECT_EQ(best, background) << "image " << image.im_id;
     kinds.insert(best == flat_px ? "flat" : best == ramp_px ? "ramp" : "flipped");
   }
-  EXPECT_EQ(kinds.size(), 3u) << "12 images should show each photograph, and the ramp both ways";
+  EXPECT_EQ(kinds.size(), 3u) << "24 images should show each photograph, and the ramp both ways";
 
   expect_refused({
       {"missing photograph", [](SynthConfig& c) { c.backgrounds = {"/no/photo.png"}; },
        "background image '/no/photo.png' not found"},
+      {"not an image", [&](SynthConfig& c) { c.backgrounds = {photos / "notes.txt"}; }, "is not a PNG or JPEG file"},
       {"empty folder", [&](SynthConfig& c) { fs::create_directories(dir_ / "empty"); c.backgrounds = {dir_ / "empty"}; },
        "holds no PNG or JPEG image"},
   });

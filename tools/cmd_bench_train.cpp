@@ -32,7 +32,8 @@ struct BenchTrainOptions {
 // iteration, the timed ones; rank 0 prints the figures and writes OUT/bench_train.json.
 void measure(const TrainOptions& o) {
   TrainConfig config = config_of(o);
-  config.run.eval_every = 0;
+  config.run.eval_every = 0;  // iterations only: no evaluation, so nothing to stop early on
+  config.run.patience = 0;
   const DistributedConfig distributed = distributed_config_from_environment();
   const bool root = distributed.rank == 0;
   quiet_unless_root(distributed);

@@ -149,8 +149,9 @@ void validate(const TrainConfig& c) {
   require_key(c.run.test_fraction >= 0 && c.run.test_fraction < 1, "run.test_fraction", "must be in [0, 1)");
   require_key(c.run.holdout_gap >= 0 && c.run.test_fraction + c.run.holdout_gap < 1, "run.holdout_gap",
           "must be >= 0, with run.test_fraction + run.holdout_gap < 1 (some images must be left to train on)");
-  require_key(c.run.validation_fraction >= 0 &&
-                  c.run.test_fraction + c.run.validation_fraction + 2 * c.run.holdout_gap < 1,
+  require_key(c.run.validation_fraction == 0 ||
+                  (c.run.validation_fraction > 0 &&
+                   c.run.test_fraction + c.run.validation_fraction + 2 * c.run.holdout_gap < 1),
               "run.validation_fraction",
               "must be >= 0, with run.test_fraction + run.validation_fraction + 2 run.holdout_gap < 1 (a gap "
               "precedes each of the validation and held-out blocks; some images must be left to train on)");

@@ -1,5 +1,6 @@
 #include "train/data_split.h"
 
+#include <algorithm>
 #include <set>
 #include <stdexcept>
 
@@ -36,7 +37,11 @@ std::string split_keys_differing(const TrainConfig& a, const TrainConfig& b) {
     if (x != y) keys.push_back(fmt::format("run.{} = {} ({})", key, x, y));
   };
   const RunConfig &x = a.run, &y = b.run;
-  compare("objects", fmt::format("[{}]", fmt::join(x.objects, ", ")), fmt::format("[{}]", fmt::join(y.objects, ", ")));
+  const auto sorted = [](std::vector<int> ids) {  // the split depends on the set, not its order
+    std::sort(ids.begin(), ids.end());
+    return fmt::format("[{}]", fmt::join(ids, ", "));
+  };
+  compare("objects", sorted(x.objects), sorted(y.objects));
   compare("split", x.split, y.split);
   compare("min_visib", x.min_visib, y.min_visib);
   compare("test_fraction", x.test_fraction, y.test_fraction);

@@ -229,6 +229,10 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
   s.test_set = std::move(data.test);
   if (s.train_set.empty())
     throw std::invalid_argument(fmt::format("trainer: no training annotations of objects {}", fmt::join(objects, ", ")));
+  if (config.run.validation_fraction > 0 && s.validation_set.empty())
+    throw std::invalid_argument(fmt::format(
+        "trainer: run.validation_fraction = {} leaves no validation instance of objects {} (each scene's share "
+        "rounds to no image): raise it, or use more images", config.run.validation_fraction, fmt::join(objects, ", ")));
   s.meshes = load_object_meshes(ctx, s.dataset, objects, "auto",
                                 std::max(config.env.frame.width, config.env.frame.height));
   for (int id : objects) s.models.emplace(id, ModelPoints::of(s.dataset.objects().at(id)));
@@ -327,7 +331,7 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
     if (!changed.empty())
       throw std::invalid_argument(fmt::format(
           "--resume: this configuration splits the images otherwise than the run in {} did ({}; the checkpoint's "
-          "value in brackets): images it held out could be trained on. Set them as the checkpoint has them, or "
+          "value in parentheses): images it held out could be trained on. Set them as the checkpoint has them, or "
           "train into a new folder", s.run_dir.string(), changed));
     load_checkpoint(checkpoint);
     if (root) {
@@ -355,8 +359,9 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
   const int patience = s.config.run.patience;
   if (ranks.any(root && patience > 0 && s.validation.since_best >= patience)) {
     if (root)
-      spdlog::info("run.patience = {}: the run stopped early after iteration {}'s best validation score; nothing "
-                   "to do (raise run.patience to go on)", patience, s.validation.best_iteration);
+      spdlog::info("run.patience = {}: the logged evaluations since iteration {}'s best validation score are that "
+                   "many already (the run stopped early); nothing to do (raise run.patience to go on)", patience,
+                   s.validation.best_iteration);
     return;
   }
   while (s.iteration < s.config.run.iterations) {
@@ -379,7 +384,9 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
     if (root) {
       if (m.best) save_policy(s.run_dir / "best_policy.pt");
       *log << to_json(m).dump() << '\n' << std::flush;
-      if (s.iteration % s.config.run.checkpoint_every == 0 || m.last) {
+      // A new best is checkpointed at once: the log a resume trims to its checkpoint then always
+      // holds the evaluation best_policy.pt comes from.
+      if (s.iteration % s.config.run.checkpoint_every == 0 || m.last || m.best) {
         save_checkpoint(checkpoint);
         save_policy(s.run_dir / "policy.pt");
       }

@@ -56,7 +56,8 @@ class Trainer {
   // The evaluation alone (greedy policy from noisy starts, box channel from run.eval_box) of the
   // validation block, or of the held-out images where the run has none, filling the heldout
   // fields and eval_set; also writes both pose sets as BOP results, RUN/validation_initial.csv
-  // and RUN/validation_refined.csv (RUN/heldout_*.csv), for posefree eval.
+  // and RUN/validation_refined.csv (without a validation block: RUN/heldout_*.csv), for
+  // posefree eval.
   void evaluate(IterationMetrics& metrics);
 
   void save_checkpoint(const std::filesystem::path& path) const;

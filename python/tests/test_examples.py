@@ -70,5 +70,5 @@ def test_image_evidence_prefers_the_ground_truth_to_a_far_start(toy_dataset, tmp
     lines = [line for line in run.stdout.splitlines() if not line.startswith("[")]  # less the log
     assert lines[0].startswith(f"{len(ann['obj_id'])} instances"), run.stdout
     start_row = next(line for line in lines if line.startswith("the start"))
-    edges, visible, iou = (float(v.rstrip("%")) for v in start_row.split()[2:])
+    _, visible, iou = (float(v.rstrip("%")) for v in start_row.split()[2:])  # edges: shading, not exact
     assert visible >= 90 and iou >= 90, run.stdout
