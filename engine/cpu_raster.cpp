@@ -69,6 +69,13 @@ struct Scratch {
   explicit Scratch(size_t n) : camera(n), outcode(n), screen(n) {}
 };
 
+// One Scratch per worker, each for the largest mesh.
+std::vector<Scratch> worker_scratch(std::span<const Mesh> meshes, int threads) {
+  size_t vertices = 0;
+  for (const Mesh& mesh : meshes) vertices = std::max(vertices, mesh.positions.size());
+  return std::vector<Scratch>(size_t(threads), Scratch(vertices));
+}
+
 // Homogeneous form of the planes: x_edge * Z = fx X + (cx + 0.5) Z is linear in the point (the
 // form the renderer's clip distances use), so the guard band is clipped like the near plane.
 double plane_value(int plane, const Camera& c, const glm::dvec3& p) {
@@ -126,35 +133,50 @@ Edge make_edge(const ScreenVertex& a, const ScreenVertex& b, int64_t x0, int64_t
 // Floor division by 256 (arithmetic shift rounds towards -infinity, also for negatives).
 int64_t floor_div_one(int64_t v) { return v >> kSubpixelBits; }
 
+// What both fills start from: the pixels whose sample lies within the vertices' extent
+// (clamped to the raster), the doubled area (made positive) and the three edge functions at the
+// box's first sample.
+struct Coverage {
+  int64_t i0, i1, j0, j1;
+  int64_t area2;
+  Edge e0, e1, e2;
+};
+
+// False when the triangle covers no sample (outside the raster, or degenerate once snapped).
+// There is no culling: a triangle of negative winding gets b and c swapped, to the orientation
+// the edges assume. Forced inline: as a call it cost the span fill 7% of its rate (measured).
+[[gnu::always_inline]] inline bool set_up_coverage(const ScreenVertex& a, ScreenVertex& b, ScreenVertex& c, int width,
+                                                   int height, Coverage& t) {
+  t.i0 = std::max<int64_t>(0, floor_div_one(std::min({a.x, b.x, c.x}) - kHalf + kOne - 1));
+  t.i1 = std::min<int64_t>(width - 1, floor_div_one(std::max({a.x, b.x, c.x}) - kHalf));
+  t.j0 = std::max<int64_t>(0, floor_div_one(std::min({a.y, b.y, c.y}) - kHalf + kOne - 1));
+  t.j1 = std::min<int64_t>(height - 1, floor_div_one(std::max({a.y, b.y, c.y}) - kHalf));
+  if (t.i0 > t.i1 || t.j0 > t.j1) return false;
+  t.area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+  if (t.area2 == 0) return false;
+  if (t.area2 < 0) {
+    std::swap(b, c);
+    t.area2 = -t.area2;
+  }
+  const int64_t x0 = t.i0 * kOne + kHalf, y0 = t.j0 * kOne + kHalf;
+  t.e0 = make_edge(b, c, x0, y0), t.e1 = make_edge(c, a, x0, y0), t.e2 = make_edge(a, b, x0, y0);
+  return true;
+}
+
 template <bool kDepth>
 void fill_triangle(ScreenVertex a, ScreenVertex b, ScreenVertex c, const Raster& r) {
-  // Pixels whose sample lies within the vertices' extent, clamped to the raster.
-  const int64_t i0 =
-      std::max<int64_t>(0, floor_div_one(std::min({a.x, b.x, c.x}) - kHalf + kOne - 1));
-  const int64_t i1 =
-      std::min<int64_t>(r.width - 1, floor_div_one(std::max({a.x, b.x, c.x}) - kHalf));
-  const int64_t j0 =
-      std::max<int64_t>(0, floor_div_one(std::min({a.y, b.y, c.y}) - kHalf + kOne - 1));
-  const int64_t j1 =
-      std::min<int64_t>(r.height - 1, floor_div_one(std::max({a.y, b.y, c.y}) - kHalf));
-  if (i0 > i1 || j0 > j1) return;
-
-  int64_t area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
-  if (area2 == 0) return;  // degenerate once snapped
-  if (area2 < 0) {         // no culling: give both windings the orientation the edges assume
-    std::swap(b, c);
-    area2 = -area2;
-  }
-
+  Coverage t;
+  if (!set_up_coverage(a, b, c, r.width, r.height, t)) return;
+  const int64_t i0 = t.i0, i1 = t.i1, j0 = t.j0, j1 = t.j1;
   const int64_t x0 = i0 * kOne + kHalf, y0 = j0 * kOne + kHalf;
-  Edge e0 = make_edge(b, c, x0, y0), e1 = make_edge(c, a, x0, y0), e2 = make_edge(a, b, x0, y0);
+  Edge e0 = t.e0, e1 = t.e1, e2 = t.e2;
 
   // d is affine in screen space: its plane through the three snapped vertices.
   double d_row = 0, d_step_x = 0, d_step_y = 0;
   if constexpr (kDepth) {
     const double bx = double(b.x - a.x), by = double(b.y - a.y);
     const double cx = double(c.x - a.x), cy = double(c.y - a.y);
-    const double inv_area2 = 1.0 / double(area2);
+    const double inv_area2 = 1.0 / double(t.area2);
     const double gx = ((b.d - a.d) * cy - (c.d - a.d) * by) * inv_area2;
     const double gy = ((c.d - a.d) * bx - (b.d - a.d) * cx) * inv_area2;
     d_row = a.d + gx * double(x0 - a.x) + gy * double(y0 - a.y);
@@ -210,16 +232,10 @@ void clip_span(int64_t w, int64_t step, int64_t& lo, int64_t& hi) {
 
 // fill_triangle's coverage, solved per row instead of tested per pixel, OR-ed into a bit mask.
 void fill_spans(ScreenVertex a, ScreenVertex b, ScreenVertex c, const BitRaster& r) {
-  const int64_t i0 = std::max<int64_t>(0, floor_div_one(std::min({a.x, b.x, c.x}) - kHalf + kOne - 1));
-  const int64_t i1 = std::min<int64_t>(r.width - 1, floor_div_one(std::max({a.x, b.x, c.x}) - kHalf));
-  const int64_t j0 = std::max<int64_t>(0, floor_div_one(std::min({a.y, b.y, c.y}) - kHalf + kOne - 1));
-  const int64_t j1 = std::min<int64_t>(r.height - 1, floor_div_one(std::max({a.y, b.y, c.y}) - kHalf));
-  if (i0 > i1 || j0 > j1) return;
-  const int64_t area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
-  if (area2 == 0) return;
-  if (area2 < 0) std::swap(b, c);
-  const int64_t x0 = i0 * kOne + kHalf, y0 = j0 * kOne + kHalf;
-  Edge e0 = make_edge(b, c, x0, y0), e1 = make_edge(c, a, x0, y0), e2 = make_edge(a, b, x0, y0);
+  Coverage t;
+  if (!set_up_coverage(a, b, c, r.width, r.height, t)) return;
+  const int64_t i0 = t.i0, i1 = t.i1, j0 = t.j0, j1 = t.j1;
+  Edge e0 = t.e0, e1 = t.e1, e2 = t.e2;
   for (int64_t j = j0; j <= j1; ++j) {
     int64_t lo = 0, hi = i1 - i0;
     clip_span(e0.row, e0.step_x, lo, hi);
@@ -391,9 +407,7 @@ CpuRasterOutput cpu_rasterize(std::span<const Mesh> meshes, std::span<const Hypo
 
   const double near = options.near_mm;
   const int threads = worker_threads(options.threads);
-  size_t vertices = 0;
-  for (const Mesh& mesh : meshes) vertices = std::max(vertices, mesh.positions.size());
-  std::vector<Scratch> scratch(threads, Scratch(vertices));  // one per worker
+  std::vector<Scratch> scratch = worker_scratch(meshes, threads);
   parallel_for(hypotheses.size(), threads, 1, [&](int worker, size_t i) {
     const Raster r{width, height, out.mask.data() + i * pixels,
                    options.depth ? out.depth.data() + i * pixels : nullptr};
@@ -429,9 +443,7 @@ std::vector<MaskStats> cpu_silhouette_stats(std::span<const Mesh> meshes, std::s
       throw std::invalid_argument("cpu_silhouette_stats: hypothesis " + std::to_string(i) + " names target " +
                                   std::to_string(hypotheses[i].target) + " of " + std::to_string(target_count));
   const int threads = worker_threads(options.threads);
-  size_t vertices = 0;
-  for (const Mesh& mesh : meshes) vertices = std::max(vertices, mesh.positions.size());
-  std::vector<Scratch> scratch(threads, Scratch(vertices));
+  std::vector<Scratch> scratch = worker_scratch(meshes, threads);
   std::vector<std::vector<uint32_t>> bits(threads, std::vector<uint32_t>(words));
   std::vector<MaskStats> out(hypotheses.size());
   parallel_for(hypotheses.size(), threads, 1, [&](int worker, size_t i) {

@@ -42,6 +42,14 @@ void put_heldout(nlohmann::json& j, const std::string& prefix, const HeldOut& h)
   j[prefix + "add_0.1d_initial"] = h.add_01d_initial;
 }
 
+// put_heldout's figures read back (0 for a key the line lacks).
+HeldOut get_heldout(const nlohmann::json& j, const std::string& prefix) {
+  const auto get = [&](const char* key) { return j.value(prefix + key, 0.0); };
+  return {.n = j.value(prefix + "n", 0), .iou = get("iou"), .proj2d_5px = get("proj2d_5px"), .add_01d = get("add_0.1d"),
+          .iou_initial = get("iou_initial"), .proj2d_5px_initial = get("proj2d_5px_initial"),
+          .add_01d_initial = get("add_0.1d_initial")};
+}
+
 // An old line's nested held-out object, under `prefix`.
 void put_old_heldout(nlohmann::json& j, const std::string& prefix, const nlohmann::json& h) {
   for (const auto& [key, value] : h.items()) j[prefix + key] = value;
@@ -134,10 +142,7 @@ ValidationProgress validation_progress(const std::filesystem::path& path) {
     if (line.empty()) continue;
     const nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
     if (!j.is_object() || j.value("eval/set", "") != "validation") continue;
-    progress.add({.proj2d_5px = j.value("eval/proj2d_5px", 0.0), .add_01d = j.value("eval/add_0.1d", 0.0),
-                  .proj2d_5px_initial = j.value("eval/proj2d_5px_initial", 0.0),
-                  .add_01d_initial = j.value("eval/add_0.1d_initial", 0.0)},
-                 j.value("iteration", 0));
+    progress.add(get_heldout(j, "eval/"), j.value("iteration", 0));
   }
   return progress;
 }

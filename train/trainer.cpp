@@ -372,7 +372,7 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
     m.last = ranks.any(s.iteration == s.config.run.iterations || (budget_s > 0 && m.elapsed_s >= budget_s));
     if (m.last && !m.evaluated && s.config.run.eval_every > 0) s.evaluate(m);
     // Early stopping: rank 0's count of evaluations without a better validation score decides.
-    if (m.evaluated && m.eval_set == "validation") m.best = s.validation.add(m.heldout, s.iteration);
+    if (m.evaluated && !s.validation_set.empty()) m.best = s.validation.add(m.heldout, s.iteration);
     const bool stop = root && patience > 0 && s.validation.since_best >= patience;
     if (!m.last && ranks.any(stop)) {
       m.last = true;
