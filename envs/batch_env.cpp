@@ -1,7 +1,9 @@
 #include "envs/batch_env.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
+#include <cmath>
 #include <map>
 #include <stdexcept>
 
@@ -15,6 +17,14 @@ double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
+// `box` with each edge moved by its offset times the box's extent, rounded to pixels; at least
+// one pixel each way.
+BoundingBox jittered(const BoundingBox& box, const std::array<double, 4>& offset) {
+  const double x0 = box.x + offset[0] * box.width, y0 = box.y + offset[1] * box.height;
+  const double x1 = box.x + box.width + offset[2] * box.width, y1 = box.y + box.height + offset[3] * box.height;
+  const int left = int(std::lround(x0)), top = int(std::lround(y0));
+  return {left, top, std::max(1, int(std::lround(x1)) - left), std::max(1, int(std::lround(y1)) - top)};
+}
 
 }  // namespace
 
@@ -52,10 +62,18 @@ std::string to_string(TargetSource source) {
 BoxSource parse_box_source(const std::string& name) {
   if (name == "target") return BoxSource::kTarget;
   if (name == "initial") return BoxSource::kInitial;
-  throw std::invalid_argument("unknown box source '" + name + "' (use target or initial)");
+  if (name == "visible") return BoxSource::kVisible;
+  throw std::invalid_argument("unknown box source '" + name + "' (use target, initial or visible)");
 }
 
-std::string to_string(BoxSource source) { return source == BoxSource::kTarget ? "target" : "initial"; }
+std::string to_string(BoxSource source) {
+  switch (source) {
+    case BoxSource::kTarget: return "target";
+    case BoxSource::kInitial: return "initial";
+    case BoxSource::kVisible: return "visible";
+  }
+  return "?";
+}
 
 ActionScores parse_action_scores(const std::string& name) {
   if (name == "none") return ActionScores::kNone;
@@ -90,6 +108,7 @@ struct BatchEnv::Episode {
   Pose pose;
   MaskStats stats;   // of the current pose in the reward frame (centroid, box in full-image px)
   BoundingBox box;   // the state's box channel
+  std::array<double, 4> box_jitter{};  // its edges' offsets (left, top, right, bottom), fractions
   int steps = 0;
   bool ended = false;  // terminated or truncated by the last step: reset by the next
   uint64_t count = 0;  // episodes started in this slot
@@ -109,6 +128,8 @@ BatchEnv::BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Object
                                             "positive", config.num_envs, config.max_steps));
   if (config.first_slot < 0)
     throw std::invalid_argument(fmt::format("environment: first_slot ({}) must not be negative", config.first_slot));
+  if (!(config.box_jitter >= 0 && config.box_jitter < 1))
+    throw std::invalid_argument(fmt::format("environment: box_jitter ({}) must be in [0, 1)", config.box_jitter));
   if (dataset.images().empty()) throw std::invalid_argument("environment: the dataset has no images");
   image_width_ = dataset.images().front().width;
   image_height_ = dataset.images().front().height;
@@ -195,7 +216,27 @@ void BatchEnv::begin_episodes(std::span<const int> slots) {
                                                 "this environment", a.scene_id, a.im_id, a.obj_id));
       e.mesh = m->second;
     }
-    if (config_.target == TargetSource::kRender) {
+    if (config_.box == BoxSource::kVisible && !e.start->given && a.bbox_visib.width <= 0)
+      throw std::invalid_argument(fmt::format(
+          "environment: scene {} image {} object {} has no bbox_visib (scene_gt_info.json), which the box "
+          "source \"visible\" shows; use \"target\" (--box, [env] box, run.eval_box)", a.scene_id, a.im_id,
+          a.obj_id));
+    if (config_.box_jitter > 0) {
+      std::normal_distribution<double> offset(0.0, config_.box_jitter);
+      for (double& o : e.box_jitter) o = offset(e.rng);
+    }
+    if (const auto& given = e.start->given) {
+      if (given->width <= 0 || given->height <= 0 ||
+          given->mask.size() != size_t(given->width) * size_t(given->height) ||
+          (!given->ignore.empty() && given->ignore.size() != given->mask.size()))
+        throw std::invalid_argument(fmt::format("environment: {}: the given target mask is not width x height "
+                                                "bytes ({}x{}, {} bytes)", given->name, given->width,
+                                                given->height, given->mask.size()));
+      targets.push_back({.slot = i, .mesh = e.mesh, .K = e.image->K,
+                         .mask = {given->mask, given->width, given->height},
+                         .ignore = given->ignore.empty() ? MaskView{} : MaskView{given->ignore, given->width, given->height},
+                         .name = given->name});
+    } else if (config_.target == TargetSource::kRender) {
       if (!a.has_ground_truth)
         throw std::invalid_argument(fmt::format(
             "environment: scene {} image {} object {} has no ground truth to render a target from; use "
@@ -312,7 +353,11 @@ void BatchEnv::finish_step(std::span<const int> started) {
     if (is_started[i]) {
       info.reset = true;
       info.iou_before = info.iou;
-      e.box = config_.box == BoxSource::kInitial && s.stats.bbox ? *s.stats.bbox : frame.box;
+      const BoundingBox& visible = e.start->given ? frame.box : e.start->annotation->bbox_visib;
+      e.box = config_.box == BoxSource::kInitial && s.stats.bbox ? *s.stats.bbox
+              : config_.box == BoxSource::kVisible                ? visible
+                                                                  : frame.box;
+      if (config_.box_jitter > 0) e.box = jittered(e.box, e.box_jitter);
     } else {
       info.iou_before = e.stats.iou();
       info.reward = compute_reward(e.stats, s.stats, frame.centroid, config_.reward);

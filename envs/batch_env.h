@@ -55,8 +55,13 @@ std::string target_name(const BopAnnotation& a, const std::filesystem::path& fil
 enum class BoxSource {
   kTarget,   // the target mask's box: training (the paper's), or a 2D detection at test time
   kInitial,  // the box of the object rendered at the episode's initial pose (the paper's test time)
+  // The annotation's bbox_visib (scene_gt_info.json): the box of the part that is seen, as a
+  // detector of visible parts gives it, whatever the target (a policy for a segmentation's
+  // detections, trained against whole silhouettes rendered from the ground truth). An episode
+  // with a given target (EpisodeStart::given) shows its mask's box.
+  kVisible,
 };
-BoxSource parse_box_source(const std::string& name);  // "target" | "initial"
+BoxSource parse_box_source(const std::string& name);  // "target" | "initial" | "visible"
 std::string to_string(BoxSource source);
 
 // Which discrete actions the environment scores from every episode's current state, beside the
@@ -88,6 +93,10 @@ struct EnvConfig {
   RewardConfig reward;
   TargetSource target = TargetSource::kRender;
   BoxSource box = BoxSource::kTarget;  // with TargetChannel::kBox
+  // A detector's errors in the box channel: each episode draws, once, an offset for each of its
+  // box's four edges, normal with this standard deviation as a fraction of the box's width (left,
+  // right) or height (top, bottom). 0: the box as its source gives it (and nothing is drawn).
+  double box_jitter = 0;
   // After every reset() and step(), also score these discrete actions from each episode's
   // current state (action_scores()), in the same submission as the step's own scoring: 24 or
   // 168 more reward-frame hypotheses per episode (the no-op needs no render). The teacher of

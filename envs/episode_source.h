@@ -7,6 +7,7 @@
 #include <optional>
 #include <random>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "envs/bop_dataset.h"
@@ -19,9 +20,19 @@ namespace posefree {
 // environment, per-iteration seeds of the trainer.
 uint64_t mix_seed(uint64_t seed, uint64_t index);
 
+// A target the caller gives an episode in place of the environment's target source (e.g. a
+// segmentation's detection): a full-image mask, and where the object may be hidden by something
+// else (TargetRequest::ignore; empty: nowhere).
+struct GivenTarget {
+  std::vector<uint8_t> mask, ignore;  // width * height row-major bytes, nonzero inside
+  int width = 0, height = 0;
+  std::string name;                   // for messages, e.g. "scene 2 image 3 object 1 (detection 7)"
+};
+
 struct EpisodeStart {
   const BopAnnotation* annotation = nullptr;  // target object instance (its image, mask, GT)
   Pose initial;                               // the pose the episode starts from
+  std::shared_ptr<const GivenTarget> given;   // empty: the environment's target source
 };
 
 class EpisodeSource {

@@ -290,6 +290,82 @@ TEST_F(BatchEnvTest, MaskTargetChannelShowsTheTargetSilhouette) {
   }
 }
 
+// Pixels of episode i's state whose box channel (3) is set.
+size_t box_pixels(const BatchEnv& env, int i) {
+  const size_t pixels = size_t(env.config().observation.height) * env.config().observation.width;
+  size_t n = 0;
+  for (size_t p = 0; p < pixels; ++p) n += env.observations()[(size_t(i) * pixels + p) * kStateChannels + 3] != 0;
+  return n;
+}
+
+// box = "visible" shows the annotation's bbox_visib, not the target's box, while the reward still
+// scores the rendered whole silhouette; box_jitter moves the box's edges, the same for the same
+// seed; an annotation without a bbox_visib is refused by name.
+TEST_F(BatchEnvTest, VisibleBoxShowsTheVisiblePartsBoxAndJitterMovesIt) {
+  const BopAnnotation& a = *data().annotations()[0];
+  BopAnnotation left_half = a;  // as if the right half were hidden
+  EnvConfig config = small_config(1);
+  BatchEnv whole(ctx(), data(), mesh(), EpisodeSource::fixed({{&a, a.pose}}), config);
+  whole.reset();
+  const BoundingBox box = whole.target(0).box;
+  left_half.bbox_visib = {box.x, box.y, box.width / 2, box.height};
+  config.box = BoxSource::kVisible;
+  BatchEnv visible(ctx(), data(), mesh(), EpisodeSource::fixed({{&left_half, a.pose}}), config);
+  visible.reset();
+  EXPECT_DOUBLE_EQ(visible.infos()[0].iou, 1.0);  // the target is still the whole silhouette
+  const double share = double(box_pixels(visible, 0)) / double(box_pixels(whole, 0));
+  EXPECT_GT(share, 0.35);
+  EXPECT_LT(share, 0.65);
+
+  config.box_jitter = 0.2;
+  const auto jittered = [&](uint64_t seed) {
+    BatchEnv env(ctx(), data(), mesh(), EpisodeSource::fixed({{&left_half, a.pose}}), config);
+    env.reset(seed);
+    const auto obs = env.observations();
+    return std::vector<uint8_t>(obs.begin(), obs.end());
+  };
+  const auto first = jittered(7);
+  EXPECT_EQ(jittered(7), first);
+  EXPECT_NE(jittered(8), first);
+  const auto unjittered = visible.observations();
+  EXPECT_NE(std::vector<uint8_t>(unjittered.begin(), unjittered.end()), first);
+
+  BopAnnotation no_info = a;
+  no_info.bbox_visib = {};
+  config.box_jitter = 0;
+  BatchEnv refuses(ctx(), data(), mesh(), EpisodeSource::fixed({{&no_info, a.pose}}), config);
+  const std::string error = testing::invalid_argument_message([&] { refuses.reset(); });
+  EXPECT_NE(error.find("has no bbox_visib"), std::string::npos) << error;
+}
+
+// A given target (a detection's mask) replaces the target source: the episode at the ground truth
+// scores against the given mask, whose box the frame is centred on; a mask of the wrong size is
+// refused by name.
+TEST_F(BatchEnvTest, AGivenTargetReplacesTheTargetSource) {
+  const BopAnnotation& a = *data().annotations()[0];
+  const BopImage& image = data().image_of(a);
+  BatchEnv rendered(ctx(), data(), mesh(), EpisodeSource::fixed({{&a, a.pose}}), small_config(1));
+  rendered.reset();
+  const BoundingBox box = rendered.target(0).box;
+  auto given = std::make_shared<GivenTarget>();
+  given->width = image.width, given->height = image.height, given->name = "the test's square";
+  given->mask.assign(size_t(image.width) * image.height, 0);
+  const BoundingBox square{box.x, box.y, box.width / 2, box.height / 2};  // inside the silhouette's box
+  for (int y = square.y; y < square.y + square.height; ++y)
+    for (int x = square.x; x < square.x + square.width; ++x) given->mask[size_t(y) * image.width + x] = 255;
+  EpisodeStart start{&a, a.pose, given};
+  BatchEnv env(ctx(), data(), mesh(), EpisodeSource::fixed({start}), small_config(1));
+  env.reset();
+  EXPECT_EQ(env.target(0).box, square);
+  EXPECT_LT(env.infos()[0].iou, 0.6);
+  EXPECT_DOUBLE_EQ(rendered.infos()[0].iou, 1.0);
+
+  given->mask.pop_back();
+  BatchEnv refuses(ctx(), data(), mesh(), EpisodeSource::fixed({start}), small_config(1));
+  const std::string error = testing::invalid_argument_message([&] { refuses.reset(); });
+  EXPECT_NE(error.find("the test's square"), std::string::npos) << error;
+}
+
 // bench env splits a step by these timings: the state's device-timed render and composition are
 // parts of the observation's wall time, and both are measured.
 TEST_F(BatchEnvTest, TimingsSplitTheStateIntoRenderAndComposition) {

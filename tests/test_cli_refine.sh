@@ -100,10 +100,13 @@ expect_error "lmo/nope not found" "$bin" refine --dataset "$lmo" --split nope --
 # The trained policies of assets/policies improve poses of frames they never trained on: the
 # first 8 held-out instances of each, 10 steps, mean IoU up by a clear margin (measured over all
 # held-out instances at 20 steps, seeds 1-3: ape_box 0.409 -> 0.801 on its contiguous held-out
-# block, ape_mask 0.415 -> 0.902 and lmo_box 0.426 -> 0.781 on their hashed splits). They are shipped (assets/policies/README.md): a missing one fails.
-for policy in ape_box ape_mask lmo_box; do
+# block, ape_mask 0.415 -> 0.902 and lmo_box 0.426 -> 0.781 on their hashed splits, lmo_visible
+# 0.433 -> 0.628 on its block with the visible parts' boxes). They are shipped
+# (assets/policies/README.md): a missing one fails.
+for policy in ape_box ape_mask lmo_box lmo_visible; do
   [ -f "$policies/$policy.pt" ] || fail "$policies/$policy.pt not found (assets/policies/README.md trains it)"
-  run "$bin" refine --method policy --checkpoint "$policies/$policy.pt" \
+  box=target; [[ $policy == lmo_visible ]] && box=visible
+  run "$bin" refine --method policy --checkpoint "$policies/$policy.pt" --box $box \
     --heldout-of "$policies/$policy.pt" --dataset "$lmo" --max-poses 8 --steps 10 --seed 1 \
     --out "$out/$policy.csv" --summary "$out/$policy.json"
   python3 - "$out/$policy.json" <<'PY' || fail "policy $policy should raise the held-out IoU"

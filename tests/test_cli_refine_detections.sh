@@ -4,8 +4,8 @@
 # ground truth is not read. Every row of --init comes out, in file order, with its scene, image,
 # object and score; a missed detection, an object without a mesh and an estimate without a
 # detection of its class keep their pose; a refined pose is returned only when it beats its start
-# by --accept-margin; the same poses come out with the ground truth deleted; eval scores the
-# output; malformed detections and a missing --init fail with messages that say where and what.
+# by --accept-margin, whether the search or a policy refined it; the same poses come out with the
+# ground truth deleted; eval scores the output; malformed detections and a missing --init fail with messages that say where and what.
 # Usage: test_cli_refine_detections.sh POSEFREE_BINARY TOY_MESH
 set -euo pipefail
 bin=$1
@@ -190,6 +190,9 @@ run "$bin" "${refine[@]}" --dataset "$out/gt" --detections "$out/dets_no_low.jso
 # ... which would matter if it were not ignored (so that the comparison can fail).
 run "$bin" "${refine[@]}" --dataset "$out/gt" --detections "$out/dets.json" --min-score 0.05 \
   --occluder-min-score 0.05 --out "$out/with_low.csv"
+# A policy against the detections: its poses are judged by the same rule and the same score.
+run "$bin" "${refine[@]}" --dataset "$out/gt" --detections "$out/dets.json" --method policy --checkpoint ape_box \
+  --out "$out/policy.csv" --summary "$out/policy.json"
 # The same with no ground truth, nor mask files, in the dataset.
 cp -r "$out/gt" "$out/nogt"
 rm -r "$out"/nogt/train/000001/{scene_gt.json,scene_gt_info.json,mask,mask_visib}
@@ -253,6 +256,12 @@ assert 0 < len(kept) < len(poses2), (margin2, poses2)
 for p in poses2:
     if p["returned"] == "refined":
         assert pose(output2[p["row"] - 2]) == pose(refined[p["row"] - 2]), p
+
+# The policy's poses: the same rule, its starts scored exactly as the search's starts were.
+poses_policy, output_policy = check_rule("policy.json", "policy.csv", margin)
+start_scores = lambda ps: sorted((p["row"], p["score_initial"], p["iou_initial"]) for p in ps)
+assert start_scores(poses_policy) == start_scores(poses), "the policy's starts judged otherwise"
+assert any(p["score"] != p["score_initial"] for p in poses_policy), "the policy's poses were not scored"
 
 # The time: the estimator's plus the refinement's, one per image (BOP's time is the image's).
 delta = {}

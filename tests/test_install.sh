@@ -41,7 +41,7 @@ use() {
   if "$bin" refine --dataset data --split train --method policy --checkpoint no_such_policy --out x.csv 2>err; then
     fail "an unknown policy name was accepted"
   fi
-  grep -q "(ape_box, ape_mask, lmo_box; in $assets)" err ||
+  grep -q "(ape_box, ape_mask, lmo_box, lmo_visible; in $assets)" err ||
     { cat err; fail "the error does not list the policies shipped in $assets"; }
   cd "$out"
 }

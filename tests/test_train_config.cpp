@@ -56,6 +56,7 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   const TrainConfig c = parse_train_config(
       "[ppo]\nlr = 5e-4\nweights_ema = 0.99\nepochs = 2\nhead_baselines = true\n[network]\nbackbone = \"flownet\"\nmask_head = true\n[env]\ntarget = \"mask_visib\"\n"
       "target_channel = \"mask\"\n"
+      "box = \"visible\"\nbox_jitter = 0.05\n"
       "[run]\nseed = 12\neval_box = \"initial\"\nobjects = [1, 5, 6]\neval_repeats = 3\nminutes = 60\n"
       "extra_datasets = [\"synth\", \"more:test\"]\nextra_share = 0.25\n"
       "[imitation]\niterations = 30\nteacher = \"joint\"\ntemperature = 0.01\nmask_coef = 0.5\ncondition_on_student = true\n",
@@ -70,6 +71,8 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   EXPECT_DOUBLE_EQ(c.imitation.mask_coef, 0.5);
   EXPECT_EQ(c.env.target, TargetSource::kMaskVisib);
   EXPECT_EQ(c.env.observation.target_channel, TargetChannel::kMask);
+  EXPECT_EQ(c.env.box, BoxSource::kVisible);
+  EXPECT_DOUBLE_EQ(c.env.box_jitter, 0.05);
   EXPECT_EQ(c.run.objects, (std::vector<int>{1, 5, 6}));
   EXPECT_EQ(c.imitation.iterations, 30);
   EXPECT_EQ(c.imitation.teacher, ActionScores::kJoint);
@@ -114,18 +117,25 @@ TEST(TrainConfig, ShippedConfigurationsParse) {
   const TrainConfig demo = load_train_config(assets / "demo_train.toml");
   EXPECT_EQ(demo.imitation.iterations, demo.run.iterations);  // the demo imitates throughout
   // The shipped policies' configurations (assets/policies/README.md) imitate throughout too.
-  for (const char* name : {"ape_box", "ape_mask", "lmo_box_stage1", "lmo_box"}) {
+  for (const char* name : {"ape_box", "ape_mask", "lmo_box_stage1", "lmo_box", "lmo_visible"}) {
     const TrainConfig p = load_train_config(assets / "policies" / (std::string(name) + ".toml"));
     EXPECT_EQ(p.imitation.iterations, p.run.iterations) << name;
     // All imitate the joint teacher (docs/training.md, "How far the teacher itself goes").
     EXPECT_EQ(p.imitation.teacher, ActionScores::kJoint) << name;
-    EXPECT_EQ(p.run.objects.empty(), std::string(name).starts_with("lmo_box")) << name;
+    EXPECT_EQ(p.run.objects.empty(), std::string(name).starts_with("lmo_")) << name;
   }
   // The box policies were trained on the box with sub-pixel edges (docs/training.md, "The box at
   // sub-pixel position"), not the paper's point-sampled fill; refine reads it from the checkpoint.
-  for (const char* name : {"ape_box", "lmo_box_stage1", "lmo_box"})
+  for (const char* name : {"ape_box", "lmo_box_stage1", "lmo_box", "lmo_visible"})
     EXPECT_TRUE(load_train_config(assets / "policies" / (std::string(name) + ".toml")).env.observation.box_coverage)
         << name;
+  // lmo_visible, for a segmentation's detections, shows the visible part's box with a detector's
+  // errors and scores the whole rendered silhouette (docs/training.md).
+  const TrainConfig visible = load_train_config(assets / "policies" / "lmo_visible.toml");
+  EXPECT_EQ(visible.env.box, BoxSource::kVisible);
+  EXPECT_EQ(visible.run.eval_box, BoxSource::kVisible);
+  EXPECT_GT(visible.env.box_jitter, 0.0);
+  EXPECT_EQ(visible.env.target, TargetSource::kRender);
   // lmo_box.toml resumes lmo_box_stage1.toml's run: the same run but for the labels, the weight
   // average and the budget.
   TrainConfig stage1 = load_train_config(assets / "policies" / "lmo_box_stage1.toml");
@@ -177,7 +187,9 @@ TEST(TrainConfig, ErrorsNameTheKey) {
   EXPECT_NE(error_of("[ppo\nlr = 1\n").find("run.toml:1"), std::string::npos);
   const std::string box = error_of("[run]\neval_box = \"gt\"\n");
   EXPECT_NE(box.find("run.eval_box"), std::string::npos) << box;
-  EXPECT_NE(box.find("target or initial"), std::string::npos) << box;
+  EXPECT_NE(box.find("target, initial or visible"), std::string::npos) << box;
+  const std::string jitter = error_of("[env]\nbox_jitter = 1.5\n");
+  EXPECT_NE(jitter.find("env.box_jitter must be in [0, 1)"), std::string::npos) << jitter;
   const std::string channel = error_of("[env]\ntarget_channel = \"depth\"\n");
   EXPECT_NE(channel.find("env.target_channel"), std::string::npos) << channel;
   EXPECT_NE(channel.find("box or mask"), std::string::npos) << channel;

@@ -7,7 +7,8 @@
 //   --detections (a segmentation's BOP/COCO detections) the estimates of --init are refined
 //   against their matched detections' masks, the other detections counting as regions that may
 //   hide them (envs/detection_targets.h), no ground truth read even where there is one; a pose is
-//   returned refined only where its score beats its start's by --accept-margin.
+//   returned refined only where its score beats its start's by --accept-margin. A policy's poses
+//   are scored for that rule exactly as the search's are (score_as_search).
 #include <chrono>
 #include <filesystem>
 #include <map>
@@ -83,30 +84,43 @@ nlohmann::json run_description(const RefineOptions& o) {
           {"frame", {o.search.frame.width, o.search.frame.height}}, {"batch_images", o.batch_images}};
 }
 
+// Each start's target from its matched detection: the detection's mask, and where the object may
+// be hidden (the image's other detections and the mask's edge band). An image's detections are
+// decoded once for all its starts.
+std::vector<std::shared_ptr<const GivenTarget>> detection_targets(const BopDataset& dataset,
+                                                                  std::span<const EpisodeStart> starts,
+                                                                  const DetectionTargets& detections) {
+  std::vector<std::shared_ptr<const GivenTarget>> out;
+  std::vector<uint8_t> occluders;  // of `occluders_image`, the batch's images in turn
+  const BopImage* occluders_image = nullptr;
+  for (const EpisodeStart& st : starts) {
+    const BopAnnotation& a = *st.annotation;
+    const BopImage& image = dataset.image_of(a);
+    if (&image != occluders_image)
+      occluders = detections.occluders_of(a.scene_id, a.im_id, image.width, image.height), occluders_image = &image;
+    DetectionTargets::Masks m = detections.masks_of(a, occluders, image.width, image.height);
+    out.push_back(std::make_shared<const GivenTarget>(GivenTarget{
+        .mask = std::move(m.target), .ignore = std::move(m.ignore), .width = image.width, .height = image.height,
+        .name = fmt::format("{} (detection {} of {})", target_name(a), detections.detection_of(a)->index,
+                            detections.source())}));
+  }
+  return out;
+}
+
 std::vector<SearchResult> refine_batch_by_search(vulkan::Context& ctx, const BopDataset& dataset,
                                                  const MeshTable& meshes, std::span<const EpisodeStart> starts,
-                                                 const SearchConfig& cfg, TargetSource target,
-                                                 const DetectionTargets* detections, Progress& bar) {
+                                                 const SearchConfig& cfg, TargetSource target, Progress& bar) {
   std::vector<std::shared_ptr<const Image8>> masks;
-  std::vector<DetectionTargets::Masks> detection_masks;
-  detection_masks.reserve(starts.size());  // the episodes' views point into it
-  std::vector<uint8_t> occluders;          // of `occluders_image`, the batch's images in turn
-  const BopImage* occluders_image = nullptr;
   std::vector<SearchEpisode> episodes;
   for (const EpisodeStart& st : starts) {
     const BopAnnotation& a = *st.annotation;
     const BopImage& image = dataset.image_of(a);
     SearchEpisode e{.target = {.mesh = meshes.entry.at(a.obj_id), .K = image.K, .name = target_name(a)},
                     .initial = st.initial};
-    if (detections) {
-      if (&image != occluders_image)
-        occluders = detections->occluders_of(a.scene_id, a.im_id, image.width, image.height), occluders_image = &image;
-      const DetectionTargets::Masks& m =
-          detection_masks.emplace_back(detections->masks_of(a, occluders, image.width, image.height));
-      e.target.name = fmt::format("{} (detection {} of {})", target_name(a), detections->detection_of(a)->index,
-                                  detections->source());
-      e.target.mask = {m.target, image.width, image.height};
-      e.target.ignore = {m.ignore, image.width, image.height};
+    if (const auto& given = st.given) {
+      e.target.name = given->name;
+      e.target.mask = {given->mask, given->width, given->height};
+      e.target.ignore = {given->ignore, given->width, given->height};
     } else if (target == TargetSource::kRender) {
       e.target.pose = a.pose;
     } else {
@@ -135,6 +149,28 @@ std::vector<SearchResult> refine_batch_with_policy(const PolicyRefiner& policy, 
   });
   bar.advance((starts.size() - reported) * per_pose);
   return refined;
+}
+
+// A policy's poses judged as the search refiner's are, for the never-worse rule: each start's and
+// each refined pose's score against its detection (the visible coverage, less the start prior's
+// cost of the refined pose), all in one search of no steps. Sets the results' scores and IoUs.
+void score_as_search(vulkan::Context& ctx, const BopDataset& dataset, const MeshTable& meshes,
+                     std::span<const EpisodeStart> starts, const SearchConfig& cfg,
+                     std::vector<SearchResult>& refined) {
+  std::vector<EpisodeStart> both(starts.begin(), starts.end());
+  for (size_t i = 0; i < starts.size(); ++i) both.push_back(starts[i]), both.back().initial = refined[i].pose;
+  SearchConfig judge = cfg;
+  judge.steps = 0;
+  Progress quiet("", 0, 0, false);
+  const auto scores = refine_batch_by_search(ctx, dataset, meshes, both, judge, TargetSource::kRender, quiet);
+  for (size_t i = 0; i < starts.size(); ++i) {
+    const SearchResult& start = scores[i];
+    const SearchResult& end = scores[starts.size() + i];
+    SearchResult& r = refined[i];
+    r.iou_initial = start.iou_initial, r.score_initial = start.score_initial;
+    r.iou = end.iou_initial;
+    r.score = end.score_initial - cfg.prior.cost(r.pose, starts[i].initial, dataset.image_of(*starts[i].annotation).K);
+  }
 }
 
 // --detections: every row of --init, in file order, with its refined pose where it was refined
@@ -187,9 +223,6 @@ void run_refine(const RefineOptions& o) {
   if (o.method == "search" && o.keep != "last")
     throw std::invalid_argument("refine: --keep applies to --method policy (the search refiner's poses only ever "
                                 "improve the IoU, so its last is its best)");
-  if (o.method == "policy" && !o.detections.empty())
-    throw std::invalid_argument("refine: --detections is refined by --method search (the shipped policies were "
-                                "trained on whole silhouettes and take no occluder regions)");
   if (o.method == "policy" && o.checkpoint.empty())
     throw std::invalid_argument("refine: --method policy needs --checkpoint RUN/checkpoint.pt (from posefree train)");
   Instances in = open_instances(o);
@@ -219,13 +252,15 @@ void run_refine(const RefineOptions& o) {
   for (const EpisodeStart& st : starts) objects.push_back(st.annotation->obj_id);
 
   vulkan::Context ctx({.device = device_of_rank(o.device, distributed)});
-  // What every batch uses, loaded once: the search refiner's mesh table, or the policy and its meshes.
+  // What every batch uses, loaded once: the search refiner's mesh table (also the judge of a
+  // policy's poses with --detections) and the policy with its meshes.
   MeshTable search_meshes;  // the search refiner's, one table for every batch
   std::optional<PolicyRefiner> policy;
-  if (o.method == "search") {
+  if (o.method == "search" || in.detections) {
     search_meshes =
         mesh_table(load_object_meshes(ctx, dataset, objects, o.lod, std::max(cfg.frame.width, cfg.frame.height)));
-  } else {
+  }
+  if (o.method == "policy") {
     policy.emplace(ctx, dataset, objects, o.checkpoint,
                    PolicyRefineConfig{.steps = cfg.steps, .target = target, .box = parse_box_source(o.box),
                                       .lod = o.lod,
@@ -257,9 +292,17 @@ void run_refine(const RefineOptions& o) {
     }
     const auto t0 = std::chrono::steady_clock::now();
     done[k].emplace();
-    done[k]->results = policy ? refine_batch_with_policy(*policy, b.starts, cfg, bar)
-                              : refine_batch_by_search(ctx, dataset, search_meshes, b.starts, cfg, target,
-                                                       in.detections ? &*in.detections : nullptr, bar);
+    std::vector<EpisodeStart> batch(b.starts.begin(), b.starts.end());
+    if (in.detections) {
+      const auto given = detection_targets(dataset, batch, *in.detections);
+      for (size_t i = 0; i < batch.size(); ++i) batch[i].given = given[i];
+    }
+    if (policy) {
+      done[k]->results = refine_batch_with_policy(*policy, batch, cfg, bar);
+      if (in.detections) score_as_search(ctx, dataset, search_meshes, batch, cfg, done[k]->results);
+    } else {
+      done[k]->results = refine_batch_by_search(ctx, dataset, search_meshes, batch, cfg, target, bar);
+    }
     done[k]->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     parts->save(k, b.starts, *done[k]);
   }
@@ -327,7 +370,7 @@ void add_refine_command(CLI::App& app) {
                   "search: greedy batched search over the discrete actions; policy: a trained policy "
                   "(--checkpoint), greedy")->capture_default_str()->check(CLI::IsMember({"search", "policy"}));
   cmd->add_option("--checkpoint", o->checkpoint,
-                  "RUN/checkpoint.pt of posefree train, or a shipped policy by name (ape_box, ape_mask, lmo_box: "
+                  "RUN/checkpoint.pt of posefree train, or a shipped policy by name (ape_box, ape_mask, lmo_box, lmo_visible: "
                   "assets/policies/) (--method policy)")
       ->transform(shipped_file({"policies"}, ".pt"));
   cmd->add_option("--dataset", o->dataset, "BOP dataset folder (models/, SPLIT/)")->required()->check(CLI::ExistingDirectory);
@@ -368,7 +411,8 @@ void add_refine_command(CLI::App& app) {
                   "the detection of its class that its box overlaps most; all other detections of its image (any "
                   "class) may hide it. Reads no ground truth. An estimate without a detection's mask (a box "
                   "alone is not refined against), and one whose refined pose does not beat its start by "
-                  "--accept-margin, is written as given")
+                  "--accept-margin, is written as given. With --method policy the policy steps against the "
+                  "mask (its box channel: the mask's box) and its pose is judged by the search's score")
       ->check(CLI::ExistingFile);
   cmd->add_option("--min-score", o->detection.min_score, "--detections: the lowest score of a target detection")
       ->capture_default_str()->check(CLI::Range(0.0, 1.0));
@@ -381,8 +425,9 @@ void add_refine_command(CLI::App& app) {
                   "a pixel or two off, mostly inside the object's)")
       ->capture_default_str()->check(CLI::Range(0.0, 0.5));
   cmd->add_option("--accept-margin", o->accept_margin,
-                  "--detections: the never-worse rule: a refined pose is returned only if the search's score "
-                  "against its detection's mask beats its start's by at least this; else the start")
+                  "--detections: the never-worse rule: a refined pose (the search's or the policy's) is returned "
+                  "only if the search's score against its detection's mask, less the start prior's cost, beats "
+                  "its start's by at least this; else the start")
       ->capture_default_str()->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--centring-weight", o->centring_weight,
                   "--method search: weight of the centring term in the score of a step (the reward's sigma_C; "
@@ -399,16 +444,17 @@ void add_refine_command(CLI::App& app) {
                   "for a target pixel left uncovered")
       ->capture_default_str()->check(CLI::Range(0.0, 100.0));
   cmd->add_option("--prior-degree", o->prior_degree,
-                  fmt::format("--method search: the score a pose loses per degree of rotation from its start (a prior "
-                              "that keeps poses near their starts unless the mask says otherwise; default 0, and {} "
-                              "with --detections)", kDetectionPrior.per_degree))
+                  fmt::format("The score a pose loses per degree of rotation from its start (a prior that keeps poses "
+                              "near their starts unless the mask says otherwise: the search maximises the score less "
+                              "it, and with --detections the never-worse rule judges any method's poses by that; "
+                              "default 0, and {} with --detections)", kDetectionPrior.per_degree))
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--prior-pixel", o->prior_pixel,
-                  fmt::format("--method search: the score lost per pixel the object's origin moves in the image "
+                  fmt::format("The score lost per pixel the object's origin moves in the image "
                               "(default 0, and {} with --detections)", kDetectionPrior.per_pixel))
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--prior-depth", o->prior_depth,
-                  fmt::format("--method search: the score lost per percent of depth change (default 0, and {} with "
+                  fmt::format("The score lost per percent of depth change (default 0, and {} with "
                               "--detections)", kDetectionPrior.per_depth_percent))
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--keep", o->keep,
@@ -417,8 +463,9 @@ void add_refine_command(CLI::App& app) {
       ->capture_default_str()->check(CLI::IsMember({"last", "best-iou"}));
   cmd->add_option("--box", o->box,
                   "--method policy: the state's box channel: target (the target mask's box, i.e. a 2D "
-                  "detection; as in training) or initial (the initial pose's box, the paper's test time)")
-      ->capture_default_str()->check(CLI::IsMember({"target", "initial"}));
+                  "detection's; with --detections the detection mask's), initial (the initial pose's box, the "
+                  "paper's test time) or visible (the annotations' bbox_visib)")
+      ->capture_default_str()->check(CLI::IsMember({"target", "initial", "visible"}));
   cmd->add_option("--candidates", o->candidates,
                   "joint: all 169 (rotation, translation) pairs per step; single: the 24 single ops")
       ->capture_default_str()->check(CLI::IsMember({"joint", "single"}));

@@ -30,6 +30,8 @@ void for_each_field(Config& c, F&& f) {
   f("env", "target", c.env.target);
   f("env", "target_channel", c.env.observation.target_channel);
   f("env", "box_coverage", c.env.observation.box_coverage);
+  f("env", "box", c.env.box);
+  f("env", "box_jitter", c.env.box_jitter);
   f("actions", "rotation_small_deg", c.env.discrete.rotation_small_deg);
   f("actions", "rotation_large_deg", c.env.discrete.rotation_large_deg);
   f("actions", "translation_small_px", c.env.discrete.translation_small_px);
@@ -126,6 +128,8 @@ void validate(const TrainConfig& c) {
   require_key(c.ppo.lr > 0, "ppo.lr", "must be positive");
   require_key(!c.env.observation.box_coverage || c.env.observation.target_channel == TargetChannel::kBox,
           "env.box_coverage", "draws the box channel: it needs target_channel = \"box\"");
+  require_key(c.env.box_jitter >= 0 && c.env.box_jitter < 1, "env.box_jitter",
+              "must be in [0, 1): each box edge's standard deviation as a fraction of the box's extent");
   require_key(c.ppo.weights_ema >= 0 && c.ppo.weights_ema < 1, "ppo.weights_ema", "must be in [0, 1) (0: no average)");
   require_key(c.ppo.gamma > 0 && c.ppo.gamma <= 1, "ppo.gamma", "must be in (0, 1]");
   require_key(c.ppo.gae_lambda >= 0 && c.ppo.gae_lambda <= 1, "ppo.gae_lambda", "must be in [0, 1]");

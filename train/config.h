@@ -140,7 +140,8 @@ struct RunConfig {
   int eval_repeats = 1;        // noisy starts per held-out instance (seeds 99, 100, ...): more, steadier figures
   int eval_steps = 20;         // steps per held-out episode (paper: saturates after 15-20)
   BoxSource eval_box = BoxSource::kTarget;  // held-out box channel: the target mask's box (a 2D
-                               // detection), or "initial": the initial pose's (docs/training.md)
+                               // detection), "initial": the initial pose's, or "visible": the
+                               // visible part's (docs/training.md)
   std::vector<int> objects;    // object ids trained together (one class-agnostic policy); empty: all
   // More training data beside the dataset's own training frames: BOP datasets as "DIR" or
   // "DIR:SPLIT" (split "train" when not given), e.g. posefree synth's images of the same

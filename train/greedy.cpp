@@ -28,6 +28,7 @@ GreedyRun run_greedy(vulkan::Context& ctx, const BopDataset& dataset, const Obje
   env_config.num_envs = int(std::min<size_t>(n, 64));
   env_config.max_steps = std::max(steps, 1);
   env_config.box = box;
+  env_config.box_jitter = 0;  // a detector's errors are training's augmentation: boxes here are as given
   env_config.action_scores = ActionScores::kNone;
   BatchEnv env(ctx, dataset, meshes, EpisodeSource::fixed({starts.begin(), starts.end()}), env_config);
   env.reset();

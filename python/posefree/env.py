@@ -16,7 +16,8 @@ class VectorEnv:
     (float [B, 7]: quaternion offset, du px, dv px, v_z). Settings not given keep the C++
     defaults (envs/batch_env.h): max_steps, width, height (state size), target_channel ("box" |
     "mask"), box_coverage (bool: the box channel's edges at sub-pixel position), target ("render"
-    | "mask_visib" | "mask"), box ("target" | "initial"), action_scores ("none" | "single" |
+    | "mask_visib" | "mask"), box ("target" | "initial" | "visible"), box_jitter (each box edge's
+    sd as a fraction of the box's extent), action_scores ("none" | "single" |
     "joint"), frame_width, frame_height, iou_thr, lod; with a folder, also split ("test") and
     min_visib (0).
 

@@ -30,6 +30,7 @@ EnvConfig env_config(int num_envs, uint64_t seed, const py::kwargs& kwargs, std:
     else if (k == "box_coverage") c.observation.box_coverage = value.cast<bool>();
     else if (k == "target") c.target = parse_target_source(value.cast<std::string>());
     else if (k == "box") c.box = parse_box_source(value.cast<std::string>());
+    else if (k == "box_jitter") c.box_jitter = value.cast<double>();
     else if (k == "action_scores") c.action_scores = parse_action_scores(value.cast<std::string>());
     else if (k == "frame_width") c.frame.width = value.cast<int>();
     else if (k == "frame_height") c.frame.height = value.cast<int>();
@@ -46,7 +47,7 @@ EnvConfig env_config(int num_envs, uint64_t seed, const py::kwargs& kwargs, std:
     } else if (k == "noise_min_scale") noise_min_scale = value.cast<double>();
     else
       throw py::type_error("VectorEnv: unknown setting '" + k +
-                           "' (max_steps, width, height, target_channel, box_coverage, target, box, "
+                           "' (max_steps, width, height, target_channel, box_coverage, target, box, box_jitter, "
                            "action_scores, frame_width, frame_height, iou_thr, sigma_c, sigma_g, centre_difference, "
                            "continuous_f, lod, rotation_noise_deg, translation_noise_mm, noise_min_scale)");
   }
