@@ -225,13 +225,7 @@ void BatchEnv::begin_episodes(std::span<const int> slots) {
       std::normal_distribution<double> offset(0.0, config_.box_jitter);
       for (double& o : e.box_jitter) o = offset(e.rng);
     }
-    if (const auto& given = e.start->given) {
-      if (given->width <= 0 || given->height <= 0 ||
-          given->mask.size() != size_t(given->width) * size_t(given->height) ||
-          (!given->ignore.empty() && given->ignore.size() != given->mask.size()))
-        throw std::invalid_argument(fmt::format("environment: {}: the given target mask is not width x height "
-                                                "bytes ({}x{}, {} bytes)", given->name, given->width,
-                                                given->height, given->mask.size()));
+    if (const auto& given = e.start->given) {  // the scorer checks its sizes, naming it
       targets.push_back({.slot = i, .mesh = e.mesh, .K = e.image->K,
                          .mask = {given->mask, given->width, given->height},
                          .ignore = given->ignore.empty() ? MaskView{} : MaskView{given->ignore, given->width, given->height},

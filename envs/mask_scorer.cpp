@@ -218,9 +218,10 @@ void MaskScorer::set_rendered_targets(std::span<const TargetRequest> requests) {
 
 void MaskScorer::set_given_target(const TargetRequest& r) {
   const MaskView& m = r.mask;
+  const std::string name = r.name.empty() ? fmt::format("slot {}", r.slot) : r.name;
   if (m.width <= 0 || m.height <= 0 || m.pixels.size() != size_t(m.width) * m.height)
-    throw std::invalid_argument(fmt::format("mask scorer: the target mask of slot {} has {} bytes "
-                                            "for {}x{} pixels", r.slot, m.pixels.size(), m.width, m.height));
+    throw std::invalid_argument(fmt::format("mask scorer: the target mask of {} has {} bytes "
+                                            "for {}x{} pixels", name, m.pixels.size(), m.width, m.height));
   int x0 = m.width, y0 = m.height, x1 = -1, y1 = -1;
   for (int y = 0; y < m.height; ++y)
     for (int x = 0; x < m.width; ++x)
@@ -230,11 +231,11 @@ void MaskScorer::set_given_target(const TargetRequest& r) {
         "mask scorer: the target mask of {} is empty (the instance is hidden entirely); an episode needs a "
         "target with at least one pixel: leave such instances out (refine and train: a minimum visible "
         "fraction such as --min-visib 0.05) or remove the mask and its estimate",
-        r.name.empty() ? fmt::format("slot {}", r.slot) : r.name));
+        name));
   const MaskView& ig = r.ignore;
   if (!ig.pixels.empty() && (ig.width != m.width || ig.height != m.height || ig.pixels.size() != m.pixels.size()))
-    throw std::invalid_argument(fmt::format("mask scorer: the ignore region of slot {} is {}x{} ({} bytes) but its "
-                                            "target mask is {}x{}", r.slot, ig.width, ig.height, ig.pixels.size(),
+    throw std::invalid_argument(fmt::format("mask scorer: the ignore region of {} is {}x{} ({} bytes) but its "
+                                            "target mask is {}x{}", name, ig.width, ig.height, ig.pixels.size(),
                                             m.width, m.height));
   TargetFrame f;
   f.mesh = r.mesh;
