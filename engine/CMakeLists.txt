@@ -20,6 +20,7 @@ add_library(posefree_engine
   target_masks.cpp
   mask_reducer.cpp
   gpu_records.cpp
+  silhouette_order.cpp
   silhouette_stats.cpp
   image_export.cpp
   mesh_shading.cpp

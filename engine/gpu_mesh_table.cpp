@@ -9,6 +9,8 @@
 
 #include <fmt/format.h>
 
+#include "engine/silhouette_order.h"
+
 namespace posefree {
 
 bool GpuMeshTable::within_loop_budget(const vulkan::Context& ctx, int i) const {
@@ -163,7 +165,8 @@ GpuMeshTable::GpuMeshTable(vulkan::Context& ctx, std::span<const Mesh> meshes) :
                         .first_index = uint32_t(indices.size()),
                         .triangle_count = uint32_t(mesh.triangle_count()),
                         .textured = mesh.has_texture() ? 1u : 0u,
-                        .texture_layer = mesh.has_texture() ? uint32_t(texture_layers_++) : 0u});
+                        .texture_layer = mesh.has_texture() ? uint32_t(texture_layers_++) : 0u,
+                        .closed_surface = is_closed_surface(mesh) ? 1u : 0u});
     names_.push_back(mesh.name);
     name_ += (i ? "+" : "") + mesh.name;
     max_vertex_count_ = std::max(max_vertex_count_, mesh.vertex_count());
@@ -203,20 +206,33 @@ GpuMeshTable::GpuMeshTable(vulkan::Context& ctx, std::span<const Mesh> meshes) :
       triangles[t] = glm::uvec4(indices[3 * t], indices[3 * t + 1], indices[3 * t + 2], 0u);
     triangles_ = vulkan::upload_buffer(ctx, bytes_of(triangles), U::eUniformTexelBuffer, what + " triangles");
     triangle_view_ = vulkan::texel_view(ctx, triangles_, vk::Format::eR32G32B32A32Uint);
+    std::vector<glm::uvec4> silhouette_order(triangles.size());
+    for (size_t i = 0; i < meshes.size(); ++i) {
+      const size_t first = entries_[i].first_index / 3;
+      const std::vector<uint32_t> order = silhouette_triangle_order(meshes[i]);
+      for (size_t t = 0; t < order.size(); ++t) silhouette_order[first + t] = triangles[first + order[t]];
+    }
+    silhouette_triangles_ = vulkan::upload_buffer(ctx, bytes_of(silhouette_order), U::eUniformTexelBuffer,
+                                                  what + " silhouette triangles");
+    silhouette_triangle_view_ = vulkan::texel_view(ctx, silhouette_triangles_, vk::Format::eR32G32B32A32Uint);
   }
 }
 
-vk::BufferView GpuMeshTable::triangle_texels() const {
-  if (!*triangle_view_)
+vk::BufferView GpuMeshTable::checked_texels(const vk::raii::BufferView& view) const {
+  if (!*view)
     throw vulkan::VulkanError(fmt::format(
         "mesh table '{}' holds {} triangles but the device reads at most {} through a texel buffer: "
         "use fewer or smaller meshes (a LOD)", name_, triangle_count(), max_texels_));
-  return *triangle_view_;
+  return *view;
 }
+
+vk::BufferView GpuMeshTable::triangle_texels() const { return checked_texels(triangle_view_); }
+
+vk::BufferView GpuMeshTable::silhouette_triangle_texels() const { return checked_texels(silhouette_triangle_view_); }
 
 vk::DeviceSize GpuMeshTable::memory_bytes() const {
   return positions_.size() + shading_vertices_.size() + indices_.size() + triangles_.size() +
-         mesh_entries_.size() + texture_.memory_size();
+         silhouette_triangles_.size() + mesh_entries_.size() + texture_.memory_size();
 }
 
 }  // namespace posefree

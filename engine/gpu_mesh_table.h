@@ -78,6 +78,10 @@ class GpuMeshTable {
   // vulkan::VulkanError, naming the sizes, when the table holds more triangles than the device's
   // maxTexelBufferElements (128M on lavapipe and desktop GPUs, 65,536 at the least).
   vk::BufferView triangle_texels() const;
+  // The same texels, each mesh's in silhouette_triangle_order (engine/silhouette_order.h), for
+  // the fused silhouette pass alone: the other passes write triangle ids, which must be the
+  // mesh's own. entry(i).closed_surface says whether that pass may skip one winding of mesh i.
+  vk::BufferView silhouette_triangle_texels() const;
   const vulkan::Image& texture() const { return texture_; }  // 2D array view, layers above
   vk::DeviceSize memory_bytes() const;
   // The compute passes that loop over a mesh's vertices and triangles (the compute rasteriser,
@@ -107,8 +111,12 @@ class GpuMeshTable {
   vulkan::Buffer positions_, shading_vertices_, indices_, mesh_entries_;
   vulkan::Buffer triangles_;                     // [triangle_count()] uvec4, for triangle_view_
   vk::raii::BufferView triangle_view_{nullptr};  // null beyond the device's texel-buffer limit
+  vulkan::Buffer silhouette_triangles_;          // [triangle_count()] uvec4, in silhouette order
+  vk::raii::BufferView silhouette_triangle_view_{nullptr};
   uint32_t max_texels_ = 0;
   vulkan::Image texture_;
+
+  vk::BufferView checked_texels(const vk::raii::BufferView& view) const;
 };
 
 // Uploads RGBA8 textures of one size as the layers of a 2D array image with an array view

@@ -140,7 +140,7 @@ void SilhouetteStats::bind(const GpuMeshTable& meshes, uint32_t max_vertices) {
   if (bound_mesh_id_ != meshes.id()) {
     transform_.descriptors().write_buffer(1, meshes.positions());
     transform_.descriptors().write_buffer(3, meshes.mesh_entries());
-    kernel_.descriptors().write_texel_buffer(2, meshes.triangle_texels());
+    kernel_.descriptors().write_texel_buffer(2, meshes.silhouette_triangle_texels());
     kernel_.descriptors().write_buffer(3, meshes.mesh_entries());
     bound_mesh_id_ = meshes.id();
   }

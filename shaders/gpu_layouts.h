@@ -41,7 +41,8 @@ POSEFREE_STRUCT MeshEntryGpu {
   uint triangle_count;
   uint textured;        // 1: colour is vertex colour x layer texture_layer of the table's texture
   uint texture_layer;
-  uint pad0;
+  uint closed_surface;  // 1: a closed surface (engine/silhouette_order.h): the silhouette pass
+                        // draws its positive-winding triangles only
   uint pad1;
 };
 

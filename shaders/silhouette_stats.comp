@@ -26,6 +26,12 @@
 // the clipper out keeps the SIMD lanes on one code path), and one whose triangles would make a
 // subgroup loop beyond llvmpipe's limit (raster_fill.glsl, "Loop budget"; many triangles
 // spanning many rows).
+//
+// A mesh that is a closed surface (MeshEntryGpu.closed_surface) has each sample covered by as many
+// triangles of one screen winding as of the other (engine/silhouette_order.h), so only the
+// positive-winding ones are drawn: the same mask from about half the set-ups and ORs. Its
+// triangles come grouped by the direction of their normals, so that the lanes of a SIMD vector
+// mostly skip together (docs/engine.md, "One winding of a closed surface").
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
 #extension GL_KHR_shader_subgroup_basic : require
@@ -35,7 +41,8 @@ layout(local_size_x = 64) in;
 layout(std430, set = 0, binding = 0) readonly buffer Hypotheses { HypothesisGpu hyps[]; };
 // [hypotheses of this dispatch][counts.y] ScreenVertexGpu (x, y, d_bits, outcode) as RGBA32I.
 layout(set = 0, binding = 1) uniform itextureBuffer screen_vertices;
-layout(set = 0, binding = 2) uniform utextureBuffer triangles;  // the mesh table's (i0, i1, i2, 0)
+// The mesh table's (i0, i1, i2, 0) in its silhouette order (GpuMeshTable::silhouette_triangle_texels).
+layout(set = 0, binding = 2) uniform utextureBuffer triangles;
 layout(std430, set = 0, binding = 3) readonly buffer Meshes { MeshEntryGpu meshes[]; };
 layout(std430, set = 0, binding = 4) readonly buffer Targets { uint target_bits[]; };
 layout(std430, set = 0, binding = 5) writeonly buffer Stats { MaskStatsGpu stats[]; };
@@ -70,6 +77,7 @@ void main() {
   const MeshEntryGpu mesh = meshes[h.tile.z];
   const int base = int(local) * pc.counts.y;
   const int first_triangle = int(mesh.first_index / 3u);
+  const bool closed_surface = mesh.closed_surface != 0u;
   barrier();
 
   // What this invocation may spend on row spans (triangle_setup.glsl, loop_share): four
@@ -90,6 +98,7 @@ void main() {
     EdgeSetup32 e;
     const int setup = setup_edges32(a.xy, b.xy, c.xy, pc.sizes.x, pc.sizes.y, e);
     if (setup == kNoSamples) continue;
+    if (setup == kSetUp && e.swapped && closed_surface) continue;  // drawn by the other winding
     if (setup == kTooLarge) {  // 64-bit edge functions: the general rasteriser has them
       s_needs_general_path = 1u;
       continue;

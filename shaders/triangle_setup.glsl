@@ -3,7 +3,8 @@
 // pass's) and silhouette_stats.comp (row spans into a bit mask, setup_edges32), so that all apply
 // exactly the CPU reference's rule
 // (engine/cpu_raster.cpp): pixel (i, j) samples the fixed-point point (256 i + 128, 256 j + 128);
-// exact integer edge functions with the top-left rule; no culling.
+// exact integer edge functions with the top-left rule; no culling (silhouette_stats.comp skips one
+// winding of a closed surface, which changes no sample: engine/silhouette_order.h).
 
 struct EdgeSetup {
   ivec2 first;          // the box's first sample: column, row
@@ -85,6 +86,7 @@ struct EdgeSetup32 {
   ivec3 row;          // E_e at the first sample, -1 on edges that are neither top nor left
   ivec3 step_x;       // E_e's change per sample along a row
   ivec3 step_y;       // and down a column
+  bool swapped;       // b and c were swapped to make the winding positive
 };
 
 const int kNoSamples = 0;  // outside the raster, or degenerate once snapped
@@ -103,7 +105,8 @@ int setup_edges32(ivec2 a, ivec2 b, ivec2 c, int W, int H, out EdgeSetup32 s) {
   if (any(greaterThanEqual(max(a, max(b, c)) - min(a, min(b, c)), ivec2(32768)))) return kTooLarge;
   const int area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
   if (area2 == 0) return kNoSamples;
-  if (area2 < 0) {  // no culling: both windings drawn
+  s.swapped = area2 < 0;
+  if (s.swapped) {  // no culling: both windings drawn
     const ivec2 t = b; b = c; c = t;
   }
   const ivec2 p0 = box.xy * 256 + 128;

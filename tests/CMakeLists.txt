@@ -37,7 +37,7 @@ endfunction()
 
 foreach(name test_geometry test_parallel_for test_mask_stats test_mesh test_ply_file test_mesh_lod test_cpu_raster test_image_io
              test_vk_context test_batch_renderer test_mask_reducer test_image_export
-             test_silhouette_stats)
+             test_silhouette_stats test_silhouette_order)
   posefree_unit_test(${name} posefree_engine)
 endforeach()
 

@@ -73,6 +73,17 @@ class SilhouetteStatsTest : public testing::VulkanTest {
     EXPECT_GE(drawn, min_drawn ? min_drawn : hyps.size() / 2 + 1);
   }
 
+  // Mesh m seen so that its X and Y in mm are edge coordinates in px (pixel i's sample at
+  // i + 0.5), every other one against target 0.
+  static Hypothesis edge_coordinate_view(int m) {
+    Hypothesis h;
+    h.pose.t = {0, 0, 1000};
+    h.K = {1000, 1000, -0.5, -0.5};
+    h.mesh = m;
+    h.target = m % 2 - 1;
+    return h;
+  }
+
   // With `ignore`, every target also has an ignore region (discs that overlap it).
   void check_views(const Mesh& mesh, int n, int width, int height, uint32_t seed, bool ignore = false) {
     const int target_count = 4;
@@ -230,16 +241,51 @@ TEST_F(SilhouetteStatsTest, SamplesOnEdgesEqualTheGeneralPath) {
       triangles.push_back(corners);
     }
     meshes.push_back(testing::triangle_soup(triangles));
-    Hypothesis h;
-    h.pose.t = {0, 0, 1000};
-    h.K = {1000, 1000, -0.5, -0.5};
-    h.mesh = m;
-    h.target = m % 2 - 1;
-    hyps.push_back(h);
+    hyps.push_back(edge_coordinate_view(m));
   }
   TargetMasks targets(ctx(), 64, 64, 1);
   targets.upload(0, random_targets(1, 64, 64, 16));
   expect_equal(meshes, hyps, targets, hyps.size());
+}
+
+// A closed surface is drawn by one screen winding only (engine/silhouette_order.h); its mask must
+// not change. Each mesh: two fans over one random closed loop of sample centres, possibly
+// self-intersecting, from two random sample centres, the second fan wound the other way. Their
+// sum is closed, and positive and negative triangles overlap everywhere, many with edges through
+// samples. X and Y in mm are edge coordinates in px.
+TEST_F(SilhouetteStatsTest, ClosedSurfacesDrawOneWindingAndEqualTheGeneralPath) {
+  std::mt19937 rng(17);
+  std::uniform_int_distribution<int> sample(0, 63), corners(3, 12);
+  auto centre = [&] { return glm::vec3(sample(rng) + 0.5f, sample(rng) + 0.5f, 0); };
+  std::vector<Mesh> meshes;
+  std::vector<Hypothesis> hyps;
+  for (int m = 0; m < 24; ++m) {
+    std::vector<glm::vec3> loop(size_t(corners(rng)));
+    for (glm::vec3& v : loop) v = centre();
+    const glm::vec3 p = centre(), q = centre();
+    std::vector<std::array<glm::vec3, 3>> triangles;
+    for (size_t k = 0; k < loop.size(); ++k) {
+      const glm::vec3 a = loop[k], b = loop[(k + 1) % loop.size()];
+      triangles.push_back({p, a, b});
+      triangles.push_back({q, b, a});
+    }
+    meshes.push_back(testing::triangle_soup(triangles));
+    hyps.push_back(edge_coordinate_view(m));
+  }
+  GpuMeshTable table(ctx(), meshes);
+  for (int m = 0; m < int(meshes.size()); ++m) EXPECT_EQ(table.entry(m).closed_surface, 1u) << m;
+  TargetMasks targets(ctx(), 64, 64, 1);
+  targets.upload(0, random_targets(1, 64, 64, 18));
+  expect_equal(meshes, hyps, targets, hyps.size());
+}
+
+// The test meshes above are closed surfaces, so those tests compare masks drawn one winding only;
+// the square, the soups and (with the LM-O sample) the can are open and drawn whole.
+TEST_F(SilhouetteStatsTest, TheTestMeshesAreClosedSurfaces) {
+  GpuMeshTable table(ctx(), testing::object_mesh());
+  EXPECT_EQ(table.entry(0).closed_surface, 1u);
+  GpuMeshTable square(ctx(), testing::camera_facing_square());
+  EXPECT_EQ(square.entry(0).closed_surface, 0u);
 }
 
 // Triangles that take a subgroup beyond llvmpipe's loop limit (shaders/raster_fill.glsl) are

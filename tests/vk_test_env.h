@@ -64,8 +64,8 @@ inline const Mesh& toy_figure() {
 // toy figure, so that the comparisons of GPU results with their CPU references run on any clone.
 inline const Mesh& object_mesh() { return have_lmo() ? ape() : toy_figure(); }
 
-// A second real mesh with other vertex and triangle counts: LM-O's cat (object 5), else the toy
-// figure simplified to 3,000 triangles.
+// A second real mesh with other vertex and triangle counts: LM-O's can (object 5, not a closed
+// surface), else the toy figure simplified to 3,000 triangles.
 inline const Mesh& second_object_mesh() {
   static const Mesh mesh = have_lmo() ? load_mesh(lmo_model(5)) : simplify_mesh(toy_figure(), 3000);
   return mesh;
