@@ -53,7 +53,8 @@ PY
 # best beats its starts (or runs to the end if none qualifies).
 sed -e 's/^eval_every = 2/eval_every = 1/' -e 's/^\[run\]/[run]\nvalidation_fraction = 0.2\npatience = 1/' \
   "$out/tiny.toml" >"$out/validated.toml"
-run "$bin" train --config "$out/validated.toml" --dataset "$out/data" --out "$out/validated" --iterations 6
+# (With an hour's budget too, which an early stop must not be reported as.)
+run "$bin" train --config "$out/validated.toml" --dataset "$out/data" --out "$out/validated" --iterations 6 --minutes 60
 grep -q "validation" "$out/log" || fail "the run should report its validation instances"
 [ -s "$out/validated/best_policy.pt" ] || fail "train did not write best_policy.pt"
 [ -s "$out/validated/validation_refined.csv" ] || fail "train did not write validation_refined.csv"
@@ -74,6 +75,7 @@ assert all(score(b) > score(a) for a, b in zip(best, best[1:])), best
 PY
 if [ "$(wc -l <"$out/validated/metrics.jsonl")" -lt 6 ]; then
   grep -q "run.patience = 1: no better validation score" "$out/log" || fail "early stopping should be reported"
+  ! grep -q "stopped at iteration" "$out/log" || { cat "$out/log"; fail "an early stop was reported as the time limit's"; }
   # Resumed, a run that stopped early stays stopped.
   lines=$(wc -l <"$out/validated/metrics.jsonl")
   run "$bin" train --config "$out/validated.toml" --dataset "$out/data" --out "$out/validated" --iterations 6 --resume

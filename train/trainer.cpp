@@ -364,12 +364,14 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
                    s.validation.best_iteration);
     return;
   }
+  bool out_of_time = false;
   while (s.iteration < s.config.run.iterations) {
     IterationMetrics m = s.iterate();
     m.elapsed_s = elapsed + since(start);
     // Out of time: this iteration is the run's last, so it is evaluated and checkpointed as the
     // last of run.iterations would be (on every rank once any is out of time).
     m.last = ranks.any(s.iteration == s.config.run.iterations || (budget_s > 0 && m.elapsed_s >= budget_s));
+    out_of_time = m.last && s.iteration < s.config.run.iterations;
     if (m.last && !m.evaluated && s.config.run.eval_every > 0) s.evaluate(m);
     // Early stopping: rank 0's count of evaluations without a better validation score decides.
     if (m.evaluated && !s.validation_set.empty()) m.best = s.validation.add(m.heldout, s.iteration);
@@ -394,7 +396,7 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
     if (on_iteration) on_iteration(m);
     if (m.last) break;
   }
-  if (budget_s > 0 && s.iteration < s.config.run.iterations && root)
+  if (out_of_time && root)
     spdlog::info("run.minutes = {}: stopped at iteration {} of {} ({:.1f} min)", s.config.run.minutes, s.iteration,
                  s.config.run.iterations, (elapsed + since(start)) / 60);
 }
