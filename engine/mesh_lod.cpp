@@ -26,22 +26,15 @@ constexpr double kFallbackAbove = 1.2;
 
 constexpr uint32_t kUnused = std::numeric_limits<uint32_t>::max();
 
-// Triangles over vertices merged by position, so that seams in colours, normals or texcoords
-// (duplicated vertices) do not pin the simplifier. `source[w]` is an original vertex at welded
-// position w, whose attributes the welded vertex takes.
-struct Welded {
-  std::vector<glm::vec3> positions;
-  std::vector<uint32_t> indices;
-  std::vector<uint32_t> source;
-};
+}  // namespace
 
-Welded weld_by_position(const Mesh& mesh) {
+WeldedMesh weld_by_position(const Mesh& mesh) {
   const size_t n = mesh.vertex_count();
   std::vector<uint32_t> remap(n);
   const size_t unique =
       meshopt_generateVertexRemap(remap.data(), mesh.indices.data(), mesh.indices.size(),
                                   mesh.positions.data(), n, sizeof(glm::vec3));
-  Welded w;
+  WeldedMesh w;
   w.indices.resize(mesh.indices.size());
   meshopt_remapIndexBuffer(w.indices.data(), mesh.indices.data(), mesh.indices.size(),
                            remap.data());
@@ -54,9 +47,11 @@ Welded weld_by_position(const Mesh& mesh) {
   return w;
 }
 
+namespace {
+
 // meshopt_simplify keeps the topology and stops at the error bound; where that leaves far too
 // many triangles, meshopt_simplifySloppy clusters vertices regardless of topology.
-std::vector<uint32_t> simplified_indices(const Welded& w, size_t target_triangles) {
+std::vector<uint32_t> simplified_indices(const WeldedMesh& w, size_t target_triangles) {
   const size_t target_indices = target_triangles * 3;
   const float* xyz = &w.positions[0].x;
   std::vector<uint32_t> out(w.indices.size());
@@ -73,7 +68,7 @@ std::vector<uint32_t> simplified_indices(const Welded& w, size_t target_triangle
   return better ? sloppy : out;
 }
 
-bool degenerate(const Welded& w, uint32_t a, uint32_t b, uint32_t c) {
+bool degenerate(const WeldedMesh& w, uint32_t a, uint32_t b, uint32_t c) {
   if (a == b || b == c || a == c) return true;
   const glm::vec3 normal =
       glm::cross(w.positions[b] - w.positions[a], w.positions[c] - w.positions[a]);
@@ -84,7 +79,7 @@ bool degenerate(const Welded& w, uint32_t a, uint32_t b, uint32_t c) {
 // The compute passes hand consecutive triangles to the lanes of one SIMD vector, and a vector runs
 // as many row steps as its tallest triangle, so a vector of triangles of one size wastes fewer
 // lanes. Before compact(), so that the vertices are numbered in the new order of first use.
-std::vector<uint32_t> by_longest_edge(const Welded& w, const std::vector<uint32_t>& indices) {
+std::vector<uint32_t> by_longest_edge(const WeldedMesh& w, const std::vector<uint32_t>& indices) {
   const size_t triangles = indices.size() / 3;
   std::vector<float> longest(triangles);
   for (size_t t = 0; t < triangles; ++t) {
@@ -104,7 +99,7 @@ std::vector<uint32_t> by_longest_edge(const Welded& w, const std::vector<uint32_
 
 // Builds the result from the surviving welded vertices, in order of first use, with the
 // attributes of their source vertices.
-Mesh compact(const Mesh& mesh, const Welded& w, const std::vector<uint32_t>& indices) {
+Mesh compact(const Mesh& mesh, const WeldedMesh& w, const std::vector<uint32_t>& indices) {
   Mesh out;
   out.name = mesh.name;
   out.texture = mesh.texture;
@@ -132,7 +127,7 @@ Mesh compact(const Mesh& mesh, const Welded& w, const std::vector<uint32_t>& ind
 Mesh simplify_mesh(const Mesh& mesh, size_t target_triangles) {
   if (mesh.triangle_count() <= target_triangles) return mesh;
   validate_mesh(mesh);  // meshoptimizer trusts the indices
-  const Welded welded = weld_by_position(mesh);
+  const WeldedMesh welded = weld_by_position(mesh);
   Mesh out = compact(mesh, welded, by_longest_edge(welded, simplified_indices(welded, target_triangles)));
   if (out.triangle_count() == 0)
     throw MeshError(fmt::format("simplifying mesh '{}' to {} triangles left none", mesh.name,

@@ -3,6 +3,8 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
+#include <vector>
 
 #include "engine/mesh.h"
 
@@ -13,6 +15,17 @@ namespace posefree {
 // passes run faster so: docs/engine.md, "Level of detail for masks"). Returns the mesh
 // unchanged if it already has no more triangles.
 Mesh simplify_mesh(const Mesh& mesh, size_t target_triangles);
+
+// The mesh's triangles over its vertices merged by position, so that seams in colours, normals or
+// texcoords (duplicated vertices) neither pin the simplifier nor open a closed surface
+// (engine/silhouette_order.h). `source[w]` is an original vertex at welded position w, whose
+// attributes the welded vertex takes.
+struct WeldedMesh {
+  std::vector<glm::vec3> positions;
+  std::vector<uint32_t> indices;  // 3 per triangle, into positions
+  std::vector<uint32_t> source;
+};
+WeldedMesh weld_by_position(const Mesh& mesh);
 
 // Triangle budget matched to a square raster of `resolution` pixels: about as many triangles as
 // there are pixels along the silhouette of an object that fills the raster, times a safety factor.

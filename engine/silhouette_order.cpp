@@ -5,20 +5,19 @@
 #include <unordered_map>
 
 #include <glm/geometric.hpp>
-#include <meshoptimizer.h>
+
+#include "engine/mesh_lod.h"
 
 namespace posefree {
 
 bool is_closed_surface(const Mesh& mesh) {
-  std::vector<uint32_t> remap(mesh.vertex_count());
-  meshopt_generateVertexRemap(remap.data(), mesh.indices.data(), mesh.indices.size(),
-                              mesh.positions.data(), mesh.vertex_count(), sizeof(glm::vec3));
+  const std::vector<uint32_t> indices = weld_by_position(mesh).indices;
   // Per undirected edge {lo, hi}: the directed edges lo -> hi less those hi -> lo.
   std::unordered_map<uint64_t, int> balance;
   balance.reserve(mesh.indices.size());
   for (size_t t = 0; t < mesh.triangle_count(); ++t) {
     for (int k = 0; k < 3; ++k) {
-      const uint32_t from = remap[mesh.indices[3 * t + k]], to = remap[mesh.indices[3 * t + (k + 1) % 3]];
+      const uint32_t from = indices[3 * t + k], to = indices[3 * t + (k + 1) % 3];
       if (from == to) continue;  // an edge of no length bounds nothing
       const uint64_t key = (uint64_t(std::min(from, to)) << 32) | std::max(from, to);
       balance[key] += from < to ? 1 : -1;

@@ -22,7 +22,8 @@
 namespace posefree {
 
 // True when every directed edge of the mesh's triangles, with vertices at one position taken as
-// one, is matched by as many of its reverse (edges of a triangle collapsed by that are skipped).
+// one (weld_by_position, engine/mesh_lod.h), is matched by as many of its reverse (edges of a
+// triangle collapsed by that are skipped).
 // Five of LM-O's six meshes are closed; the can (obj 5) has a few holes.
 bool is_closed_surface(const Mesh& mesh);
 

@@ -1,4 +1,5 @@
-// Small helpers every layer uses: argument checks, case-folding of names, trimming messages.
+// Small helpers every layer uses: argument checks, case-folding of names, trimming messages,
+// enums' names.
 #pragma once
 
 #include <algorithm>
@@ -6,6 +7,7 @@
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 namespace posefree {
 
@@ -27,6 +29,26 @@ inline std::string lower_extension(const std::filesystem::path& path) { return l
 inline std::string trimmed(std::string s) {
   while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.pop_back();
   return s;
+}
+
+// The names of an enum's values, one table for both directions so that they cannot disagree:
+//   constexpr std::pair<Mode, const char*> kModeNames[] = {{Mode::kA, "a"}, {Mode::kB, "b"}};
+// parse_name throws std::invalid_argument("unknown WHAT 'NAME' (use a or b)"), listing the table.
+template <class E, size_t N>
+E parse_name(const std::string& name, const char* what, const std::pair<E, const char*> (&names)[N]) {
+  std::string choices;
+  for (size_t k = 0; k < N; ++k) {
+    if (name == names[k].second) return names[k].first;
+    choices += (k == 0 ? "" : k + 1 == N ? " or " : ", ") + std::string(names[k].second);
+  }
+  throw std::invalid_argument("unknown " + std::string(what) + " '" + name + "' (use " + choices + ")");
+}
+
+template <class E, size_t N>
+std::string name_of(E value, const std::pair<E, const char*> (&names)[N]) {
+  for (const auto& [v, name] : names)
+    if (v == value) return name;
+  return "?";
 }
 
 }  // namespace posefree

@@ -6,8 +6,11 @@
 #include <cmath>
 #include <map>
 #include <stdexcept>
+#include <utility>
 
 #include <fmt/format.h>
+
+#include "engine/text.h"
 
 namespace posefree {
 namespace {
@@ -26,13 +29,17 @@ BoundingBox jittered(const BoundingBox& box, const std::array<double, 4>& offset
   return {left, top, std::max(1, int(std::lround(x1)) - left), std::max(1, int(std::lround(y1)) - top)};
 }
 
+constexpr std::pair<TargetSource, const char*> kTargetSourceNames[] = {
+    {TargetSource::kRender, "render"}, {TargetSource::kMaskVisib, "mask_visib"}, {TargetSource::kMask, "mask"}};
+constexpr std::pair<BoxSource, const char*> kBoxSourceNames[] = {
+    {BoxSource::kTarget, "target"}, {BoxSource::kInitial, "initial"}, {BoxSource::kVisible, "visible"}};
+constexpr std::pair<ActionScores, const char*> kActionScoresNames[] = {
+    {ActionScores::kNone, "none"}, {ActionScores::kSingle, "single"}, {ActionScores::kJoint, "joint"}};
+
 }  // namespace
 
 TargetSource parse_target_source(const std::string& name) {
-  if (name == "render") return TargetSource::kRender;
-  if (name == "mask_visib") return TargetSource::kMaskVisib;
-  if (name == "mask") return TargetSource::kMask;
-  throw std::invalid_argument("unknown target source '" + name + "' (use render, mask_visib or mask)");
+  return parse_name(name, "target source", kTargetSourceNames);
 }
 
 const std::filesystem::path& target_mask_file(const BopAnnotation& a, TargetSource source) {
@@ -50,46 +57,17 @@ std::string target_name(const BopAnnotation& a, const std::filesystem::path& fil
                      file.empty() ? "" : " (" + file.string() + ")");
 }
 
-std::string to_string(TargetSource source) {
-  switch (source) {
-    case TargetSource::kRender: return "render";
-    case TargetSource::kMaskVisib: return "mask_visib";
-    case TargetSource::kMask: return "mask";
-  }
-  return "?";
-}
+std::string to_string(TargetSource source) { return name_of(source, kTargetSourceNames); }
 
-BoxSource parse_box_source(const std::string& name) {
-  if (name == "target") return BoxSource::kTarget;
-  if (name == "initial") return BoxSource::kInitial;
-  if (name == "visible") return BoxSource::kVisible;
-  throw std::invalid_argument("unknown box source '" + name + "' (use target, initial or visible)");
-}
+BoxSource parse_box_source(const std::string& name) { return parse_name(name, "box source", kBoxSourceNames); }
 
-std::string to_string(BoxSource source) {
-  switch (source) {
-    case BoxSource::kTarget: return "target";
-    case BoxSource::kInitial: return "initial";
-    case BoxSource::kVisible: return "visible";
-  }
-  return "?";
-}
+std::string to_string(BoxSource source) { return name_of(source, kBoxSourceNames); }
 
 ActionScores parse_action_scores(const std::string& name) {
-  if (name == "none") return ActionScores::kNone;
-  if (name == "single") return ActionScores::kSingle;
-  if (name == "joint") return ActionScores::kJoint;
-  throw std::invalid_argument("unknown action scores '" + name + "' (use none, single or joint)");
+  return parse_name(name, "action scores", kActionScoresNames);
 }
 
-std::string to_string(ActionScores scores) {
-  switch (scores) {
-    case ActionScores::kNone: return "none";
-    case ActionScores::kSingle: return "single";
-    case ActionScores::kJoint: return "joint";
-  }
-  return "?";
-}
+std::string to_string(ActionScores scores) { return name_of(scores, kActionScoresNames); }
 
 int action_score_count(ActionScores scores) {
   switch (scores) {

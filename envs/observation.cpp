@@ -10,6 +10,7 @@
 #include <fmt/format.h>
 
 #include "engine/shader_library.h"
+#include "engine/text.h"
 #include "shaders/gpu_layouts.h"
 
 namespace posefree {
@@ -90,13 +91,14 @@ bool finite_positive(const Window& w) {
 
 }  // namespace
 
+constexpr std::pair<TargetChannel, const char*> kTargetChannelNames[] = {{TargetChannel::kBox, "box"},
+                                                                          {TargetChannel::kMask, "mask"}};
+
 TargetChannel parse_target_channel(const std::string& name) {
-  if (name == "box") return TargetChannel::kBox;
-  if (name == "mask") return TargetChannel::kMask;
-  throw std::invalid_argument("unknown target channel '" + name + "' (use box or mask)");
+  return parse_name(name, "target channel", kTargetChannelNames);
 }
 
-std::string to_string(TargetChannel channel) { return channel == TargetChannel::kBox ? "box" : "mask"; }
+std::string to_string(TargetChannel channel) { return name_of(channel, kTargetChannelNames); }
 
 ObservationRenderer::ObservationRenderer(vulkan::Context& ctx, const ObservationConfig& config,
                                          int capacity, int image_width, int image_height,

@@ -5,7 +5,8 @@
 # object and score; a missed detection, an object without a mesh and an estimate without a
 # detection of its class keep their pose; a refined pose is returned only when it beats its start
 # by --accept-margin, whether the search or a policy refined it; the same poses come out with the
-# ground truth deleted; eval scores the output; malformed detections and a missing --init fail with messages that say where and what.
+# ground truth deleted; eval scores the output; malformed detections and a missing --init fail
+# with messages that say where and what.
 # Usage: test_cli_refine_detections.sh POSEFREE_BINARY TOY_MESH
 set -euo pipefail
 bin=$1
