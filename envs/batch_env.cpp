@@ -104,6 +104,9 @@ BatchEnv::BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Object
   if (config.num_envs <= 0 || config.max_steps <= 0)
     throw std::invalid_argument(fmt::format("environment: num_envs ({}) and max_steps ({}) must be "
                                             "positive", config.num_envs, config.max_steps));
+  if (config.action_scores_every <= 0)
+    throw std::invalid_argument(fmt::format("environment: action_scores_every ({}) must be positive (1: "
+                                            "score every state)", config.action_scores_every));
   if (config.first_slot < 0)
     throw std::invalid_argument(fmt::format("environment: first_slot ({}) must not be negative", config.first_slot));
   if (!(config.box_jitter >= 0 && config.box_jitter < 1))
@@ -122,6 +125,7 @@ BatchEnv::BatchEnv(vulkan::Context& ctx, const BopDataset& dataset, const Object
                                                        image_width_, image_height_,
                                                        &scorer_->target_masks());
   episodes_.resize(config.num_envs);
+  scores_requested_.assign(config.num_envs, 0);
   for (int i = 0; i < config.num_envs; ++i) episodes_[i].rng.seed(mix_seed(config.seed, uint64_t(config.first_slot + i)));
   rewards_.assign(config.num_envs, 0.f);
   terminated_.assign(config.num_envs, 0);
@@ -134,6 +138,13 @@ void BatchEnv::set_action_scores(ActionScores scores) {
   config_.action_scores = scores;
   action_scores_.assign(size_t(config_.num_envs) * action_score_count(scores), 0.f);
   action_scores_valid_.assign(scores == ActionScores::kNone ? 0 : config_.num_envs, 0);
+}
+
+void BatchEnv::request_action_scores(std::span<const uint8_t> slots) {
+  if (slots.size() != size_t(config_.num_envs))
+    throw std::invalid_argument(fmt::format("environment: {} score requests for {} episodes", slots.size(),
+                                            config_.num_envs));
+  for (size_t i = 0; i < slots.size(); ++i) scores_requested_[i] |= slots[i];
 }
 
 BatchEnv::~BatchEnv() = default;
@@ -300,11 +311,14 @@ void BatchEnv::finish_step(std::span<const int> started) {
   for (int i : slots) {
     const Episode& e = episodes_[i];
     if (candidates.empty() || e.steps >= config_.max_steps) continue;
+    const bool due = (int64_t(e.steps) + config_.first_slot + i) % config_.action_scores_every == 0;
+    if (!due && !scores_requested_[i]) continue;
     for (auto [r, t] : candidates)
       requests.push_back({i, apply_delta(e.pose, discrete_delta(r, t, config_.discrete, e.image->K.fx,
                                                                 e.image->K.fy))});
     scored.push_back(i);
   }
+  std::fill(scores_requested_.begin(), scores_requested_.end(), 0);
   const double render0 = scorer_->render_seconds(), reduce0 = scorer_->reduce_seconds();
   const auto scores = scorer_->score(requests);
   timings_.render += scorer_->render_seconds() - render0;

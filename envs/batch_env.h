@@ -102,6 +102,11 @@ struct EnvConfig {
   // 168 more reward-frame hypotheses per episode (the no-op needs no render). The teacher of
   // renderer-labelled training and the per-head baselines of PPO (train/config.h).
   ActionScores action_scores = ActionScores::kNone;
+  // Score them at every k-th state of each episode only: slot s's episode at its step n when
+  // (n + first_slot + s) % k == 0, so that each step scores about B / k episodes and the
+  // others' rows are not valid. 1: every state. The teacher's cost falls k-fold; its labels are
+  // those of every state it does score (`[imitation] label_every`, docs/training.md).
+  int action_scores_every = 1;
 };
 
 struct DiscreteAction {
@@ -180,6 +185,10 @@ class BatchEnv {
   // Changes which actions are scored from the next reset() or step() on (e.g. off for a
   // training phase that does not need them).
   void set_action_scores(ActionScores scores);
+  // With config.action_scores_every > 1: also score the next state of each episode whose flag is
+  // set (the state the next reset() or step() leaves it in), whatever the pattern says. Used
+  // once. DAgger's teacher acts from its scores, so the rollout asks for the steps it will lead.
+  void request_action_scores(std::span<const uint8_t> slots);
   // The current pose of episode i (object-to-camera, mm), its start and its target annotation.
   const Pose& pose(int i) const;
   const EpisodeStart& start(int i) const;
@@ -216,6 +225,7 @@ class BatchEnv {
   std::vector<StepInfo> infos_;
   std::vector<float> action_scores_;
   std::vector<uint8_t> action_scores_valid_;
+  std::vector<uint8_t> scores_requested_;  // request_action_scores(), for the next finish_step()
   EnvTimings timings_;
 };
 

@@ -240,6 +240,67 @@ TEST_F(BatchEnvTest, ActionScoresOfEpisodesThatEndAreNotValid) {
   EXPECT_TRUE(env.action_scores().empty());
 }
 
+TEST_F(BatchEnvTest, ScoringEveryKthStateGivesTheRowsOfScoringEveryState) {
+  // With action_scores_every = 3 slot i's episode is scored at its steps n with (n + first_slot
+  // + i) % 3 == 0, or where request_action_scores() asked for its next state; its row is then
+  // exactly what scoring every state gives, and the others are not valid and zero. Both
+  // environments take the same actions from the same starts, through an autoreset (max_steps 4).
+  const auto anns = data().annotations();
+  const auto starts = noisy_starts(std::span(anns).first(4), {}, 5);
+  std::vector<EpisodeStart> replayed;
+  for (int k = 0; k < 4; ++k) replayed.insert(replayed.end(), starts.begin(), starts.end());
+  EnvConfig config = small_config(4);
+  config.max_steps = 4;
+  config.first_slot = 7;
+  config.action_scores = ActionScores::kSingle;
+  BatchEnv every(ctx(), data(), mesh(), EpisodeSource::fixed(replayed), config);
+  config.action_scores_every = 3;
+  BatchEnv third(ctx(), data(), mesh(), EpisodeSource::fixed(replayed), config);
+  const int n = action_score_count(ActionScores::kSingle);
+  every.reset();
+  third.reset();
+  int scored = 0, unscored = 0;
+  const std::vector<uint8_t> requested{0, 1, 1, 0};  // before steps 5 and 6
+  for (int step = 0; step < 9; ++step) {
+    const bool asked = step == 5 || step == 6;
+    if (step > 0) {
+      std::vector<DiscreteAction> a;
+      for (int i = 0; i < 4; ++i) a.push_back({(step + i) % kNumDiscreteActions, (3 * step + i) % kNumDiscreteActions});
+      if (asked) third.request_action_scores(requested);
+      every.step(a);
+      third.step(a);
+    }
+    for (int i = 0; i < 4; ++i) {
+      ASSERT_EQ(every.pose(i).t, third.pose(i).t) << "step " << step << " slot " << i;
+      const StepInfo& info = third.infos()[i];
+      const bool takes_a_step = every.action_scores_valid()[i] != 0;
+      const bool due = (info.steps + 7 + i) % 3 == 0 || (asked && requested[i]);
+      EXPECT_EQ(third.action_scores_valid()[i] != 0, takes_a_step && due) << "step " << step << " slot " << i;
+      const auto row = [&](const BatchEnv& env) {
+        return std::vector<float>(env.action_scores().begin() + size_t(i) * n,
+                                  env.action_scores().begin() + size_t(i + 1) * n);
+      };
+      if (third.action_scores_valid()[i]) {
+        EXPECT_EQ(row(third), row(every)) << "step " << step << " slot " << i;
+        ++scored;
+      } else {
+        EXPECT_EQ(row(third), std::vector<float>(size_t(n), 0.f)) << "step " << step << " slot " << i;
+        unscored += takes_a_step;
+      }
+    }
+  }
+  EXPECT_GT(scored, 6);
+  EXPECT_GT(unscored, 2 * scored - 6);  // about two of every three states that take a step
+
+  EXPECT_NE(testing::invalid_argument_message([&] { third.request_action_scores(std::vector<uint8_t>(3, 1)); })
+                .find("3 score requests for 4 episodes"),
+            std::string::npos);
+  config.action_scores_every = 0;
+  EXPECT_NE(testing::invalid_argument_message([&] { BatchEnv(ctx(), data(), mesh(), EpisodeSource::fixed(replayed), config); })
+                .find("action_scores_every (0) must be positive"),
+            std::string::npos);
+}
+
 TEST_F(BatchEnvTest, ObservationBatchHasOneRowPerEpisode) {
   EnvConfig config = small_config(2);
   BatchEnv env(ctx(), data(), mesh(), EpisodeSource::noisy_ground_truth(data().annotations()), config);

@@ -378,6 +378,28 @@ TEST_F(TrainerTest, HeadBaselinesChangeTheUpdateNotTheRollout) {
   EXPECT_EQ(b.ppo_updates, 4);
 }
 
+TEST_F(TrainerTest, LabellingEveryKthStateKeepsTheRolloutAndTheTeachersShare) {
+  // Same seeds: the teacher scores the steps it leads whatever label_every says, so the episodes
+  // are the same and so is its share of steps; only the labels, and with them the update's
+  // minibatches (epochs x the new labels), are fewer.
+  testing::ScratchDir dir("posefree_label_every");
+  TrainConfig c = tiny();
+  c.imitation.iterations = 2;
+  c.imitation.teacher_start = c.imitation.teacher_end = 0.5;
+  c.imitation.batch = 4;
+  Trainer every(ctx(), dataset(), c, dir.path() / "every");
+  c.imitation.label_every = 3;
+  Trainer third(ctx(), dataset(), c, dir.path() / "third");
+  const auto a = every.iterate(), b = third.iterate();
+  EXPECT_EQ(a.phase, "imitation");
+  EXPECT_EQ(a.episode_return, b.episode_return);
+  EXPECT_EQ(a.mean_iou, b.mean_iou);
+  EXPECT_GT(a.teacher_steps, 0.2);
+  EXPECT_EQ(a.teacher_steps, b.teacher_steps);
+  EXPECT_LT(b.imitation_updates, a.imitation_updates);
+  EXPECT_GT(b.imitation_updates, a.imitation_updates / 3);  // the teacher's steps are labelled too
+}
+
 TEST_F(TrainerTest, MaskHeadAndSegmenterLearnTheTargetCropsBesideImitation) {
   // tiny(): 32 samples an iteration; minibatches of 16 over 4 epochs: 8 imitation steps each.
   for (const bool segmenter : {false, true}) {

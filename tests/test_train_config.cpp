@@ -97,6 +97,13 @@ TEST(TrainConfig, FileOverridesAndRoundTrips) {
   EXPECT_DOUBLE_EQ(back.run.extra_share, 0.25);
 }
 
+TEST(TrainConfig, LabelEveryRoundTrips) {
+  const TrainConfig c = parse_train_config("[imitation]\niterations = 5\nlabel_every = 4\n", "run.toml");
+  EXPECT_EQ(c.imitation.label_every, 4);
+  EXPECT_EQ(parse_train_config(to_toml(c), "written.toml").imitation.label_every, 4);
+  EXPECT_EQ(TrainConfig{}.imitation.label_every, 1);  // every state, as before the key existed
+}
+
 TEST(TrainConfig, BoxCoverageRoundTrips) {
   EXPECT_FALSE(TrainConfig{}.env.observation.box_coverage);  // the paper's point-sampled fill
   const TrainConfig c = parse_train_config("[env]\nbox_coverage = true\n", "run.toml");
@@ -224,6 +231,10 @@ TEST(TrainConfig, ErrorsNameTheKey) {
   EXPECT_NE(both.find("network.segmenter and network.mask_head are two ways to learn the mask"), std::string::npos)
       << both;
   EXPECT_NE(error_of("[imitation]\nmask_coef = -1\n").find("imitation.mask_coef"), std::string::npos);
+  EXPECT_NE(error_of("[imitation]\nlabel_every = 0\n").find("imitation.label_every must be positive"),
+            std::string::npos);
+  const std::string baselines = error_of("[imitation]\nlabel_every = 4\n[ppo]\nhead_baselines = true\n");
+  EXPECT_NE(baselines.find("imitation.label_every must be 1 with ppo.head_baselines"), std::string::npos) << baselines;
   EXPECT_THROW(load_train_config("/nonexistent/run.toml"), std::invalid_argument);
 }
 

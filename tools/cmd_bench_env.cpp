@@ -256,6 +256,7 @@ void run_bench_env(BenchEnvOptions o) {
   nlohmann::json json{{"device", ctx.info().name}, {"objects", objects}, {"triangles", triangles},
                       {"state", {o.env.observation.width, o.env.observation.height}},
                       {"reward_frame", {o.env.frame.width, o.env.frame.height}},
+                      {"action_scores_every", o.env.action_scores_every},
                       {"steps", o.steps}, {"rows", nlohmann::json::array()}};
   for (const Row& r : rows) {
     const std::string who = r.objects.size() > 1 ? "mixed" : std::to_string(r.objects[0]);
@@ -297,6 +298,10 @@ void add_bench_env_command(CLI::App& bench) {
   cmd->add_option("--action-scores", o->action_scores,
                   "Teacher action scores per step (list of none, single, joint): a row for each")
       ->capture_default_str()->check(CLI::IsMember({"none", "single", "joint"}));
+  cmd->add_option("--action-scores-every", o->env.action_scores_every,
+                  "Score the teacher's actions at every k-th state of each episode only ([imitation] "
+                  "label_every of training)")
+      ->capture_default_str()->check(CLI::PositiveNumber);
   cmd->add_option("--scoring", o->scoring,
                   "Reward scoring (list of fused, general): the fused silhouette pass, or the general "
                   "rasteriser + reduction (the same numbers): a row for each")

@@ -86,6 +86,7 @@ void for_each_field(Config& c, F&& f) {
   f("imitation", "teacher_start", c.imitation.teacher_start);
   f("imitation", "teacher_end", c.imitation.teacher_end);
   f("imitation", "teacher_iterations", c.imitation.teacher_iterations);
+  f("imitation", "label_every", c.imitation.label_every);
   f("imitation", "epochs", c.imitation.epochs);
   f("imitation", "batch", c.imitation.batch);
   f("imitation", "ppo_coef", c.imitation.ppo_coef);
@@ -178,6 +179,9 @@ void validate(const TrainConfig& c) {
   require_key(im.teacher_start >= 0 && im.teacher_start <= 1 && im.teacher_end >= 0 && im.teacher_end <= 1,
           "imitation.teacher_start/teacher_end", "must be in [0, 1]");
   require_key(im.teacher_iterations >= 0, "imitation.teacher_iterations", "must be >= 0");
+  require_key(im.label_every > 0, "imitation.label_every", "must be positive (1: the teacher labels every state)");
+  require_key(im.label_every == 1 || !c.ppo.head_baselines, "imitation.label_every",
+              "must be 1 with ppo.head_baselines, whose baselines need every state's scores");
   require_key(im.epochs > 0 && im.batch > 0, "imitation.epochs/batch", "must be positive");
   require_key(im.ppo_coef >= 0, "imitation.ppo_coef", "must be >= 0");
   require_key(im.mask_coef >= 0, "imitation.mask_coef", "must be >= 0");

@@ -109,6 +109,12 @@ struct ImitationConfig {
   double teacher_start = 0.5;
   double teacher_end = 0.0;
   int teacher_iterations = 0;  // 0: teacher_end from the start
+  // The teacher scores every label_every-th state of each episode (staggered over the
+  // environments: EnvConfig::action_scores_every) and the states it leads (DAgger's share, which
+  // stays that of all steps): its renders, and the update's minibatches, which scale with the new
+  // labels, fall by up to that factor, while the rollouts visit as many states. 1: every state
+  // (docs/training.md, "Labelling every k-th state").
+  int label_every = 1;
   int epochs = 2;     // minibatch samples per iteration, in multiples of the new rollout's
   int batch = 256;    // samples per minibatch, drawn from all stored rollouts (DAgger's aggregate)
   double ppo_coef = 0;  // weight of the imitation loss kept in PPO's loss after the phase (0: none)

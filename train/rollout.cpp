@@ -72,6 +72,21 @@ RolloutLog collect_rollout(BatchEnv& env, PolicyNet& net, const TrainConfig& con
   if ((teacher || options.head_baselines) && (layout == ActionScores::kNone || !discrete))
     throw std::logic_error("rollout: teacher targets and head baselines need discrete action scores");
   RolloutLog log;
+  // The policy's draws and DAgger's coin of step t, from each episode's own slot: drawn a step
+  // ahead, so that the environment scores the states the teacher will act from whatever its
+  // labelling pattern (EnvConfig::action_scores_every).
+  const int64_t draws = action_draws(discrete);
+  const auto uniforms = [&](int t) {
+    torch::Tensor u = slot_uniforms(options.exploration_seed, env.config().first_slot, B, t, draws + 1);
+    if (teacher && options.teacher_share > 0) {
+      const auto coin = u.accessor<double, 2>();
+      std::vector<uint8_t> leads(B);
+      for (int b = 0; b < B; ++b) leads[b] = coin[b][draws] < options.teacher_share;
+      env.request_action_scores(leads);
+    }
+    return u;
+  };
+  torch::Tensor u = uniforms(0);
   auto t0 = Clock::now();
   env.reset(options.reset_seed);
   log.env_s += since(t0);
@@ -116,9 +131,6 @@ RolloutLog collect_rollout(BatchEnv& env, PolicyNet& net, const TrainConfig& con
             r.labelled[r.index(t, b)] = 1;
           }
         }
-        // The policy's draws and DAgger's coin, from each episode's own slot.
-        const int64_t draws = action_draws(discrete);
-        const auto u = slot_uniforms(options.exploration_seed, env.config().first_slot, B, t, draws + 1);
         ActionSample s = sample_actions(out, net->log_std, discrete, u.narrow(1, 0, draws));
         if (options.teacher_share > 0) {
           // Labelled steps take the teacher's action with probability `share`; the behaviour is
@@ -159,6 +171,7 @@ RolloutLog collect_rollout(BatchEnv& env, PolicyNet& net, const TrainConfig& con
         r.translation_only[r.index(t, b)] = action_score(row, layout, 0, int(a[b][1]));
       }
     }
+    if (t + 1 < T) u = uniforms(t + 1);  // state T only bootstraps the values
     t0 = Clock::now();
     if (discrete) env.step(discrete_actions(actions));
     else env.step(continuous_actions(actions));

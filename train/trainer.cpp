@@ -238,6 +238,7 @@ Trainer::Trainer(vulkan::Context& ctx, const BopDataset& dataset, const TrainCon
   for (int id : objects) s.models.emplace(id, ModelPoints::of(s.dataset.objects().at(id)));
   EnvConfig env_config = config.env;
   env_config.action_scores = s.scores_needed();
+  env_config.action_scores_every = config.imitation.label_every;
   env_config.observation.target_crops = config.network.predicts_mask();  // the mask's label
   env_config.first_slot = int64_t(distributed.rank) * config.env.num_envs;
   s.env = std::make_unique<BatchEnv>(

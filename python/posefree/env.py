@@ -18,7 +18,8 @@ class VectorEnv:
     "mask"), box_coverage (bool: the box channel's edges at sub-pixel position), target ("render"
     | "mask_visib" | "mask"), box ("target" | "initial" | "visible"), box_jitter (each box edge's
     sd as a fraction of the box's extent), action_scores ("none" | "single" |
-    "joint"), frame_width, frame_height, iou_thr, lod; with a folder, also split ("test") and
+    "joint"), action_scores_every (k: score them at every k-th state of each episode, staggered
+    over the slots; the others' rows are not valid), frame_width, frame_height, iou_thr, lod; with a folder, also split ("test") and
     min_visib (0).
 
     Autoreset is Gymnasium's next-step mode: an episode that terminated or was truncated keeps

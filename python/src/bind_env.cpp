@@ -32,6 +32,7 @@ EnvConfig env_config(int num_envs, uint64_t seed, const py::kwargs& kwargs, std:
     else if (k == "box") c.box = parse_box_source(value.cast<std::string>());
     else if (k == "box_jitter") c.box_jitter = value.cast<double>();
     else if (k == "action_scores") c.action_scores = parse_action_scores(value.cast<std::string>());
+    else if (k == "action_scores_every") c.action_scores_every = value.cast<int>();
     else if (k == "frame_width") c.frame.width = value.cast<int>();
     else if (k == "frame_height") c.frame.height = value.cast<int>();
     else if (k == "iou_thr") c.reward.iou_thr = value.cast<double>();
@@ -48,8 +49,9 @@ EnvConfig env_config(int num_envs, uint64_t seed, const py::kwargs& kwargs, std:
     else
       throw py::type_error("VectorEnv: unknown setting '" + k +
                            "' (max_steps, width, height, target_channel, box_coverage, target, box, box_jitter, "
-                           "action_scores, frame_width, frame_height, iou_thr, sigma_c, sigma_g, centre_difference, "
-                           "continuous_f, lod, rotation_noise_deg, translation_noise_mm, noise_min_scale)");
+                           "action_scores, action_scores_every, frame_width, frame_height, iou_thr, sigma_c, sigma_g, "
+                           "centre_difference, continuous_f, lod, rotation_noise_deg, translation_noise_mm, "
+                           "noise_min_scale)");
   }
   if (num_envs <= 0) throw py::value_error("num_envs must be positive");
   return c;

@@ -47,6 +47,19 @@ def test_observations_are_the_environments_buffer(env):
     assert tensor.dtype == torch.uint8 and tensor.data_ptr() == pointer
 
 
+def test_action_scores_every_kth_state(toy_dataset):
+    sparse = posefree.VectorEnv(str(toy_dataset), None, split="train", num_envs=8, seed=3, width=64, height=48,
+                                max_steps=4, action_scores="single", action_scores_every=2)
+    _, info = sparse.reset(seed=0)
+    ended = np.zeros(8, bool)
+    for _ in range(3):  # slot i is scored at its steps n with (n + i) even, unless its episode ended
+        expected = ((info["steps"] + np.arange(8)) % 2 == 0) & ~ended
+        np.testing.assert_array_equal(info["action_scores_valid"], expected)
+        assert not info["action_scores"][~expected].any()
+        _, _, terminated, truncated, info = sparse.step(np.zeros((8, 2), np.int64))
+        ended = terminated | truncated
+
+
 def test_action_scores_are_the_rewards_the_actions_get(env):
     rng = np.random.default_rng(5)
     env.reset(seed=2)
