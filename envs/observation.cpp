@@ -89,10 +89,10 @@ bool finite_positive(const Window& w) {
   return std::isfinite(w.x) && std::isfinite(w.y) && finite_positive(w.width) && finite_positive(w.height);
 }
 
-}  // namespace
-
 constexpr std::pair<TargetChannel, const char*> kTargetChannelNames[] = {{TargetChannel::kBox, "box"},
                                                                           {TargetChannel::kMask, "mask"}};
+
+}  // namespace
 
 TargetChannel parse_target_channel(const std::string& name) {
   return parse_name(name, "target channel", kTargetChannelNames);

@@ -72,21 +72,21 @@ RolloutLog collect_rollout(BatchEnv& env, PolicyNet& net, const TrainConfig& con
   if ((teacher || options.head_baselines) && (layout == ActionScores::kNone || !discrete))
     throw std::logic_error("rollout: teacher targets and head baselines need discrete action scores");
   RolloutLog log;
-  // The policy's draws and DAgger's coin of step t, from each episode's own slot: drawn a step
-  // ahead, so that the environment scores the states the teacher will act from whatever its
-  // labelling pattern (EnvConfig::action_scores_every).
+  // Step t's draws from each episode's own slot: the policy's noise and DAgger's coin, which says
+  // where the teacher acts (`leads`). They are drawn a step ahead, so that the environment scores
+  // the states the teacher will act from whatever its labelling pattern says
+  // (EnvConfig::action_scores_every).
   const int64_t draws = action_draws(discrete);
-  const auto uniforms = [&](int t) {
-    torch::Tensor u = slot_uniforms(options.exploration_seed, env.config().first_slot, B, t, draws + 1);
-    if (teacher && options.teacher_share > 0) {
-      const auto coin = u.accessor<double, 2>();
-      std::vector<uint8_t> leads(B);
-      for (int b = 0; b < B; ++b) leads[b] = coin[b][draws] < options.teacher_share;
-      env.request_action_scores(leads);
-    }
-    return u;
+  torch::Tensor u;
+  std::vector<uint8_t> leads(B, 0);
+  const auto draw_step = [&](int t) {
+    u = slot_uniforms(options.exploration_seed, env.config().first_slot, B, t, draws + 1);
+    if (options.teacher_share <= 0) return;
+    const auto coin = u.accessor<double, 2>();
+    for (int b = 0; b < B; ++b) leads[b] = coin[b][draws] < float(options.teacher_share);
+    if (teacher) env.request_action_scores(leads);
   };
-  torch::Tensor u = uniforms(0);
+  draw_step(0);
   auto t0 = Clock::now();
   env.reset(options.reset_seed);
   log.env_s += since(t0);
@@ -135,13 +135,12 @@ RolloutLog collect_rollout(BatchEnv& env, PolicyNet& net, const TrainConfig& con
         if (options.teacher_share > 0) {
           // Labelled steps take the teacher's action with probability `share`; the behaviour is
           // the mixture mu(a) = share [a = teacher's] + (1 - share) pi(a).
-          const auto coin = u.accessor<double, 2>();
           auto a = s.actions.accessor<int64_t, 2>();
           std::vector<float> share(B, 0.f), is_teachers(B, 0.f);
           for (int b = 0; b < B; ++b) {
             if (!r.labelled[r.index(t, b)]) continue;
             share[b] = float(options.teacher_share);
-            if (coin[b][draws] < share[b]) {
+            if (leads[b]) {
               a[b][0] = best_rotation[b], a[b][1] = best_translation[b];
               ++teacher_steps;
             }
@@ -171,7 +170,7 @@ RolloutLog collect_rollout(BatchEnv& env, PolicyNet& net, const TrainConfig& con
         r.translation_only[r.index(t, b)] = action_score(row, layout, 0, int(a[b][1]));
       }
     }
-    if (t + 1 < T) u = uniforms(t + 1);  // state T only bootstraps the values
+    if (t + 1 < T) draw_step(t + 1);  // state T only bootstraps the values
     t0 = Clock::now();
     if (discrete) env.step(discrete_actions(actions));
     else env.step(continuous_actions(actions));
