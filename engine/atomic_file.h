@@ -1,8 +1,9 @@
 // Whole-file writes that a crash cannot leave half done: the bytes go to PATH.tmp, which is then
 // renamed over PATH (atomic on POSIX within one file system), so a reader, or a run resuming
-// after a kill, finds the old file or the new one, never a mix. There is no fsync: a power cut
-// may still lose the new file. Used for every file posefree writes whole: checkpoints, results,
-// annotations, JSON and CSV reports, images and charts (not the append-only metrics log).
+// after a kill, finds the old file or the new one, never a mix. PATH.tmp is fsync-ed before the
+// rename and the folder after it, so that a power cut leaves one of the two as well. Used for
+// every file posefree writes whole: checkpoints, results, annotations, JSON and CSV reports,
+// images and charts (not the append-only metrics log).
 #pragma once
 
 #include <filesystem>
