@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # End to end: `posefree train` on a small synthetic dataset writes its log, checkpoint and curves,
-# resumes from the checkpoint, and `posefree refine --method policy` uses the checkpoint; a bad
+# resumes from the checkpoint (a best's checkpoint writing best_policy.pt again; a run without --resume
+# replacing the folder's earlier run), and `posefree refine --method policy` uses the checkpoint; a bad
 # configuration is refused naming the key; a policy trained with the mask target channel refines
 # too. Usage: test_cli_train.sh POSEFREE_BINARY
 set -euo pipefail
@@ -84,6 +85,21 @@ if [ "$(wc -l <"$out/validated/metrics.jsonl")" -lt 6 ]; then
 fi
 run "$bin" refine --method policy --checkpoint "$out/validated/best_policy.pt" --dataset "$out/data" \
   --split train --max-poses 2 --steps 2 --out "$out/best.csv"
+# Killed after a new best's checkpoint but before its best_policy.pt: the resume writes that file
+# again, from the checkpoint. A run's first evaluation is always a best.
+run "$bin" train --config "$out/validated.toml" --dataset "$out/data" --out "$out/best1" --iterations 1
+[ -s "$out/best1/best_policy.pt" ] || fail "a one-iteration validated run should write best_policy.pt"
+mv "$out/best1/best_policy.pt" "$out/best1_expected.pt"
+run "$bin" train --config "$out/validated.toml" --dataset "$out/data" --out "$out/best1" --iterations 1 --resume
+cmp -s "$out/best1/best_policy.pt" "$out/best1_expected.pt" ||
+  fail "a resume from a best's checkpoint should write that best's best_policy.pt again"
+# A new run in a run's folder removes the earlier run's checkpoint and policies: a later --resume
+# cannot continue the earlier run under the new log, and no earlier best_policy.pt stays beside it.
+run "$bin" train --config "$out/tiny.toml" --dataset "$out/data" --out "$out/best1" --iterations 1
+grep -q "the earlier run's checkpoint.pt, policy.pt, best_policy.pt removed" "$out/log" ||
+  { cat "$out/log"; fail "a new run should say which of the earlier run's files it removed"; }
+[ ! -e "$out/best1/best_policy.pt" ] || fail "a new run without a validation block should leave no best_policy.pt"
+[ -s "$out/best1/checkpoint.pt" ] || fail "the new run should write its own checkpoint"
 rc=0; "$bin" train --dataset "$out/data" --minutes -1 >"$out/log" 2>&1 || rc=$?
 [ "$rc" = 2 ] || { cat "$out/log"; fail "a bad option should exit with status 2, not $rc"; }
 run "$bin" refine --method policy --checkpoint "$out/run/checkpoint.pt" --dataset "$out/data" \

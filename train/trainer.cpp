@@ -297,6 +297,27 @@ void Trainer::save_policy(const std::filesystem::path& path) const {
   write_policy(path, s.answer(), s.config, {.iteration = s.iteration, .samples = s.samples});
 }
 
+namespace {
+
+// A new run in a folder that holds an earlier one: its checkpoint and policy files go, so that a
+// later --resume cannot continue the earlier run under this one's log, and no best_policy.pt of
+// the earlier run is left beside this one's results. (Its metrics.jsonl is truncated next.)
+void remove_previous_run(const std::filesystem::path& run_dir) {
+  std::string removed;
+  for (const char* name : {"checkpoint.pt", "policy.pt", "best_policy.pt"}) {
+    std::error_code ec;
+    if (std::filesystem::remove(run_dir / name, ec)) removed += (removed.empty() ? "" : ", ") + std::string(name);
+    if (ec)
+      throw std::runtime_error(fmt::format("cannot remove the earlier run's {} in {}: {}", name, run_dir.string(),
+                                           ec.message()));
+  }
+  if (!removed.empty())
+    spdlog::info("a new run in {}: the earlier run's {} removed (--resume continues a run instead)",
+                 run_dir.string(), removed);
+}
+
+}  // namespace
+
 void Trainer::load_checkpoint(const std::filesystem::path& path) {
   Impl& s = *impl_;
   const CheckpointInfo info = read_checkpoint(path, s.net, *s.optimizer, s.average ? &s.average : nullptr);
@@ -339,10 +360,15 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
       const nlohmann::json last = trim_metrics_log(log_path, s.iteration);  // the log matches the checkpoint
       if (last.is_object()) elapsed = last.value("time/elapsed_s", 0.0);
       s.validation = validation_progress(log_path);
+      // A new best's checkpoint is written before best_policy.pt, so a kill between the two
+      // leaves best_policy.pt one best behind the log: this checkpoint's weights are that best's.
+      if (!s.validation_set.empty() && s.validation.best_iteration == s.iteration)
+        save_policy(s.run_dir / "best_policy.pt");
       spdlog::info("resumed {} at iteration {}", checkpoint.string(), s.iteration);
     }
     elapsed = ranks.sum(root ? elapsed : 0.0);
   } else if (root) {
+    remove_previous_run(s.run_dir);
     std::ofstream(log_path, std::ios::trunc);
   }
   std::optional<std::ofstream> log;
@@ -385,14 +411,15 @@ void Trainer::train(bool resume, const std::function<void(const IterationMetrics
                      patience == 1 ? "" : "s", s.validation.best_iteration, s.iteration, s.validation.best_iteration);
     }
     if (root) {
-      if (m.best) save_policy(s.run_dir / "best_policy.pt");
+      // In this order, so that a kill anywhere leaves files a resume can trust: the log line
+      // first (a resume trims the log to its checkpoint), then the checkpoint (a new best's at
+      // once), then best_policy.pt (a resume from a best's checkpoint writes it again).
       *log << to_json(m).dump() << '\n' << std::flush;
-      // A new best is checkpointed at once: the log a resume trims to its checkpoint then always
-      // holds the evaluation best_policy.pt comes from.
       if (s.iteration % s.config.run.checkpoint_every == 0 || m.last || m.best) {
         save_checkpoint(checkpoint);
         save_policy(s.run_dir / "policy.pt");
       }
+      if (m.best) save_policy(s.run_dir / "best_policy.pt");
     }
     if (on_iteration) on_iteration(m);
     if (m.last) break;
