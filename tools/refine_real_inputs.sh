@@ -52,10 +52,12 @@ import csv, os, sys
 out, name, init, policy = sys.argv[1:]
 def metrics(kind):
     return {(r["poses"], r["object"]): r for r in csv.DictReader(open(f"{out}/{name}.{kind}.eval/metrics.csv"))}
-def seconds(path):  # mean of the per-image times a results file states
+def seconds(path):  # the per-image times a results file states (-1: not given), read as posefree reads it
     times = {}
-    for r in csv.DictReader(open(path)):
-        times[(r["scene_id"], r["im_id"])] = float(r["time"])
+    with open(path, encoding="utf-8-sig", newline="") as f:  # a spreadsheet's byte-order mark, spaces
+        for r in csv.DictReader(f, skipinitialspace=True):
+            r = {k.strip(): (v or "").strip() for k, v in r.items() if isinstance(k, str)}
+            times[(int(r["scene_id"]), int(r["im_id"]))] = float(r["time"])
     return times
 det, oracle = metrics("detections"), metrics("oracle")
 pol = metrics("policy") if policy else None
@@ -63,7 +65,8 @@ t0, t_det, t_oracle = seconds(init), seconds(f"{out}/{name}.detections.csv"), se
 mean = lambda xs: sum(xs) / max(1, len(xs))
 start_s = mean([max(0.0, t) for t in t0.values()])
 start_time = f"{start_s:.1f} s/image" if any(t >= 0 for t in t0.values()) else "time not given"
-det_s = mean([t_det[k] - max(0.0, t0.get(k, 0.0)) for k in t_det])
+added = lambda t: mean([max(0.0, t[k]) - max(0.0, t0.get(k, 0.0)) for k in t])  # -1 counts as 0
+det_s = added(t_det)
 oracle_s = mean(list(t_oracle.values()))
 cell = lambda r: (f"{float(r['ar_mssd']):.3f} / {float(r['ar_mspd']):.3f} / {float(r['add_0.1d']):.1f} / "
                   f"{float(r['proj2d_5px']):.1f}")
@@ -71,7 +74,7 @@ print(f"\n{name}: AR_MSSD / AR_MSPD / ADD(-S)@0.1d / Proj.2D@5px\n")
 pol_head = ""
 if policy:
     t_pol = seconds(f"{out}/{name}.policy.csv")
-    pol_s = mean([t_pol[k] - max(0.0, t0.get(k, 0.0)) for k in t_pol])
+    pol_s = added(t_pol)
     pol_head = f" policy {os.path.basename(policy)}, detections (+{pol_s:.2f} s/image) |"
 print(f"| object | starts ({start_time}) | search refiner, detections (+{det_s:.2f} s/image) |{pol_head} "
       f"oracle: ground-truth silhouettes ({oracle_s:.2f} s/image) |")
